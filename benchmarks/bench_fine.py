@@ -22,8 +22,8 @@ import time
 
 import numpy as np
 
-from skinwrinkles import pipeline
-from skinwrinkles.furrows import carve_all
+import skinwrinkles.session.stages as pipeline
+from skinwrinkles.wrinkles.furrows import carve_all
 from skinwrinkles.scene import load_scene
 
 
@@ -31,7 +31,7 @@ def hand_fields(scene, body, ts):
     """The scene's fields; if it has none yet, two families at 30 and 120 degrees, m = 0.5."""
     if scene.field:
         return pipeline.direction_fields_of(scene, body, ts)
-    from skinwrinkles.direction_field import interpolate_direction_field
+    from skinwrinkles.fields.direction_field import interpolate_direction_field
     ids = np.array([int(np.argmin(np.linalg.norm(ts.uv - 0.5, axis=1)))])
     return [interpolate_direction_field(body.V, body.F, ids,
                                         0.5 * np.array([[np.cos(a), np.sin(a)]]))

@@ -24,7 +24,7 @@ import scipy.sparse as sp
 
 def synthetic(nx: int = 131, n_bones: int = 20, n_wrinkles: int = 12, seed: int = 0):
     """A (nx x nx) grid (2 (nx-1)^2 triangles) bent by a chain of bones."""
-    from skinwrinkles.skeleton import Skeleton
+    from skinwrinkles.motion.skeleton import Skeleton
     rng = np.random.default_rng(seed)
     xs, ys = np.meshgrid(np.linspace(0, 1, nx), np.linspace(0, 1, nx))
     uv = np.c_[xs.ravel(), ys.ravel()]
@@ -77,8 +77,8 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=1,
                     help="threads of the compiled loops (1 is best on a busy machine)")
     args = ap.parse_args()
-    from skinwrinkles.frame import FrameUpdater
-    from skinwrinkles.skeleton import skin
+    from skinwrinkles.dynamics.frame import FrameUpdater
+    from skinwrinkles.motion.skeleton import skin
     data = None
     if not args.synthetic:
         try:

@@ -29,9 +29,10 @@ def median_time(fn, repeats: int) -> tuple[float, object]:
 
 def bench(name: str, repeats: int) -> None:
     from skinwrinkles.commands.large import edit_timings
-    from skinwrinkles.large_wrinkles import WrinkleSet, apply_large_wrinkles
-    from skinwrinkles.pipeline import load_body, texture_space_of
-    from skinwrinkles.refinement import RefineReport, refine_mesh
+    from skinwrinkles.wrinkles.large_scale import WrinkleSet
+    from skinwrinkles.wrinkles.generation import apply_large_wrinkles
+    from skinwrinkles.session.stages import load_body, texture_space_of
+    from skinwrinkles.wrinkles.refinement import RefineReport, refine_mesh
     from skinwrinkles.scene import load_scene
 
     scene = load_scene(name)

@@ -14,9 +14,9 @@ import dataclasses
 import statistics
 import time
 
-from skinwrinkles import pipeline
+import skinwrinkles.session.stages as pipeline
 from skinwrinkles.scene import load_scene
-from skinwrinkles.texture_space import map_mesh
+from skinwrinkles.texture.space import map_mesh
 
 
 def main() -> None:

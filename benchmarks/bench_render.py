@@ -21,12 +21,12 @@ import time
 
 import numpy as np
 
-from skinwrinkles.camera import OrbitCamera
+from skinwrinkles.render.camera import OrbitCamera
 from skinwrinkles.commands.render import render_scene
-from skinwrinkles.renderer import RenderParams, Renderer, vertex_normals
+from skinwrinkles.render.renderer import RenderParams, Renderer, vertex_normals
 from skinwrinkles.scene import load_scene
-from skinwrinkles.skin_color import SkinColor
-from skinwrinkles.viewer_model import ViewerModel
+from skinwrinkles.render.skin_color import SkinColor
+from skinwrinkles.viewer.model import ViewerModel
 
 PAPER = {"hand": "6.4 fps (34,000 triangles)", "face": "5.0 fps (20,000 triangles)"}
 

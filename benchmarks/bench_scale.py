@@ -56,7 +56,7 @@ def report(label: str, runs: list[tuple[int, float, float, str]]) -> None:
 
 
 def bench_fine(sizes: list[int], repeat: int) -> None:
-    from skinwrinkles.resources import available_memory, carving_bytes
+    from skinwrinkles.core.resources import available_memory, carving_bytes
     print(f"available memory now: {available_memory() / 2**30:.1f} GiB")
     for s in sizes:
         with tempfile.TemporaryDirectory() as d:
@@ -70,8 +70,8 @@ def make_face(folder: Path, steps: int = 3) -> Path:
     import igl
     import numpy as np
 
-    from skinwrinkles.mesh_io import save_mesh
-    from skinwrinkles.parts import load_part
+    from skinwrinkles.io.meshes import save_mesh
+    from skinwrinkles.mesh.parts import load_part
     part = load_part("face")
     X = np.c_[part.V, part.UV]
     F = part.F

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 import skinwrinkles as sw
-from skinwrinkles.output import save_png16
+from skinwrinkles.io.output import save_png16
 
 out = Path(sys.argv[1] if len(sys.argv) > 1 else "quickstart")
 out.mkdir(parents=True, exist_ok=True)
@@ -38,7 +38,7 @@ for angle in (np.radians(50), np.radians(-40)):
 
 # 4. carve one height field per direction field (Section 5.2) and superimpose them
 heights = [sw.carve_furrows(uv, F, f, size=256, seed=k)[0] for k, f in enumerate(fields)]
-from skinwrinkles.furrows import superimpose
+from skinwrinkles.wrinkles.furrows import superimpose
 height = superimpose(heights[0], heights[1])
 save_png16(out / "height.png", height)
 save_png16(out / "normal.png", sw.normal_map(height))

@@ -46,8 +46,8 @@ def uv_cylinder(nu, nv):
 def load_or_clear_error(path):
     """Load ``path`` as a mesh: either a valid mesh comes back, or a MeshError naming
     the file is raised (never another exception). Returns the Mesh, or None."""
-    from skinwrinkles.errors import MeshError
-    from skinwrinkles.mesh_io import load_mesh
+    from skinwrinkles.core.errors import MeshError
+    from skinwrinkles.io.meshes import load_mesh
     try:
         m = load_mesh(path)
     except MeshError as e:

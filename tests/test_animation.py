@@ -6,13 +6,13 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from skinwrinkles.animation import (AnimationSpec, Keyframe, check_names, frame_times,
+from skinwrinkles.motion.animation import (AnimationSpec, Keyframe, check_names, frame_times, 
                                     keyframes_of, sample)
-from skinwrinkles.errors import SceneError
-from skinwrinkles.frame import FrameUpdater, HeightModulator, NormalOperator
-from skinwrinkles.modulation import modulation
+from skinwrinkles.core.errors import SceneError
+from skinwrinkles.dynamics.frame import FrameUpdater, HeightModulator, NormalOperator
+from skinwrinkles.dynamics.modulation import modulation
 from skinwrinkles.scene import scene_from_dict
-from skinwrinkles.shrinkage import ShrinkageOperator, shrinkage
+from skinwrinkles.dynamics.shrinkage import ShrinkageOperator, shrinkage
 
 
 # ------------------------------------------------------------------- keyframes
@@ -74,7 +74,7 @@ def test_unknown_bone_lists_close_names():
 
 
 def test_scene_with_unknown_bone_fails_at_prepare():
-    from skinwrinkles.animation import prepare_animation
+    from skinwrinkles.session.animation import prepare_animation
     scene = scene_from_dict({"part": {"bundled": "hand"}, "animation": {
         "kind": "skeleton", "keyframes": [{"time": 0.0}, {"time": 1.0, "rotations": {
             "finger9-1.L": [30.0, 0.0, 0.0]}}]}})
@@ -174,8 +174,8 @@ def test_height_modulator():
 
 @pytest.fixture(scope="module")
 def hand():
-    from skinwrinkles import pipeline
-    from skinwrinkles.skeleton import skeleton_of_part, skin
+    import skinwrinkles.session.stages as pipeline
+    from skinwrinkles.motion.skeleton import skeleton_of_part, skin
     scene = scene_from_dict({"part": {"bundled": "hand"}, "mapping": {"method": "planar"}})
     body = pipeline.load_body(scene)
     ts = pipeline.texture_space_of(scene, body)
@@ -187,7 +187,7 @@ def hand():
 
 
 def test_rest_pose_and_rigid_arm_motion_give_zero(hand):
-    from skinwrinkles.skeleton import skin
+    from skinwrinkles.motion.skeleton import skin
     part, uv, sk, _ = hand
     d = np.tile([1.0, 0.3], (len(uv), 1))
     V0 = skin(part.V, part.weights, sk.skinning_matrices({}))
@@ -242,8 +242,8 @@ def test_animate_command_writes_frames(tmp_path):
 
 
 def test_ict_shapes_rig_and_wrong_mesh():
-    from skinwrinkles.animation import rig_of
-    from skinwrinkles.ict import load_ict
+    from skinwrinkles.motion.animation import rig_of
+    from skinwrinkles.mesh.ict import load_ict
     V, F, shapes, _ = load_ict()
     spec = AnimationSpec(kind="blendshapes", preset="brow_raise", shape_source="ict")
     rig = rig_of(spec, None, V)
@@ -267,7 +267,7 @@ def test_gallery_topic(tmp_path):
 
 
 def test_keyframes_from_toml_round_trip(tmp_path):
-    from skinwrinkles.animation import prepare_animation
+    from skinwrinkles.session.animation import prepare_animation
     from skinwrinkles.scene import load_scene, save_scene
     p = tmp_path / "k.toml"
     p.write_text('[part]\nbundled = "hand"\n[mapping]\nmethod = "planar"\n'
@@ -292,7 +292,7 @@ def test_bundled_hand_scene_fist_fades_finger_wrinkles():
     hand barely moves and keeps its wrinkles at r."""
     import dataclasses
 
-    from skinwrinkles.animation import prepare_animation
+    from skinwrinkles.session.animation import prepare_animation
     from skinwrinkles.commands.animate import _with_preset
     from skinwrinkles.scene import load_scene
     scene = _with_preset(load_scene("hand"), "fist")

@@ -2,7 +2,7 @@
 
 Every case builds its input in a temporary folder, runs the command line in
 this process (``skinwrinkles.cli.main``) and checks the exit code of
-:mod:`skinwrinkles.errors` (2 bad command line or scene, 3 bad input data, 4
+:mod:`skinwrinkles.core.errors` (2 bad command line or scene, 3 bad input data, 4
 refused for memory), that the message is one line naming the file, the place
 and the fix, and that no traceback was printed. A few inputs are accepted on
 purpose (a warning, or a documented repair); those check the exit code 0 and
@@ -181,7 +181,7 @@ def _hand(replace: dict | None = None, append: str = "") -> str:
 
 
 def _little_memory(monkeypatch, nbytes: int = 3 * 2**30):
-    import skinwrinkles.resources as r
+    import skinwrinkles.core.resources as r
     monkeypatch.setattr(r, "available_memory", lambda: nbytes)
 
 
@@ -498,10 +498,10 @@ def test_estimate_covers_the_measured_peak(tmp_path):
     """carving_bytes is not below what carving and writing really hold (tracemalloc, 256^2)."""
     import tracemalloc
 
-    from skinwrinkles.furrows import normal_map
-    from skinwrinkles.multipart import carve_scene
-    from skinwrinkles.output import save_png16
-    from skinwrinkles.resources import carving_bytes
+    from skinwrinkles.wrinkles.furrows import normal_map
+    from skinwrinkles.session.carving import carve_scene
+    from skinwrinkles.io.output import save_png16
+    from skinwrinkles.core.resources import carving_bytes
     from skinwrinkles.scene import load_scene
     scene = load_scene("hand")
     size = 256
@@ -569,7 +569,7 @@ EXE = str(Path(sys.executable).with_name("skinwrinkles"))
 @pytest.mark.slow
 def test_largest_height_field_works_within_its_estimate_or_is_refused(tmp_path):
     """fine --size 8192 for real: it runs below its up-front estimate, or is refused (exit 4)."""
-    from skinwrinkles.resources import _RESERVE, available_memory, carving_bytes
+    from skinwrinkles.core.resources import _RESERVE, available_memory, carving_bytes
     need = carving_bytes(8192)
     fits = need + _RESERVE <= available_memory()
     code, peak, err = _child_run([EXE, "fine", "hand", "--size", "8192", "--out",

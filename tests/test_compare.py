@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from skinwrinkles.compare import compare, distance_stats, heat_map, vertex_to_surface
+from skinwrinkles.experiments.compare import compare, distance_stats, heat_map, vertex_to_surface
 
 
 def grid(n=8, size=10.0, z=0.0):
@@ -97,7 +97,7 @@ def test_heat_map_writes_a_picture(tmp_path):
 
 def test_command_json_and_out(tmp_path, capsys):
     from skinwrinkles.cli import main
-    from skinwrinkles.mesh_io import save_mesh
+    from skinwrinkles.io.meshes import save_mesh
     V, F = grid(5)
     save_mesh(tmp_path / "a.obj", V, F)
     save_mesh(tmp_path / "b.obj", V + [0, 0, 0.2], F, unit="cm")  # 0.02 cm = 0.2 mm

@@ -5,11 +5,11 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from conftest import grid
-from skinwrinkles.direction_field import (DirectionVector, FieldSpec, dirichlet_energy,
+from skinwrinkles.fields.direction_field import (DirectionVector, FieldSpec, dirichlet_energy,
                                           fields_from_specs, interpolate_direction_field,
                                           resolve_vectors)
-from skinwrinkles.errors import SceneError
-from skinwrinkles.params import from_mapping
+from skinwrinkles.core.errors import SceneError
+from skinwrinkles.core.params import from_mapping
 
 
 def bumpy(n=12):
@@ -37,10 +37,10 @@ def test_equal_constraints_give_a_constant_field():
 
 
 def test_interior_satisfies_the_harmonic_equation():
-    from skinwrinkles.texture_space import _cot_laplacian
+    from skinwrinkles.texture.space import cotangent_matrix
     V, F = bumpy()
     X = interpolate_direction_field(V, F, IDS, VECS)
-    R = _cot_laplacian(V, F) @ X
+    R = cotangent_matrix(V, F) @ X
     free = np.setdiff1d(np.arange(len(V)), IDS)
     assert np.abs(R[free]).max() < 1e-10
     assert np.abs(R[IDS]).max() > 1e-3       # the constraints are where the "sources" are
@@ -133,7 +133,7 @@ def test_a_field_without_vectors_is_refused():
 
 
 def test_bundled_hand_fields_look_like_figure_4():
-    from skinwrinkles import pipeline
+    import skinwrinkles.session.stages as pipeline
     from skinwrinkles.scene import load_scene
     scene = load_scene("hand")
     body = pipeline.load_body(scene)

@@ -5,8 +5,8 @@ import json
 import numpy as np
 import pytest
 
-from skinwrinkles.export import bake_maps, unweld_seam
-from skinwrinkles.skin_color import skin_color
+from skinwrinkles.export.exporter import bake_maps, unweld_seam
+from skinwrinkles.render.skin_color import skin_color
 
 FINGER_SCENE = """
 [scene]
@@ -95,7 +95,7 @@ def test_gltf_of_the_forehead_loads_back_with_its_textures(tmp_path):
     assert 0.10 < ext[0] < 0.2
     # the texture coordinates come back as written (v up)
     from skinwrinkles.scene import load_scene
-    from skinwrinkles.viewer_model import ViewerModel
+    from skinwrinkles.viewer.model import ViewerModel
     vm = ViewerModel(load_scene("forehead"), texture_size=64, background=False)
     np.testing.assert_allclose(m.visual.uv, vm.UV, atol=1e-6)
     from PIL import Image

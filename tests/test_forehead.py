@@ -5,10 +5,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from skinwrinkles.forehead import (Forehead, ForeheadOptions, fit_wrinkles, forehead_mask,
+from skinwrinkles.experiments.forehead import (Forehead, ForeheadOptions, fit_wrinkles, forehead_mask,
                                    generate, load_forehead, low_pass, measure, ripple_depth,
                                    ripple_field, seed_wrinkles)
-from skinwrinkles.large_wrinkles import LargeOptions, Wrinkle, WrinkleSet
+from skinwrinkles.wrinkles.large_scale import LargeOptions, Wrinkle, WrinkleSet
 
 
 def plane(n=41, size=100.0):
@@ -116,8 +116,8 @@ def test_fit_recovers_a_planted_wrinkle(fh):
 
 
 def test_options_are_validated():
-    from skinwrinkles.errors import SceneError
-    from skinwrinkles.params import from_mapping
+    from skinwrinkles.core.errors import SceneError
+    from skinwrinkles.core.params import from_mapping
     with pytest.raises(SceneError):
         from_mapping(ForeheadOptions, {"cutoff": -1.0})
     assert from_mapping(ForeheadOptions, {"counts": [2, 3]}).counts == [2, 3]

@@ -10,11 +10,11 @@ from hypothesis import strategies as st
 
 from conftest import uv_cylinder as cylinder
 from conftest import uv_grid as grid
-from skinwrinkles.errors import SceneError
-from skinwrinkles.furrows import (FurrowParams, carve, carve_all, carve_furrows,
+from skinwrinkles.core.errors import SceneError
+from skinwrinkles.wrinkles.furrows import (FurrowParams, carve, carve_all, carve_furrows,
                                   dominant_orientation, equation1, normal_map, superimpose)
-from skinwrinkles.params import from_mapping
-from skinwrinkles.raster import triangle_index_image
+from skinwrinkles.core.params import from_mapping
+from skinwrinkles.texture.raster import triangle_index_image
 
 
 def uniform(uv, angle, m):
@@ -244,7 +244,7 @@ def test_fine_command_writes_the_maps_and_the_record(tmp_path):
     from PIL import Image
 
     from skinwrinkles.cli import main
-    from skinwrinkles.mesh_io import save_mesh
+    from skinwrinkles.io.meshes import save_mesh
     uv, F = grid(8)
     V = np.concatenate([uv * 40.0, np.zeros((len(uv), 1))], 1)
     save_mesh(tmp_path / "patch.obj", V, F)
@@ -289,7 +289,7 @@ size = 96
 
 
 def test_non_finite_field_is_refused():
-    from skinwrinkles.errors import MeshError
+    from skinwrinkles.core.errors import MeshError
     uv, F = grid(2)
     fv = uniform(uv, 0.0, 0.5)
     fv[3, 0] = np.nan
@@ -340,7 +340,7 @@ def test_exr_files_decode_to_the_same_floats(tmp_path):
 
     import imageio_ffmpeg
 
-    from skinwrinkles.output import exr_bytes
+    from skinwrinkles.io.output import exr_bytes
     rng = np.random.default_rng(0)
     ff = imageio_ffmpeg.get_ffmpeg_exe()
     for img, fmt in ((rng.random((9, 13)), "grayf32le"), (rng.random((9, 13, 3)), "gbrpf32le")):

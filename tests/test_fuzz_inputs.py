@@ -5,8 +5,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from conftest import load_or_clear_error
-from skinwrinkles.errors import MeshError, SceneError, SkinwrinklesError
-from skinwrinkles.mesh_io import load_mesh
+from skinwrinkles.core.errors import MeshError, SceneError, SkinwrinklesError
+from skinwrinkles.io.meshes import load_mesh
 
 _token = st.one_of(
     st.integers(-5, 8).map(str),

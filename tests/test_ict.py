@@ -7,10 +7,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from skinwrinkles.errors import MeshError
-from skinwrinkles.ict import (BROW_RAISE, BROW_SHAPES, brow_raise, load_ict, load_ict_full,
+from skinwrinkles.core.errors import MeshError
+from skinwrinkles.mesh.ict import (BROW_RAISE, BROW_SHAPES, brow_raise, load_ict, load_ict_full,
                               read_ict_obj)
-from skinwrinkles.mesh import non_manifold_edges
+from skinwrinkles.mesh.mesh import non_manifold_edges
 
 SHARED = Path("/work/shared/data/ict-facekit")
 ROOT = Path(__file__).resolve().parents[1]

@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 
 from conftest import grid
-from skinwrinkles.errors import MeshError, SceneError
-from skinwrinkles.mesh import validate_mesh
-from skinwrinkles.mesh_io import load_mesh, save_mesh
-from skinwrinkles.output import OutputDir, save_json, save_png16
-from skinwrinkles.params import from_mapping, param, to_mapping
+from skinwrinkles.core.errors import MeshError, SceneError
+from skinwrinkles.mesh.mesh import validate_mesh
+from skinwrinkles.io.meshes import load_mesh, save_mesh
+from skinwrinkles.io.output import OutputDir, save_json, save_png16
+from skinwrinkles.core.params import from_mapping, param, to_mapping
 
 
 @dataclass
@@ -176,7 +176,7 @@ def test_outputs_get_the_usual_file_mode(tmp_path):
 
 def test_public_api_names_resolve_to_functions_even_after_submodule_imports():
     import skinwrinkles
-    import skinwrinkles.frame  # noqa: F401  (imports the shrinkage and modulation modules)
+    import skinwrinkles.dynamics.frame  # noqa: F401  (imports the shrinkage and modulation modules)
     for name in skinwrinkles.__all__:
         assert getattr(skinwrinkles, name) is not None
     for name in ("shrinkage", "modulation", "skin_color"):

@@ -3,7 +3,7 @@
 * ``skinwrinkles fine`` stopped by SIGTERM or SIGINT (Ctrl-C) while it carves,
   over a folder holding an earlier complete run: exit 130, the folder
   byte-identical to before, no staging folder or partial file left.
-* A signal that arrives while :class:`~skinwrinkles.output.OutputDir` moves the
+* A signal that arrives while :class:`~skinwrinkles.io.output.OutputDir` moves the
   finished files into place is held until the move is done: the folder then
   holds only the new, complete files, never a mixture.
 * A rerun that writes fewer files removes the earlier run's extra ones and says so.
@@ -27,8 +27,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from skinwrinkles.errors import EXIT_INTERRUPTED
-from skinwrinkles.output import MANIFEST, OutputDir, save_json, save_png16
+from skinwrinkles.core.errors import EXIT_INTERRUPTED
+from skinwrinkles.io.output import MANIFEST, OutputDir, save_json, save_png16
 
 EXE = str(Path(sys.executable).with_name("skinwrinkles"))
 
@@ -121,7 +121,7 @@ def test_signal_during_commit_is_held_until_the_files_are_in_place(tmp_path, mon
             calls.append(b)
         real_replace(a, b)
 
-    import skinwrinkles.output as output
+    import skinwrinkles.io.output as output
     monkeypatch.setattr(output.os, "replace", replace_and_interrupt)
     with pytest.raises(KeyboardInterrupt):
         _fake_run(root, names, 0.75)
@@ -191,7 +191,7 @@ def test_full_disk_leaves_folder_as_it_was(earlier_run, monkeypatch, capsys):
 
 def test_concurrent_runs_into_one_folder_never_mix(tmp_path, monkeypatch):
     """Two runs committing into one folder at once: it ends all one run's or the other's."""
-    import skinwrinkles.output as output
+    import skinwrinkles.io.output as output
     root = tmp_path / "o"
     names = [f"f{i}.png" for i in range(20)]
     _fake_run(root, names, 0.5)

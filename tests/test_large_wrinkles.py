@@ -10,10 +10,10 @@ from scipy import integrate
 from scipy.spatial import cKDTree
 
 from skinwrinkles import shape_function
-from skinwrinkles.errors import SceneError
-from skinwrinkles.large_wrinkles import (LargeOptions, Wrinkle, WrinkleSet, bezier_points,
+from skinwrinkles.core.errors import SceneError
+from skinwrinkles.wrinkles.large_scale import (LargeOptions, Wrinkle, WrinkleSet, bezier_points, 
                                          control_points, vertex_metric, vertex_normals)
-from skinwrinkles.params import from_mapping
+from skinwrinkles.core.params import from_mapping
 
 
 def patch(n: int, sx: float, sy: float | None = None):
@@ -291,7 +291,7 @@ def test_wrinkle_validation():
 
 
 def test_compiled_nearest_point_matches_numpy():
-    from skinwrinkles.large_wrinkles import nearest_on_curve, nearest_on_curve_numpy
+    from skinwrinkles.wrinkles.large_scale import nearest_on_curve, nearest_on_curve_numpy
     rng = np.random.default_rng(3)
     P = rng.uniform(0, 1, (500, 2))
     A = rng.normal(size=(500, 2, 2))
@@ -313,7 +313,7 @@ def test_large_command_writes_meshes_and_report(tmp_path):
     import json
 
     from skinwrinkles.cli import main
-    from skinwrinkles.mesh_io import load_mesh, save_mesh
+    from skinwrinkles.io.meshes import load_mesh, save_mesh
     V, F, UV = patch(12, 24.0)
     save_mesh(tmp_path / "patch.obj", V, F, UV=UV)
     (tmp_path / "s.toml").write_text(
@@ -362,7 +362,7 @@ def _surface_points(V, F, UV, uv_points):
 def test_hand_scene_wrinkles_lie_across_the_finger_joints(name):
     # the control points are numbers in the scene file, in its texture space: if the
     # mapping changes they must be placed again (python -m skinwrinkles.gallery.large place)
-    from skinwrinkles.pipeline import load_body, texture_space_of
+    from skinwrinkles.session.stages import load_body, texture_space_of
     from skinwrinkles.scene import load_scene
     scene = load_scene(name)
     assert len(scene.large.wrinkles) >= 20
@@ -410,7 +410,7 @@ def test_gallery_makes_figures_7_and_8(tmp_path):
 
 
 def test_compiled_field_matches_numpy():
-    from skinwrinkles.large_wrinkles import wrinkle_field, wrinkle_field_numpy
+    from skinwrinkles.wrinkles.large_scale import wrinkle_field, wrinkle_field_numpy
     V, F, UV = cylinder(120, 30, 8.0, 30.0)
     G = vertex_metric(V, F, UV, wrap_u=True)
     for wr in (Wrinkle(control=[[0.85, 0.45], [0.95, 0.55], [0.05, 0.45], [0.15, 0.55]],

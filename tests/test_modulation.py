@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from skinwrinkles.modulation import modulate_height, modulation
+from skinwrinkles.dynamics.modulation import modulate_height, modulation
 
 
 @pytest.mark.parametrize("r", [0.0, 0.1, 0.25, 0.5, 0.9, 1.0])
@@ -72,7 +72,7 @@ def test_modulate_height():
 def test_infinite_shrinkage_gives_finite_modulation():
     import numpy as np
 
-    from skinwrinkles.modulation import modulation
+    from skinwrinkles.dynamics.modulation import modulation
     s = np.array([-np.inf, -1.0, 0.0, 1.0, np.inf])
     for r in (0.0, 0.5, 1.0):
         m = modulation(s, r)

@@ -5,11 +5,11 @@ import math
 import numpy as np
 import pytest
 
-from skinwrinkles.errors import SceneError
-from skinwrinkles.furrows import FurrowParams, carve_all
-from skinwrinkles.multipart import (CarvedPart, MultiPartSpec, carve_after, seam_difference,
+from skinwrinkles.core.errors import SceneError
+from skinwrinkles.wrinkles.furrows import FurrowParams, carve_all
+from skinwrinkles.wrinkles.multipart import (CarvedPart, MultiPartSpec, carve_after, seam_difference, 
                                     shared_triangles, strip_triangles, transfer)
-from skinwrinkles.params import from_mapping
+from skinwrinkles.core.params import from_mapping
 
 
 def plane(nx=30, ny=12, w=10.0, h=4.0):
@@ -129,12 +129,12 @@ def test_furrows_cut_by_the_first_part_edge_grow_on(two_parts):
     assert len(seeds) > 5                       # A's furrows run across its edge x = 6
     # (seeds past the strip's two lateral ends lie off B's mesh too, and grow nothing)
     assert B.results[0].seeded_furrows >= 0.4 * len(seeds)
-    from skinwrinkles.raster import pixel_to_uv, sample_image
+    from skinwrinkles.texture.raster import pixel_to_uv, sample_image
     at_seeds = sample_image(B.results[0].height, pixel_to_uv(seeds, size))
     # the paper's copy alone leaves those furrows ending at A's edge: no groove there
     plain = transfer(A, uvb, Fb, bb, size, strip_b=strip_b, V_b=Vb, continue_furrows=False)
     assert plain.inits[0].seeds is None
-    from skinwrinkles.furrows import carve_all
+    from skinwrinkles.wrinkles.furrows import carve_all
     B0 = carve_all(uvb, Fb, B.fields, size, seed=1, params=p, inits=plain.inits)
     at_seeds0 = sample_image(B0[0].height, pixel_to_uv(seeds, size))
     assert at_seeds.mean() < at_seeds0.mean() - 0.1, (at_seeds.mean(), at_seeds0.mean())
@@ -144,7 +144,7 @@ def test_furrows_cut_by_the_first_part_edge_grow_on(two_parts):
 def test_bundled_hand_and_forearm_have_no_seam(tmp_path):
     from skinwrinkles.gallery import fine
     from skinwrinkles.scene import load_scene
-    from skinwrinkles.multipart import carve_scene
+    from skinwrinkles.session.carving import carve_scene
     cs = carve_scene(load_scene("forearm"), size=256)
     assert cs.first is not None and cs.seam["triangles"] > 0
     B = cs.part

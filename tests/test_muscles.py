@@ -5,10 +5,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from skinwrinkles.blendshapes import apply_shapes
-from skinwrinkles.errors import SceneError
-from skinwrinkles.muscles import Muscle, MuscleRig, apply_muscles, muscle_displacement
-from skinwrinkles.shrinkage import shrinkage, texture_direction
+from skinwrinkles.motion.blendshapes import apply_shapes
+from skinwrinkles.core.errors import SceneError
+from skinwrinkles.motion.muscles import Muscle, MuscleRig, apply_muscles, muscle_displacement
+from skinwrinkles.dynamics.shrinkage import shrinkage, texture_direction
 
 ICT_FOLDER = Path(__file__).resolve().parents[2] / "shared" / "data" / "ict-facekit"
 
@@ -77,7 +77,7 @@ def test_bad_muscles():
 
 @pytest.fixture(scope="module")
 def face():
-    from skinwrinkles.parts import load_part
+    from skinwrinkles.mesh.parts import load_part
     p = load_part("face")
     xy = p.V[:, :2]
     uv = (xy - xy.min(0)) / (xy.max(0) - xy.min(0)).max()   # front view: fine for the forehead
@@ -149,7 +149,7 @@ def test_makehuman_brow_units_shrink_lower_forehead(face):
 
 
 def test_ict_brow_raise_shrinks_forehead():
-    from skinwrinkles.ict import brow_raise, load_ict
+    from skinwrinkles.mesh.ict import brow_raise, load_ict
     V, F, shapes, _ = load_ict()
     xy = V[:, :2]
     uv = (xy - xy.min(0)) / (xy.max(0) - xy.min(0)).max()
@@ -161,7 +161,7 @@ def test_ict_brow_raise_shrinks_forehead():
 @pytest.mark.skipif(not (ICT_FOLDER / "generic_neutral_mesh.obj.gz").is_file(),
                     reason="ICT-FaceKit folder not present")
 def test_ict_full_folder_brow_raise():
-    from skinwrinkles.ict import BROW_RAISE, load_ict_full
+    from skinwrinkles.mesh.ict import BROW_RAISE, load_ict_full
     V, F, shapes, _ = load_ict_full(ICT_FOLDER, shapes=tuple(BROW_RAISE), face_only=True)
     Vd = apply_shapes(V, shapes, {n: 1.0 for n in BROW_RAISE})
     moved = np.linalg.norm(Vd - V, axis=1)

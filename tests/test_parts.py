@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 from skinwrinkles.cli import main
-from skinwrinkles.errors import UsageError
-from skinwrinkles.mesh import validate_mesh
-from skinwrinkles.parts import BodyPart, list_parts, load_part, part_names
+from skinwrinkles.core.errors import UsageError
+from skinwrinkles.mesh.mesh import validate_mesh
+from skinwrinkles.mesh.parts import BodyPart, list_parts, load_part, part_names
 
 ALL = ["face", "finger", "foot", "forearm", "hand", "hand_arm", "head"]
 # (Euler characteristic, boundary loops)
@@ -205,7 +205,7 @@ def test_foot_maps_one_to_one_from_above(parts):
     """The scene's planar projection from above with the harmonic map (ankle hole
     filled for the solve) is one-to-one with modest distortion."""
     from skinwrinkles.scene import load_scene
-    from skinwrinkles.texture_space import map_mesh
+    from skinwrinkles.texture.space import map_mesh
 
     p = parts["foot"]
     opt = load_scene("foot").mapping

@@ -4,7 +4,7 @@
   options, direction vectors, one Bezier wrinkle, a deformation) go through
   map -> direction fields -> carving -> normal map -> large wrinkles
   (refinement, displacement) -> shrinkage -> modulation; each stage either
-  raises a :class:`~skinwrinkles.errors.SkinwrinklesError` (a user error with
+  raises a :class:`~skinwrinkles.core.errors.SkinwrinklesError` (a user error with
   its one line) or gives finite results within their documented ranges.
 * A few of them are rendered offscreen (one renderer, reused).
 * A valid OBJ and a valid scene, mutated line by line (numbers changed to NaN,
@@ -20,7 +20,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from conftest import load_or_clear_error
-from skinwrinkles.errors import SceneError, SkinwrinklesError
+from skinwrinkles.core.errors import SceneError, SkinwrinklesError
 
 
 @st.composite
@@ -54,13 +54,14 @@ def _check_field(X, n):
 
 def run_pipeline(V, F, rng, size=32):
     """Every stage on one mesh; returns what the renderer needs, or None if a stage refused."""
-    from skinwrinkles.direction_field import interpolate_direction_field
-    from skinwrinkles.furrows import FurrowParams, carve_fields, normal_map, superimpose
-    from skinwrinkles.large_wrinkles import LargeOptions, Wrinkle, apply_large_wrinkles
-    from skinwrinkles.mesh import validate_mesh
-    from skinwrinkles.modulation import modulation
-    from skinwrinkles.shrinkage import shrinkage
-    from skinwrinkles.texture_space import MappingOptions, map_mesh
+    from skinwrinkles.fields.direction_field import interpolate_direction_field
+    from skinwrinkles.wrinkles.furrows import FurrowParams, carve_fields, normal_map, superimpose
+    from skinwrinkles.wrinkles.large_scale import LargeOptions, Wrinkle
+    from skinwrinkles.wrinkles.generation import apply_large_wrinkles
+    from skinwrinkles.mesh.mesh import validate_mesh
+    from skinwrinkles.dynamics.modulation import modulation
+    from skinwrinkles.dynamics.shrinkage import shrinkage
+    from skinwrinkles.texture.space import MappingOptions, map_mesh
 
     n = len(V)
     validate_mesh(V, F)
@@ -140,7 +141,7 @@ def test_random_meshes_through_the_pipeline(sheet, holes):
 @pytest.fixture(scope="module")
 def renderer():
     try:
-        from skinwrinkles.renderer import Renderer
+        from skinwrinkles.render.renderer import Renderer
         r = Renderer(size=64)
     except Exception as e:  # no EGL on this machine
         pytest.skip(f"no offscreen OpenGL: {e}")
@@ -152,8 +153,8 @@ def renderer():
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 @given(sheet=sheets())
 def test_random_meshes_render(sheet, renderer):
-    from skinwrinkles.large_wrinkles import vertex_normals
-    from skinwrinkles.renderer import RenderParams, render_offscreen
+    from skinwrinkles.wrinkles.large_scale import vertex_normals
+    from skinwrinkles.render.renderer import RenderParams, render_offscreen
     V, F, rng = sheet
     out = run_pipeline(V, F, rng)
     if out is None:
@@ -268,7 +269,7 @@ def _furrow_params():
     import dataclasses
     import typing
 
-    from skinwrinkles.furrows import FurrowParams
+    from skinwrinkles.wrinkles.furrows import FurrowParams
     hints = typing.get_type_hints(FurrowParams)
     fields = {}
     for f in dataclasses.fields(FurrowParams):
@@ -288,9 +289,9 @@ def _furrow_params():
 @given(sheet=sheets(), p=_furrow_params())
 def test_any_valid_furrow_parameters_carve_finite_heights(sheet, p):
     """Equation 1's coefficients anywhere in their ranges: heights stay finite, in [0, 1]."""
-    from skinwrinkles.direction_field import interpolate_direction_field
-    from skinwrinkles.furrows import FurrowParams, carve_fields
-    from skinwrinkles.texture_space import MappingOptions, map_mesh
+    from skinwrinkles.fields.direction_field import interpolate_direction_field
+    from skinwrinkles.wrinkles.furrows import FurrowParams, carve_fields
+    from skinwrinkles.texture.space import MappingOptions, map_mesh
     V, F, rng = sheet
     fp = FurrowParams(size=32, **p)
     try:
@@ -361,11 +362,12 @@ def tubes(draw):
 @given(tube=tubes())
 def test_random_tubes_through_the_pipeline_across_the_seam(tube):
     """Cylindrical maps (u wraps): fields, carving, a wrinkle across the seam, shrinkage."""
-    from skinwrinkles.direction_field import interpolate_direction_field
-    from skinwrinkles.furrows import carve_fields, normal_map, superimpose
-    from skinwrinkles.large_wrinkles import LargeOptions, Wrinkle, apply_large_wrinkles
-    from skinwrinkles.shrinkage import shrinkage
-    from skinwrinkles.texture_space import MappingOptions, map_mesh
+    from skinwrinkles.fields.direction_field import interpolate_direction_field
+    from skinwrinkles.wrinkles.furrows import carve_fields, normal_map, superimpose
+    from skinwrinkles.wrinkles.large_scale import LargeOptions, Wrinkle
+    from skinwrinkles.wrinkles.generation import apply_large_wrinkles
+    from skinwrinkles.dynamics.shrinkage import shrinkage
+    from skinwrinkles.texture.space import MappingOptions, map_mesh
     V, F, rng = tube
     try:
         ts = map_mesh(V, F, MappingOptions(method="cylindrical",
@@ -393,7 +395,7 @@ def test_random_tubes_through_the_pipeline_across_the_seam(tube):
 def test_short_wide_tube_gets_its_axis():
     """A tube wider than long: the fitted cylinder axis runs along it, and the map is one-to-one
     (the vertices' longest direction lies across such a tube, and its map folded)."""
-    from skinwrinkles.texture_space import MappingOptions, map_mesh
+    from skinwrinkles.texture.space import MappingOptions, map_mesh
     na, nl, r, length = 8, 5, 40.0, 10.0
     t = np.repeat(np.linspace(0, 1, nl), na)
     a = np.tile(2 * np.pi * np.arange(na) / na, nl)
@@ -415,8 +417,8 @@ def test_sheets_with_holes_and_pieces_map_or_say_why(sheet, frac, holes, minimiz
                                                      convexify):
     """Random triangles removed (holes, separate pieces, bowties, unused vertices): every
     mapping option gives a finite one-to-one map or a MappingError (LSCM raised RuntimeError)."""
-    from skinwrinkles.errors import MappingError
-    from skinwrinkles.texture_space import MappingOptions, map_mesh
+    from skinwrinkles.core.errors import MappingError
+    from skinwrinkles.texture.space import MappingOptions, map_mesh
     V, F, rng = sheet
     F = F[rng.random(len(F)) >= frac]
     if len(F) == 0:

@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 
 from conftest import uv_cylinder as cylinder
 from conftest import uv_grid as grid
-from skinwrinkles.raster import (rasterize, rasterize_attribute, sample_image,
+from skinwrinkles.texture.raster import (rasterize, rasterize_attribute, sample_image,
                                  triangle_index_image)
 
 

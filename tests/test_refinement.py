@@ -7,10 +7,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from skinwrinkles.errors import ResourceError
-from skinwrinkles.large_wrinkles import LargeOptions, Wrinkle, WrinkleSet, bezier_points, \
+from skinwrinkles.core.errors import ResourceError
+from skinwrinkles.wrinkles.large_scale import LargeOptions, Wrinkle, WrinkleSet, bezier_points, \
     control_points
-from skinwrinkles.refinement import RefineReport, _edges, refine_mesh, t_junctions
+from skinwrinkles.wrinkles.refinement import RefineReport, _edges, refine_mesh, t_junctions
 
 from test_large_wrinkles import cylinder, patch, straight
 

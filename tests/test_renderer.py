@@ -10,13 +10,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from skinwrinkles.camera import OrbitCamera
-from skinwrinkles.errors import SceneError
-from skinwrinkles.modulation import modulation
-from skinwrinkles.params import from_mapping
-from skinwrinkles.renderer import (SKIN_LOBES, RenderParams, Renderer, _split_seam,
+from skinwrinkles.render.camera import OrbitCamera
+from skinwrinkles.core.errors import SceneError
+from skinwrinkles.dynamics.modulation import modulation
+from skinwrinkles.core.params import from_mapping
+from skinwrinkles.render.renderer import (SKIN_LOBES, RenderParams, Renderer, _split_seam,
                                    vertex_normals)
-from skinwrinkles.skin_color import SkinColor
+from skinwrinkles.render.skin_color import SkinColor
 
 REF = Path(__file__).parent / "reference"
 UPDATE = os.environ.get("SKINWRINKLES_UPDATE_REFERENCES") == "1"
@@ -97,7 +97,7 @@ def check_reference(name, img):
     path = REF / f"{name}.png"
     import imageio.v3 as iio
     if UPDATE:
-        from skinwrinkles.output import save_png8
+        from skinwrinkles.io.output import save_png8
         save_png8(path, img.astype(np.uint8))
     assert path.exists(), f"missing reference {path}; regenerate with SKINWRINKLES_UPDATE_REFERENCES=1"
     ref = iio.imread(path).astype(np.int16)[..., :3]
@@ -207,7 +207,7 @@ def test_modulation_per_fragment_follows_shrinkage(rend):
 
 def test_shader_modulation_matches_python_modulation():
     # the GLSL M(s) is the same formula as skinwrinkles.modulation (checked on its code)
-    src = (Path(__file__).parents[1] / "src/skinwrinkles/shaders/skin.frag.glsl").read_text()
+    src = (Path(__file__).parents[1] / "src/skinwrinkles/render/shaders/skin.frag.glsl").read_text()
     assert "r + (1.0 - r) * s" in src and "r * exp((1.0 - r) * s / r)" in src
     s = np.array([-2.0, -0.5, 0.0, 0.3, 1.0, 1.5])
     r = 0.5
@@ -396,7 +396,7 @@ def test_offscreen_size_follows_params(rend):
 def bundled_hand():
     """The bundled hand with a plain planar map along its plane normal (no other
     module's tuning involved) and synthetic crossing furrows."""
-    from skinwrinkles.parts import load_part
+    from skinwrinkles.mesh.parts import load_part
     part = load_part("hand")
     n = np.asarray(part.meta["plane_normal"], dtype=float)
     n /= np.linalg.norm(n)
@@ -570,7 +570,7 @@ def test_backdrop_receives_the_parts_shadow(rend):
 
 def test_render_settings_edit_the_scene_and_are_validated():
     from skinwrinkles.commands.render import apply_settings
-    from skinwrinkles.errors import UsageError
+    from skinwrinkles.core.errors import UsageError
     from skinwrinkles.scene import load_scene
     sc = load_scene("hand")
     s2 = apply_settings(sc, ["skin.melanin=0.8", "render.brdf=lafortune",

@@ -5,7 +5,7 @@ import sys
 
 import pytest
 
-from skinwrinkles.errors import SceneError
+from skinwrinkles.core.errors import SceneError
 from skinwrinkles.scene import load_scene, save_scene, scene_names
 
 

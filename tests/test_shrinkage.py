@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 from scipy.spatial import Delaunay
 from scipy.spatial.transform import Rotation
 
-from skinwrinkles.shrinkage import ShrinkageOperator, shrinkage, shrinkage_map
+from skinwrinkles.dynamics.shrinkage import ShrinkageOperator, shrinkage, shrinkage_map
 
 
 def grid(nx=9, ny=7, diag="alt"):

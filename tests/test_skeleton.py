@@ -6,8 +6,8 @@ import scipy.sparse as sp
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from skinwrinkles.errors import SceneError
-from skinwrinkles.skeleton import Skeleton, bone_frame, skin
+from skinwrinkles.core.errors import SceneError
+from skinwrinkles.motion.skeleton import Skeleton, bone_frame, skin
 
 
 def finger():

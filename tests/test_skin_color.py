@@ -5,9 +5,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from skinwrinkles.errors import SceneError
-from skinwrinkles.params import from_mapping
-from skinwrinkles.skin_color import (A_HEMOGLOBIN, A_MELANIN, BASE, PRESETS, SkinColor,
+from skinwrinkles.core.errors import SceneError
+from skinwrinkles.core.params import from_mapping
+from skinwrinkles.render.skin_color import (A_HEMOGLOBIN, A_MELANIN, BASE, PRESETS, SkinColor,
                                      preset, skin_color)
 
 amount = st.floats(0.0, 1.5, allow_nan=False)
@@ -85,6 +85,6 @@ def test_scene_table_validation():
 
 
 def test_unknown_preset():
-    from skinwrinkles.errors import UsageError
+    from skinwrinkles.core.errors import UsageError
     with pytest.raises(UsageError):
         preset("green")

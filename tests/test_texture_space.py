@@ -5,11 +5,11 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from conftest import grid
-from skinwrinkles.errors import MappingError, SceneError
-from skinwrinkles.params import from_mapping
-from skinwrinkles.texture_space import (MappingOptions, convexify_boundary, corner_uv,
+from skinwrinkles.core.errors import MappingError, SceneError
+from skinwrinkles.core.params import from_mapping
+from skinwrinkles.texture.space import (MappingOptions, convexify_boundary, corner_uv,
                                         harmonic_map, jacobian_scale, map_mesh, mapping_report,
-                                        texture_map, _signed_areas, _cot_laplacian)
+                                        texture_map, _signed_areas, cotangent_matrix)
 
 
 def rect(nx=20, ny=10, sx=40.0, sy=20.0):
@@ -86,10 +86,10 @@ def test_bumpy_patch_harmonic_has_no_flips_and_lower_energy():
     ts = map_mesh(V, F, MappingOptions(minimize="harmonic"))
     assert ts.report["flipped"] == 0 and ts.report["one_to_one"]
     proj = ts.stages[1][1]
-    L = _cot_laplacian(V, F)
+    L = cotangent_matrix(V, F)
     energy = lambda X: -np.einsum("ik,ik->", X, L @ X)
     assert energy(ts.uv) <= energy(proj) + 1e-12       # harmonic minimises it
-    from skinwrinkles.texture_space import boundary_edges
+    from skinwrinkles.texture.space import boundary_edges
     b = np.unique(boundary_edges(F)[0])
     assert np.allclose(ts.uv[b], proj[b])              # boundary fixed
 
@@ -336,7 +336,7 @@ def _bundled_with_mapping():
 
 @pytest.mark.parametrize("name", _bundled_with_mapping())
 def test_bundled_scenes_map_one_to_one(name):
-    from skinwrinkles import pipeline
+    import skinwrinkles.session.stages as pipeline
     from skinwrinkles.scene import load_scene
     scene = load_scene(name)
     body = pipeline.load_body(scene)

@@ -13,9 +13,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from skinwrinkles.viewer_geometry import (ARROW_SCALE, PanelRect, Pick, arrow_tip, bezier_points,
+from skinwrinkles.viewer.geometry import (ARROW_SCALE, PanelRect, Pick, arrow_tip, bezier_points,
                                           direction_from_tip, nearest_within, pick, unique_edges)
-from skinwrinkles.viewer_model import numeric_fields, parse_setting
+from skinwrinkles.viewer.model import numeric_fields, parse_setting
 
 finite = st.floats(-1e3, 1e3, allow_nan=False)
 
@@ -81,14 +81,14 @@ def test_parse_setting():
     assert parse_setting("skin.melanin=0.4") == ("skin.melanin", 0.4)
     assert parse_setting("render.brdf=lafortune") == ("render.brdf", "lafortune")
     assert parse_setting("large.wrinkles.0.control=[[0,0],[1,1],[0,1],[1,0]]")[1][1] == [1, 1]
-    from skinwrinkles.errors import UsageError
+    from skinwrinkles.core.errors import UsageError
     with pytest.raises(UsageError):
         parse_setting("melanin")
 
 
 def test_numeric_fields_ranges_hold_the_value():
-    from skinwrinkles.skin_color import SkinColor
-    from skinwrinkles.furrows import FurrowParams
+    from skinwrinkles.render.skin_color import SkinColor
+    from skinwrinkles.wrinkles.furrows import FurrowParams
     for obj in (SkinColor(), FurrowParams()):
         rows = numeric_fields(obj)
         assert rows
@@ -129,7 +129,7 @@ r = 1.0
 
 @pytest.fixture(scope="module")
 def scene_file(tmp_path_factory):
-    from skinwrinkles.mesh_io import save_mesh
+    from skinwrinkles.io.meshes import save_mesh
     d = tmp_path_factory.mktemp("viewer")
     n = 24
     x, y = np.meshgrid(np.linspace(-20, 20, n), np.linspace(-20, 20, n))
@@ -177,7 +177,7 @@ class FakeModel:
 
 
 def test_texture_space_tool_drags_and_adds():
-    from skinwrinkles.viewer_panels import TextureSpaceTool
+    from skinwrinkles.viewer.panels import TextureSpaceTool
     m = FakeModel()
     tool = TextureSpaceTool(m)
     r = PanelRect(10, 20, 200)
@@ -213,10 +213,10 @@ def _diff(a, b):
 
 
 def test_headless_viewer_edits_rerenders_and_saves(scene_file, tmp_path):
-    from skinwrinkles.errors import SceneError
+    from skinwrinkles.core.errors import SceneError
     from skinwrinkles.scene import load_scene
-    from skinwrinkles.viewer import HeadlessViewer
-    from skinwrinkles.viewer_model import ViewerModel
+    from skinwrinkles.viewer.window import HeadlessViewer
+    from skinwrinkles.viewer.model import ViewerModel
 
     scene = load_scene(scene_file)
     model = ViewerModel(scene, texture_size=128)
@@ -309,8 +309,8 @@ def test_view_command_headless(scene_file, tmp_path):
 def test_headless_viewer_plays_pauses_and_scrubs(tmp_path):
     """The bundled hand curling into a fist: play moves it, scrubbing back restores the image."""
     from skinwrinkles.scene import load_scene
-    from skinwrinkles.viewer import HeadlessViewer
-    from skinwrinkles.viewer_model import ViewerModel
+    from skinwrinkles.viewer.window import HeadlessViewer
+    from skinwrinkles.viewer.model import ViewerModel
     p = tmp_path / "fist.toml"
     p.write_text('[scene]\nname = "fist"\n[part]\nbundled = "hand"\n[mapping]\nmethod = "planar"\n'
                  '[animation]\nkind = "skeleton"\npreset = "fist"\nduration = 2.0\n')
@@ -348,7 +348,7 @@ def test_headless_viewer_plays_pauses_and_scrubs(tmp_path):
 def test_animated_wrinkle_edit_applies_at_once_then_exactly(tmp_path):
     """A large wrinkle edited mid-animation shows at once (r S) and exactly after the rebuild."""
     from skinwrinkles.scene import load_scene
-    from skinwrinkles.viewer_model import ViewerModel
+    from skinwrinkles.viewer.model import ViewerModel
     p = tmp_path / "fistw.toml"
     p.write_text('[scene]\nname = "fistw"\n[part]\nbundled = "hand"\n[mapping]\nmethod = "planar"\n'
                  '[animation]\nkind = "skeleton"\npreset = "fist"\n[large]\nrefine = false\n'
@@ -365,7 +365,7 @@ def test_animated_wrinkle_edit_applies_at_once_then_exactly(tmp_path):
     assert not model.updating
     exact = model.frame().V
     # the exact frame comes from an updater built for the new wrinkle
-    from skinwrinkles.frame import FrameUpdater
+    from skinwrinkles.dynamics.frame import FrameUpdater
     ref = FrameUpdater(model.V_rest, model.F, model.UV, wrap_u=model.wrap_u,
                        fields=model.mesh_fields, r_fine=0.5,
                        wrinkles=model.wrinkles).update(model.animator(1.0)).V
@@ -376,7 +376,7 @@ def test_animated_wrinkle_edit_applies_at_once_then_exactly(tmp_path):
 def test_process_and_thread_carvers_give_identical_heights(scene_file):
     """The worker process and the thread run the same job: identical bytes."""
     from skinwrinkles.scene import load_scene
-    from skinwrinkles.viewer_model import ViewerModel
+    from skinwrinkles.viewer.model import ViewerModel
     scene = load_scene(scene_file)
     out = []
     for carver in ("thread", "process"):
@@ -398,7 +398,7 @@ def test_process_and_thread_carvers_give_identical_heights(scene_file):
 def test_random_drags_keep_the_scene_valid(viewer_model, tmp_path_factory, moves):
     """Whatever is clicked and dragged in the panel, the scene stays valid and saves back equal."""
     from skinwrinkles.scene import load_scene
-    from skinwrinkles.viewer_panels import TextureSpaceTool
+    from skinwrinkles.viewer.panels import TextureSpaceTool
     m = viewer_model
     tool = TextureSpaceTool(m)
     r = PanelRect(0, 0, 300)
@@ -418,7 +418,7 @@ def test_random_drags_keep_the_scene_valid(viewer_model, tmp_path_factory, moves
 @pytest.fixture(scope="module")
 def viewer_model(scene_file):
     from skinwrinkles.scene import load_scene
-    from skinwrinkles.viewer_model import ViewerModel
+    from skinwrinkles.viewer.model import ViewerModel
     m = ViewerModel(load_scene(scene_file), texture_size=32)
     yield m
     m.wait()
@@ -430,8 +430,8 @@ import sys
 import pyglet
 from moderngl_window.timers.clock import Timer
 from skinwrinkles.scene import load_scene
-from skinwrinkles.viewer import SkinViewerWindow, _make_window
-from skinwrinkles.viewer_model import ViewerModel
+from skinwrinkles.viewer.window import SkinViewerWindow, _make_window
+from skinwrinkles.viewer.model import ViewerModel
 m = ViewerModel(load_scene(sys.argv[1]), texture_size=64)
 w = _make_window(False, (900, 600))
 cfg = SkinViewerWindow(ctx=w.ctx, wnd=w, timer=Timer(), model=m, ui=True)
@@ -480,7 +480,7 @@ def test_window_mode_with_a_display(scene_file):
 
 def test_set_value_routes_every_section(viewer_model):
     """--set keys reach the right edit; refused ones change nothing."""
-    from skinwrinkles.errors import SceneError, UsageError
+    from skinwrinkles.core.errors import SceneError, UsageError
     m = viewer_model
     m.wait()
     h = m.versions["heights"]

@@ -5,7 +5,7 @@ Usage::
     .venv/bin/python tools/extract_ict.py --src /work/shared/data/ict-facekit
 
 reads the kit's neutral face and its six brow shapes (``.obj.gz``, centimetres),
-keeps the forehead-and-brow region (:func:`skinwrinkles.ict.forehead_region`),
+keeps the forehead-and-brow region (:func:`skinwrinkles.mesh.ict.forehead_region`),
 and writes ``src/skinwrinkles/data/ict/forehead.npz`` (neutral vertices in mm
 and brow-shape deltas in mm as float32, triangles re-indexed, the kit's UVs and
 the region's indices into the full mesh), the kit's MIT ``LICENSE`` and a
@@ -28,7 +28,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
-from skinwrinkles.ict import (BROW_SHAPES, CM_TO_MM, FACE_AREA, REGION_NZ_MIN,  # noqa: E402
+from skinwrinkles.mesh.ict import (BROW_SHAPES, CM_TO_MM, FACE_AREA, REGION_NZ_MIN,  # noqa: E402
                               REGION_X_MAX_CM, REGION_Y_MIN_CM, forehead_region, read_ict_obj)
 
 NEUTRAL = "generic_neutral_mesh.obj.gz"

@@ -15,7 +15,7 @@ holes filled but for the wanted ones (the face's eyes and mouth, the foot's
 sole), no bow-tie vertices, so that on the closed sphere-like skin the
 selection is a disk, or a disk with those holes); the foot is then trimmed
 until the planar map of its scene is one-to-one (this uses
-``skinwrinkles.texture_space``, so run the script with the package
+``skinwrinkles.texture.space``, so run the script with the package
 installed); triangulate every quad along its 0-2 diagonal (the OBJ's
 winding is counter-clockwise from outside, so triangles face outward); keep the
 used vertices, re-indexed, with ``base_ids``; scale decimetres to millimetres;
@@ -690,7 +690,7 @@ def _foot(src: Source, foot_bones: list[str]) -> PartData:
     above with the harmonic map) are dropped until it is one-to-one: a few
     boundary quads of the sides, where the outline seen from above zigzags.
     """
-    from skinwrinkles.texture_space import MappingOptions, map_mesh
+    from skinwrinkles.texture.space import MappingOptions, map_mesh
 
     ftw = src.weight_of(foot_bones)
     qn = src.quad_normal

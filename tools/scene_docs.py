@@ -11,7 +11,7 @@ import dataclasses
 import importlib
 import typing
 
-from skinwrinkles.params import describe
+from skinwrinkles.core.params import describe
 from skinwrinkles.scene import SECTIONS
 
 

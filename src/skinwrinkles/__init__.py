@@ -12,39 +12,39 @@ __version__ = "0.1.0"
 
 # public name -> module that defines it ("module:attr" where the names differ)
 _API = {
-    "Mesh": "mesh",
-    "load_mesh": "mesh_io",
-    "save_mesh": "mesh_io",
-    "validate_mesh": "mesh",
-    "load_part": "parts",
-    "list_parts": "parts",
-    "texture_map": "texture_space",
-    "mapping_report": "texture_space",
-    "interpolate_direction_field": "direction_field",
-    "carve_furrows": "furrows",
-    "FurrowParams": "furrows",
-    "normal_map": "furrows",
-    "shape_function": "large_wrinkles",
-    "Wrinkle": "large_wrinkles",
-    "refine_mesh": "refinement",
-    "shrinkage": "shrinkage",
-    "modulation": "modulation",
-    "skin_color": "skin_color",
-    "compare_meshes": "compare:compare",
+    "Mesh": "mesh.mesh",
+    "load_mesh": "io.meshes",
+    "save_mesh": "io.meshes",
+    "validate_mesh": "mesh.mesh",
+    "load_part": "mesh.parts",
+    "list_parts": "mesh.parts",
+    "texture_map": "texture.space",
+    "mapping_report": "texture.space",
+    "interpolate_direction_field": "fields.direction_field",
+    "carve_furrows": "wrinkles.furrows",
+    "FurrowParams": "wrinkles.furrows",
+    "normal_map": "wrinkles.furrows",
+    "shape_function": "wrinkles.large_scale",
+    "Wrinkle": "wrinkles.large_scale",
+    "refine_mesh": "wrinkles.refinement",
+    "shrinkage": "dynamics.shrinkage",
+    "modulation": "dynamics.modulation",
+    "skin_color": "render.skin_color",
+    "compare_meshes": "experiments.compare:compare",
     "load_scene": "scene",
     "Scene": "scene",
-    "SkinwrinklesError": "errors",
+    "SkinwrinklesError": "core.errors",
 }
 
 __all__ = sorted(_API)
 
 # These public functions share their module's name. Bound here, eagerly, so that
 # `skinwrinkles.shrinkage` is the function even after another module has imported
-# the submodule `skinwrinkles.shrinkage` (importing a submodule sets the package
+# the submodule `skinwrinkles.dynamics.shrinkage` (importing a submodule sets the package
 # attribute of that name, once, on first import). They import only numpy.
-from .modulation import modulation  # noqa: E402
-from .shrinkage import shrinkage  # noqa: E402
-from .skin_color import skin_color  # noqa: E402
+from skinwrinkles.dynamics.modulation import modulation  # noqa: E402
+from skinwrinkles.dynamics.shrinkage import shrinkage  # noqa: E402
+from skinwrinkles.render.skin_color import skin_color  # noqa: E402
 
 
 def __getattr__(name: str):

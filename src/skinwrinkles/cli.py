@@ -3,9 +3,9 @@
 Each subcommand lives in ``skinwrinkles.commands.<name>`` and defines
 ``add_arguments(parser)`` and ``run(args) -> int``; modules are imported only
 when their command runs, so ``skinwrinkles --help`` is instant. User errors
-(:class:`~skinwrinkles.errors.SkinwrinklesError`) print one line and exit with
+(:class:`~skinwrinkles.core.errors.SkinwrinklesError`) print one line and exit with
 their code; Ctrl-C and SIGTERM exit with 130 and leave output folders as they
-were (see :mod:`skinwrinkles.output`).
+were (see :mod:`skinwrinkles.io.output`).
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ import importlib
 import signal
 import sys
 
-from .errors import EXIT_INTERRUPTED, SkinwrinklesError
+from skinwrinkles.core.errors import EXIT_INTERRUPTED, SkinwrinklesError
 
 __all__ = ["main", "COMMANDS"]
 
@@ -103,11 +103,11 @@ def _name_scene_file(e: SkinwrinklesError, args: argparse.Namespace) -> None:
     scene = getattr(args, "scene", None)
     if e.file is not None or not e.place or not isinstance(scene, str):
         return
-    from .scene import SECTIONS, _resolve
+    from skinwrinkles.scene import SECTIONS, resolve_scene_path
     if e.place.strip("[]").split(".")[0].split("[")[0] not in SECTIONS:  # "[mapping]" too
         return
     try:
-        e.file = str(_resolve(scene))
+        e.file = str(resolve_scene_path(scene))
     except SkinwrinklesError:
         pass
 

@@ -2,7 +2,7 @@
 
 A scene is a TOML file whose top-level tables are the sections below. Each
 section is validated by the dataclass of the module the parameters belong to
-(through :func:`skinwrinkles.params.from_mapping`), so unknown keys, wrong
+(through :func:`skinwrinkles.core.params.from_mapping`), so unknown keys, wrong
 types and values out of range are reported with the file and the key.
 
 =============  ==========================================  ===========================
@@ -34,11 +34,11 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from .errors import SceneError
-from .params import from_mapping, param, to_mapping
+from skinwrinkles.core.errors import SceneError
+from skinwrinkles.core.params import from_mapping, param, to_mapping
 
 __all__ = ["Scene", "SceneInfo", "PartSpec", "load_scene", "save_scene", "scene_names",
-           "scene_from_dict", "SECTIONS"]
+           "scene_from_dict", "resolve_scene_path", "SECTIONS"]
 
 
 @dataclass
@@ -75,14 +75,14 @@ class PartSpec:
 SECTIONS: dict[str, tuple[str, str, bool]] = {
     "scene": ("skinwrinkles.scene", "SceneInfo", False),
     "part": ("skinwrinkles.scene", "PartSpec", False),
-    "mapping": ("skinwrinkles.texture_space", "MappingOptions", False),
-    "field": ("skinwrinkles.direction_field", "FieldSpec", True),
-    "fine": ("skinwrinkles.furrows", "FurrowParams", False),
-    "multipart": ("skinwrinkles.multipart", "MultiPartSpec", False),
-    "large": ("skinwrinkles.large_wrinkles", "LargeOptions", False),
-    "animation": ("skinwrinkles.animation", "AnimationSpec", False),
-    "skin": ("skinwrinkles.skin_color", "SkinColor", False),
-    "render": ("skinwrinkles.renderer", "RenderParams", False),
+    "mapping": ("skinwrinkles.texture.space", "MappingOptions", False),
+    "field": ("skinwrinkles.fields.direction_field", "FieldSpec", True),
+    "fine": ("skinwrinkles.wrinkles.furrows", "FurrowParams", False),
+    "multipart": ("skinwrinkles.wrinkles.multipart", "MultiPartSpec", False),
+    "large": ("skinwrinkles.wrinkles.large_scale", "LargeOptions", False),
+    "animation": ("skinwrinkles.motion.animation", "AnimationSpec", False),
+    "skin": ("skinwrinkles.render.skin_color", "SkinColor", False),
+    "render": ("skinwrinkles.render.renderer", "RenderParams", False),
 }
 
 
@@ -171,7 +171,8 @@ def scene_names() -> list[str]:
     return sorted(p.name[:-5] for p in root.iterdir() if p.name.endswith(".toml"))
 
 
-def _resolve(name_or_path: str | Path) -> Path:
+def resolve_scene_path(name_or_path: str | Path) -> Path:
+    """The scene file that a path or a bundled scene name stands for (SceneError if none)."""
     p = Path(name_or_path)
     if p.is_file():
         return p
@@ -194,7 +195,7 @@ def load_scene(name_or_path: str | Path) -> Scene:
         A missing file, malformed TOML, an unknown key, a wrong type or a value
         out of range; the message names the file and the key.
     """
-    path = _resolve(name_or_path)
+    path = resolve_scene_path(name_or_path)
     try:
         table = tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as e:
@@ -210,7 +211,7 @@ def save_scene(scene: Scene, path: str | Path) -> Path:
     """Write ``scene`` as TOML, atomically; :func:`load_scene` reads it back equal."""
     import tomli_w
 
-    from .output import atomic_path
+    from skinwrinkles.io.output import atomic_path
     with atomic_path(path) as tmp:
         tmp.write_text(tomli_w.dumps(scene.to_dict()))
     return Path(path)

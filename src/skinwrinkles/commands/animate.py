@@ -54,8 +54,8 @@ def shrinkage_colors(s_img: np.ndarray, limit: float = 0.5) -> np.ndarray:
 def _with_preset(scene, preset: str | None):
     if not preset:
         return scene
-    from ..animation import PRESETS
-    from ..errors import UsageError
+    from skinwrinkles.motion.animation import PRESETS
+    from skinwrinkles.core.errors import UsageError
     spec = scene.animation
     kind = spec.kind
     kinds = [k for k, v in PRESETS.items() if preset in v]
@@ -75,15 +75,17 @@ def _with_preset(scene, preset: str | None):
 
 def build_animation(scene_or_name, preset: str | None = None, size: int | None = None,
                     carve: bool = True, progress=None, for_bench: bool = False):
-    """The scene, prepared for animation (:func:`skinwrinkles.animation.prepare_animation`).
+    """The scene, prepared for animation (:func:`skinwrinkles.session.animation.prepare_animation`).
 
     With ``for_bench`` it returns what ``benchmarks/bench_frame.py`` times
     (a namespace with V, F, UV, wrap_u, W, skeleton, fields, wrinkles, rotations).
     """
     from types import SimpleNamespace
 
-    from ..animation import prepare_animation, sample
-    from ..scene import load_scene
+    from skinwrinkles.session.animation import prepare_animation
+
+    from skinwrinkles.motion.animation import sample
+    from skinwrinkles.scene import load_scene
     scene = load_scene(scene_or_name) if isinstance(scene_or_name, (str, Path)) else scene_or_name
     scene = _with_preset(scene, preset)
     anim = prepare_animation(scene, size=size, carve=carve and not for_bench, progress=progress)
@@ -99,12 +101,12 @@ def build_animation(scene_or_name, preset: str | None = None, size: int | None =
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..animation import r_fine_of
-    from ..errors import UsageError
-    from ..frame import HeightModulator
-    from ..mesh_io import save_mesh
-    from ..output import OutputDir, save_json, save_png8, save_png16
-    from ..scene import load_scene
+    from skinwrinkles.session.animation import r_fine_of
+    from skinwrinkles.core.errors import UsageError
+    from skinwrinkles.dynamics.frame import HeightModulator
+    from skinwrinkles.io.meshes import save_mesh
+    from skinwrinkles.io.output import OutputDir, save_json, save_png8, save_png16
+    from skinwrinkles.scene import load_scene
 
     if args.frames is not None and args.frames < 1:
         raise UsageError(f"--frames must be at least 1, got {args.frames}", place="--frames",
@@ -196,5 +198,5 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _interp(anim, values: np.ndarray, size: int) -> np.ndarray:
-    from ..raster import rasterize_attribute
+    from skinwrinkles.texture.raster import rasterize_attribute
     return rasterize_attribute(anim.UV, anim.F, values, size, anim.wrap_u)

@@ -22,9 +22,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..compare import compare, heat_map
-    from ..mesh_io import load_mesh
-    from ..output import OutputDir, save_json
+    from skinwrinkles.experiments.compare import compare, heat_map
+    from skinwrinkles.io.meshes import load_mesh
+    from skinwrinkles.io.output import OutputDir, save_json
 
     A = load_mesh(args.a, unit=args.unit_a)
     B = load_mesh(args.b, unit=args.unit_b)

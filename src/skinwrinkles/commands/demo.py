@@ -16,8 +16,8 @@ import time
 import traceback
 from pathlib import Path
 
-from ..gallery import TOPICS, Figure, Timing
-from ..output import OutputDir, save_json
+from skinwrinkles.gallery import TOPICS, Figure, Timing
+from skinwrinkles.io.output import OutputDir, save_json
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -3,7 +3,7 @@
 Writes ``wrinkled.glb`` (or ``wrinkled.obj`` + ``wrinkled.mtl``; for an
 animation ``frame_0000.glb``, ...), ``base_color.png`` (Equation 6),
 ``normal.png`` (tangent-space, glTF's normalTexture), 16-bit ``height*.png``
-and ``normal16.png``, and ``export.json``. See :mod:`skinwrinkles.export`.
+and ``normal16.png``, and ``export.json``. See :mod:`skinwrinkles.export.exporter`.
 """
 
 from __future__ import annotations
@@ -32,10 +32,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..errors import UsageError
-    from ..export import export_scene
-    from ..output import OutputDir, save_json
-    from ..scene import load_scene
+    from skinwrinkles.core.errors import UsageError
+    from skinwrinkles.export.exporter import export_scene
+    from skinwrinkles.io.output import OutputDir, save_json
+    from skinwrinkles.scene import load_scene
 
     if args.size is not None and not 16 <= args.size <= 8192:
         raise UsageError(f"--size {args.size} is out of range [16, 8192]", place="--size",

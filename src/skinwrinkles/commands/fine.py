@@ -1,6 +1,6 @@
 """``skinwrinkles fine SCENE --out DIR``: carve the fine-scale wrinkles (Section 5).
 
-Writes, through :class:`~skinwrinkles.output.OutputDir`:
+Writes, through :class:`~skinwrinkles.io.output.OutputDir`:
 
 * ``height_1.png``, ``height_2.png``: each direction field's height image
   (16-bit greyscale, 1 = untouched skin, row 0 at v = 1);
@@ -32,12 +32,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..errors import UsageError
-    from ..furrows import normal_map
-    from ..multipart import carve_scene
-    from ..output import OutputDir, save_exr, save_json, save_png8, save_png16
-    from ..params import to_mapping
-    from ..scene import load_scene
+    from skinwrinkles.core.errors import UsageError
+    from skinwrinkles.wrinkles.furrows import normal_map
+    from skinwrinkles.session.carving import carve_scene
+    from skinwrinkles.io.output import OutputDir, save_exr, save_json, save_png8, save_png16
+    from skinwrinkles.core.params import to_mapping
+    from skinwrinkles.scene import load_scene
 
     if args.size is not None and not 16 <= args.size <= 16384:
         raise UsageError(f"--size {args.size} is out of range [16, 16384]", place="--size",

@@ -23,12 +23,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..errors import SceneError, UsageError
-    from ..forehead import ForeheadOptions, run_experiment
-    from ..gallery.forehead import notes, write_figures
-    from ..output import OutputDir, save_json
-    from ..params import from_mapping
-    from ..scene import load_scene
+    from skinwrinkles.core.errors import SceneError, UsageError
+    from skinwrinkles.experiments.forehead import ForeheadOptions, run_experiment
+    from skinwrinkles.gallery.forehead import notes, write_figures
+    from skinwrinkles.io.output import OutputDir, save_json
+    from skinwrinkles.core.params import from_mapping
+    from skinwrinkles.scene import load_scene
 
     table = {}
     if args.cutoff is not None:

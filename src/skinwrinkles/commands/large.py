@@ -64,12 +64,13 @@ def run(args: argparse.Namespace) -> int:
 
     import numpy as np
 
-    from ..errors import UsageError
-    from ..large_wrinkles import apply_large_wrinkles, displaced_normals
-    from ..mesh_io import save_mesh
-    from ..output import OutputDir, save_json
-    from ..pipeline import load_body, texture_space_of
-    from ..scene import load_scene
+    from skinwrinkles.core.errors import UsageError
+    from skinwrinkles.wrinkles.large_scale import displaced_normals
+    from skinwrinkles.wrinkles.generation import apply_large_wrinkles
+    from skinwrinkles.io.meshes import save_mesh
+    from skinwrinkles.io.output import OutputDir, save_json
+    from skinwrinkles.session.stages import load_body, texture_space_of
+    from skinwrinkles.scene import load_scene
 
     if args.edits < 0:
         raise UsageError(f"--edits must be 0 or more, got {args.edits}", place="--edits",

@@ -49,10 +49,10 @@ def format_report(name: str, rep: dict, timings: dict) -> list[str]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from .. import pipeline
-    from ..direction_field import resolve_vectors
-    from ..output import OutputDir, save_json
-    from ..scene import load_scene
+    import skinwrinkles.session.stages as pipeline
+    from skinwrinkles.fields.direction_field import resolve_vectors
+    from skinwrinkles.io.output import OutputDir, save_json
+    from skinwrinkles.scene import load_scene
 
     scene = load_scene(args.scene)
     out_root = Path(args.out) if args.out else Path(f"map-{scene.name}")
@@ -71,7 +71,7 @@ def run(args: argparse.Namespace) -> int:
         for i, X in enumerate(fields):
             np.save(out.path(f"field_{i + 1}.npy"), X)
         if not args.no_pictures:
-            from ..gallery.mapping import write_pictures
+            from skinwrinkles.gallery.mapping import write_pictures
             t0 = time.perf_counter()
             write_pictures(out.folder, "", body, ts, fields, given, names, scene.name)
             t["pictures"] = time.perf_counter() - t0

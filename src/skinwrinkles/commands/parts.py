@@ -13,7 +13,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _rows() -> list[dict]:
-    from ..parts import load_part, part_names
+    from skinwrinkles.mesh.parts import load_part, part_names
     rows = []
     for name in part_names():
         p = load_part(name)
@@ -28,7 +28,7 @@ def _scenes() -> list[tuple[str, str]]:
     import tomllib
     from importlib import resources
 
-    from ..scene import scene_names
+    from skinwrinkles.scene import scene_names
     out = []
     root = resources.files("skinwrinkles") / "scenes"
     for name in scene_names():

@@ -2,15 +2,15 @@
 
 Builds everything the scene describes (texture space, fine-scale height
 fields, large-scale wrinkles with refinement, the animation) through
-:class:`skinwrinkles.viewer_model.ViewerModel` (the same model the viewer
+:class:`skinwrinkles.viewer.model.ViewerModel` (the same model the viewer
 draws, so a scene looks the same in both), then per frame: the CPU update
 (pose, shrinkage, modulation, displacement, normals) and the draw through
-:class:`skinwrinkles.renderer.Renderer` on a headless EGL context.
+:class:`skinwrinkles.render.renderer.Renderer` on a headless EGL context.
 
 ``--set section.key=value`` (repeatable) changes the scene first, validated as
 the scene file is (``--set skin.melanin=0.8 --set render.brdf=lafortune``).
 
-Writes, through :class:`skinwrinkles.output.OutputDir` (all or nothing):
+Writes, through :class:`skinwrinkles.io.output.OutputDir` (all or nothing):
 ``frame_0000.png`` ..., ``render.mp4`` (H.264 through imageio-ffmpeg) and
 ``render.json``: frames per second of the whole frame, the median CPU update
 and the median draw (including the read-back) in milliseconds, the GL
@@ -120,9 +120,9 @@ def render_scene(scene, frames: int | None = None, size: int | None = None,
     """
     import dataclasses
 
-    from ..camera import OrbitCamera
-    from ..renderer import Renderer
-    from ..viewer_model import ViewerModel
+    from skinwrinkles.render.camera import OrbitCamera
+    from skinwrinkles.render.renderer import Renderer
+    from skinwrinkles.viewer.model import ViewerModel
 
     t0 = time.perf_counter()
     own_model = model is None
@@ -137,7 +137,7 @@ def render_scene(scene, frames: int | None = None, size: int | None = None,
         animator = getattr(model, "animator", None)
         n = frames if frames is not None else (model.scene.animation.frames if animator else 1)
         if animator is not None and getattr(animator, "keys", None):
-            from ..animation import frame_times
+            from skinwrinkles.motion.animation import frame_times
             times = frame_times(model.scene.animation, animator.keys, n)
         else:
             times = np.zeros(n)
@@ -200,9 +200,9 @@ def apply_settings(scene, settings: list[str]):
     ``large.wrinkles.0.depth=1.5`` indexes arrays of tables. Raises UsageError
     for a malformed edit and SceneError for a key or value the scene rejects.
     """
-    from ..errors import UsageError
-    from ..scene import scene_from_dict
-    from ..viewer_model import parse_setting
+    from skinwrinkles.core.errors import UsageError
+    from skinwrinkles.scene import scene_from_dict
+    from skinwrinkles.viewer.model import parse_setting
     if not settings:
         return scene
     table = scene.to_dict()
@@ -231,7 +231,7 @@ def apply_settings(scene, settings: list[str]):
 
 
 def _check_args(args) -> None:
-    from ..errors import UsageError
+    from skinwrinkles.core.errors import UsageError
     if args.frames is not None and not 1 <= args.frames <= 100000:
         raise UsageError(f"--frames {args.frames} is out of range", place="--frames",
                          fix="give 1 to 100000 frames")
@@ -247,8 +247,8 @@ def _check_args(args) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..output import OutputDir, save_json, save_png8
-    from ..scene import load_scene
+    from skinwrinkles.io.output import OutputDir, save_json, save_png8
+    from skinwrinkles.scene import load_scene
 
     _check_args(args)
     scene = apply_settings(load_scene(args.scene), args.set)

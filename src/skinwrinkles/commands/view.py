@@ -1,9 +1,9 @@
 """``skinwrinkles view SCENE``: the interactive viewer, or its headless run.
 
 Interactive: a window with the skin, the panels and the texture-space tool
-(see :mod:`skinwrinkles.viewer`). ``--headless`` runs the same window class on
+(see :mod:`skinwrinkles.viewer.window`). ``--headless`` runs the same window class on
 an offscreen (EGL) window for ``--frames`` frames and writes, through
-:class:`~skinwrinkles.output.OutputDir`, ``frame_0000.png``... (the skin),
+:class:`~skinwrinkles.io.output.OutputDir`, ``frame_0000.png``... (the skin),
 ``ui.png`` (the last frame with the panels), ``scene.toml`` (the scene with the
 edits, loadable again) and ``view.json`` (frame times, fps, timings, notes).
 ``--set key=value`` edits go through the viewer's own edit methods, before
@@ -17,7 +17,7 @@ import statistics
 import time
 from pathlib import Path
 
-from ..errors import UsageError
+from skinwrinkles.core.errors import UsageError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -85,8 +85,8 @@ def _check_display() -> None:
 
 
 def run(args) -> int:
-    from ..scene import load_scene
-    from ..viewer_model import ViewerModel, parse_setting
+    from skinwrinkles.scene import load_scene
+    from skinwrinkles.viewer.model import ViewerModel, parse_setting
     _check(args)
     edits = [parse_setting(s) for s in args.set]
     if not args.headless:
@@ -99,7 +99,7 @@ def run(args) -> int:
     for key, value in edits:
         model.set_value(key, value)
     model.wait()
-    from ..viewer import run_window
+    from skinwrinkles.viewer.window import run_window
     size = (args.size, args.size) if args.size else (1280, 800)
     try:
         run_window(model, size, save_path=args.save, face=args.face)
@@ -115,8 +115,8 @@ def run(args) -> int:
 
 
 def _run_headless(args, model, edits) -> int:
-    from ..output import OutputDir, save_json, save_png8
-    from ..viewer import HeadlessViewer
+    from skinwrinkles.io.output import OutputDir, save_json, save_png8
+    from skinwrinkles.viewer.window import HeadlessViewer
     size = args.size or 512
     if not args.no_play:
         model.play()

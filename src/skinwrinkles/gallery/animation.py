@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import Figure, Timing
+from skinwrinkles.gallery import Figure, Timing
 
 FIG10_CAPTION = "Figure 10: The amplitude modulation function."
 FIG15_CAPTION = ("Figure 15: (a) The hand without wrinkles. (b) With wrinkles. (c)(d) Animated "
@@ -22,7 +22,7 @@ SHRINK_CAPTION = ("Section 7: shrinkage s is dependent on wrinkle directions, an
 def _save(fig, out: Path, name: str) -> str:
     import matplotlib.pyplot as plt
 
-    from ..output import atomic_path
+    from skinwrinkles.io.output import atomic_path
     with atomic_path(out / name) as tmp:
         fig.savefig(tmp, dpi=110, format="png")
     plt.close(fig)
@@ -30,10 +30,10 @@ def _save(fig, out: Path, name: str) -> str:
 
 
 def figure10(out: Path) -> Figure:
-    """M(s) for r = 0, 0.25, 0.5 and 1, drawn from :func:`skinwrinkles.modulation.modulation`."""
+    """M(s) for r = 0, 0.25, 0.5 and 1, drawn from :func:`skinwrinkles.dynamics.modulation.modulation`."""
     import matplotlib.pyplot as plt
 
-    from ..modulation import modulation
+    from skinwrinkles.dynamics.modulation import modulation
     s = np.linspace(-1.0, 1.0, 801)
     fig, ax = plt.subplots(figsize=(5.6, 4.2))
     for r in (0.0, 0.25, 0.5, 1.0):
@@ -62,7 +62,7 @@ def _crop(img: np.ndarray, pad: int = 4) -> np.ndarray:
 
 
 def _s_image(uv, F, s, size, wrap_u):
-    from ..shrinkage import shrinkage_map
+    from skinwrinkles.dynamics.shrinkage import shrinkage_map
     return shrinkage_map(uv, F, s, size, wrap_u)
 
 
@@ -78,10 +78,12 @@ def make(out: Path, quick: bool) -> tuple[list[Figure], list[Timing]]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ..animation import prepare_animation, r_fine_of, sample
-    from ..commands.animate import _with_preset
-    from ..frame import HeightModulator
-    from ..scene import load_scene
+    from skinwrinkles.session.animation import prepare_animation, r_fine_of
+
+    from skinwrinkles.motion.animation import sample
+    from skinwrinkles.commands.animate import _with_preset
+    from skinwrinkles.dynamics.frame import HeightModulator
+    from skinwrinkles.scene import load_scene
     out = Path(out)
     size = 256 if quick else 512
     figures: list[Figure] = [figure10(out)]
@@ -162,8 +164,8 @@ def make(out: Path, quick: bool) -> tuple[list[Figure], list[Timing]]:
         Vd = fa.rig(sample(fa.keys, 0.5 * (fa.keys[0].time + fa.keys[-1].time)))
         note_map = "the scene's texture space"
     except Exception as e:  # the face's map may not be set up: use a front projection
-        from ..animation import rig_of
-        from ..parts import load_part
+        from skinwrinkles.motion.animation import rig_of
+        from skinwrinkles.mesh.parts import load_part
         p = load_part("face")
         V, F, wrap = p.V, p.F, False
         xy = V[:, :2]
@@ -172,7 +174,7 @@ def make(out: Path, quick: bool) -> tuple[list[Figure], list[Timing]]:
         keys = rig.keyframes(face.animation)
         Vd = rig(sample(keys, 0.5 * (keys[0].time + keys[-1].time)))
         note_map = f"a front projection ({type(e).__name__} with the scene's map)"
-    from ..shrinkage import shrinkage, texture_direction
+    from skinwrinkles.dynamics.shrinkage import shrinkage, texture_direction
     s_h = shrinkage(uv, F, V, Vd, texture_direction(V, F, uv, [1.0, 0.0, 0.0], wrap), wrap)
     s_v = shrinkage(uv, F, V, Vd, texture_direction(V, F, uv, [0.0, 1.0, 0.0], wrap), wrap)
     fig, axs = plt.subplots(1, 2, figsize=(10.4, 5.4))
@@ -183,7 +185,7 @@ def make(out: Path, quick: bool) -> tuple[list[Figure], list[Timing]]:
     name = _save(fig, out, "animation_brow_raise.png")
     fh = None
     try:
-        from ..parts import load_part
+        from skinwrinkles.mesh.parts import load_part
         g = load_part("face").groups.get("forehead")
         fh = g if g is not None and len(V) == len(load_part("face").V) else None
     except Exception:

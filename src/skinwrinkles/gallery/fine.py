@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import Figure, Timing
+from skinwrinkles.gallery import Figure, Timing
 
 FIG6_CAPTION = ("Figure 6: Two height fields over the hand. Each represents the undulation of "
                 "the skin surface due to the wrinkle furrows generated along two different "
@@ -34,7 +34,7 @@ def surface_view(parts, res: int = 700):
     parts : list of (V, F, uv, height, wrap_u); later parts are drawn over earlier ones.
     Returns (image (res, res) with NaN where no part maps, part index image (-1 none)).
     """
-    from ..raster import corner_uv, rasterize, sample_image
+    from skinwrinkles.texture.raster import corner_uv, rasterize, sample_image
     allV = np.concatenate([p[0] for p in parts])
     c = allV.mean(0)
     _, _, vt = np.linalg.svd(allV - c, full_matrices=False)
@@ -62,10 +62,11 @@ def make(out: Path, quick: bool) -> tuple[list[Figure], list[Timing]]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ..furrows import carve_all
-    from ..multipart import CarvedPart, carve_scene, seam_difference
-    from ..output import atomic_path
-    from ..scene import load_scene
+    from skinwrinkles.wrinkles.furrows import carve_all
+    from skinwrinkles.wrinkles.multipart import CarvedPart, seam_difference
+    from skinwrinkles.session.carving import carve_scene
+    from skinwrinkles.io.output import atomic_path
+    from skinwrinkles.scene import load_scene
 
     out = Path(out)
     size = 256 if quick else 512

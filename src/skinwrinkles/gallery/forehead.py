@@ -16,7 +16,7 @@ from typing import Callable
 
 import numpy as np
 
-from . import Figure, Timing
+from skinwrinkles.gallery import Figure, Timing
 
 CAPTION_11 = "Figure 11: A digitized forehead with no wrinkles."
 CAPTION_12A = "Figure 12: (a) A digitized forehead with wrinkles."
@@ -33,8 +33,8 @@ def shaded_view(path: Path, V: np.ndarray, F: np.ndarray, title: str = "",
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ..large_wrinkles import vertex_normals
-    from ..output import atomic_path
+    from skinwrinkles.wrinkles.large_scale import vertex_normals
+    from skinwrinkles.io.output import atomic_path
     N = vertex_normals(V, F)
     lv = np.asarray(light, float) / np.linalg.norm(light)
     I = 0.15 + 0.85 * np.clip(N @ lv, 0.0, 1.0)
@@ -56,8 +56,8 @@ def ripple_view(path: Path, fh, curves: dict, title: str = "") -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ..large_wrinkles import bezier_points
-    from ..output import atomic_path
+    from skinwrinkles.wrinkles.large_scale import bezier_points
+    from skinwrinkles.io.output import atomic_path
     lim = float(np.percentile(np.abs(fh.r[fh.mask]), 98)) or 0.1
     fig, ax = plt.subplots(figsize=(8, 5), dpi=110)
     tc = ax.tripcolor(fh.UV[:, 0], fh.UV[:, 1], fh.F, fh.r, shading="gouraud", cmap="RdBu",
@@ -124,7 +124,7 @@ def notes(summary: dict) -> dict[str, str]:
 
 def write_figures(path: Callable[[str], Path], res) -> list[Figure]:
     """Write the experiment's pictures through ``path(name)``; return their Figures."""
-    from ..compare import heat_map, vertex_to_surface
+    from skinwrinkles.experiments.compare import heat_map, vertex_to_surface
     fh, summary = res.forehead, res.summary
     nt = notes(summary)
     figs = []
@@ -178,8 +178,8 @@ def write_figures(path: Callable[[str], Path], res) -> list[Figure]:
 
 def make(out: Path, quick: bool) -> tuple[list[Figure], list[Timing]]:
     """The forehead figures into ``out`` (the demo's staging folder)."""
-    from ..forehead import run_experiment
-    from ..output import save_json
+    from skinwrinkles.experiments.forehead import run_experiment
+    from skinwrinkles.io.output import save_json
     t0 = time.perf_counter()
     res = run_experiment(quick=quick)
     secs = time.perf_counter() - t0

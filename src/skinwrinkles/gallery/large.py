@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import Figure, Timing
+from skinwrinkles.gallery import Figure, Timing
 
 __all__ = ["make", "figure7", "figure8b", "before_after", "place_wrinkles", "wrinkles_toml",
            "run_scene"]
@@ -41,7 +41,7 @@ def _plt():
 
 
 def _curve(wr, wrap_u: bool, n: int = 80) -> np.ndarray:
-    from ..large_wrinkles import bezier_points, control_points
+    from skinwrinkles.wrinkles.large_scale import bezier_points, control_points
     return bezier_points(control_points(wr, wrap_u), np.linspace(0.0, 1.0, n))
 
 
@@ -51,7 +51,7 @@ def figure7(path: Path, V: np.ndarray, F: np.ndarray, uv: np.ndarray, wrinkles, 
 
     ``zoom`` (u0, u1, v0, v1) adds a second panel with a close-up.
     """
-    from .mapping import plot_mapping, plot_shaded
+    from skinwrinkles.gallery.mapping import plot_mapping, plot_shaded
     plt = _plt()
     panels = 2 if zoom else 1
     fig, axes = plt.subplots(1, panels, figsize=(5.2 * panels, 5.4))
@@ -77,7 +77,7 @@ def figure7(path: Path, V: np.ndarray, F: np.ndarray, uv: np.ndarray, wrinkles, 
 def figure8b(path: Path, depth: float = 1.0, width: float = 1.0) -> None:
     """S(l) of Equation 2 from :func:`shape_function`, both sides of the furrow,
     with the furrow (-d at 0), the zero at w and the bulge peak at 2w marked."""
-    from ..large_wrinkles import shape_function
+    from skinwrinkles.wrinkles.large_scale import shape_function
     plt = _plt()
     l = np.linspace(-7 * width, 7 * width, 1401)
     S = shape_function(l, depth, width)
@@ -110,7 +110,7 @@ def figure8b(path: Path, depth: float = 1.0, width: float = 1.0) -> None:
 
 def figure8a(path: Path) -> None:
     """A cubic Bezier furrow, its control polygon and perpendicular distances l."""
-    from ..large_wrinkles import Wrinkle, bezier_points, control_points, nearest_on_curve
+    from skinwrinkles.wrinkles.large_scale import Wrinkle, bezier_points, control_points, nearest_on_curve
     plt = _plt()
     wr = Wrinkle(control=[[0.1, 0.3], [0.35, 0.85], [0.65, 0.15], [0.9, 0.6]])
     C = control_points(wr)
@@ -147,17 +147,17 @@ def before_after(path: Path, res, focus: np.ndarray, direction: np.ndarray, size
                  margin: float = 0.9) -> str:
     """The refined mesh without and with the wrinkles, side by side, shaded.
 
-    Rendered with :mod:`skinwrinkles.renderer` offscreen (EGL); where no OpenGL
+    Rendered with :mod:`skinwrinkles.render.renderer` offscreen (EGL); where no OpenGL
     context can be made, with matplotlib. Returns which renderer drew it.
     """
     from PIL import Image
 
-    from ..large_wrinkles import displaced_normals
+    from skinwrinkles.wrinkles.large_scale import displaced_normals
     Vw = res.wrinkled
     Nw = displaced_normals(res.V, Vw, res.F, res.normals)
     try:
-        from ..camera import OrbitCamera
-        from ..renderer import RenderParams, render_offscreen
+        from skinwrinkles.render.camera import OrbitCamera
+        from skinwrinkles.render.renderer import RenderParams, render_offscreen
         az, el = _view(direction)
         cam = OrbitCamera(azimuth=az, elevation=el, fov=30.0).fit(focus, margin=margin)
         params = RenderParams(size=size, bump_enabled=False)
@@ -191,7 +191,7 @@ def before_after(path: Path, res, focus: np.ndarray, direction: np.ndarray, size
 
 def refined_wireframe(path: Path, res, zoom: tuple, wrap_u: bool = False) -> None:
     """The refined mesh in texture space around one joint, with the furrows."""
-    from .mapping import plot_mapping
+    from skinwrinkles.gallery.mapping import plot_mapping
     plt = _plt()
     fig, ax = plt.subplots(figsize=(5.4, 5.4))
     plot_mapping(ax, res.UV, res.F, wrap_u=wrap_u, color="0.2", lw=0.2)
@@ -211,10 +211,10 @@ def refined_wireframe(path: Path, res, zoom: tuple, wrap_u: bool = False) -> Non
 
 def run_scene(name: str, edits: int = 20):
     """Load a bundled scene, refine and displace it; returns (scene, body, ts, result, edit)."""
-    from ..commands.large import edit_timings
-    from ..large_wrinkles import apply_large_wrinkles
-    from ..pipeline import load_body, texture_space_of
-    from ..scene import load_scene
+    from skinwrinkles.commands.large import edit_timings
+    from skinwrinkles.wrinkles.generation import apply_large_wrinkles
+    from skinwrinkles.session.stages import load_body, texture_space_of
+    from skinwrinkles.scene import load_scene
     scene = load_scene(name)
     body = load_body(scene)
     ts = texture_space_of(scene, body)
@@ -237,7 +237,7 @@ def _facing(res, ids: np.ndarray) -> np.ndarray:
 
 def make(out: Path, quick: bool) -> tuple[list[Figure], list[Timing]]:
     """Figures 7 and 8 and the before/after views of the hand and the face."""
-    from ..errors import SkinwrinklesError
+    from skinwrinkles.core.errors import SkinwrinklesError
     out = Path(out)
     figures: list[Figure] = []
     timings: list[Timing] = []
@@ -311,13 +311,13 @@ def place_wrinkles(name: str) -> list:
     """Wrinkles for a bundled scene from its part's landmarks, in the scene's texture space.
 
     hand: across the fingers at the knuckles, PIP and DIP joints (and the
-    thumb's), from the skeleton (:func:`~skinwrinkles.large_wrinkles.finger_joint_wrinkles`).
+    thumb's), from the skeleton (:func:`~skinwrinkles.wrinkles.placement.finger_joint_wrinkles`).
     face: forehead, glabella, crow's feet and nasolabial folds from the part's
     vertex groups and eye landmarks (:func:`face_wrinkles`).
     """
-    from ..large_wrinkles import finger_joint_wrinkles
-    from ..pipeline import load_body, texture_space_of
-    from ..scene import load_scene
+    from skinwrinkles.wrinkles.placement import finger_joint_wrinkles
+    from skinwrinkles.session.stages import load_body, texture_space_of
+    from skinwrinkles.scene import load_scene
     scene = load_scene(name)
     body = load_body(scene)
     ts = texture_space_of(scene, body)
@@ -351,7 +351,7 @@ def face_wrinkles(part, uv: np.ndarray, wrap_u: bool = False) -> list:
     outer eye corner. Nasolabial: a cut along each fold, from beside the nose
     wing to beside the mouth corner. d and w 2 to 12 mm as in the paper's face.
     """
-    from ..large_wrinkles import plane_cut_wrinkle
+    from skinwrinkles.wrinkles.placement import plane_cut_wrinkle
     V, F, g = part.V, part.F, part.groups
     meta = getattr(part, "meta", {}) or {}
     out = []
@@ -402,7 +402,8 @@ def face_wrinkles(part, uv: np.ndarray, wrap_u: bool = False) -> list:
     # placed relative to the mouth corners (the ends of the mouth opening) and the eyes
     corners = _mouth_corners(part)
     if corners is not None and "eye_left" in meta:
-        from ..large_wrinkles import Wrinkle, fit_bezier
+        from skinwrinkles.wrinkles.large_scale import Wrinkle
+        from skinwrinkles.wrinkles.placement import fit_bezier
         ye = float(meta["eye_left"][1])
         for side, key in ((1.0, "left"), (-1.0, "right")):
             xc, yc = corners[0 if side > 0 else 1]

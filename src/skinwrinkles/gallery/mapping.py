@@ -47,7 +47,7 @@ def _square(ax, title: str | None = None) -> None:
 def _soup(uv: np.ndarray, F: np.ndarray, wrap_u: bool) -> tuple[np.ndarray, np.ndarray]:
     """Per-corner coordinates (3m, 2) with seam triangles unwrapped and also drawn at u - 1,
     and the face id of each drawn triangle."""
-    from ..texture_space import corner_uv
+    from skinwrinkles.texture.space import corner_uv
     C = corner_uv(uv, F, wrap_u)
     fid = np.arange(len(F))
     if wrap_u:
@@ -161,7 +161,7 @@ def plot_vectors(ax, uv: np.ndarray, ids: np.ndarray, vectors: np.ndarray, color
 
 def figure3(path: Path, ts, V: np.ndarray, F: np.ndarray, name: str = "") -> Path:
     """The mapping stages side by side (the paper's Figure 3 a/b/c)."""
-    from ..texture_space import mapping_report
+    from skinwrinkles.texture.space import mapping_report
     plt = _plt()
     n = len(ts.stages)
     fig, axes = plt.subplots(1, n, figsize=(3.6 * n, 3.9), dpi=110)
@@ -222,9 +222,9 @@ def map_scene(scene_name: str):
     resolved (ids, vectors) of each field and timings (seconds) has
     ``load``, ``map`` (with the stages in ``ts.report['timings_s']``) and ``fields``.
     """
-    from .. import pipeline
-    from ..direction_field import resolve_vectors
-    from ..scene import load_scene
+    import skinwrinkles.session.stages as pipeline
+    from skinwrinkles.fields.direction_field import resolve_vectors
+    from skinwrinkles.scene import load_scene
     p = pipeline.prepare(load_scene(scene_name))
     given = [resolve_vectors(s, p.body.V, p.ts.uv, p.body.F, wrap_u=p.ts.wrap_u)
              for s in p.scene.field]
@@ -255,7 +255,7 @@ CAPTION4B = "Figure 4: (b) The direction field formed after interpolation."
 def make(out: Path, quick: bool) -> tuple[list, list]:
     """The gallery's mapping topic: Figures 3 and 4 for the hand and the foot
     (and, unless ``quick``, the face and the finger as extras)."""
-    from . import Figure, Timing
+    from skinwrinkles.gallery import Figure, Timing
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     figures, timings = [], []

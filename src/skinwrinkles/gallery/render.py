@@ -1,7 +1,7 @@
 """Gallery topic ``render``: the paper's rendered results (Figures 13 to 17) and frame rates.
 
-Every picture is an offscreen render (:mod:`skinwrinkles.renderer`) of a
-bundled scene, built by :class:`skinwrinkles.viewer_model.ViewerModel` (the
+Every picture is an offscreen render (:mod:`skinwrinkles.render.renderer`) of a
+bundled scene, built by :class:`skinwrinkles.viewer.model.ViewerModel` (the
 same model the viewer and ``skinwrinkles render`` use), with the camera and
 the few settings each figure needs set here in code:
 
@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import Figure, Timing
+from skinwrinkles.gallery import Figure, Timing
 
 __all__ = ["make", "VIEWS"]
 
@@ -52,8 +52,8 @@ EXPRESSIONS = [  # (figure, preset, skin preset, brdf)
 
 
 def _model(name: str, texture_size: int | None, **mapping_fix):
-    from ..scene import load_scene
-    from ..viewer_model import ViewerModel
+    from skinwrinkles.scene import load_scene
+    from skinwrinkles.viewer.model import ViewerModel
     scene = load_scene(name)
     if mapping_fix:
         scene.mapping = dataclasses.replace(scene.mapping, **mapping_fix)
@@ -68,15 +68,15 @@ def _view(model, name: str, size: int, samples: int, **changes) -> None:
 
 
 def _shot(model, rend, out: Path, file: str, t: float = 0.0) -> np.ndarray:
-    from ..commands.render import render_scene
-    from ..output import save_png8
+    from skinwrinkles.commands.render import render_scene
+    from skinwrinkles.io.output import save_png8
     res = render_scene(model.scene, times=[t], model=model, renderer=rend)
     save_png8(out / file, res.images[0])
     return res.images[0]
 
 
 def _fps(model, rend, frames: int) -> tuple[float, dict]:
-    from ..commands.render import render_scene
+    from skinwrinkles.commands.render import render_scene
     model.set_render(samples=0, size=512)   # as the paper: 512 x 512, no anti-aliasing
     res = render_scene(model.scene, frames=frames, model=model, renderer=rend, keep_images=False)
     s = res.summary()
@@ -87,9 +87,9 @@ def _hand_arm_from_hand(rend, folder: Path, size: int, aa: int, tex, why: str) -
     """Figure 17b when the hand_arm scene cannot be mapped: the closed hand-and-arm
     part at rest, with the hand scene's fine wrinkles carried over to the vertices
     the two parts share (MakeHuman base ids) and shadows."""
-    from ..output import save_png8
-    from ..parts import load_part
-    from ..renderer import render_offscreen
+    from skinwrinkles.io.output import save_png8
+    from skinwrinkles.mesh.parts import load_part
+    from skinwrinkles.render.renderer import render_offscreen
     hand = _model("hand", tex)
     try:
         arm = load_part("hand_arm")
@@ -121,10 +121,10 @@ def _hand_arm_from_hand(rend, folder: Path, size: int, aa: int, tex, why: str) -
 
 def make(out: Path, quick: bool) -> tuple[list[Figure], list[Timing]]:
     """Write the rendered figures into ``out/render/`` and measure the frame rates."""
-    from ..errors import SkinwrinklesError
-    from ..output import save_png8
-    from ..renderer import Renderer, render_offscreen
-    from ..skin_color import preset
+    from skinwrinkles.core.errors import SkinwrinklesError
+    from skinwrinkles.io.output import save_png8
+    from skinwrinkles.render.renderer import Renderer, render_offscreen
+    from skinwrinkles.render.skin_color import preset
 
     out = Path(out)
     folder = out / "render"
@@ -239,7 +239,7 @@ def make(out: Path, quick: bool) -> tuple[list[Figure], list[Timing]]:
                                "Figure 17: (a) The foot.", note=f"{len(foot.F)} triangles"))
         finally:
             foot.close()
-        from ..errors import MappingError
+        from skinwrinkles.core.errors import MappingError
         try:
             arm = _model("hand_arm", tex)
         except MappingError as e:  # a closed part: its scene cannot be mapped (yet)

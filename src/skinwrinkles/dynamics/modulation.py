@@ -1,0 +1,83 @@
+"""Amplitude modulation M(s) of wrinkles by skin shrinkage (Section 7, Equation 5).
+
+While a body part moves, every wrinkle's height is scaled by M(s), where s is
+the skin's shrinkage perpendicular to the wrinkle (:mod:`skinwrinkles.dynamics.shrinkage`):
+wrinkles deepen where the skin shrinks across them and fade where it stretches.
+
+The paper's Equation 5 was lost in the extracted text. The text fixes its
+properties: M is C1 at s = 0, M(0) = r (the rest-state height relative to the
+maximum), M(1) = 1 (full height when the skin is fully shrunk), M grows with s,
+and for r = 0, M(s) = 0 for every s < 0 (the wrinkle appears only when the skin
+shrinks). The form used here is a **reconstruction** with all of these
+properties, the simplest we know::
+
+    M(s) = r + (1 - r) s              for 0 <= s <= 1
+    M(s) = r exp((1 - r) s / r)       for s < 0         (0 when r = 0)
+
+The linear branch reaches 1 at s = 1; the exponential branch has the same value
+r and slope 1 - r at s = 0 (hence C1), decays to 0 as the skin stretches and is
+never negative. r = 1 gives M = 1 for every s (the paper's finger-joint
+wrinkles, r = 1, keep their full height). s above 1 cannot happen by Equation 4
+and is clipped to 1.
+
+Per frame, a fine-scale height field h (1 = skin level, smaller = deeper) is
+modulated as ``1 - M(s) (1 - h)`` (:func:`modulate_height`), the two modulated
+fields are superimposed, and a large-scale wrinkle's displacement is scaled by
+M of its own shrinkage.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["modulation", "modulate_height", "R_FINE_DEFAULT"]
+
+#: the paper's default r for fine-scale wrinkles ("usually 0.5")
+R_FINE_DEFAULT = 0.5
+
+
+def modulation(s: np.ndarray | float, r: np.ndarray | float = R_FINE_DEFAULT) -> np.ndarray:
+    """The amplitude modulation function M(s) (a reconstruction of Equation 5).
+
+    Parameters
+    ----------
+    s : array_like, any shape
+        Shrinkage (Equation 4): 0 at rest, < 0 stretched, up to 1 shrunk.
+        Values above 1 are clipped to 1.
+    r : array_like, broadcastable to ``s``, in [0, 1]
+        The rest-state height relative to the maximum height.
+
+    Returns
+    -------
+    ndarray, the broadcast shape of ``s`` and ``r``
+        M(s) in [0, 1].
+    """
+    s = np.minimum(np.asarray(s, dtype=np.float64), 1.0)
+    r = np.asarray(r, dtype=np.float64)
+    if np.any((r < 0) | (r > 1)):
+        raise ValueError("r must lie in [0, 1]")
+    s, r = np.broadcast_arrays(s, r)
+    neg = s < 0
+    # exponential branch only where s < 0 and r > 0; elsewhere 0 (r = 0) or unused
+    safe_r = np.where(r > 0, r, 1.0)
+    with np.errstate(over="ignore", under="ignore", invalid="ignore"):
+        # tiny r: the exponent is -inf, M -> 0; r = 1: M = 1 for every s, -inf included
+        # (where (1 - r) s would be 0 * inf)
+        expo = np.where(r > 0, r * np.exp(np.where(neg & (r < 1), (1.0 - r) * s / safe_r, 0.0)),
+                        0.0)
+        lin = np.where(r < 1, r + (1.0 - r) * s, 1.0)
+    return np.where(neg, expo, lin)
+
+
+def modulate_height(h: np.ndarray, m: np.ndarray | float) -> np.ndarray:
+    """A fine height field with its depth scaled by ``m``: ``1 - m (1 - h)``.
+
+    Parameters
+    ----------
+    h : ndarray
+        Height image or per-vertex heights, 1 = skin level, lower = deeper.
+    m : array_like, broadcastable to ``h``
+        The modulation M(s), e.g. per pixel from an interpolated shrinkage map.
+    """
+    h = np.asarray(h, dtype=np.float64)
+    return 1.0 - np.asarray(m, dtype=np.float64) * (1.0 - h)

@@ -1,0 +1,344 @@
+"""Export a wrinkled scene for other tools: glTF 2.0 or OBJ + MTL, with its maps.
+
+What is written (``skinwrinkles export SCENE --out DIR``):
+
+* the mesh with its large-scale wrinkles displaced (refined around them when the
+  scene says so), as ``wrinkled.glb`` (glTF 2.0 binary, metres, as glTF
+  requires) or ``wrinkled.obj`` + ``wrinkled.mtl``; for an animated scene one
+  file per frame (``frame_0000.glb``, ...), each frame with its wrinkles
+  modulated by the skin's shrinkage (Equations 4 and 5);
+* ``base_color.png``: the skin colour of Equation 6, ``c = b - m a_m - h a_h``
+  (glTF ``baseColorTexture``; OBJ ``map_Kd``);
+* ``normal.png``: the tangent-space normal map of the fine-scale wrinkles
+  (glTF ``normalTexture``, OpenGL / glTF convention, +x = +u, +y = +v, so no
+  green flip is needed in Blender or Unity; Unreal expects DirectX and flips
+  green on import when told the map is OpenGL);
+* ``height.png``, ``height_1.png``, ``height_2.png``: 16-bit height maps
+  (1 = untouched skin) of the superimposed and the two fine-scale families
+  (OBJ ``map_Bump``); ``normal16.png`` the normal map at 16 bits;
+* for an animation with fine-scale wrinkles, each frame's own height and
+  normal map, the fine wrinkles modulated by that frame's shrinkage
+  (Equations 4 and 5): embedded in ``frame_0000.glb`` (and written as
+  ``frame_0000_height.png``), or ``frame_0000.mtl`` naming
+  ``frame_0000_normal.png`` for OBJ; the top-level maps are the carved,
+  unmodulated ones;
+* ``export.json``: what was written, counts, units and conventions.
+
+Textures embedded in the ``.glb`` are 8-bit PNGs (what every glTF importer
+reads); the 16-bit files lie beside it. glTF texture coordinates have v
+downward, trimesh flips them on export, so an image written with row 0 at
+v = 1 (this project's convention) maps the right way up.
+
+Cylindrical texture spaces (u wraps around) get their seam vertices
+duplicated so that no triangle interpolates u across the whole texture: the
+exported vertex count is then larger than the mesh's (``export.json`` says
+by how many).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+__all__ = ["Maps", "bake_maps", "unweld_seam", "write_gltf", "write_obj", "export_scene",
+           "FORMATS", "UNIT_SCALE"]
+
+FORMATS = ("gltf", "obj")
+UNIT_SCALE = {"m": 1e-3, "cm": 0.1, "mm": 1.0}
+"""Factor from millimetres to each unit an export may be written in."""
+
+
+@dataclass
+class Maps:
+    """The texture images of an export, each row 0 at v = 1, values in [0, 1].
+
+    heights : the two families' height images (size, size); height : their
+    superimposition; normal : (size, size, 3) tangent-space normal map;
+    base_color : (size, size, 3) Equation 6 colour; depth_px : the bump depth
+    used for the normal map, in texels.
+    """
+
+    heights: list
+    height: np.ndarray
+    normal: np.ndarray
+    base_color: np.ndarray
+    depth_px: float
+
+
+def bake_maps(heights: list, combine: str, bump_depth_mm: float, texel_mm: float,
+              base_rgb: np.ndarray, wrap_u: bool = False, color_size: int | None = None) -> Maps:
+    """The export's images from the fine-scale height fields and the skin colour.
+
+    Parameters
+    ----------
+    heights : list of (size, size) ndarray
+        The fine-scale height images (1 = untouched skin).
+    combine : {'sum', 'min'}
+        How the families are superimposed (``fine.combine``).
+    bump_depth_mm : float
+        How deep a furrow of height 0 is, mm (``fine.bump_depth_mm``).
+    texel_mm : float
+        The side of a texel on the skin, mm.
+    base_rgb : (3,) ndarray
+        The colour of Equation 6 (``SkinColor.rgb()``).
+    wrap_u : bool
+        Texture u is periodic.
+    color_size : int, optional
+        Side of the base-colour image (default: the height images' size).
+    """
+    from skinwrinkles.wrinkles.furrows import normal_map, superimpose
+    h = np.asarray(heights[0], dtype=np.float64)
+    for other in heights[1:]:
+        h = superimpose(h, other, combine)
+    depth_px = float(bump_depth_mm / texel_mm) if texel_mm > 0 and np.isfinite(texel_mm) else 1.0
+    nrm = normal_map(h, depth_px=depth_px, wrap_u=wrap_u)
+    size = h.shape[0] if color_size is None else int(color_size)
+    base = np.broadcast_to(np.clip(np.asarray(base_rgb, float), 0, 1), (size, size, 3)).copy()
+    return Maps(heights=[np.asarray(x, float) for x in heights], height=h, normal=nrm,
+                base_color=base, depth_px=depth_px)
+
+
+def unweld_seam(V: np.ndarray, F: np.ndarray, UV: np.ndarray, wrap_u: bool,
+                extra: list | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, list]:
+    """Duplicate the vertices of triangles that straddle a cylindrical seam.
+
+    With ``wrap_u`` a triangle across the seam has corners near u = 0 and
+    u = 1; each such corner gets a copy of its vertex with u + 1, so the
+    triangle's texture coordinates are continuous (an importer's REPEAT
+    wrapping shows the right texels). Without ``wrap_u`` nothing changes.
+
+    Returns
+    -------
+    V2, F2, UV2, extra2
+        ``extra`` per-vertex arrays (normals, ...) carried to the copies.
+    """
+    extra = [] if extra is None else list(extra)
+    if not wrap_u:
+        return V, F, UV, extra
+    from skinwrinkles.texture.raster import corner_uv
+    cuv = corner_uv(UV, F, True)                                 # (m, 3, 2)
+    shift = np.round(cuv[:, :, 0] - np.asarray(UV)[F][:, :, 0]).astype(np.int64)
+    moved = shift != 0
+    if not moved.any():
+        return V, F, UV, extra
+    # one copy per (vertex, whole turns of u) pair
+    keys = np.stack([F[moved], shift[moved]], axis=1)
+    uniq, inv = np.unique(keys, axis=0, return_inverse=True)
+    n = len(V)
+    F2 = F.copy()
+    F2[moved] = n + inv.ravel()
+    V2 = np.concatenate([V, V[uniq[:, 0]]])
+    UV2 = np.concatenate([UV, UV[uniq[:, 0]] + np.stack([uniq[:, 1], 0 * uniq[:, 1]], 1)])
+    extra2 = [np.concatenate([a, a[uniq[:, 0]]]) for a in extra]
+    return V2, F2, UV2, extra2
+
+
+def _pil(img: np.ndarray):
+    from PIL import Image
+
+    from skinwrinkles.io.output import to_uint8
+    return Image.fromarray(to_uint8(img), mode="RGB" if img.ndim == 3 else "L")
+
+
+def write_gltf(path: str | Path, V: np.ndarray, F: np.ndarray, UV: np.ndarray, N: np.ndarray,
+               maps: Maps, unit: str = "m", name: str = "skin") -> Path:
+    """Write a binary glTF 2.0 (.glb) with a PBR skin material, textures embedded.
+
+    Parameters
+    ----------
+    path : path-like
+        The ``.glb`` to write (atomically).
+    V : (n, 3) ndarray, mm
+        Vertices; written in ``unit`` (glTF's own unit is the metre).
+    F : (m, 3) ndarray
+    UV : (n, 2) ndarray
+        Texture coordinates, v up.
+    N : (n, 3) ndarray
+        Unit vertex normals.
+    maps : Maps
+        ``base_color`` becomes ``baseColorTexture``, ``normal`` ``normalTexture``.
+    """
+    import trimesh
+    from trimesh.visual import TextureVisuals
+    from trimesh.visual.material import PBRMaterial
+
+    from skinwrinkles.io.output import atomic_path
+    mat = PBRMaterial(name=name, baseColorTexture=_pil(maps.base_color),
+                      normalTexture=_pil(maps.normal), metallicFactor=0.0,
+                      roughnessFactor=0.6, doubleSided=False)
+    mesh = trimesh.Trimesh(vertices=np.asarray(V, float) * UNIT_SCALE[unit],
+                           faces=np.asarray(F, np.int64), vertex_normals=np.asarray(N, float),
+                           visual=TextureVisuals(uv=np.asarray(UV, float), material=mat),
+                           process=False, validate=False)
+    data = trimesh.exchange.gltf.export_glb(trimesh.Scene(geometry={name: mesh}),
+                                            include_normals=True)
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(data)
+    return path
+
+
+def write_mtl(path: str | Path, name: str = "skin", normal: str = "normal.png",
+              height: str = "height.png") -> Path:
+    """An MTL naming ``base_color.png`` (map_Kd), the normal map (norm) and the height (map_Bump)."""
+    from skinwrinkles.io.output import atomic_path
+    text = (f"# skinwrinkles export\nnewmtl {name}\nKa 0 0 0\nKd 1 1 1\nKs 0.04 0.04 0.04\n"
+            f"Ns 40\nillum 2\nmap_Kd base_color.png\nnorm {normal}\nmap_Bump {height}\n")
+    with atomic_path(path) as tmp:
+        tmp.write_text(text)
+    return Path(path)
+
+
+def write_obj(path: str | Path, V: np.ndarray, F: np.ndarray, UV: np.ndarray, N: np.ndarray,
+              mtl: str = "wrinkled.mtl", unit: str = "m", name: str = "skin") -> Path:
+    """Write an OBJ with texture coordinates and normals that uses material ``name`` of ``mtl``."""
+    from skinwrinkles.io.output import atomic_path
+    Vs = np.asarray(V, float) * UNIT_SCALE[unit]
+    idx = np.asarray(F, np.int64) + 1
+    parts = [f"# skinwrinkles export, unit {unit}\nmtllib {mtl}\no {name}\n",
+             "".join(f"v {x:.7g} {y:.7g} {z:.7g}\n" for x, y, z in Vs),
+             "".join(f"vt {u:.7g} {v:.7g}\n" for u, v in np.asarray(UV, float)),
+             "".join(f"vn {x:.6f} {y:.6f} {z:.6f}\n" for x, y, z in np.asarray(N, float)),
+             f"usemtl {name}\ns 1\n",
+             "".join(f"f {a}/{a}/{a} {b}/{b}/{b} {c}/{c}/{c}\n" for a, b, c in idx)]
+    with atomic_path(path) as tmp:
+        tmp.write_text("".join(parts))
+    return Path(path)
+
+
+def _normals(V: np.ndarray, F: np.ndarray) -> np.ndarray:
+    from skinwrinkles.wrinkles.large_scale import vertex_normals
+    return vertex_normals(V, F)
+
+
+@dataclass
+class ExportReport:
+    """What :func:`export_scene` wrote."""
+
+    files: list = field(default_factory=list)
+    info: dict = field(default_factory=dict)
+
+
+def export_scene(scene, path: Callable[[str], Path], fmt: str = "gltf", frames: int | None = None,
+                 size: int | None = None, unit: str = "m", animate_maps: bool = True,
+                 progress=None) -> ExportReport:
+    """Export a scene's wrinkled mesh and maps through ``path(name)``.
+
+    Parameters
+    ----------
+    scene : Scene
+    path : callable
+        Gives where to write each file name (``OutputDir.path``).
+    fmt : {'gltf', 'obj'}
+    frames : int, optional
+        Frames of the animation to write (default: the scene's
+        ``animation.frames`` when it is animated; 1 = the rest pose only).
+    size : int, optional
+        Texture side (default ``fine.size``).
+    unit : {'m', 'cm', 'mm'}
+        Unit of the written coordinates (glTF importers expect metres).
+    animate_maps : bool
+        For an animation, give each frame its own height and normal map, the
+        fine-scale wrinkles modulated by that frame's shrinkage (Equations 4
+        and 5, ``fine.r_fine``); otherwise every frame uses the carved maps.
+
+    Returns
+    -------
+    ExportReport
+    """
+    from skinwrinkles.core.errors import UsageError
+    from skinwrinkles.wrinkles.furrows import texel_size_mm
+    from skinwrinkles.io.output import save_png16, save_png8
+    from skinwrinkles.viewer.model import ViewerModel
+    if fmt not in FORMATS:
+        raise UsageError(f"unknown export format '{fmt}'", place="--format",
+                         fix=f"use one of {', '.join(FORMATS)}")
+    if unit not in UNIT_SCALE:
+        raise UsageError(f"unknown unit '{unit}'", place="--unit",
+                         fix=f"use one of {', '.join(UNIT_SCALE)}")
+    say = progress or (lambda s: None)
+    t0 = time.perf_counter()
+    model = ViewerModel(scene, texture_size=size, background=False)
+    t_build = time.perf_counter() - t0
+    F, UV, wrap_u = model.F, model.UV, model.wrap_u
+    texel = texel_size_mm(model.V_rest, F, UV, model.texture_size, wrap_u)
+    fine = scene.fine
+    maps = bake_maps(model.heights, getattr(fine, "combine", "sum"),
+                     float(getattr(fine, "bump_depth_mm", 0.08)), texel, scene.skin.rgb(),
+                     wrap_u=wrap_u)
+    rep = ExportReport()
+
+    def put(name):
+        rep.files.append(name)
+        return path(name)
+
+    for k, h in enumerate(maps.heights):
+        save_png16(put(f"height_{k + 1}.png"), h)
+    save_png16(put("height.png"), maps.height)
+    save_png16(put("normal16.png"), maps.normal)
+    save_png8(put("normal.png"), maps.normal)
+    save_png8(put("base_color.png"), maps.base_color)
+    animated = model.animator is not None and model.duration > 0
+    n_frames = (int(frames) if frames is not None else
+                (int(scene.animation.frames) if animated else 1))
+    if n_frames < 1:
+        raise UsageError(f"--frames {n_frames} must be at least 1", place="--frames",
+                         fix="give 1 for the rest pose, or more for an animation")
+    if not animated:
+        n_frames = 1
+    times = np.linspace(0.0, model.duration, n_frames) if n_frames > 1 else np.array([0.0])
+    ext = "glb" if fmt == "gltf" else "obj"
+    per_frame_maps = animate_maps and n_frames > 1 and bool(model.fields)
+    if fmt == "obj" and not per_frame_maps:
+        write_mtl(put("wrinkled.mtl"))
+    hm = None
+    if per_frame_maps:
+        from skinwrinkles.dynamics.frame import HeightModulator
+        hm = HeightModulator(UV, F, model.heights, wrap_u, getattr(fine, "combine", "sum"))
+    r_fine = float(getattr(fine, "r_fine", 0.5))
+    n_out = None
+    for i, t in enumerate(times):
+        model.scrub(float(t))
+        fr = model.frame()
+        V = np.asarray(fr.V, float)
+        N = _normals(V, F)
+        V2, F2, UV2, (N2,) = unweld_seam(V, F, UV, wrap_u, [N])
+        n_out = len(V2)
+        stem = f"frame_{i:04d}" if n_frames > 1 else "wrinkled"
+        fmaps = maps
+        if hm is not None:
+            # the fine wrinkles of this frame: heights modulated by the shrinkage (Eq. 4, 5)
+            from skinwrinkles.wrinkles.furrows import normal_map
+            h = hm(np.asarray(fr.s_fine), r_fine)
+            fmaps = replace(maps, height=h, normal=normal_map(h, maps.depth_px, wrap_u))
+            save_png16(put(f"{stem}_height.png"), h)
+            if fmt == "obj":
+                save_png8(put(f"{stem}_normal.png"), fmaps.normal)
+                write_mtl(put(f"{stem}.mtl"), normal=f"{stem}_normal.png",
+                          height=f"{stem}_height.png")
+        if fmt == "gltf":
+            write_gltf(put(f"{stem}.glb"), V2, F2, UV2, N2, fmaps, unit=unit, name=scene.name)
+        else:
+            write_obj(put(f"{stem}.obj"), V2, F2, UV2, N2, unit=unit,
+                      mtl=f"{stem}.mtl" if hm is not None else "wrinkled.mtl")
+        say(f"{stem}.{ext}: {len(V2)} vertices at t = {t:.3f} s")
+    rep.info = {
+        "scene": scene.name, "format": fmt, "unit": unit, "frames": n_frames,
+        "times_s": times.tolist(), "animated": bool(animated),
+        "per_frame_maps": bool(per_frame_maps), "r_fine": r_fine,
+        "vertices": int(len(model.V_rest)), "vertices_written": int(n_out),
+        "seam_duplicates": int(n_out - len(model.V_rest)), "triangles": int(len(F)),
+        "texture_size": int(model.texture_size), "texel_mm": float(texel),
+        "normal_map": {"depth_px": maps.depth_px, "bump_depth_mm":
+                       float(getattr(fine, "bump_depth_mm", 0.08)),
+                       "convention": "tangent space, OpenGL/glTF (+x = +u, +y = +v up, +z out)"},
+        "base_color_rgb": np.asarray(scene.skin.rgb()).tolist(),
+        "large_wrinkles": len(scene.large.wrinkles), "notes": list(model.notes),
+        "seconds": {"build": t_build, "total": time.perf_counter() - t0},
+    }
+    model.close()
+    return rep

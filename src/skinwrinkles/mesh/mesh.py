@@ -1,0 +1,136 @@
+"""The triangle mesh of one body part, and the checks it must pass.
+
+A :class:`Mesh` holds plain arrays in libigl's conventions: V (n, 3) float64
+vertex positions in millimetres, F (m, 3) int64 triangle indices, and
+optionally UV (n, 2) per-vertex texture coordinates. Reading and writing files
+lives in :mod:`skinwrinkles.io.meshes`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from skinwrinkles.core.errors import MeshError
+
+__all__ = ["Mesh", "UNIT_TO_MM", "validate_mesh", "non_manifold_edges",
+           "triangle_areas", "edge_lengths"]
+
+UNIT_TO_MM = {"mm": 1.0, "cm": 10.0, "dm": 100.0, "m": 1000.0, "in": 25.4}
+
+
+@dataclass
+class Mesh:
+    """A triangle mesh: V (n, 3) in millimetres, F (m, 3), optional UV (n, 2).
+
+    Attributes
+    ----------
+    V : (n, 3) float64 ndarray
+        Vertex positions, millimetres.
+    F : (m, 3) int64 ndarray
+        Triangles, counter-clockwise seen from outside.
+    UV : (n, 2) float64 ndarray or None
+        Per-vertex texture coordinates, if the file had them.
+    unit : str
+        The unit the file was written in (its lengths were scaled to mm).
+    source : str
+        The file it came from, for messages.
+    """
+
+    V: np.ndarray
+    F: np.ndarray
+    UV: np.ndarray | None = None
+    unit: str = "mm"
+    source: str = "<memory>"
+    warnings: list[str] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        self.V = np.ascontiguousarray(self.V, dtype=np.float64).reshape(-1, 3)
+        self.F = np.ascontiguousarray(self.F, dtype=np.int64).reshape(-1, 3)
+        if self.UV is not None:
+            self.UV = np.ascontiguousarray(self.UV, dtype=np.float64).reshape(-1, 2)
+
+    @property
+    def n_vertices(self) -> int:
+        return len(self.V)
+
+    @property
+    def n_faces(self) -> int:
+        return len(self.F)
+
+
+def triangle_areas(V: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """Area of each triangle, (m,)."""
+    a, b, c = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
+    if V.shape[1] == 2:
+        return 0.5 * np.abs(np.cross(b - a, c - a))
+    return 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
+
+
+def edge_lengths(V: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """(m, 3) lengths of the edges opposite each corner (libigl's order)."""
+    return np.stack([np.linalg.norm(V[F[:, 1]] - V[F[:, 2]], axis=1),
+                     np.linalg.norm(V[F[:, 2]] - V[F[:, 0]], axis=1),
+                     np.linalg.norm(V[F[:, 0]] - V[F[:, 1]], axis=1)], axis=1)
+
+
+def non_manifold_edges(F: np.ndarray) -> np.ndarray:
+    """Edges (k, 2) shared by more than two triangles."""
+    e = np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1)
+    uniq, counts = np.unique(e, axis=0, return_counts=True)
+    return uniq[counts > 2]
+
+
+def validate_mesh(V: np.ndarray, F: np.ndarray, source: str = "<memory>",
+                  area_eps: float = 1e-12) -> list[str]:
+    """Check a mesh; raise on what cannot be used, return warnings for the rest.
+
+    Raises :class:`MeshError` for an empty mesh, NaN or infinite coordinates,
+    indices out of range and zero-area triangles. Returns a list of warnings
+    (non-manifold edges, duplicate triangles): these are reported, not fixed.
+    """
+    V = np.asarray(V)
+    F = np.asarray(F)
+    if V.size == 0 or len(V) == 0:
+        raise MeshError("the mesh has no vertices", file=source,
+                        fix="check that the file is a mesh and is not empty")
+    if F.size == 0 or len(F) == 0:
+        raise MeshError("the mesh has no triangles", file=source,
+                        fix="export the surface with faces, not a point cloud")
+    bad = ~np.isfinite(V).all(axis=1)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise MeshError(f"a NaN or infinite coordinate ({int(bad.sum())} such vertices)",
+                        file=source, place=f"vertex {i}",
+                        fix="repair or remove those vertices in the modelling tool")
+    big = np.abs(V).max(axis=1) > 1e9   # past 1000 km: areas and normals overflow
+    if big.any():
+        i = int(np.flatnonzero(big)[0])
+        raise MeshError(f"a coordinate of {float(np.abs(V[i]).max()):.3g} mm, past 1000 km "
+                        f"({int(big.sum())} such vertices)", file=source, place=f"vertex {i}",
+                        fix="check the file's unit and repair or remove those vertices")
+    if F.min() < 0 or F.max() >= len(V):
+        j = int(np.flatnonzero((F < 0).any(axis=1) | (F >= len(V)).any(axis=1))[0])
+        raise MeshError(f"triangle {j} uses vertex index {F[j].tolist()} but there are "
+                        f"{len(V)} vertices", file=source, place=f"face {j}",
+                        fix="re-export the mesh; its face indices are out of range")
+    rep = (F[:, 0] == F[:, 1]) | (F[:, 1] == F[:, 2]) | (F[:, 2] == F[:, 0])
+    area = triangle_areas(V.astype(np.float64), F)
+    scale = max(float(np.ptp(V, axis=0).max()), 1e-30)
+    zero = rep | (area <= area_eps * scale * scale)
+    if zero.any():
+        j = int(np.flatnonzero(zero)[0])
+        raise MeshError(f"triangle {j} has zero area ({int(zero.sum())} such triangles)",
+                        file=source, place=f"face {j}",
+                        fix="remove degenerate triangles (e.g. trimesh's "
+                            "update_faces(nondegenerate_faces()) or Blender's 'Merge by Distance')")
+    warnings = []
+    nm = non_manifold_edges(F)
+    if len(nm):
+        warnings.append(f"{source}: {len(nm)} non-manifold edge(s), first between vertices "
+                        f"{nm[0].tolist()}; results near them may be wrong")
+    dup = len(F) - len(np.unique(np.sort(F, axis=1), axis=0))
+    if dup:
+        warnings.append(f"{source}: {dup} duplicate triangle(s)")
+    return warnings

@@ -1,0 +1,452 @@
+"""Animations of a body part: keyframes of bone rotations, muscle activations and shapes.
+
+The ``[animation]`` section of a scene (:class:`AnimationSpec`) says how the
+part moves (Section 4: skeletons for body parts, Waters' muscles for the face,
+and blend shapes, which today's face rigs use) and gives keyframes, or names a
+built-in preset that generates them in code (``preset = "fist"``).
+
+Interpolation between keyframes: each keyframe's values (Euler angles in
+degrees, activations, shape weights) are blended with the smoothstep weight
+``3u^2 - 2u^3`` of the time u between the two keyframes (``"linear"``: u itself),
+per channel, a channel missing from a keyframe being 0. Rotations are blended
+as Euler angles in the bone's own frame; the presets rotate each bone about one
+axis at a time, where linear Euler and slerp agree.
+
+Presets (:data:`PRESETS`): ``fist`` (fingers curl into a fist and back),
+``spread`` (fingers spread apart and back), ``fist_spread`` (one then the
+other) for skeletons; ``brow_raise``, ``frown``, ``smile``, ``surprise`` for
+muscles and for blend shapes (MakeHuman expression units, or ICT-FaceKit
+shapes on the ICT face).
+"""
+
+from __future__ import annotations
+
+import difflib
+import re
+from dataclasses import dataclass
+
+import numpy as np
+
+from skinwrinkles.core.errors import SceneError
+from skinwrinkles.core.params import param
+
+__all__ = ["Keyframe", "AnimationSpec", "PRESETS", "keyframes_of", "sample", "Rig", "rig_of",
+           "check_names", "frame_times", "FINGER_CURL_DEG", "SPREAD_DEG"]
+
+
+@dataclass
+class Keyframe:
+    """One keyframe: the pose at ``time`` seconds."""
+
+    time: float = param(0.0, lo=0.0, doc="time of the keyframe in seconds")
+    rotations: dict[str, list[float]] = param(
+        {}, doc="bone -> [rx, ry, rz] in degrees, in the bone's own frame (x = curl)")
+    activations: dict[str, float] = param({}, doc="muscle -> contraction in [0, 1]")
+    shapes: dict[str, float] = param({}, doc="blend shape -> weight (usually in [0, 1])")
+
+    def validate(self) -> None:
+        for bone, rot in self.rotations.items():
+            if len(rot) != 3:
+                raise ValueError(f"rotation of bone '{bone}' must be [rx, ry, rz] in degrees")
+        for name, a in self.activations.items():
+            if not 0.0 <= a <= 1.0:
+                raise ValueError(f"activation of muscle '{name}' must lie in [0, 1], got {a}")
+
+
+PRESETS = {
+    "skeleton": ("fist", "spread", "fist_spread"),
+    "muscles": ("brow_raise", "frown", "smile", "surprise"),
+    "blendshapes": ("brow_raise", "frown", "smile", "surprise"),
+}
+
+
+@dataclass
+class AnimationSpec:
+    """The ``[animation]`` table."""
+
+    kind: str = param("none", choices=("none", "skeleton", "muscles", "blendshapes"),
+                      doc="what moves the part: bones, Waters muscles, or blend shapes")
+    preset: str = param("", doc="a built-in animation (fist, spread, fist_spread, brow_raise, "
+                                "frown, smile, surprise); '' to use the keyframes")
+    keyframes: list[Keyframe] = param([], doc="keyframes, in time order ([[animation.keyframes]])")
+    frames: int = param(24, lo=1, hi=100000, doc="frames to write by default")
+    fps: float = param(24.0, lo=1.0, hi=240.0, doc="frames per second")
+    loop: bool = param(False, doc="wrap around to the first keyframe at the end")
+    interpolation: str = param("smoothstep", choices=("smoothstep", "linear"),
+                               doc="how values are blended between keyframes")
+    strength: float = param(1.0, lo=0.0, hi=2.0,
+                            doc="scale of a preset's angles, activations or weights")
+    duration: float = param(2.0, lo=0.05, hi=600.0, doc="length of a preset in seconds")
+    shape_source: str = param("part", choices=("part", "ict"),
+                              doc="blend shapes from the part's targets or ICT-FaceKit")
+
+    def validate(self) -> None:
+        if self.preset and self.kind == "none":
+            raise ValueError("animation.preset needs animation.kind (skeleton, muscles or "
+                             "blendshapes)")
+        if self.preset and self.preset not in PRESETS.get(self.kind, ()):
+            ok = ", ".join(PRESETS.get(self.kind, ()))
+            raise ValueError(f"preset '{self.preset}' does not exist for kind '{self.kind}' "
+                             f"(use one of {ok})")
+        times = [k.time for k in self.keyframes]
+        if any(b < a for a, b in zip(times, times[1:])):
+            raise ValueError("animation.keyframes must be in time order")
+
+
+# --- presets ----------------------------------------------------------------
+
+#: curl of each finger joint in a fist, degrees (proximal, middle, distal)
+FINGER_CURL_DEG = (80.0, 95.0, 65.0)
+#: thumb curl, degrees, per joint (it folds less)
+THUMB_CURL_DEG = (15.0, 35.0, 40.0)
+#: spread of the fingers, degrees about each first phalanx's local z (about the
+#: palm normal) for the left hand: with MakeHuman's rolls +z turns the index
+#: and thumb away from the middle finger and -z the ring and little fingers
+SPREAD_DEG = {1: 15.0, 2: 12.0, 3: 0.0, 4: -8.0, 5: -16.0}
+
+_FINGER = re.compile(r"^finger(\d)-(\d)")
+
+
+def _skeleton_pose(preset: str, bones: list[str], strength: float) -> dict[str, list[float]]:
+    """Rotations of ``preset`` at its extreme, for the MakeHuman finger bones in ``bones``."""
+    rot: dict[str, list[float]] = {}
+    for b in bones:
+        m = _FINGER.match(b)
+        if not m:
+            continue
+        finger, joint = int(m.group(1)), int(m.group(2))
+        if not 1 <= joint <= 3:
+            continue
+        if preset == "fist":
+            ang = (THUMB_CURL_DEG if finger == 1 else FINGER_CURL_DEG)[joint - 1]
+            rot[b] = [strength * ang, 0.0, 0.0]
+        elif preset == "spread" and joint == 1:
+            side = -1.0 if b.endswith(".R") else 1.0      # the right hand mirrors the left
+            rot[b] = [0.0, 0.0, side * strength * SPREAD_DEG.get(finger, 0.0)]
+    return rot
+
+
+_MUSCLE_PRESETS = {
+    "brow_raise": {"frontalis_inner_L": 1.0, "frontalis_inner_R": 1.0,
+                   "frontalis_outer_L": 1.0, "frontalis_outer_R": 1.0},
+    "surprise": {"frontalis_inner_L": 1.0, "frontalis_inner_R": 1.0,
+                 "frontalis_outer_L": 1.0, "frontalis_outer_R": 1.0,
+                 "levator_labii_L": 0.3, "levator_labii_R": 0.3},
+    "frown": {"corrugator_L": 1.0, "corrugator_R": 1.0, "orbicularis_oris": 0.3},
+    "smile": {"zygomatic_major_L": 1.0, "zygomatic_major_R": 1.0,
+              "orbicularis_oculi_L": 0.4, "orbicularis_oculi_R": 0.4},
+}
+
+# MakeHuman expression units (targets/expression/units) and ICT-FaceKit shapes
+_SHAPE_PRESETS = {
+    "part": {
+        "brow_raise": {"eyebrows-left-up": 1.0, "eyebrows-right-up": 1.0},
+        "surprise": {"eyebrows-left-up": 1.0, "eyebrows-right-up": 1.0,
+                     "eye-left-opened-up": 0.5, "eye-right-opened-up": 0.5},
+        "frown": {"eyebrows-left-down": 1.0, "eyebrows-right-down": 1.0},
+        "smile": {"mouth-corner-puller": 1.0, "cheek-left-up": 0.5, "cheek-right-up": 0.5},
+    },
+    "ict": {
+        "brow_raise": {"browInnerUp_L": 1.0, "browInnerUp_R": 1.0,
+                       "browOuterUp_L": 1.0, "browOuterUp_R": 1.0},
+        "surprise": {"browInnerUp_L": 1.0, "browInnerUp_R": 1.0,
+                     "browOuterUp_L": 1.0, "browOuterUp_R": 1.0},
+        "frown": {"browDown_L": 1.0, "browDown_R": 1.0},
+        "smile": {},
+    },
+}
+
+
+def keyframes_of(spec: AnimationSpec, bones: list[str] | None = None,
+                 muscles: list[str] | None = None,
+                 shapes: list[str] | None = None) -> list[Keyframe]:
+    """The keyframes of ``spec``: its own, or its preset's generated for this rig.
+
+    Parameters
+    ----------
+    spec : AnimationSpec
+    bones, muscles, shapes : list of str, optional
+        The names the rig has; presets use the ones present (a MakeHuman
+        expression unit the part lacks is left out), and explicit keyframes
+        are checked against them (:func:`check_names`).
+
+    Returns
+    -------
+    list of Keyframe
+        In time order; at least one.
+    """
+    if not spec.preset:
+        keys = list(spec.keyframes) or [Keyframe(0.0)]
+        check_names(keys, bones=bones, muscles=muscles, shapes=shapes)
+        return keys
+    T, k = spec.duration, spec.strength
+    rest = Keyframe(0.0)
+    if spec.kind == "skeleton":
+        names = list(bones or [])
+        if spec.preset == "fist_spread":
+            fist = _skeleton_pose("fist", names, k)
+            spread = _skeleton_pose("spread", names, k)
+            return [rest, Keyframe(T / 4, rotations=fist), Keyframe(T / 2),
+                    Keyframe(3 * T / 4, rotations=spread), Keyframe(T)]
+        pose = _skeleton_pose(spec.preset, names, k)
+        if not pose:
+            raise SceneError(f"preset '{spec.preset}' found no finger bones in this rig",
+                             place="animation.preset",
+                             fix="use a part with MakeHuman finger bones (hand, hand_arm) or "
+                                 "give keyframes")
+        return [rest, Keyframe(T / 2, rotations=pose), Keyframe(T)]
+    if spec.kind == "muscles":
+        acts = {m: min(1.0, a * k) for m, a in _MUSCLE_PRESETS[spec.preset].items()
+                if muscles is None or m in muscles}
+        return [rest, Keyframe(T / 2, activations=acts), Keyframe(T)]
+    table = _SHAPE_PRESETS[spec.shape_source][spec.preset]
+    w = {s: a * k for s, a in table.items() if shapes is None or s in shapes}
+    return [rest, Keyframe(T / 2, shapes=w), Keyframe(T)]
+
+
+def _close(name: str, known: list[str]) -> str:
+    close = difflib.get_close_matches(name, known, n=3, cutoff=0.5)
+    if close:
+        return "close names: " + ", ".join(close)
+    if not known:
+        return "this kind of animation has none: remove it, or change animation.kind"
+    return "known: " + ", ".join(known[:12]) + (" ..." if len(known) > 12 else "")
+
+
+def check_names(keys: list[Keyframe], bones: list[str] | None = None,
+                muscles: list[str] | None = None, shapes: list[str] | None = None) -> None:
+    """Raise SceneError for a bone, muscle or shape the rig does not have.
+
+    A list given as None is not checked.
+    """
+    for i, key in enumerate(keys):
+        for what, names, table in (("bone", bones, key.rotations),
+                                   ("muscle", muscles, key.activations),
+                                   ("blend shape", shapes, key.shapes)):
+            if names is None:
+                continue
+            for n in table:
+                if n not in names:
+                    attr = {"bone": "rotations", "muscle": "activations",
+                            "blend shape": "shapes"}[what]
+                    raise SceneError(f"no {what} named '{n}' in this rig",
+                                     place=f"animation.keyframes[{i}].{attr}.{n}",
+                                     fix=_close(n, list(names)))
+
+
+def _weight(u: float, how: str) -> float:
+    u = min(max(u, 0.0), 1.0)
+    return u if how == "linear" else u * u * (3.0 - 2.0 * u)
+
+
+def sample(keys: list[Keyframe], t: float, interpolation: str = "smoothstep",
+           loop: bool = False, period: float | None = None) -> Keyframe:
+    """The pose at time ``t``: keyframes blended channel by channel.
+
+    Parameters
+    ----------
+    keys : list of Keyframe
+        In time order.
+    t : float
+        Seconds.
+    interpolation : {'smoothstep', 'linear'}
+    loop : bool
+        Wrap t into [0, period) and blend the last keyframe back to the first.
+    period : float, optional
+        Loop period; default the last keyframe's time (or 1 s after it when
+        looping from a last keyframe that differs from the first).
+
+    Returns
+    -------
+    Keyframe
+        With ``time = t``.
+    """
+    if not keys:
+        return Keyframe(t)
+    times = [k.time for k in keys]
+    seq = list(keys)
+    if loop:
+        P = period if period is not None else (times[-1] if times[-1] > times[0] else 1.0)
+        t = times[0] + (t - times[0]) % P
+        seq = seq + [Keyframe(times[0] + P, keys[0].rotations, keys[0].activations, keys[0].shapes)]
+        times = times + [times[0] + P]
+    if t <= times[0]:
+        a, b, w = seq[0], seq[0], 0.0
+    elif t >= times[-1]:
+        a, b, w = seq[-1], seq[-1], 0.0
+    else:
+        i = int(np.searchsorted(times, t, side="right")) - 1
+        span = times[i + 1] - times[i]
+        a, b = seq[i], seq[i + 1]
+        w = _weight((t - times[i]) / span if span > 0 else 1.0, interpolation)
+
+    def mix(x: dict, y: dict, zero):
+        out = {}
+        for n in list(x) + [n for n in y if n not in x]:
+            xa = np.asarray(x.get(n, zero), dtype=np.float64)
+            ya = np.asarray(y.get(n, zero), dtype=np.float64)
+            v = (1 - w) * xa + w * ya
+            out[n] = v.tolist() if v.ndim else float(v)
+        return out
+
+    return Keyframe(time=float(t), rotations=mix(a.rotations, b.rotations, [0.0, 0.0, 0.0]),
+                    activations=mix(a.activations, b.activations, 0.0),
+                    shapes=mix(a.shapes, b.shapes, 0.0))
+
+
+def frame_times(spec: AnimationSpec, keys: list[Keyframe], frames: int | None = None) -> np.ndarray:
+    """Times of ``frames`` frames spread over the animation (first and last key included)."""
+    n = spec.frames if frames is None else frames
+    t0, t1 = keys[0].time, keys[-1].time
+    if n == 1 or t1 <= t0:
+        return np.full(n, t0)
+    if spec.loop:
+        return t0 + (t1 - t0) * np.arange(n) / n
+    return np.linspace(t0, t1, n)
+
+
+# --- rigs: what turns a keyframe into vertex positions ---------------------------
+
+class Rig:
+    """Turns a sampled :class:`Keyframe` into deformed vertex positions.
+
+    Built by :func:`rig_of` for a scene's kind: bones (linear blend skinning
+    with the part's weights, interpolated onto a refined mesh), Waters
+    muscles placed on the face, or blend shapes. ``names`` are the bones,
+    muscles or shapes it knows (for presets and name checks).
+    """
+
+    kind = "none"
+
+    def __init__(self, V_rest: np.ndarray) -> None:
+        self.V_rest = np.asarray(V_rest, dtype=np.float64)
+        self.names: list[str] = []
+
+    def __call__(self, key: Keyframe) -> np.ndarray:
+        return self.V_rest.copy()
+
+    def keyframes(self, spec: AnimationSpec) -> list[Keyframe]:
+        """The keyframes of ``spec`` for this rig (presets generated, names checked)."""
+        by = {"skeleton": "bones", "muscles": "muscles", "blendshapes": "shapes"}.get(self.kind)
+        # the rig's own channel is checked against its names; the other two must be empty
+        # (a muscle activation in a skeleton animation would otherwise be ignored silently)
+        names = {k: [] for k in ("bones", "muscles", "shapes")}
+        if by:
+            names[by] = self.names
+        return keyframes_of(spec, **names)
+
+
+class SkeletonRig(Rig):
+    """Linear blend skinning of a bundled part (its weights, maybe refined)."""
+
+    kind = "skeleton"
+
+    def __init__(self, V_rest: np.ndarray, skeleton, weights) -> None:
+        import scipy.sparse as sp
+        super().__init__(V_rest)
+        self.skeleton = skeleton
+        W = np.asarray(weights, dtype=np.float64)
+        W = np.where(np.abs(W) < 1e-9, 0.0, W)            # tiny weights: not worth a bone
+        self.weights = sp.csr_matrix(W)
+        self.names = list(skeleton.names)
+
+    def __call__(self, key: Keyframe) -> np.ndarray:
+        from skinwrinkles.motion.skeleton import skin
+        return skin(self.V_rest, self.weights, self.skeleton.skinning_matrices(key.rotations))
+
+
+class MuscleRigAdapter(Rig):
+    """Waters muscles placed on the face (:mod:`skinwrinkles.motion.muscles`)."""
+
+    kind = "muscles"
+
+    def __init__(self, V_rest: np.ndarray, muscles) -> None:
+        super().__init__(V_rest)
+        self.muscles = list(muscles)
+        self.names = [m.name for m in self.muscles]
+
+    def __call__(self, key: Keyframe) -> np.ndarray:
+        from skinwrinkles.motion.muscles import apply_muscles
+        return apply_muscles(self.V_rest, self.muscles, key.activations)
+
+
+class ShapeRigAdapter(Rig):
+    """Blend shapes (:mod:`skinwrinkles.motion.blendshapes`)."""
+
+    kind = "blendshapes"
+
+    def __init__(self, V_rest: np.ndarray, targets: dict) -> None:
+        super().__init__(V_rest)
+        self.targets = dict(targets)
+        self.names = sorted(self.targets)
+
+    def __call__(self, key: Keyframe) -> np.ndarray:
+        from skinwrinkles.motion.blendshapes import apply_shapes
+        return apply_shapes(self.V_rest, self.targets, key.shapes)
+
+
+def _ict_targets(V: np.ndarray | None) -> dict:
+    """ICT-FaceKit brow shapes for a mesh that is the bundled ICT forehead extract."""
+    from skinwrinkles.mesh.ict import load_ict
+    Vi, _, shapes, meta = load_ict()
+    if V is None or len(V) != len(Vi):
+        raise SceneError("ICT-FaceKit shapes fit only the ICT forehead mesh "
+                         f"({len(Vi)} vertices; this mesh has {0 if V is None else len(V)})",
+                         place="animation.shape_source",
+                         fix='use shape_source = "part", or a scene whose part.mesh is the ICT '
+                             "forehead (tools/extract_ict.py writes it)")
+    return shapes
+
+
+def rig_of(spec: AnimationSpec, part, V: np.ndarray | None = None,
+           weights: np.ndarray | None = None, targets: dict | None = None,
+           muscles_on: np.ndarray | None = None) -> Rig:
+    """The rig that animates ``part`` the way ``spec`` says.
+
+    Parameters
+    ----------
+    spec : AnimationSpec
+    part : parts.BodyPart or None
+        The bundled part (bones, weights, targets, groups); None for a mesh file
+        (only ``kind = "none"`` then, or blend shapes given as ``targets``).
+    V : (n2, 3) ndarray, optional
+        The mesh to animate (e.g. refined); default the part's own vertices.
+    weights : (n2, k) ndarray, optional
+        Skin weights of ``V`` (refined meshes carry interpolated ones).
+    targets : dict, optional
+        Shape deltas of ``V``; default the part's targets.
+    muscles_on : (n, 3) ndarray, optional
+        The mesh the muscles are placed by (default the part's rest mesh).
+    """
+    V = (part.V if part is not None else None) if V is None else V
+    if spec.kind == "none":
+        return Rig(V)
+    if spec.kind == "skeleton":
+        from skinwrinkles.motion.skeleton import skeleton_of_part
+        if part is None:
+            raise SceneError("a skeleton animation needs a bundled part with bones",
+                             place="animation.kind", fix='use kind = "none" for a mesh file')
+        W = part.weights if weights is None else weights
+        return SkeletonRig(V, skeleton_of_part(part), W)
+    if spec.kind == "muscles":
+        from skinwrinkles.motion.muscles import default_muscles
+        if part is None:
+            raise SceneError("a muscle animation needs the bundled face",
+                             place="animation.kind", fix='use part.bundled = "face"')
+        meta = getattr(part, "meta", {}) or {}
+        if not ("eye_left" in meta or "eyes" in part.groups):
+            raise SceneError(f"the part '{part.name}' is not a face: Waters' muscles are placed "
+                             "by the eyes and mouth", place="animation.kind",
+                             fix='use part.bundled = "face", or kind = "skeleton" or "blendshapes"')
+        base = part.V if muscles_on is None else muscles_on
+        return MuscleRigAdapter(V, default_muscles(base, part.groups, meta))
+    # blend shapes
+    if targets is None:
+        if spec.shape_source == "ict":
+            targets = _ict_targets(V)
+        else:
+            targets = {} if part is None else part.targets
+    if not targets:
+        raise SceneError("this part has no blend shapes", place="animation.kind",
+                         fix='use part.bundled = "face", or kind = "muscles"')
+    return ShapeRigAdapter(V, targets)

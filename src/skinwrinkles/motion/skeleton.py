@@ -1,0 +1,265 @@
+"""Articulated skeletons and linear blend skinning (Section 4: body parts move by bones).
+
+A skeleton is a tree of bones, each with a rest head, tail and roll (the
+MakeHuman/Blender convention). A bone's own frame has its y axis along
+head -> tail and its x and z axes fixed by the roll, as Blender computes them
+(:func:`bone_frame`); for a MakeHuman finger the local x axis is the hinge, so a
+positive rotation about x curls the finger. A pose gives each bone a rotation
+in its own frame as Euler angles in degrees, applied intrinsically in the
+order x, y, z. Forward kinematics turns a pose into one 4x4 matrix per bone
+that takes rest positions to posed positions, and linear blend skinning moves
+each vertex by the weighted sum of its bones' matrices::
+
+    v' = sum_k w_k M_k v
+
+Refined meshes animate with weights interpolated at their new vertices (the
+refinement carries ``weights`` as an attribute), so :func:`skin` is all they need.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.spatial.transform import Rotation
+
+from numba import njit, prange
+
+from skinwrinkles.core.errors import SceneError
+
+__all__ = ["Skeleton", "bone_frame", "skin", "skeleton_of_part"]
+
+
+def bone_frame(head: np.ndarray, tail: np.ndarray, roll: float = 0.0) -> np.ndarray:
+    """The rest orientation of a bone: columns x, y, z with y along head -> tail.
+
+    Follows Blender's ``vec_roll_to_mat3``: the shortest rotation taking the
+    world y axis onto the bone, then a rotation by ``roll`` (radians) about it.
+
+    Parameters
+    ----------
+    head, tail : (3,) ndarray
+    roll : float
+        Radians.
+
+    Returns
+    -------
+    (3, 3) ndarray
+        Orthonormal, determinant +1.
+    """
+    v = np.asarray(tail, dtype=np.float64) - np.asarray(head, dtype=np.float64)
+    n = np.linalg.norm(v)
+    if n == 0:
+        raise ValueError("a bone's head and tail coincide")
+    x, y, z = v / n
+    theta_alt = x * x + z * z
+    if theta_alt > 1e-24 or y > 0:
+        # 1 + y, computed without cancellation near -y (Blender uses a float32
+        # series there; in float64 this closed form is exact)
+        theta = 1.0 + y if y >= 0 else theta_alt / (1.0 - y)
+        B = np.array([[1 - x * x / theta, x, -x * z / theta],
+                      [-x, y, -z],
+                      [-x * z / theta, z, 1 - z * z / theta]])
+    else:  # pointing down -y
+        B = np.diag([-1.0, -1.0, 1.0])
+    R = Rotation.from_rotvec(np.array([x, y, z]) * roll).as_matrix()
+    return R @ B
+
+
+class Skeleton:
+    """A bone tree at rest, and forward kinematics of poses.
+
+    Parameters
+    ----------
+    names : list of str, (k,)
+    parents : (k,) ndarray of int
+        Parent index of each bone, -1 for a root.
+    heads, tails : (k, 3) ndarray
+        Rest positions, mm.
+    rolls : (k,) ndarray, optional
+        Radians (Blender convention); default 0.
+    frames : (k, 3, 3) ndarray, optional
+        Rest orientations given directly (columns x, y, z), overriding rolls.
+    """
+
+    def __init__(self, names: list[str], parents: np.ndarray, heads: np.ndarray,
+                 tails: np.ndarray, rolls: np.ndarray | None = None,
+                 frames: np.ndarray | None = None) -> None:
+        self.names = list(names)
+        self.parents = np.asarray(parents, dtype=np.int64)
+        self.heads = np.asarray(heads, dtype=np.float64)
+        self.tails = np.asarray(tails, dtype=np.float64)
+        k = len(self.names)
+        if self.parents.shape != (k,) or self.heads.shape != (k, 3) or self.tails.shape != (k, 3):
+            raise ValueError("names, parents, heads and tails must agree in length")
+        self.index = {n: i for i, n in enumerate(self.names)}
+        rolls = np.zeros(k) if rolls is None else np.asarray(rolls, dtype=np.float64)
+        if frames is None:
+            frames = np.stack([bone_frame(h, t, r) for h, t, r in
+                               zip(self.heads, self.tails, rolls)]) if k else np.zeros((0, 3, 3))
+        self.frames = np.asarray(frames, dtype=np.float64)
+        # topological order: parents before children
+        order, seen = [], np.zeros(k, dtype=bool)
+        while len(order) < k:
+            progressed = False
+            for i in range(k):
+                p = self.parents[i]
+                if not seen[i] and (p < 0 or seen[p]):
+                    order.append(i)
+                    seen[i] = True
+                    progressed = True
+            if not progressed:
+                raise ValueError("the bone parents form a cycle")
+        self.order = np.array(order, dtype=np.int64)
+        # rest global matrices and each bone's rest transform relative to its parent
+        self.rest = np.tile(np.eye(4), (k, 1, 1))
+        self.rest[:, :3, :3] = self.frames
+        self.rest[:, :3, 3] = self.heads
+        self.rest_inv = np.linalg.inv(self.rest) if k else self.rest
+        self.local_rest = self.rest.copy()
+        for i in range(k):
+            p = self.parents[i]
+            if p >= 0:
+                self.local_rest[i] = self.rest_inv[p] @ self.rest[i]
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    def check(self, bones, place: str = "animation") -> None:
+        """Raise SceneError naming a bone that is not in the rig, with close names."""
+        import difflib
+        for b in bones:
+            if b not in self.index:
+                close = difflib.get_close_matches(b, self.names, n=3, cutoff=0.5)
+                hint = ("close names: " + ", ".join(close)) if close else \
+                    ("bones: " + ", ".join(self.names[:10]) + " ...")
+                raise SceneError(f"no bone named '{b}' in this rig", place=place, fix=hint)
+
+    def global_matrices(self, rotations: dict[str, list[float]] | None = None) -> np.ndarray:
+        """Posed global frames of the bones, (k, 4, 4).
+
+        Parameters
+        ----------
+        rotations : dict of str to [rx, ry, rz]
+            Degrees, intrinsic x then y then z, in each bone's own frame.
+        """
+        rotations = rotations or {}
+        self.check(rotations)
+        k = len(self.names)
+        local = np.tile(np.eye(4), (k, 1, 1))
+        if rotations:
+            ids = np.array([self.index[b] for b in rotations])
+            ang = np.array([rotations[b] for b in rotations], dtype=np.float64)
+            local[ids, :3, :3] = Rotation.from_euler("XYZ", ang, degrees=True).as_matrix()
+        G = np.empty((k, 4, 4))
+        for i in self.order:
+            p = self.parents[i]
+            base = self.local_rest[i] if p < 0 else G[p] @ self.local_rest[i]
+            G[i] = base @ local[i]
+        return G
+
+    def skinning_matrices(self, rotations: dict[str, list[float]] | None = None) -> np.ndarray:
+        """Matrices taking rest positions to posed ones, (k, 4, 4); identity at rest."""
+        return self.global_matrices(rotations) @ self.rest_inv
+
+    def pose_points(self, rotations: dict[str, list[float]] | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Posed heads and tails (k, 3), for drawing the skeleton."""
+        M = self.skinning_matrices(rotations)
+        h = np.einsum("kij,kj->ki", M[:, :3, :3], self.heads) + M[:, :3, 3]
+        t = np.einsum("kij,kj->ki", M[:, :3, :3], self.tails) + M[:, :3, 3]
+        return h, t
+
+
+@njit(cache=True, parallel=True)
+def _skin_csr(V, indptr, indices, data, A, out):  # pragma: no cover (compiled)
+    """Linear blend skinning with CSR weights: out_i = sum_k w_ik A_k [v_i; 1].
+
+    A (k, 12) is each bone's 3x4 matrix row-major; a vertex whose weights sum
+    to less than 1 keeps the rest of its weight at its rest position.
+    """
+    for i in prange(V.shape[0]):
+        x = V[i, 0]
+        y = V[i, 1]
+        z = V[i, 2]
+        ox = 0.0
+        oy = 0.0
+        oz = 0.0
+        ws = 0.0
+        for p in range(indptr[i], indptr[i + 1]):
+            k = indices[p]
+            wk = data[p]
+            ws += wk
+            ox += wk * (A[k, 0] * x + A[k, 1] * y + A[k, 2] * z + A[k, 3])
+            oy += wk * (A[k, 4] * x + A[k, 5] * y + A[k, 6] * z + A[k, 7])
+            oz += wk * (A[k, 8] * x + A[k, 9] * y + A[k, 10] * z + A[k, 11])
+        free = 1.0 - ws
+        out[i, 0] = ox + free * x
+        out[i, 1] = oy + free * y
+        out[i, 2] = oz + free * z
+
+
+def skin(V_rest: np.ndarray, weights, matrices: np.ndarray, threads: int = 1) -> np.ndarray:
+    """Linear blend skinning: each vertex moved by its bones' weighted matrices.
+
+    Parameters
+    ----------
+    V_rest : (n, 3) ndarray
+    weights : (n, k) ndarray or scipy sparse matrix
+        Rows sum to 1 for skinned vertices; a zero row leaves the vertex at rest.
+    matrices : (k, 4, 4) ndarray
+        Skinning matrices (:meth:`Skeleton.skinning_matrices`).
+    threads : int
+        Threads of the compiled loop for sparse weights (1 is best on a busy machine).
+
+    Returns
+    -------
+    (n, 3) ndarray
+    """
+    V = np.ascontiguousarray(V_rest, dtype=np.float64)
+    k = matrices.shape[0]
+    A = np.ascontiguousarray(matrices[:, :3, :]).reshape(k, 12)
+    if sp.issparse(weights):
+        # compiled loop over the few bones of each vertex (the usual case: 4 or fewer)
+        W = weights if sp.isspmatrix_csr(weights) or isinstance(weights, sp.csr_array) \
+            else sp.csr_matrix(weights)
+        out = np.empty_like(V)
+        import numba
+        before = numba.get_num_threads()
+        numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
+        try:
+            _skin_csr(V, W.indptr, W.indices, np.asarray(W.data, dtype=np.float64), A, out)
+        finally:
+            numba.set_num_threads(before)
+        return out
+    else:
+        W = np.asarray(weights, dtype=np.float64)
+        B = W @ A
+        wsum = W.sum(axis=1)
+    B = B.reshape(-1, 3, 4)
+    out = np.einsum("nij,nj->ni", B[:, :, :3], V) + B[:, :, 3]
+    # vertices no bone moves (zero rows) stay where they are
+    free = 1.0 - wsum
+    if np.any(np.abs(free) > 1e-12):
+        out += free[:, None] * V
+    return out
+
+
+def skeleton_of_part(part) -> Skeleton:
+    """The :class:`Skeleton` of a bundled body part (``skinwrinkles.mesh.parts.BodyPart``)."""
+    if not getattr(part, "bone_names", None):
+        raise SceneError(f"the part '{getattr(part, 'name', '?')}' has no skeleton",
+                         place="animation.kind",
+                         fix="use kind = \"muscles\" or \"blendshapes\", or a part with bones")
+    rolls = getattr(part, "bone_rolls", None)
+    frames = None
+    if rolls is not None and len(rolls):
+        # the rolls are Blender's, in Blender's frame (x_b = x, y_b = -z, z_b = y):
+        # build each frame there and bring it back, so local x is the rig's hinge
+        C = _MH_TO_BLENDER
+        frames = np.stack([C.T @ bone_frame(C @ h, C @ t, r) for h, t, r in
+                           zip(part.bone_heads, part.bone_tails, rolls)])
+    return Skeleton(part.bone_names, part.bone_parents, part.bone_heads, part.bone_tails,
+                    frames=frames)
+
+
+#: MakeHuman's frame (+y up, +z forward) to Blender's (+z up, -y forward)
+_MH_TO_BLENDER = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])

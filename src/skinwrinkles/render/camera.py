@@ -1,0 +1,185 @@
+"""An orbit camera: azimuth, elevation and distance around a target point.
+
+Kept apart from drawing so that the renderer (offscreen) and the viewer
+(orbit and zoom with the mouse) share one camera. World space is the mesh's:
+millimetres, y up. Azimuth 0 and elevation 0 look from +z towards -z; azimuth
+turns the eye about the y axis (positive to +x), elevation raises it.
+
+Matrices are plain (4, 4) float64 numpy arrays in the usual mathematical
+(row-major, column-vector) convention; the renderer transposes them for GL.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["OrbitCamera", "look_at", "perspective", "orthographic", "bounding_sphere"]
+
+
+def look_at(eye, target, up=(0.0, 1.0, 0.0)) -> np.ndarray:
+    """View matrix (4, 4) from world to camera space (camera looks down -z)."""
+    eye = np.asarray(eye, dtype=np.float64)
+    target = np.asarray(target, dtype=np.float64)
+    f = target - eye
+    f /= max(np.linalg.norm(f), 1e-300)
+    up = np.asarray(up, dtype=np.float64)
+    if abs(np.dot(f, up)) > 0.999:  # looking straight up or down: any other up
+        up = np.array([0.0, 0.0, -1.0 if f[1] > 0 else 1.0])
+    s = np.cross(f, up)
+    s /= np.linalg.norm(s)
+    u = np.cross(s, f)
+    m = np.eye(4)
+    m[0, :3], m[1, :3], m[2, :3] = s, u, -f
+    m[:3, 3] = -m[:3, :3] @ eye
+    return m
+
+
+def perspective(fov_deg: float, aspect: float, near: float, far: float) -> np.ndarray:
+    """OpenGL perspective projection (4, 4); ``fov_deg`` is the vertical field of view."""
+    f = 1.0 / math.tan(math.radians(fov_deg) / 2.0)
+    m = np.zeros((4, 4))
+    m[0, 0] = f / aspect
+    m[1, 1] = f
+    m[2, 2] = (far + near) / (near - far)
+    m[2, 3] = 2.0 * far * near / (near - far)
+    m[3, 2] = -1.0
+    return m
+
+
+def orthographic(half_w: float, half_h: float, near: float, far: float) -> np.ndarray:
+    """OpenGL orthographic projection (4, 4) of the box |x| < half_w, |y| < half_h."""
+    m = np.eye(4)
+    m[0, 0] = 1.0 / half_w
+    m[1, 1] = 1.0 / half_h
+    m[2, 2] = -2.0 / (far - near)
+    m[2, 3] = -(far + near) / (far - near)
+    return m
+
+
+def bounding_sphere(V: np.ndarray) -> tuple[np.ndarray, float]:
+    """Centre (the bounding-box centre) and radius of a sphere holding ``V`` (n, 3)."""
+    V = np.asarray(V, dtype=np.float64)
+    c = 0.5 * (V.min(axis=0) + V.max(axis=0))
+    r = float(np.sqrt(((V - c) ** 2).sum(axis=1).max())) if len(V) else 1.0
+    return c, max(r, 1e-9)
+
+
+@dataclass
+class OrbitCamera:
+    """Eye on a sphere around ``target``.
+
+    Attributes
+    ----------
+    azimuth, elevation : float
+        Degrees. Elevation is kept within (-89.9, 89.9).
+    distance : float
+        Eye to target in mm; 0 means "fit": :meth:`fit` sets it so that the
+        bounding sphere fills the view.
+    target : (3,) float array
+        The point looked at (mm).
+    fov : float
+        Vertical field of view in degrees.
+    roll : float
+        Degrees the image turns about the viewing axis (counter-clockwise).
+    radius : float
+        Radius of the scene's bounding sphere (mm), for the near and far planes.
+    """
+
+    azimuth: float = 0.0
+    elevation: float = 0.0
+    distance: float = 0.0
+    target: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    fov: float = 30.0
+    radius: float = 100.0
+    roll: float = 0.0
+
+    @classmethod
+    def from_params(cls, params, V: np.ndarray | None = None) -> "OrbitCamera":
+        """The camera a :class:`~skinwrinkles.render.renderer.RenderParams` describes.
+
+        ``params.distance == 0`` and an empty ``params.target`` are resolved
+        from ``V`` (n, 3): the bounding sphere's centre and a distance that fits it.
+        """
+        cam = cls(azimuth=params.azimuth, elevation=params.elevation,
+                  distance=params.distance, fov=params.fov, roll=getattr(params, "roll", 0.0))
+        if params.target:
+            cam.target = np.asarray(params.target, dtype=np.float64)
+        if V is not None:
+            cam.fit(V, keep_target=bool(params.target), keep_distance=params.distance > 0,
+                    margin=getattr(params, "margin", 1.05))
+        return cam
+
+    def fit(self, V: np.ndarray, keep_target: bool = False, keep_distance: bool = False,
+            margin: float = 1.05) -> "OrbitCamera":
+        """Aim at the bounding sphere of ``V`` (n, 3) and back off until it fits."""
+        c, r = bounding_sphere(V)
+        if not keep_target:
+            self.target = c
+        off = float(np.linalg.norm(np.asarray(self.target) - c))
+        self.radius = r + off
+        if not keep_distance:
+            half = math.radians(self.fov) / 2.0
+            self.distance = margin * self.radius / math.sin(half)
+        return self
+
+    def eye(self) -> np.ndarray:
+        """The eye position (3,) in mm."""
+        az, el = math.radians(self.azimuth), math.radians(self.elevation)
+        d = np.array([math.cos(el) * math.sin(az), math.sin(el), math.cos(el) * math.cos(az)])
+        return np.asarray(self.target, dtype=np.float64) + self._dist() * d
+
+    def _dist(self) -> float:
+        return self.distance if self.distance > 0 else 3.0 * self.radius
+
+    def view_matrix(self) -> np.ndarray:
+        """World to camera (4, 4)."""
+        m = look_at(self.eye(), self.target)
+        if self.roll:
+            c, s = math.cos(math.radians(self.roll)), math.sin(math.radians(self.roll))
+            r = np.eye(4)
+            r[:2, :2] = [[c, -s], [s, c]]
+            m = r @ m
+        return m
+
+    def near_far(self) -> tuple[float, float]:
+        """Near and far planes that hold the bounding sphere."""
+        d = self._dist()
+        far = d + 1.5 * self.radius
+        near = max(d - 1.5 * self.radius, far * 1e-3)
+        return near, far
+
+    def projection_matrix(self, aspect: float = 1.0) -> np.ndarray:
+        """Camera to clip (4, 4) for a viewport of width / height ``aspect``."""
+        near, far = self.near_far()
+        return perspective(self.fov, aspect, near, far)
+
+    # interaction (the viewer)
+    @staticmethod
+    def angles_of(direction) -> tuple[float, float]:
+        """(azimuth, elevation) in degrees of an eye looking back along ``direction`` (3,).
+
+        ``direction`` points from the target towards the eye, e.g. a surface normal.
+        """
+        d = np.asarray(direction, dtype=np.float64)
+        d = d / np.linalg.norm(d)
+        return (math.degrees(math.atan2(d[0], d[2])),
+                math.degrees(math.asin(float(np.clip(d[1], -1.0, 1.0)))))
+
+    def orbit(self, d_azimuth: float, d_elevation: float) -> None:
+        """Turn the eye by the given degrees."""
+        self.azimuth = (self.azimuth + d_azimuth) % 360.0
+        self.elevation = float(np.clip(self.elevation + d_elevation, -89.9, 89.9))
+
+    def zoom(self, factor: float) -> None:
+        """Multiply the distance by ``factor`` (< 1 comes closer)."""
+        self.distance = max(self._dist() * factor, 1e-3)
+
+    def pan(self, dx: float, dy: float) -> None:
+        """Move the target by ``dx``, ``dy`` in units of the distance, in the view plane."""
+        v = self.view_matrix()
+        right, up = v[0, :3], v[1, :3]
+        self.target = np.asarray(self.target, dtype=np.float64) + self._dist() * (
+            dx * right + dy * up)

@@ -1,0 +1,718 @@
+"""Rendering of wrinkled skin with moderngl (Section 8 of the paper).
+
+One code path serves the interactive viewer (which passes its window's
+context and framebuffer) and offscreen work (a standalone EGL context, Mesa's
+llvmpipe here). What is drawn:
+
+- the deformed mesh with the large-scale wrinkles already displaced into its
+  vertices (the caller passes them to :meth:`Renderer.update` every frame);
+- fine-scale wrinkles by bump mapping of the two height fields, each scaled
+  per fragment by the amplitude modulation M(s_k, r) of its own interpolated
+  shrinkage (Equations 4 and 5) and superimposed as
+  ``1 - (M1 (1 - h1) + M2 (1 - h2))`` clipped to [0, 1]; the perturbed normal
+  uses the surface gradients of u and v from screen-space derivatives, so no
+  tangents need computing on the CPU while the mesh moves;
+- skin colour of Equation 6 (:mod:`skinwrinkles.render.skin_color`) as ambient and
+  diffuse reflectance;
+- Phong shading, or the Lafortune BRDF ``f = rho_d/pi + sum_i (Cxy_i (u.v -
+  u_z v_z) + Cz_i u_z v_z)^n_i`` with three skin lobes (see :data:`SKIN_LOBES`);
+- an optional shadow map from the light (3 x 3 PCF, slope-scaled bias), an
+  optional backdrop wall behind the part that receives its shadow (the
+  paper's Figure 17 has "other objects and shadows"), and optional
+  multisample anti-aliasing offscreen.
+
+The light is fixed to the camera (``render.light_dir`` in camera space), so
+orbiting keeps the part lit. Shaders are ``skinwrinkles/shaders/*.glsl``
+package data (``mesh.vert.glsl``, ``skin.frag.glsl``, ``shadow.vert.glsl``,
+``shadow.frag.glsl``) loaded with importlib.resources; ``skin.frag.glsl`` is
+compiled once per combination of features (bump mapping, BRDF, shadows), as a
+software rasteriser runs both sides of a uniform branch.
+
+Per frame only the vertex buffer (positions, normals, shrinkage) is written;
+the height fields and their gradients are uploaded once per carving.
+
+Examples
+--------
+>>> r = Renderer(size=256)                                   # doctest: +SKIP
+>>> r.set_mesh(F, UV); r.set_heights(h1, h2)                 # doctest: +SKIP
+>>> r.update(V, N, s_fine)                                   # doctest: +SKIP
+>>> r.draw(RenderParams(size=256), OrbitCamera().fit(V), SkinColor())  # doctest: +SKIP
+>>> img = r.read()                                           # (256, 256, 3) uint8
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from importlib import resources
+from typing import Any
+
+import numpy as np
+
+from skinwrinkles.render.camera import OrbitCamera, look_at, orthographic
+from skinwrinkles.core.params import param
+from skinwrinkles.render.skin_color import SkinColor
+
+__all__ = ["RenderParams", "Renderer", "render_offscreen", "vertex_normals",
+           "standalone_context", "SKIN_LOBES", "load_shader"]
+
+# Lafortune lobes of human skin, per lobe [Cxy_r, Cxy_g, Cxy_b, Cz_r, Cz_g, Cz_b,
+# n_r, n_g, n_b]. These are the three lobes (and, replaced here, the diffuse
+# albedo 0.428, 0.301, 0.331) of the "skin" material of pbrt version 1 (Pharr
+# and Humphreys, materials/skin.cpp; the same numbers appear in other renderers'
+# pbrt importers): the only Lafortune fit of measured skin we found. pbrt's code
+# does not name its source; it is taken to be Marschner et al.'s image-based
+# measurement of human skin (the paper's reference [11]: "Image-based BRDF
+# measurement including human skin", EGWR 1999), but we could not check that
+# against Marschner's paper, so the attribution is unverified and the lobes are a
+# parameter (``render.lafortune_lobes``). The diffuse term is the Equation 6
+# colour, as the paper uses its skin colours as the diffuse reflectance. Lobe 0
+# has Cz < 0 (a retro-reflective lobe at grazing angles), lobes 1 and 2 have
+# Cxy < 0 < Cz, forward scattering (the sheen of skin at grazing angles).
+SKIN_LOBES: list[list[float]] = [
+    [-1.131747, -1.016939, -0.966018, -1.209182, -1.462488, -1.222419,
+     6.421658, 3.699932, 3.524889],
+    [-0.546570, -0.643533, -0.638934, 0.380123, 0.410559, 0.437367,
+     3.685044, 4.266495, 4.539742],
+    [-0.998888, -1.020153, -1.027479, 0.857998, 0.703913, 0.573625,
+     64.208486, 63.919687, 43.809866],
+]
+MAX_LOBES = 4
+
+
+@dataclass
+class RenderParams:
+    """The ``[render]`` table: image size, bump mapping, BRDF, light and camera."""
+
+    size: int = param(512, lo=16, hi=4096, doc="image width and height in pixels (paper: 512)")
+    samples: int = param(0, choices=(0, 2, 4, 8),
+                         doc="offscreen multisample anti-aliasing: samples per pixel (0 = off)")
+    bump: float = param(0.4, lo=0.0, hi=50.0,
+                        doc="bump strength: mm of relief between height 1 and height 0 "
+                            "(the paper exaggerates it in Figure 15c/d)")
+    bump_enabled: bool = param(True, doc="show the fine-scale wrinkles by bump mapping")
+    brdf: str = param("phong", choices=("phong", "lafortune"),
+                      doc="reflection model: Phong, or Lafortune with skin lobes")
+    lafortune_lobes: list[list[float]] = param(
+        SKIN_LOBES, doc="Lafortune lobes, each [Cxy r g b, Cz r g b, n r g b] "
+                        "(default: the measured skin fit, see renderer.SKIN_LOBES)")
+    lafortune_scale: float = param(1.0, lo=0.0, hi=10.0,
+                                   doc="multiplies the Lafortune lobes (not the diffuse term)")
+    specular: float = param(0.06, lo=0.0, hi=1.0, doc="Phong specular reflectance")
+    shininess: float = param(24.0, lo=1.0, hi=1000.0, doc="Phong specular exponent")
+    shadows: bool = param(False, doc="cast shadows with a shadow map (3 x 3 PCF)")
+    shadow_size: int = param(1024, lo=64, hi=8192, doc="shadow map size in texels")
+    backdrop: bool = param(False, doc="a plain wall behind the part, facing the camera, that "
+                                      "receives its shadow (the paper's Figure 17)")
+    backdrop_color: list[float] = param([0.55, 0.56, 0.60], lo=0.0, hi=1.0,
+                                        doc="colour of the backdrop (RGB)")
+    light_dir: list[float] = param([0.35, 0.55, 0.75], lo=-1.0, hi=1.0,
+                                   doc="direction towards the light in camera space "
+                                       "(x right, y up, z towards the viewer)")
+    light_intensity: float = param(0.85, lo=0.0, hi=10.0, doc="light intensity")
+    ambient: float = param(0.22, lo=0.0, hi=1.0, doc="ambient light (times the skin colour)")
+    background: list[float] = param([0.10, 0.10, 0.12], lo=0.0, hi=1.0,
+                                    doc="background colour (RGB)")
+    azimuth: float = param(0.0, lo=-360.0, hi=360.0,
+                           doc="camera azimuth in degrees about y (0 looks along -z)")
+    elevation: float = param(0.0, lo=-89.9, hi=89.9, doc="camera elevation in degrees")
+    roll: float = param(0.0, lo=-360.0, hi=360.0,
+                        doc="camera roll in degrees about the viewing axis (counter-clockwise)")
+    distance: float = param(0.0, lo=0.0, doc="camera distance in mm (0 fits the bounding sphere)")
+    fov: float = param(30.0, lo=1.0, hi=120.0, doc="vertical field of view in degrees")
+    target: list[float] = param([], doc="point looked at, mm (empty: the bounding-box centre)")
+    margin: float = param(1.05, lo=0.1, hi=10.0,
+                          doc="auto-fit margin: >1 leaves room around the bounding sphere")
+
+    def validate(self) -> None:
+        if len(self.light_dir) != 3 or not any(abs(x) > 1e-9 for x in self.light_dir):
+            raise ValueError("render.light_dir must be 3 numbers, not all zero")
+        if len(self.background) != 3:
+            raise ValueError("render.background must be 3 numbers (red, green, blue)")
+        if len(self.backdrop_color) != 3:
+            raise ValueError("render.backdrop_color must be 3 numbers (red, green, blue)")
+        if len(self.target) not in (0, 3):
+            raise ValueError("render.target must be empty or 3 numbers (mm)")
+        if len(self.lafortune_lobes) > MAX_LOBES:
+            raise ValueError(f"render.lafortune_lobes: at most {MAX_LOBES} lobes")
+        for i, lobe in enumerate(self.lafortune_lobes):
+            if len(lobe) != 9:
+                raise ValueError(f"render.lafortune_lobes[{i}] must have 9 numbers "
+                                 "(Cxy r g b, Cz r g b, n r g b)")
+            if any(n <= 0 for n in lobe[6:]):
+                raise ValueError(f"render.lafortune_lobes[{i}]: exponents must be > 0")
+
+
+_CTX = None
+
+
+def standalone_context():
+    """The process's headless moderngl context (EGL), created on first use."""
+    global _CTX
+    if _CTX is None:
+        import moderngl
+        try:
+            _CTX = moderngl.create_standalone_context(backend="egl")
+        except Exception as e:  # no EGL: fall back to the platform default
+            try:
+                _CTX = moderngl.create_standalone_context()
+            except Exception:
+                from skinwrinkles.core.errors import ResourceError
+                raise ResourceError(f"cannot create an OpenGL context ({e})",
+                                    fix="install Mesa's EGL (libegl1, libgl1-mesa-dri) "
+                                        "or run with a display") from None
+    return _CTX
+
+
+def load_shader(name: str) -> str:
+    """The text of ``skinwrinkles/shaders/<name>``."""
+    return (resources.files("skinwrinkles.render") / "shaders" / name).read_text()
+
+
+def vertex_normals(V: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """Area-weighted unit vertex normals.
+
+    Parameters
+    ----------
+    V : (n, 3) float
+    F : (m, 3) int
+
+    Returns
+    -------
+    (n, 3) float64; vertices in no triangle get (0, 0, 1).
+    """
+    V = np.asarray(V, dtype=np.float64)
+    F = np.asarray(F, dtype=np.int64)
+    fn = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+    n = len(V)
+    N = np.empty((n, 3))
+    idx = F.ravel()
+    for k in range(3):
+        N[:, k] = np.bincount(idx, weights=np.repeat(fn[:, k], 3), minlength=n)
+    ln = np.linalg.norm(N, axis=1)
+    bad = ln < 1e-300
+    N[bad] = (0.0, 0.0, 1.0)
+    ln[bad] = 1.0
+    return N / ln[:, None]
+
+
+def _gl(m: np.ndarray) -> bytes:
+    """A (4, 4) matrix as GL column-major float32 bytes."""
+    return np.ascontiguousarray(np.asarray(m, dtype=np.float32).T).tobytes()
+
+
+def _split_seam(F: np.ndarray, UV: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Duplicate vertices of triangles that cross the u seam of a cylindrical map.
+
+    A triangle whose u values span more than 1/2 wraps around u = 0 = 1; its
+    corners with u < 1/2 get a copy of their vertex with u + 1, so that the
+    texture (GL_REPEAT in u) is interpolated the short way round.
+
+    Returns
+    -------
+    F2 : (m, 3) int32, UV2 : (n2, 2) float32, vmap : (n2,) int64 source vertex of each.
+    """
+    n = len(UV)
+    cu = UV[F, 0]
+    seam = (cu.max(axis=1) - cu.min(axis=1)) > 0.5
+    if not seam.any():
+        return F.astype(np.int32), UV.astype(np.float32), np.arange(n)
+    shift = seam[:, None] & (cu < 0.5)
+    key = F.astype(np.int64) + n * shift        # vertex id, or id + n for its copy
+    uniq, inv = np.unique(key.ravel(), return_inverse=True)
+    # keep the original vertices at their own index so vmap is identity there
+    extra = uniq[uniq >= n]
+    vmap = np.concatenate([np.arange(n), extra - n])
+    new_index = np.empty(2 * n, dtype=np.int64)
+    new_index[:n] = np.arange(n)
+    new_index[extra] = n + np.arange(len(extra))
+    F2 = new_index[key].astype(np.int32)
+    UV2 = UV[vmap].astype(np.float32)
+    UV2[n:, 0] += 1.0
+    return F2, UV2, vmap
+
+
+class Renderer:
+    """Draws one wrinkled body part; keeps per-frame GPU uploads to one buffer write.
+
+    Parameters
+    ----------
+    ctx : moderngl.Context, optional
+        The viewer passes its window's context; None creates (or reuses) a
+        standalone EGL context for offscreen rendering.
+    size : int
+        Size of the offscreen framebuffer (square), pixels.
+
+    Notes
+    -----
+    Call order: :meth:`set_mesh` once per topology, :meth:`set_heights` when
+    the fine-scale height fields change, :meth:`update` every frame with the
+    deformed (and large-wrinkle displaced) vertices, then :meth:`draw` and, for
+    offscreen work, :meth:`read`.
+    """
+
+    def __init__(self, ctx: Any = None, size: int = 512) -> None:
+        import moderngl
+        self._mgl = moderngl
+        self.ctx = ctx if ctx is not None else standalone_context()
+        self.size = int(size)
+        self._programs: dict[tuple, Any] = {}   # feature switches -> program
+        self._vaos: dict[tuple, Any] = {}
+        self.prog = self._program(True, False, False, False, 3)
+        self.shadow_prog = self.ctx.program(vertex_shader=load_shader("shadow.vert.glsl"),
+                                            fragment_shader=load_shader("shadow.frag.glsl"))
+        self.fbo = None
+        self._msaa_fbo = None
+        self._bd_vbo = self._bd_ibo = None     # the backdrop quad
+        self._bd_vaos: dict[int, Any] = {}
+        self._make_fbo(self.size)
+        self._shadow_tex = None
+        self._shadow_fbo = None
+        self._make_shadow(16)
+        self.heights = self.height_grad = None
+        self.wrap_u = False
+        self.set_heights(np.ones((1, 1)))
+        self.vao = self.shadow_vao = None
+        self._vbo = self._uvbo = self._ibo = None
+        self._vmap: np.ndarray | None = None
+        self._n_src = 0
+        self._data: np.ndarray | None = None
+        self._bounds: tuple[np.ndarray, float] | None = None
+
+    # ---------------------------------------------------------------- setup
+    def _program(self, bump: bool, combine_min: bool, lafortune: bool, shadows: bool,
+                 n_lobes: int):
+        """The skin program compiled with these features (cached)."""
+        key = (bump, combine_min, lafortune, shadows, n_lobes)
+        if key not in self._programs:
+            defs = [name for name, on in (("BUMP", bump), ("COMBINE_MIN", combine_min),
+                                          ("LAFORTUNE", lafortune), ("SHADOWS", shadows)) if on]
+            head = "".join(f"#define {d}\n" for d in defs) + f"#define N_LOBES {n_lobes}\n"
+            src = load_shader("skin.frag.glsl")
+            first, rest = src.split("\n", 1)   # defines go after #version
+            self._programs[key] = self.ctx.program(
+                vertex_shader=load_shader("mesh.vert.glsl"),
+                fragment_shader=first + "\n" + head + rest)
+        return self._programs[key]
+
+    def _vao(self, prog):
+        key = id(prog)
+        if key not in self._vaos:
+            # attributes a variant does not use are optimised away: skip their bytes
+            fmt, names = [], []
+            for name, n in (("in_position", 3), ("in_normal", 3), ("in_shrink", 2)):
+                if name in prog:
+                    fmt.append(f"{n}f")
+                    names.append(name)
+                else:
+                    fmt.append(f"{4 * n}x")
+            content = [(self._vbo, " ".join(fmt), *names)]
+            if "in_uv" in prog:
+                content.append((self._uvbo, "2f", "in_uv"))
+            self._vaos[key] = self.ctx.vertex_array(prog, content, index_buffer=self._ibo,
+                                                    index_element_size=4)
+        return self._vaos[key]
+
+    def _make_fbo(self, size: int, samples: int = 0) -> None:
+        for f in (self.fbo, getattr(self, "_msaa_fbo", None)):
+            if f is not None:
+                f.release()
+        self.size = int(size)
+        self.samples = int(samples)
+        sz = (self.size, self.size)
+        self.fbo = self.ctx.framebuffer(color_attachments=[self.ctx.renderbuffer(sz, 4)],
+                                        depth_attachment=self.ctx.depth_renderbuffer(sz))
+        # multisampled target, resolved into self.fbo after each draw
+        self._msaa_fbo = None if self.samples <= 1 else self.ctx.framebuffer(
+            color_attachments=[self.ctx.renderbuffer(sz, 4, samples=self.samples)],
+            depth_attachment=self.ctx.depth_renderbuffer(sz, samples=self.samples))
+
+    def _make_shadow(self, size: int) -> None:
+        if self._shadow_tex is not None and self._shadow_tex.size == (size, size):
+            return
+        if self._shadow_fbo is not None:
+            self._shadow_fbo.release()
+            self._shadow_tex.release()
+        tex = self.ctx.depth_texture((size, size))
+        tex.compare_func = "<="
+        tex.repeat_x = tex.repeat_y = False
+        tex.filter = (self._mgl.LINEAR, self._mgl.LINEAR)  # hardware 2 x 2 PCF per tap
+        self._shadow_tex = tex
+        self._shadow_fbo = self.ctx.framebuffer(depth_attachment=tex)
+
+    def set_mesh(self, F: np.ndarray, UV: np.ndarray | None, wrap_u: bool = False) -> None:
+        """Set the triangles and texture coordinates (static for an animation).
+
+        Parameters
+        ----------
+        F : (m, 3) int
+            Triangles, indices into the vertices given to :meth:`update`.
+        UV : (n, 2) float or None
+            Texture coordinates in [0, 1]^2, v up. None: no bump mapping (zeros).
+        wrap_u : bool
+            The map is cylindrical: u wraps (GL_REPEAT) and seam triangles are split.
+        """
+        F = np.asarray(F, dtype=np.int64)
+        n = int(F.max()) + 1 if len(F) else 0
+        if UV is None:
+            UV = np.zeros((n, 2))
+        UV = np.asarray(UV, dtype=np.float64)
+        n = max(n, len(UV))
+        if wrap_u:
+            F2, UV2, vmap = _split_seam(F, UV)
+        else:
+            F2, UV2, vmap = F.astype(np.int32), UV.astype(np.float32), np.arange(len(UV))
+        for b in (self._vbo, self._uvbo, self._ibo, self.shadow_vao, *self._vaos.values()):
+            if b is not None:
+                b.release()
+        self._vaos = {}
+        self.wrap_u = bool(wrap_u)
+        self._n_src = len(UV)
+        self._vmap = None if len(vmap) == len(UV) else vmap
+        self._data = np.zeros((len(UV2), 8), dtype=np.float32)
+        self._vbo = self.ctx.buffer(reserve=self._data.nbytes, dynamic=True)
+        self._uvbo = self.ctx.buffer(np.ascontiguousarray(UV2, dtype=np.float32).tobytes())
+        self._ibo = self.ctx.buffer(np.ascontiguousarray(F2, dtype=np.int32).tobytes())
+        self.n_triangles = len(F2)
+        self.vao = self._vao(self.prog)
+        self.shadow_vao = self.ctx.vertex_array(
+            self.shadow_prog, [(self._vbo, "3f 20x", "in_position")],
+            index_buffer=self._ibo, index_element_size=4)
+        self._F = F
+        if self.heights.repeat_x != self.wrap_u:
+            self._upload_heights()  # the u gradients wrap too
+
+    def set_heights(self, h1: np.ndarray, h2: np.ndarray | None = None, r: float = 0.5,
+                    combine: str = "sum") -> None:
+        """Upload the two fine-scale height fields (once; modulation is per fragment).
+
+        Parameters
+        ----------
+        h1, h2 : (S, S) float in [0, 1]
+            Height images, 1 = skin, lower = furrow; row 0 at v = 1. ``h2``
+            None means a flat second field.
+        r : float
+            The fine-scale parameter r of M(s) (paper: 0.5).
+        combine : {"sum", "min"}
+            How the modulated fields are superimposed, as
+            :func:`skinwrinkles.wrinkles.furrows.superimpose`.
+        """
+        h1 = np.asarray(h1, dtype=np.float32)
+        h2 = np.ones_like(h1) if h2 is None else np.asarray(h2, dtype=np.float32)
+        if h1.shape != h2.shape or h1.ndim != 2:
+            raise ValueError(f"height fields must be two equal 2-D images, got "
+                             f"{h1.shape} and {h2.shape}")
+        if combine not in ("sum", "min"):
+            raise ValueError(f"combine must be 'sum' or 'min', got {combine!r}")
+        self._h = (h1, h2)
+        self.fine_r = float(r)
+        self.combine = combine
+        self._upload_heights()
+
+    def _upload_heights(self) -> None:
+        h1, h2 = self._h
+        wrap = getattr(self, "wrap_u", False)
+        for t in (getattr(self, "heights", None), getattr(self, "height_grad", None)):
+            if t is not None:
+                t.release()
+        H, W = h1.shape
+        grads = []
+        for h in (h1, h2):
+            # per unit of u and v; columns are u, rows run down in v
+            if wrap:
+                du = (np.roll(h, -1, axis=1) - np.roll(h, 1, axis=1)) * (0.5 * W)
+            else:
+                du = np.gradient(h, axis=1) * W if W > 1 else np.zeros_like(h)
+            dv = -np.gradient(h, axis=0) * H if H > 1 else np.zeros_like(h)
+            grads += [du, dv]
+        # GL's first row is v = 0: flip the image rows (row 0 is v = 1)
+        hdata = np.ascontiguousarray(np.stack([h1, h2], axis=-1)[::-1], dtype=np.float32)
+        gdata = np.ascontiguousarray(np.stack(grads, axis=-1)[::-1], dtype=np.float32)
+        texs = []
+        for comps, data in ((2, hdata), (4, gdata)):
+            tex = self.ctx.texture((W, H), comps, data.tobytes(), dtype="f4")
+            tex.repeat_x = wrap
+            tex.repeat_y = False
+            tex.build_mipmaps()
+            tex.filter = (self._mgl.LINEAR_MIPMAP_LINEAR, self._mgl.LINEAR)
+            texs.append(tex)
+        self.heights, self.height_grad = texs
+        self.tex_size = float(max(H, W))
+
+    def update(self, V: np.ndarray, N: np.ndarray | None = None,
+               s_fine: np.ndarray | None = None) -> None:
+        """Write this frame's vertices (the only per-frame upload).
+
+        Parameters
+        ----------
+        V : (n, 3) float
+            Deformed vertex positions with the large wrinkles displaced, mm.
+        N : (n, 3) float, optional
+            Vertex normals; computed from ``V`` when None.
+        s_fine : (n, 2) or (k, n) float, optional
+            Shrinkage of fine field 1 and 2 per vertex (Equation 4); zeros when
+            None. ``FrameState.s_fine`` (k, n) with k = 1 or 2 fields is accepted
+            as it is; a missing second field gets 0.
+        """
+        if self._data is None:
+            raise RuntimeError("call set_mesh before update")
+        V = np.asarray(V)
+        if len(V) != self._n_src:
+            raise ValueError(f"update: {len(V)} vertices, the mesh has {self._n_src}")
+        if N is None:
+            N = vertex_normals(V, self._F)
+        if s_fine is not None:
+            s_fine = np.asarray(s_fine)
+            if s_fine.ndim == 1:
+                s_fine = s_fine[:, None]
+            if s_fine.shape[0] != len(V) or (s_fine.shape[1] > 2 and s_fine.shape[0] <= 2):
+                s_fine = s_fine.T                  # (k, n) as FrameState gives it
+            if s_fine.shape[1] == 1:
+                s_fine = np.c_[s_fine, np.zeros(len(V))]
+            s_fine = s_fine[:, :2]
+        src = (V, N, s_fine)
+        if self._vmap is not None:
+            src = tuple(None if a is None else np.asarray(a)[self._vmap] for a in src)
+        d = self._data
+        d[:, 0:3] = src[0]
+        d[:, 3:6] = src[1]
+        if src[2] is None:
+            d[:, 6:8] = 0.0
+        else:
+            d[:, 6:8] = src[2]
+        self._vbo.write(d)
+        self._bounds = None   # computed on demand (shadows, backdrop)
+
+    def bounds(self) -> tuple[np.ndarray, float]:
+        """Centre (3,) and radius of a sphere holding the last vertices (the box's
+        half diagonal), for the shadow map and the backdrop."""
+        if self._bounds is None:
+            if self._data is None or not len(self._data):
+                self._bounds = (np.zeros(3), 1.0)
+            else:
+                P = self._data[:, 0:3]
+                # per column: numpy's axis-0 reductions over 3 columns are much slower
+                lo = np.array([P[:, k].min() for k in range(3)], dtype=np.float64)
+                hi = np.array([P[:, k].max() for k in range(3)], dtype=np.float64)
+                self._bounds = (0.5 * (lo + hi), max(0.5 * float(np.linalg.norm(hi - lo)), 1e-6))
+        return self._bounds
+
+    # ---------------------------------------------------------------- drawing
+    def _set(self, prog, name: str, value) -> None:
+        if name in prog:  # unused uniforms are optimised away
+            u = prog[name]
+            if isinstance(value, (bytes, bytearray)):
+                u.write(value)
+            else:
+                u.value = value
+
+    def draw(self, params: RenderParams, camera: OrbitCamera, skin: SkinColor | Any,
+             framebuffer: Any = None) -> None:
+        """Draw one frame.
+
+        Parameters
+        ----------
+        params : RenderParams
+        camera : OrbitCamera
+        skin : SkinColor or (3,) RGB or None
+            The diffuse and ambient reflectance (Equation 6); None: ``SkinColor()``.
+        framebuffer : moderngl.Framebuffer, optional
+            Where to draw (the viewer's window, its own size; ``params.size``
+            and ``params.samples`` are then not used); None: the offscreen
+            buffer of ``params.size`` pixels, read back with :meth:`read`.
+        """
+        if self.vao is None:
+            raise RuntimeError("call set_mesh and update before draw")
+        ctx, mgl = self.ctx, self._mgl
+        resolve = False
+        if framebuffer is None:
+            if params.size != self.size or params.samples != self.samples:
+                self._make_fbo(params.size, params.samples)
+            framebuffer = self.fbo
+            if self._msaa_fbo is not None:
+                framebuffer, resolve = self._msaa_fbo, True
+        w, h = framebuffer.size
+        skin = SkinColor() if skin is None else skin
+        rgb = skin.rgb() if hasattr(skin, "rgb") else np.asarray(skin, dtype=np.float64)
+
+        view = camera.view_matrix()
+        proj = camera.projection_matrix(w / max(h, 1))
+        # the light is fixed to the camera (a key light from the upper right)
+        L = np.asarray(params.light_dir, dtype=np.float64)
+        L = view[:3, :3].T @ (L / np.linalg.norm(L))
+        ident = np.eye(4)
+
+        ctx.enable(mgl.DEPTH_TEST)
+        ctx.disable(mgl.CULL_FACE)
+        light_mat = ident
+        if params.shadows:
+            self._make_shadow(params.shadow_size)
+            c, r = self.bounds()
+            if params.backdrop:  # the light's box must hold the wall the shadow falls on
+                lv = look_at(c + 4.0 * r * L, c)
+                lp = orthographic(3.5 * r, 3.5 * r, 0.5 * r, 9.0 * r)
+            else:
+                lv = look_at(c + 2.0 * r * L, c)
+                lp = orthographic(r, r, 0.5 * r, 3.5 * r)
+            light_mat = lp @ lv
+            self._shadow_fbo.use()
+            self._shadow_fbo.clear(depth=1.0)
+            self._set(self.shadow_prog, "m_light", _gl(light_mat))
+            self._set(self.shadow_prog, "m_model", _gl(ident))
+            # slope-scaled depth offset against shadow acne on surfaces at grazing light
+            ctx.polygon_offset = (2.0, 4.0)
+            self.shadow_vao.render(mgl.TRIANGLES)
+            ctx.polygon_offset = (0.0, 0.0)
+
+        framebuffer.use()
+        ctx.viewport = (0, 0, w, h)
+        bg = tuple(float(x) for x in params.background)
+        framebuffer.clear(bg[0], bg[1], bg[2], 1.0, depth=1.0)
+        nl = max(1, len(params.lafortune_lobes))
+        lafortune = params.brdf == "lafortune"
+        p = self._program(bool(params.bump_enabled and params.bump > 0), self.combine == "min",
+                          lafortune, bool(params.shadows), nl if lafortune else 1)
+        common = {"m_proj": _gl(proj), "m_view": _gl(view), "m_model": _gl(ident),
+                  "m_light": _gl(light_mat), "eye": tuple(camera.eye()), "light_dir": tuple(L),
+                  "light_intensity": float(params.light_intensity),
+                  "ambient": float(params.ambient), "shininess": float(params.shininess),
+                  "shadow_bias": 2.0 / max(params.shadow_size, 1) + 1e-3,
+                  "shadow_texel": 1.0 / self._shadow_tex.size[0], "shadow_map": 1}
+        for name, value in common.items():
+            self._set(p, name, value)
+        self._set(p, "skin_rgb", tuple(float(x) for x in rgb))
+        self._set(p, "bump", float(params.bump))
+        self._set(p, "fine_r", self.fine_r)
+        self._set(p, "specular", float(params.specular))
+        self._set(p, "shininess", float(params.shininess))
+        if lafortune:
+            lobes = np.zeros((nl, 9), dtype=np.float32)
+            lobes[:, 6:9] = 1.0   # an all-zero lobe adds 0^1 = 0 (no lobes given)
+            if params.lafortune_lobes:
+                lobes[:] = np.asarray(params.lafortune_lobes, dtype=np.float32)
+            # scale a lobe by k: k (C u.v)^n = (k^(1/n) C u.v)^n
+            k = float(params.lafortune_scale)
+            if k != 1.0:
+                f = k ** (1.0 / lobes[:, 6:9]) if k > 0 else 0.0
+                lobes[:, 0:3] *= f
+                lobes[:, 3:6] *= f
+            self._set(p, "lobe_cxy", np.ascontiguousarray(lobes[:, 0:3]).tobytes())
+            self._set(p, "lobe_cz", np.ascontiguousarray(lobes[:, 3:6]).tobytes())
+            self._set(p, "lobe_n", np.ascontiguousarray(lobes[:, 6:9]).tobytes())
+        self._set(p, "heights", 0)
+        self._set(p, "height_grad", 2)
+        self.heights.use(location=0)
+        self._shadow_tex.use(location=1)
+        self.height_grad.use(location=2)
+        self._vao(p).render(mgl.TRIANGLES)
+        if params.backdrop:
+            self._draw_backdrop(params, camera, common)
+        if resolve:
+            ctx.copy_framebuffer(self.fbo, self._msaa_fbo)
+
+    def _draw_backdrop(self, params: RenderParams, camera: OrbitCamera, common: dict) -> None:
+        """A square wall behind the part, facing the camera (no bumps, Phong)."""
+        c, r = self.bounds()
+        view = camera.view_matrix()
+        right, up, back = view[0, :3], view[1, :3], view[2, :3]  # back points to the eye
+        # just behind the part's farthest point from the camera
+        depth = float(np.max((c - self._data[:, 0:3]) @ back)) if len(self._data) else r
+        o = c - (max(depth, 0.0) + 0.05 * r) * back
+        half = 4.0 * r
+        P = np.array([o - half * right - half * up, o + half * right - half * up,
+                      o + half * right + half * up, o - half * right + half * up])
+        data = np.zeros((4, 8), dtype=np.float32)
+        data[:, 0:3] = P
+        data[:, 3:6] = back
+        if self._bd_vbo is None:
+            self._bd_vbo = self.ctx.buffer(reserve=data.nbytes, dynamic=True)
+            self._bd_ibo = self.ctx.buffer(np.array([0, 1, 2, 0, 2, 3], np.int32).tobytes())
+            self._bd_vaos = {}
+        self._bd_vbo.write(data.tobytes())
+        p = self._program(False, False, False, bool(params.shadows), 1)
+        if id(p) not in self._bd_vaos:
+            fmt = " ".join(f"{n}f" if name in p else f"{4 * n}x" for name, n in
+                           (("in_position", 3), ("in_normal", 3), ("in_shrink", 2)))
+            names = [nm for nm in ("in_position", "in_normal", "in_shrink") if nm in p]
+            self._bd_vaos[id(p)] = self.ctx.vertex_array(
+                p, [(self._bd_vbo, fmt, *names)], index_buffer=self._bd_ibo,
+                index_element_size=4)
+        self._set(p, "skin_rgb", tuple(float(x) for x in params.backdrop_color))
+        for name, value in common.items():   # matrices, light, eye, shadow map
+            self._set(p, name, value)
+        self._set(p, "specular", 0.0)
+        self._shadow_tex.use(location=1)
+        self._bd_vaos[id(p)].render(self._mgl.TRIANGLES)
+
+    def read(self) -> np.ndarray:
+        """The offscreen image, (size, size, 3) uint8, row 0 at the top."""
+        raw = self.fbo.read(components=3, alignment=1)
+        img = np.frombuffer(raw, dtype=np.uint8).reshape(self.size, self.size, 3)
+        return np.ascontiguousarray(img[::-1])
+
+    def gl_renderer(self) -> str:
+        """The GL_RENDERER string (e.g. ``llvmpipe (LLVM 15.0.7, 256 bits)``)."""
+        return str(self.ctx.info.get("GL_RENDERER", "unknown"))
+
+    def release(self) -> None:
+        """Free the GL objects (not the shared context)."""
+        for b in (self._bd_vbo, self._bd_ibo, *self._bd_vaos.values()):
+            if b is not None:
+                b.release()
+        self._bd_vbo, self._bd_vaos = None, {}
+        for b in (self._vbo, self._uvbo, self._ibo, self.shadow_vao, *self._vaos.values(),
+                  self.heights, self.height_grad, self.fbo, self._msaa_fbo, self._shadow_fbo,
+                  self._shadow_tex,
+                  *self._programs.values(), self.shadow_prog):
+            if b is not None:
+                b.release()
+        self._vaos, self._programs = {}, {}
+        self.vao = self.shadow_vao = None
+
+
+def render_offscreen(V: np.ndarray, F: np.ndarray, UV: np.ndarray | None = None,
+                     h1: np.ndarray | None = None, h2: np.ndarray | None = None,
+                     s_fine: np.ndarray | None = None, N: np.ndarray | None = None,
+                     params: RenderParams | None = None, skin: SkinColor | Any = None,
+                     camera: OrbitCamera | None = None, wrap_u: bool = False,
+                     r: float = 0.5, renderer: Renderer | None = None) -> np.ndarray:
+    """Render one image offscreen.
+
+    Parameters
+    ----------
+    V : (n, 3) float, F : (m, 3) int, UV : (n, 2) float or None
+    h1, h2 : (S, S) float or None
+        Fine-scale height fields (None: no fine wrinkles).
+    s_fine : (n, 2) float or None
+        Per-vertex shrinkage of the two fine fields.
+    N : (n, 3) float or None
+    params : RenderParams, optional
+    skin : SkinColor or (3,) RGB, optional
+    camera : OrbitCamera, optional
+        Default: from ``params`` (auto-fit to ``V``).
+    wrap_u : bool
+    r : float
+        Fine-scale r of M(s).
+    renderer : Renderer, optional
+        Reuse one (faster for many images); otherwise one is made and released.
+
+    Returns
+    -------
+    (size, size, 3) uint8, row 0 at the top.
+    """
+    params = RenderParams() if params is None else params
+    skin = SkinColor() if skin is None else skin
+    own = renderer is None
+    rend = Renderer(size=params.size) if own else renderer
+    try:
+        rend.set_mesh(F, UV, wrap_u=wrap_u)
+        if h1 is not None:
+            rend.set_heights(h1, h2, r=r)
+        else:
+            rend.set_heights(np.ones((1, 1)), r=r)
+        rend.update(V, N, s_fine)
+        cam = OrbitCamera.from_params(params, V) if camera is None else camera
+        rend.draw(params, cam, skin)
+        return rend.read()
+    finally:
+        if own:
+            rend.release()

@@ -1,0 +1,106 @@
+"""Skin colour from the amounts of melanin and hemoglobin (Equation 6).
+
+Bando, Kuratate and Nishita (Section 8) take the plane through the patch of
+possible skin colours in RGB space that Tsumura et al. found, spanned by the
+amounts of melanin ``m`` and hemoglobin ``h``::
+
+    c = b - m * a_m - h * a_h                                  (Equation 6)
+
+with ``b`` the base colour of skin and ``a_m``, ``a_h`` the light absorption
+ratios of the two pigments, "determined empirically". The colour is used as
+the ambient and diffuse reflectance of the renderer.
+
+The paper does not print its values; the defaults here were chosen by eye
+(see ``tests/test_skin_color.py`` for the properties they keep):
+
+- ``b`` = (0.98, 0.90, 0.84): skin with no pigment, a pale warm white.
+- ``a_m`` = (0.60, 0.64, 0.68): melanin absorbs across the whole visible range,
+  a little more towards blue, so more melanin gives a darker, browner skin
+  without turning it orange (at m = 0.9 the colour is about (0.43, 0.26, 0.18)).
+- ``a_h`` = (0.02, 0.22, 0.17): oxygenated hemoglobin absorbs green (its
+  542/577 nm bands) and blue and hardly red, so more hemoglobin gives a redder,
+  ruddier skin.
+
+:data:`PRESETS` gives light to dark skin tones in the manner of the paper's
+Figure 16.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from skinwrinkles.core.params import param
+
+__all__ = ["SkinColor", "skin_color", "PRESETS", "preset", "BASE", "A_MELANIN",
+           "A_HEMOGLOBIN"]
+
+BASE = (0.98, 0.90, 0.84)
+A_MELANIN = (0.60, 0.64, 0.68)
+A_HEMOGLOBIN = (0.02, 0.22, 0.17)
+
+
+def skin_color(melanin: float | np.ndarray, hemoglobin: float | np.ndarray,
+               base=BASE, a_m=A_MELANIN, a_h=A_HEMOGLOBIN) -> np.ndarray:
+    """Equation 6: ``c = b - m a_m - h a_h``, clipped to [0, 1].
+
+    Parameters
+    ----------
+    melanin, hemoglobin : float or array (...)
+        Amounts of the two pigments, about 0 to 1; arrays broadcast together.
+    base, a_m, a_h : (3,) array_like
+        Base colour and the absorption ratios of melanin and hemoglobin (RGB).
+
+    Returns
+    -------
+    (..., 3) float64
+        The skin colour in RGB, each channel in [0, 1]; (3,) for scalars.
+    """
+    m = np.asarray(melanin, dtype=np.float64)[..., None]
+    h = np.asarray(hemoglobin, dtype=np.float64)[..., None]
+    b = np.asarray(base, dtype=np.float64)
+    c = b - m * np.asarray(a_m, dtype=np.float64) - h * np.asarray(a_h, dtype=np.float64)
+    return np.clip(c, 0.0, 1.0)
+
+
+@dataclass
+class SkinColor:
+    """The ``[skin]`` table: pigment amounts and the constants of Equation 6."""
+
+    melanin: float = param(0.15, lo=0.0, hi=1.5, doc="amount of melanin m (0 pale, 1 dark)")
+    hemoglobin: float = param(0.30, lo=0.0, hi=1.5, doc="amount of hemoglobin h (redness)")
+    base: list[float] = param(list(BASE), lo=0.0, hi=1.0,
+                              doc="base colour b of skin without pigment (RGB)")
+    a_m: list[float] = param(list(A_MELANIN), lo=0.0, hi=2.0,
+                             doc="light absorption ratio of melanin a_m (RGB)")
+    a_h: list[float] = param(list(A_HEMOGLOBIN), lo=0.0, hi=2.0,
+                             doc="light absorption ratio of hemoglobin a_h (RGB)")
+
+    def validate(self) -> None:
+        for name in ("base", "a_m", "a_h"):
+            if len(getattr(self, name)) != 3:
+                raise ValueError(f"skin.{name} must have 3 values (red, green, blue)")
+
+    def rgb(self) -> np.ndarray:
+        """The colour of Equation 6, (3,) float64 in [0, 1]."""
+        return skin_color(self.melanin, self.hemoglobin, self.base, self.a_m, self.a_h)
+
+
+# name -> (melanin, hemoglobin): light to dark tones as in Figure 16
+PRESETS: dict[str, tuple[float, float]] = {
+    "light": (0.10, 0.30),
+    "medium": (0.35, 0.30),
+    "olive": (0.55, 0.22),
+    "dark": (0.90, 0.30),
+}
+
+
+def preset(name: str) -> SkinColor:
+    """A :class:`SkinColor` for one of :data:`PRESETS` (light, medium, olive, dark)."""
+    if name not in PRESETS:
+        from skinwrinkles.core.errors import UsageError
+        raise UsageError(f"unknown skin preset '{name}'",
+                         fix=f"use one of {', '.join(PRESETS)}")
+    m, h = PRESETS[name]
+    return SkinColor(melanin=m, hemoglobin=h)

@@ -1,0 +1,129 @@
+"""From a scene to arrays, stage by stage, in the order the data flows.
+
+mesh -> texture space -> direction fields -> furrow carving -> large-scale
+wrinkles -> animation. Each function takes the scene (and the results of the
+stages before it) and returns plain arrays or the small result object of the
+module that does the work; the commands, the demo, the renderer and the viewer
+all go through here so that a scene means the same thing everywhere.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from skinwrinkles.core.errors import SceneError
+
+__all__ = ["Body", "load_body", "texture_space_of", "direction_fields_of",
+           "wrinkle_set_of", "Prepared", "prepare"]
+
+
+@dataclass
+class Body:
+    """The body part of a scene: its mesh and, when bundled, its rig and shapes.
+
+    V (n,3) mm, F (m,3), UV (n,2) or None (the file's own UVs); ``part`` is the
+    :class:`~skinwrinkles.mesh.parts.BodyPart` for bundled parts (skeleton, weights,
+    targets, groups, base ids), None for a mesh file.
+    """
+
+    name: str
+    V: np.ndarray
+    F: np.ndarray
+    UV: np.ndarray | None
+    source: str
+    part: Any = None
+    warnings: list[str] = field(default_factory=list)
+
+
+def load_body(scene) -> Body:
+    """The scene's body part: a bundled part by name, or a mesh file."""
+    spec = scene.part
+    file = str(scene.path) if scene.path else None
+    if spec.bundled:
+        from skinwrinkles.mesh.parts import list_parts, load_part
+        names = [p[0] for p in list_parts()]
+        if spec.bundled not in names:
+            raise SceneError(f"unknown bundled part '{spec.bundled}'", file=file,
+                             place="part.bundled", fix=f"use one of {', '.join(names)}")
+        part = load_part(spec.bundled)
+        return Body(name=spec.bundled, V=part.V, F=part.F, UV=part.UV,
+                    source=f"bundled part '{spec.bundled}'", part=part)
+    from skinwrinkles.io.meshes import load_mesh
+    path = (scene.folder / spec.mesh)
+    mesh = load_mesh(path, unit=spec.unit)
+    import sys
+    across = float(np.linalg.norm(np.ptp(mesh.V, axis=0)))
+    if not 5.0 <= across <= 5000.0:   # a body part is centimetres to a metre or two
+        mesh.warnings.append(f"{path}: the part is {across:.3g} mm across; is part.unit "
+                             f"= \"{spec.unit}\" the unit of the file?")
+    for w in mesh.warnings:  # reported, not silently repaired (see docs/guide.md)
+        print(f"skinwrinkles: warning: {w}", file=sys.stderr)
+    return Body(name=path.stem, V=mesh.V, F=mesh.F, UV=mesh.UV, source=str(path),
+                warnings=list(mesh.warnings))
+
+
+def texture_space_of(scene, body: Body):
+    """The scene's texture-space map of ``body`` (a ``texture_space.TextureSpace``)."""
+    from skinwrinkles.core.resources import require_memory
+    from skinwrinkles.texture.space import map_mesh
+    # measured (benchmarks/bench_scale.py): 0.48 GiB at 257k triangles, 1.8 GiB at 1.03M,
+    # about 1.7 kB a triangle for the sparse solve and the report
+    require_memory(1800 * len(body.F), f"mapping a mesh of {len(body.F):,} triangles",
+                   file=body.source,
+                   fix="decimate the mesh (e.g. Blender's Decimate modifier) or free memory")
+    return map_mesh(body.V, body.F, scene.mapping, uv=body.UV, source=body.source)
+
+
+def direction_fields_of(scene, body: Body, ts) -> list[np.ndarray]:
+    """The scene's direction fields, each (n, 2), interpolated over ``body``."""
+    from skinwrinkles.fields.direction_field import fields_from_specs
+    if len(scene.field) == 0:
+        file = str(scene.path) if scene.path else None
+        raise SceneError("the scene has no direction field", file=file, place="field",
+                         fix="add two [[field]] tables with [[field.vectors]] entries")
+    return fields_from_specs(scene.field, body.V, body.F, ts.uv,
+                             source=str(scene.path) if scene.path else None, wrap_u=ts.wrap_u)
+
+
+def wrinkle_set_of(scene, V: np.ndarray, F: np.ndarray, uv: np.ndarray, wrap_u: bool):
+    """The scene's large-scale wrinkles over the mesh (V, F, uv), or None if it has none."""
+    if not scene.large.wrinkles:
+        return None
+    from skinwrinkles.wrinkles.large_scale import WrinkleSet
+    return WrinkleSet(V, F, uv, scene.large.wrinkles, scene.large, wrap_u=wrap_u)
+
+
+@dataclass
+class Prepared:
+    """The results of the static stages of a scene (everything before animation)."""
+
+    scene: Any
+    body: Body
+    ts: Any
+    fields: list[np.ndarray]
+    timings: dict[str, float] = field(default_factory=dict)
+
+
+def prepare(scene) -> Prepared:
+    """Run mesh -> texture space -> direction fields for ``scene``, timing each stage.
+
+    ``timings`` (seconds) has ``load``, ``map`` and ``fields``; a scene with no
+    ``[[field]]`` gets an empty list of fields.
+    """
+    import time
+    t = {}
+    t0 = time.perf_counter()
+    body = load_body(scene)
+    t["load"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    ts = texture_space_of(scene, body)
+    t["map"] = time.perf_counter() - t0
+    fields = []
+    if scene.field:
+        t0 = time.perf_counter()
+        fields = direction_fields_of(scene, body, ts)
+        t["fields"] = time.perf_counter() - t0
+    return Prepared(scene=scene, body=body, ts=ts, fields=fields, timings=t)

@@ -1,0 +1,788 @@
+"""Carving of wrinkle furrows (Section 5.2) with the parameter model of Equation 1 (5.3).
+
+Fine-scale wrinkles are carved into a *height image* (1 = untouched skin, lower
+= deeper) along a direction field given at the mesh vertices. A second,
+binary *occupancy image* (0 where the mesh maps and no furrow is near, 1
+elsewhere) keeps furrows apart: no furrow may start where it is 1.
+
+One furrow grows from a start point P, first along d and then along -d, by the
+paper's seven steps:
+
+1. d = the field at P, interpolated from the three vertices of P's triangle
+   (barycentric); its length is the magnitude m.
+2. N = N(m); n = min(n, N) (n starts at infinity for each of the two directions).
+3. Rotate d by theta = r * theta_max * (1 - m), r uniform in (-1, 1).
+4. Q = P + D(m) * d / |d|. If PQ meets another furrow of this field, Q becomes
+   the first meeting point and n = 0 (so "the intersection point of two furrows
+   becomes the endpoint of either"). Leaving the mapped mesh ends the furrow
+   the same way.
+5. Draw PQ into the height image with depth I(m) and width Wh(m).
+6. Draw PQ into the occupancy image with value 1 and width Wo(m).
+7. Stop if n = 0; else P = Q, n = n - 1, go to 1.
+
+Start points: texels of the mapped mesh drawn at random (with a random offset
+inside the texel) until ``max_failures`` draws in a row land on occupied texels,
+then every texel still unoccupied, in row-major order. With ``wrap_u`` (a
+cylindrical mapping) the u axis is periodic everywhere: point location,
+crossing tests and drawing.
+
+Equation 1 (lost from the paper's text; reconstructed as SPEC suggests, linear
+ramps in m, every coefficient a scene parameter)::
+
+    N     = round(n_min + (n_max - n_min) m)
+    theta = r theta_max (1 - m),  r ~ U(-1, 1)
+    D     = s (d_min  + (d_max  - d_min)  m)     [pixels]
+    I     =    i_min  + (i_max  - i_min)  m
+    Wh    = s (wh_min + (wh_max - wh_min) m)     [pixels]
+    Wo    = s (wo_min + (wo_max - wo_min) m)     [pixels]
+
+with s = size / reference_size (reference_size = 512 by default): the paper
+says only the relative values matter, so the pixel lengths are given at 512 x
+512 and scale with the image, and a 2048 map shows the same pattern sampled
+finer. SPEC's starting point had theta_max = pi/3; looking at the hand, pi/4
+gives straighter furrows and clearer diamond-shaped cells, so that is the
+default.
+
+Meeting test: every texel a furrow's core (width Wh, at least 1.42 px so a
+core is 4-connected) covers is labelled with the furrow's id in a furrow-id
+image; a segment is walked texel by texel (exact grid traversal) and stops at
+the first texel labelled with another furrow. So a centre line never crosses
+another furrow's centre line: furrows meet in T-junctions.
+
+Depth combines by minimum (a texel keeps its deepest cut), so the furrow's own
+overlapping segments do not deepen it. Cross-sections: ``profile = "flat"``
+draws the paper's grey line (depth I across the width Wh, anti-aliased edges);
+``"smooth"`` draws a cos^2 cross-section whose full width at half depth is Wh,
+which bump-maps without the staircase of a flat line.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+import numpy as np
+from numba import njit
+
+from skinwrinkles.core.params import param
+
+__all__ = ["FurrowParams", "CarveResult", "InitialState", "equation1", "carve_furrows",
+           "carve", "carve_fields", "carve_all", "superimpose", "normal_map",
+           "texel_size_mm", "dominant_orientation"]
+
+
+@dataclass
+class FurrowParams:
+    """The ``[fine]`` section: furrow carving (Section 5.2) and Equation 1 (Section 5.3).
+
+    Pixel lengths (d_*, wh_*, wo_*) are pixels of a ``reference_size`` image
+    and scale with ``size``.
+    """
+
+    size: int = param(512, lo=16, hi=16384, doc="side of the height images in texels")
+    n_min: float = param(2.0, lo=0, hi=1000, doc="N at m = 0: furrow segments to generate")
+    n_max: float = param(30.0, lo=0, hi=1000, doc="N at m = 1")
+    theta_max: float = param(math.pi / 4, lo=0, hi=math.pi,
+                             doc="perturbation angle at m = 0 in radians (theta = r theta_max (1-m))")
+    d_min: float = param(3.0, lo=0.1, hi=200, doc="segment length D at m = 0 (pixels at reference_size)")
+    d_max: float = param(10.0, lo=0.1, hi=200, doc="segment length D at m = 1 (pixels)")
+    i_min: float = param(0.15, lo=0, hi=1, doc="furrow depth I at m = 0 (height units, 1 = full)")
+    i_max: float = param(0.6, lo=0, hi=1, doc="furrow depth I at m = 1")
+    wh_min: float = param(1.5, lo=0.1, hi=100, doc="furrow width Wh at m = 0 (pixels)")
+    wh_max: float = param(3.5, lo=0.1, hi=100, doc="furrow width Wh at m = 1 (pixels)")
+    wo_min: float = param(6.0, lo=0.1, hi=400, doc="occupancy width Wo at m = 0 (pixels): furrow spacing")
+    wo_max: float = param(16.0, lo=0.1, hi=400, doc="occupancy width Wo at m = 1 (pixels)")
+    profile: str = param("smooth", choices=("flat", "smooth"),
+                         doc="cross-section: flat (the paper's grey line) or smooth (cos^2)")
+    max_failures: int = param(200, lo=1, hi=10**7,
+                              doc="random start points that may fail in a row before the scan")
+    reference_size: int = param(512, lo=16, hi=16384,
+                                doc="image size at which the pixel lengths are given")
+    pixel_scale: float = param(0.0, lo=0.0, hi=1000.0,
+                               doc="pixel scale s of D, Wh, Wo; 0 = size / reference_size "
+                                   "(multi-part carving sets it to match the first part in mm)")
+    combine: str = param("sum", choices=("sum", "min"),
+                         doc="superimposing the two fields: sum of depths or the deeper")
+    r_fine: float = param(0.5, lo=0, hi=1, doc="modulation parameter r of fine wrinkles (Eq. 5)")
+    bump_depth_mm: float = param(0.3, lo=0, hi=10,
+                                 doc="physical depth of a full furrow (height 0), for normal maps")
+
+    def validate(self) -> None:
+        for a in ("n", "d", "i", "wh", "wo"):
+            if getattr(self, f"{a}_min") > getattr(self, f"{a}_max"):
+                raise ValueError(f"fine.{a}_min is larger than fine.{a}_max")
+
+    def scale(self, size: int | None = None) -> float:
+        """Pixel scale s = size / reference_size (or ``pixel_scale`` when set)."""
+        if self.pixel_scale > 0:
+            return self.pixel_scale
+        return (self.size if size is None else size) / self.reference_size
+
+
+def equation1(m, params: FurrowParams | None = None, size: int | None = None, r=0.0) -> dict:
+    """The six parameters of Equation 1 as functions of the magnitude m.
+
+    Parameters
+    ----------
+    m : float or array in [0, 1]
+    params : FurrowParams
+    size : int, optional
+        Image size (default ``params.size``); D, Wh, Wo are returned in its pixels.
+    r : float or array in (-1, 1)
+        The random factor of theta.
+
+    Returns
+    -------
+    dict with keys N, theta, D, I, Wh, Wo.
+    """
+    p = FurrowParams() if params is None else params
+    m = np.clip(np.asarray(m, dtype=np.float64), 0.0, 1.0)
+    s = p.scale(size)
+    lerp = lambda a, b: a + (b - a) * m  # noqa: E731
+    return {"N": np.floor(lerp(p.n_min, p.n_max) + 0.5), "theta": r * p.theta_max * (1 - m),
+            "D": s * lerp(p.d_min, p.d_max), "I": lerp(p.i_min, p.i_max),
+            "Wh": s * lerp(p.wh_min, p.wh_max), "Wo": s * lerp(p.wo_min, p.wo_max)}
+
+
+def _param_vector(p: FurrowParams, size: int, wrap: bool) -> np.ndarray:
+    s = p.scale(size)
+    return np.array([p.n_min, p.n_max, p.theta_max, s * p.d_min, s * p.d_max, p.i_min, p.i_max,
+                     s * p.wh_min, s * p.wh_max, s * p.wo_min, s * p.wo_max,
+                     1.0 if p.profile == "smooth" else 0.0, float(p.max_failures),
+                     1.0 if wrap else 0.0], dtype=np.float64)
+
+
+# ---------------------------------------------------------------- compiled kernel
+
+@njit(cache=True)
+def _rand(state):
+    # splitmix64: a tiny, seedable, resumable generator (identical across runs)
+    state[0] += np.uint64(0x9E3779B97F4A7C15)
+    z = state[0]
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    z = z ^ (z >> np.uint64(31))
+    return float(z >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+
+
+@njit(cache=True)
+def _field_at(x, y, tri, cxy, fc, W, H, wrap):
+    """Direction (dx, dy) in pixel axes at continuous pixel point (x, y); ok flag."""
+    i = int(math.floor(y))
+    if i < 0 or i >= H:
+        return 0.0, 0.0, False
+    j = int(math.floor(x))
+    if wrap:
+        j = j % W
+    elif j < 0 or j >= W:
+        return 0.0, 0.0, False
+    t = tri[i, j]
+    if t < 0:
+        return 0.0, 0.0, False
+    x0, y0 = cxy[t, 0, 0], cxy[t, 0, 1]
+    x1, y1 = cxy[t, 1, 0], cxy[t, 1, 1]
+    x2, y2 = cxy[t, 2, 0], cxy[t, 2, 1]
+    if wrap:  # bring x next to the (unwrapped) triangle
+        cx = (x0 + x1 + x2) / 3.0
+        x = x + W * math.floor((cx - x) / W + 0.5)
+    det = (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)
+    b1 = ((x - x0) * (y2 - y0) - (x2 - x0) * (y - y0)) / det
+    b2 = ((x1 - x0) * (y - y0) - (x - x0) * (y1 - y0)) / det
+    b0 = 1.0 - b1 - b2
+    # P may lie a little outside the triangle that owns its texel's centre
+    b0 = max(b0, 0.0)
+    b1 = max(b1, 0.0)
+    b2 = max(b2, 0.0)
+    sb = b0 + b1 + b2
+    b0 /= sb
+    b1 /= sb
+    b2 /= sb
+    dx = b0 * fc[t, 0, 0] + b1 * fc[t, 1, 0] + b2 * fc[t, 2, 0]
+    dy = b0 * fc[t, 0, 1] + b1 * fc[t, 1, 1] + b2 * fc[t, 2, 1]
+    return dx, dy, True
+
+
+@njit(cache=True)
+def _walk(px, py, qx, qy, tri, fid, own, W, H, wrap):
+    """Walk PQ texel by texel; return t in [0, 1] where it first meets another
+    furrow or leaves the mesh (1.0 if neither), and whether it stopped."""
+    dx = qx - px
+    dy = qy - py
+    i = int(math.floor(py))
+    j = int(math.floor(px))
+    step_i = 1 if dy > 0 else -1
+    step_j = 1 if dx > 0 else -1
+    inf = 1e30
+    if dx != 0.0:
+        tdx = abs(1.0 / dx)
+        nb = (j + 1.0) if dx > 0 else float(j)
+        tmx = (nb - px) / dx
+    else:
+        tdx = inf
+        tmx = inf
+    if dy != 0.0:
+        tdy = abs(1.0 / dy)
+        nb = (i + 1.0) if dy > 0 else float(i)
+        tmy = (nb - py) / dy
+    else:
+        tdy = inf
+        tmy = inf
+    t_enter = 0.0
+    while True:
+        # examine texel (i, j), entered at t_enter
+        bad = False
+        if i < 0 or i >= H:
+            bad = True
+        else:
+            jj = j
+            if wrap:
+                jj = j % W
+            elif j < 0 or j >= W:
+                bad = True
+            if not bad:
+                if tri[i, jj] < 0:
+                    bad = True
+                else:
+                    f = fid[i, jj]
+                    if f != -1 and f != own:
+                        bad = True
+        if bad:
+            return t_enter, True
+        if tmx < tmy:
+            if tmx > 1.0:
+                break
+            t_enter = tmx
+            tmx += tdx
+            j += step_j
+        else:
+            if tmy > 1.0:
+                break
+            t_enter = tmy
+            tmy += tdy
+            i += step_i
+    return 1.0, False
+
+
+@njit(cache=True)
+def _draw(px, py, qx, qy, height, fid, occ, own, depth, wh, wo, smooth, W, H, wrap):
+    """Draw capsule PQ: depth into height (min), own id into fid (core), 1 into occ (Wo)."""
+    rh = 0.5 * wh
+    rcore = max(rh, 0.71)          # a core at least this wide is 4-connected
+    rprof = wh if smooth else rh + 0.5
+    ro = 0.5 * wo
+    rmax = max(max(rprof, rcore), ro)
+    xmin = int(math.floor(min(px, qx) - rmax - 0.5))
+    xmax = int(math.ceil(max(px, qx) + rmax - 0.5))
+    ymin = max(int(math.floor(min(py, qy) - rmax - 0.5)), 0)
+    ymax = min(int(math.ceil(max(py, qy) + rmax - 0.5)), H - 1)
+    if not wrap:
+        xmin = max(xmin, 0)
+        xmax = min(xmax, W - 1)
+    if wrap and xmax - xmin >= W:  # never draw one column twice
+        xmax = xmin + W - 1
+    ex = qx - px
+    ey = qy - py
+    ll = ex * ex + ey * ey
+    rmax2 = rmax * rmax
+    ro2 = ro * ro
+    rin = max(rprof, rcore)
+    rin2 = rin * rin
+    for i in range(ymin, ymax + 1):
+        cy = i + 0.5
+        for j in range(xmin, xmax + 1):
+            cx = j + 0.5
+            if ll > 0.0:
+                t = ((cx - px) * ex + (cy - py) * ey) / ll
+                t = min(max(t, 0.0), 1.0)
+            else:
+                t = 0.0
+            ddx = cx - (px + t * ex)
+            ddy = cy - (py + t * ey)
+            d2 = ddx * ddx + ddy * ddy
+            if d2 > rmax2:
+                continue
+            jj = j % W if wrap else j
+            if d2 <= ro2:
+                occ[i, jj] = 1
+            if d2 > rin2:
+                continue                # only the occupancy reaches this far
+            d = math.sqrt(d2)
+            if d <= rcore and fid[i, jj] == -1:
+                fid[i, jj] = own
+            if d < rprof:
+                if smooth:
+                    c = math.cos(0.5 * math.pi * d / wh)
+                    v = 1.0 - depth * c * c
+                else:
+                    cov = min(rh + 0.5 - d, 1.0)
+                    v = 1.0 - depth * cov
+                if v < height[i, jj]:
+                    height[i, jj] = v
+
+
+@njit(cache=True)
+def _occupy_disk(px, py, r, occ, W, H, wrap):
+    r2 = r * r
+    for i in range(max(int(math.floor(py - r - 0.5)), 0), min(int(math.ceil(py + r - 0.5)), H - 1) + 1):
+        for j in range(int(math.floor(px - r - 0.5)), int(math.ceil(px + r - 0.5)) + 1):
+            if not wrap and (j < 0 or j >= W):
+                continue
+            dx = j + 0.5 - px
+            dy = i + 0.5 - py
+            if dx * dx + dy * dy <= r2:
+                occ[i, j % W] = 1
+
+
+@njit(cache=True)
+def _grow(sx, sy, tri, cxy, fc, height, fid, occ, own, prm, state, segs, nseg, W, H):
+    """Grow one furrow from (sx, sy) both ways; returns the new segment count."""
+    n_min, n_max, th_max = prm[0], prm[1], prm[2]
+    d_min, d_max, i_min, i_max = prm[3], prm[4], prm[5], prm[6]
+    wh_min, wh_max, wo_min, wo_max = prm[7], prm[8], prm[9], prm[10]
+    smooth = prm[11] > 0.5
+    wrap = prm[13] > 0.5
+    for side in range(2):
+        sign = 1.0 if side == 0 else -1.0
+        px = sx
+        py = sy
+        n = 1 << 60                       # "initialised to infinity"
+        while True:
+            dx, dy, ok = _field_at(px, py, tri, cxy, fc, W, H, wrap)   # step 1
+            if not ok:
+                break
+            m = math.sqrt(dx * dx + dy * dy)
+            if m < 1e-12:
+                # no direction here: nothing to carve, but keep other starts Wo(0) away
+                _occupy_disk(px, py, 0.5 * wo_min, occ, W, H, wrap)
+                break
+            dx = sign * dx / m
+            dy = sign * dy / m
+            m = min(m, 1.0)
+            nn = int(math.floor(n_min + (n_max - n_min) * m + 0.5))     # step 2
+            if nn < n:
+                n = nn
+            r = 2.0 * _rand(state) - 1.0                                 # step 3
+            th = r * th_max * (1.0 - m)
+            c = math.cos(th)
+            s = math.sin(th)
+            dx, dy = c * dx - s * dy, s * dx + c * dy
+            D = d_min + (d_max - d_min) * m                              # step 4
+            qx = px + D * dx
+            qy = py + D * dy
+            t, hit = _walk(px, py, qx, qy, tri, fid, own, W, H, wrap)
+            if hit:
+                qx = px + t * (qx - px)
+                qy = py + t * (qy - py)
+                n = 0
+            depth = i_min + (i_max - i_min) * m                          # steps 5, 6
+            wh = wh_min + (wh_max - wh_min) * m
+            wo = wo_min + (wo_max - wo_min) * m
+            _draw(px, py, qx, qy, height, fid, occ, own, depth, wh, wo, smooth, W, H, wrap)
+            if nseg < segs.shape[0]:
+                segs[nseg, 0] = px
+                segs[nseg, 1] = py
+                segs[nseg, 2] = qx
+                segs[nseg, 3] = qy
+                segs[nseg, 4] = own
+                nseg += 1
+            if n == 0:                                                   # step 7
+                break
+            px = qx
+            py = qy
+            if wrap:
+                px = px % W
+            n -= 1
+    return nseg
+
+
+@njit(cache=True, nogil=True)
+def _carve_kernel(tri, cxy, fc, height, fid, occ, inside, prm, state, ctl, segs, starts,
+                  max_new):
+    """Carve up to ``max_new`` furrows, resuming from ``ctl``.
+
+    ctl: [phase (0 random, 1 scan, 2 done), failures in a row, scan position,
+    segments used, furrows started, furrows started at random].
+    """
+    H, W = tri.shape
+    max_failures = int(prm[12])
+    new = 0
+    k = inside.shape[0]
+    while new < max_new and ctl[0] < 2:
+        if ctl[0] == 0:
+            if k == 0:
+                ctl[0] = 1
+                ctl[5] = ctl[4]
+                continue
+            idx = inside[min(int(_rand(state) * k), k - 1)]
+            i = idx // W
+            j = idx % W
+            if occ[i, j] != 0:
+                ctl[1] += 1
+                if ctl[1] >= max_failures:
+                    ctl[0] = 1
+                    ctl[5] = ctl[4]
+                continue
+            ctl[1] = 0
+            sx = j + _rand(state)
+            sy = i + _rand(state)
+        else:
+            found = False
+            while ctl[2] < k:
+                idx = inside[ctl[2]]
+                ctl[2] += 1
+                i = idx // W
+                j = idx % W
+                if occ[i, j] == 0:
+                    found = True
+                    break
+            if not found:
+                ctl[0] = 2
+                break
+            sx = j + 0.5
+            sy = i + 0.5
+        own = ctl[4]
+        starts[own, 0] = sx
+        starts[own, 1] = sy
+        occ[i, j] = 1                       # the start texel is taken even if no segment is drawn
+        ctl[3] = _grow(sx, sy, tri, cxy, fc, height, fid, occ, own, prm, state, segs, ctl[3], W, H)
+        ctl[4] += 1
+        new += 1
+
+
+@njit(cache=True, nogil=True)
+def _carve_seeds(tri, cxy, fc, height, fid, occ, prm, state, ctl, segs, starts, seeds):
+    """Grow a furrow from each given start point first (whatever the occupancy)."""
+    H, W = tri.shape
+    wrap = prm[13] > 0.5
+    for s in range(seeds.shape[0]):
+        sx = seeds[s, 0]
+        sy = seeds[s, 1]
+        i = int(math.floor(sy))
+        j = int(math.floor(sx))
+        if i < 0 or i >= H:
+            continue
+        if wrap:
+            j = j % W
+        elif j < 0 or j >= W:
+            continue
+        if tri[i, j] < 0 or fid[i, j] != -1:
+            continue                         # off the mesh, or on a furrow already
+        own = ctl[4]
+        starts[own, 0] = sx
+        starts[own, 1] = sy
+        occ[i, j] = 1
+        ctl[3] = _grow(sx, sy, tri, cxy, fc, height, fid, occ, own, prm, state, segs, ctl[3], W, H)
+        ctl[4] += 1
+
+
+# ---------------------------------------------------------------- Python API
+
+@dataclass
+class InitialState:
+    """A carving's starting state (Section 5.4): images already carved elsewhere.
+
+    height : (size, size) float; occupancy : (size, size) bool;
+    carved : (size, size) bool, texels that belong to furrows carved before
+    (a new furrow stops where it meets them); seeds : (k, 2) float, pixel
+    points (x = column, y = row) where furrows are grown first, before the
+    random start points, whatever the occupancy there (to continue furrows
+    cut at the other part's edge).
+    """
+
+    height: np.ndarray
+    occupancy: np.ndarray
+    carved: np.ndarray
+    seeds: np.ndarray | None = None
+
+
+@dataclass
+class CarveResult:
+    """One field's carving.
+
+    height : (size, size) float64 in [0, 1], 1 = untouched skin, row 0 at v = 1.
+    occupancy : (size, size) bool.
+    furrow_id : (size, size) int32, the furrow whose core covers each texel
+        (-1 none, -2 carried over from an initial state).
+    segments : (k, 5) float64, x0, y0, x1, y1 (pixels, x = column, y = row) and furrow id.
+    starts : (f, 2) float64, each furrow's start point (pixels): first the
+        seeded ones, then the random ones, then those of the scan.
+    mask : (size, size) bool, where the mesh maps.
+    seconds : float, carving time.
+    random_furrows, seeded_furrows : int, how many furrows started at random
+        points and at the initial state's seeds.
+    """
+
+    height: np.ndarray
+    occupancy: np.ndarray
+    furrow_id: np.ndarray
+    segments: np.ndarray
+    starts: np.ndarray
+    mask: np.ndarray
+    seconds: float = 0.0
+    random_furrows: int = 0
+    seeded_furrows: int = 0
+
+    @property
+    def n_furrows(self) -> int:
+        return int(len(self.starts))
+
+
+def _seed_state(seed: int, k: int = 0) -> np.ndarray:
+    return np.random.SeedSequence([int(seed), int(k)]).generate_state(1, np.uint64)
+
+
+def carve(uv: np.ndarray, faces: np.ndarray, field: np.ndarray, size: int, seed: int = 0,
+          params: FurrowParams | None = None, wrap_u: bool = False,
+          init: InitialState | None = None, progress: Callable[[float], None] | None = None,
+          stream: int = 0, raster=None) -> CarveResult:
+    """Carve the furrows of one direction field (Section 5.2); all the details.
+
+    Parameters
+    ----------
+    uv : (n, 2) float
+        Texture coordinates in [0, 1]^2, v up.
+    faces : (m, 3) int
+    field : (n, 2) float
+        Direction vectors in texture space (u, v); their length is m in [0, 1]
+        (longer vectors count as m = 1).
+    size : int
+        Side of the images.
+    seed : int
+        Same seed (and ``stream``), same bytes.
+    params : FurrowParams, optional
+    wrap_u : bool
+        u is periodic (cylindrical mapping).
+    init : InitialState, optional
+        Start from these images (multi-part carving) instead of blank ones.
+    progress : callable, optional
+        Called with the fraction of the mapped texels occupied so far.
+    stream : int
+        Which random stream of ``seed`` to use (the field's index).
+    raster : (size, size) int32, optional
+        A precomputed :func:`skinwrinkles.texture.raster.triangle_index_image` of (uv, faces, size).
+
+    Returns
+    -------
+    CarveResult
+    """
+    from skinwrinkles.texture.raster import corner_uv, triangle_index_image, uv_to_pixel
+    p = FurrowParams() if params is None else params
+    size = int(size)
+    uv = np.asarray(uv, dtype=np.float64)
+    F = np.asarray(faces, dtype=np.int64)
+    fv = np.asarray(field, dtype=np.float64)
+    if fv.shape != (len(uv), 2):
+        raise ValueError(f"field must be (n, 2) with n = {len(uv)}, got {fv.shape}")
+    if not (np.isfinite(fv).all() and np.isfinite(uv).all()):
+        from skinwrinkles.core.errors import MeshError
+        raise MeshError("the texture coordinates or the direction field contain NaN or infinity",
+                        place="carving", fix="check the mapping and the [[field]] vectors")
+    t0 = time.perf_counter()
+    tri = triangle_index_image(uv, F, size, wrap_u) if raster is None else raster
+    cxy = np.ascontiguousarray(uv_to_pixel(corner_uv(uv, F, wrap_u), size))
+    # directions in pixel axes: x = +u, y = -v (rows go down)
+    fc = np.ascontiguousarray(np.stack([fv[:, 0], -fv[:, 1]], 1)[F])
+    mask = tri >= 0
+    if init is None:
+        height = np.ones((size, size))
+        occ = (~mask).astype(np.uint8)
+        fid = np.full((size, size), -1, np.int32)
+    else:
+        height = np.array(init.height, dtype=np.float64, copy=True)
+        occ = (np.asarray(init.occupancy, bool) | ~mask).astype(np.uint8)
+        fid = np.where(np.asarray(init.carved, bool), -2, -1).astype(np.int32)
+    inside = np.flatnonzero(mask).astype(np.int64)
+    prm = _param_vector(p, size, wrap_u)
+    state = _seed_state(seed, stream)
+    ctl = np.zeros(6, np.int64)
+    per_furrow = 2 * (int(p.n_max) + 2)
+    chunk = 256
+    segs = np.zeros((4096, 5))
+    starts = np.zeros((1024, 2))
+    t_report = t0
+    if init is not None and init.seeds is not None and len(init.seeds):
+        seeds = np.ascontiguousarray(np.asarray(init.seeds, dtype=np.float64).reshape(-1, 2))
+        need = len(seeds)
+        starts = np.zeros((need + 1024, 2))
+        segs = np.zeros((need * per_furrow + 4096, 5))
+        _carve_seeds(tri, cxy, fc, height, fid, occ, prm, state, ctl, segs, starts, seeds)
+    n_seeded = int(ctl[4])
+    while ctl[0] < 2:
+        need = ctl[3] + chunk * per_furrow
+        if need > len(segs):
+            segs = np.concatenate([segs, np.zeros((max(need, 2 * len(segs)) - len(segs), 5))])
+        if ctl[4] + chunk > len(starts):
+            starts = np.concatenate([starts, np.zeros((len(starts) + chunk, 2))])
+        _carve_kernel(tri, cxy, fc, height, fid, occ, inside, prm, state, ctl, segs, starts, chunk)
+        now = time.perf_counter()
+        if progress is not None and (now - t_report > 0.1 or ctl[0] == 2):
+            t_report = now     # (counting occupied texels costs a pass over the image)
+            progress(float(occ.ravel()[inside].mean()) if len(inside) else 1.0)
+    n = int(ctl[4])
+    return CarveResult(height=height, occupancy=occ.view(np.bool_), furrow_id=fid,
+                       segments=segs[:ctl[3]].copy(), starts=starts[:n].copy(), mask=mask,
+                       seconds=time.perf_counter() - t0,
+                       random_furrows=int(ctl[5]) - n_seeded, seeded_furrows=n_seeded)
+
+
+def carve_furrows(uv: np.ndarray, faces: np.ndarray, field: np.ndarray, size: int,
+                  seed: int = 0, params: FurrowParams | None = None,
+                  wrap_u: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Carve one direction field's furrows into a height image (Section 5.2).
+
+    Parameters
+    ----------
+    uv : (n, 2) float
+        Texture coordinates, v up.
+    faces : (m, 3) int
+    field : (n, 2) float
+        Direction vectors in texture space; their length is the magnitude m.
+    size : int
+    seed : int
+    params : FurrowParams, optional
+    wrap_u : bool
+        u wraps around (cylindrical mapping).
+
+    Returns
+    -------
+    height : (size, size) float64 in [0, 1], 1 = untouched skin; row 0 is v = 1.
+    occupancy : (size, size) bool.
+    """
+    r = carve(uv, faces, field, size, seed=seed, params=params, wrap_u=wrap_u)
+    return r.height, r.occupancy
+
+
+def carve_all(uv: np.ndarray, F: np.ndarray, fields: Sequence[np.ndarray], size: int,
+              seed: int = 0, params: FurrowParams | None = None, wrap_u: bool = False,
+              progress: Callable[[float], None] | None = None,
+              inits: Sequence[InitialState | None] | None = None,
+              workers: int | None = None) -> list[CarveResult]:
+    """Carve each field independently (field k uses random stream k of ``seed``).
+
+    The fields are carved in parallel threads (the compiled kernel releases the
+    GIL), ``workers`` of them (default: one per field, at most the CPU count);
+    the results do not depend on it. ``progress`` is called with the fraction
+    of the whole job done.
+    """
+    import os
+    import threading
+    from concurrent.futures import ThreadPoolExecutor
+
+    from skinwrinkles.texture.raster import triangle_index_image
+    raster = triangle_index_image(uv, F, int(size), wrap_u)
+    k_all = len(fields)
+    if k_all == 0:
+        return []
+    done = [0.0] * k_all
+    lock = threading.Lock()
+
+    def job(k: int) -> CarveResult:
+        cb = None
+        if progress is not None:
+            def cb(f: float, k: int = k) -> None:
+                with lock:
+                    done[k] = f
+                    progress(sum(done) / k_all)
+        init = None if inits is None else inits[k]
+        return carve(uv, F, fields[k], size, seed=seed, params=params, wrap_u=wrap_u,
+                     init=init, progress=cb, stream=k, raster=raster)
+
+    n = workers if workers is not None else min(k_all, os.cpu_count() or 1)
+    if n <= 1 or k_all == 1:
+        return [job(k) for k in range(k_all)]
+    with ThreadPoolExecutor(max_workers=n) as pool:
+        return list(pool.map(job, range(k_all)))
+
+
+def carve_fields(uv: np.ndarray, F: np.ndarray, fields: Sequence[np.ndarray], size: int,
+                 seed: int = 0, params: FurrowParams | None = None, wrap_u: bool = False,
+                 progress: Callable[[float], None] | None = None) -> list[np.ndarray]:
+    """One height image per direction field (see :func:`carve_all`); list of (size, size)."""
+    return [r.height for r in carve_all(uv, F, fields, size, seed, params, wrap_u, progress)]
+
+
+def superimpose(h1: np.ndarray, h2: np.ndarray, combine: str = "sum") -> np.ndarray:
+    """Superimpose two height images.
+
+    ``"sum"``: depths add, ``1 - ((1 - h1) + (1 - h2))`` clipped to [0, 1] (a
+    texel where furrows of both families cross is cut by both); ``"min"``: the
+    deeper of the two.
+    """
+    h1 = np.asarray(h1, dtype=np.float64)
+    h2 = np.asarray(h2, dtype=np.float64)
+    if combine == "min":
+        return np.minimum(h1, h2)
+    if combine != "sum":
+        raise ValueError(f"combine must be 'sum' or 'min', got {combine!r}")
+    return np.clip(h1 + h2 - 1.0, 0.0, 1.0)
+
+
+def normal_map(height: np.ndarray, depth_px: float = 1.0, wrap_u: bool = False) -> np.ndarray:
+    """Tangent-space normal map of a height image, encoded in [0, 1].
+
+    Parameters
+    ----------
+    height : (size, size) float
+        1 = untouched skin; row 0 is v = 1.
+    depth_px : float
+        How deep a full furrow (height 0) is, in texels: the surface is
+        z = depth_px * height with x, y in texels.
+    wrap_u : bool
+        Columns wrap around (the difference at u = 0/1 uses the other edge).
+
+    Returns
+    -------
+    (size, size, 3) float64 in [0, 1]: (n + 1) / 2 with +x = +u, +y = +v (up),
+    +z out of the skin (OpenGL convention; flip green for DirectX).
+    """
+    h = np.asarray(height, dtype=np.float64) * float(depth_px)
+    if wrap_u:
+        dx = 0.5 * (np.roll(h, -1, axis=1) - np.roll(h, 1, axis=1))
+    else:
+        dx = np.gradient(h, axis=1)
+    # rows go down in v, so d/dv = -d/drow
+    dy = -np.gradient(h, axis=0)
+    n = np.stack([-dx, -dy, np.ones_like(h)], axis=-1)
+    n /= np.linalg.norm(n, axis=-1, keepdims=True)
+    return 0.5 * (n + 1.0)
+
+
+def texel_size_mm(V: np.ndarray, F: np.ndarray, uv: np.ndarray, size: int,
+                  wrap_u: bool = False) -> float:
+    """The mean side of a texel on the surface, in mm: sqrt(3D area / texture area) / size."""
+    from skinwrinkles.texture.raster import corner_uv
+    V = np.asarray(V, dtype=np.float64)
+    F = np.asarray(F, dtype=np.int64)
+    a3 = 0.5 * np.linalg.norm(np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]), axis=1)
+    c = corner_uv(uv, F, wrap_u)
+    e1 = c[:, 1] - c[:, 0]
+    e2 = c[:, 2] - c[:, 0]
+    a2 = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+    if a2.sum() <= 0:
+        return float("nan")
+    return float(math.sqrt(a3.sum() / a2.sum()) / size)
+
+
+def dominant_orientation(height: np.ndarray, mask: np.ndarray | None = None) -> tuple[float, float]:
+    """Dominant furrow orientation of a height image, by the structure tensor.
+
+    Returns
+    -------
+    angle : float
+        Furrow direction in radians in [0, pi), measured from +u towards +v.
+    coherence : float
+        (l1 - l2) / (l1 + l2) of the tensor's eigenvalues, 0 (isotropic) .. 1.
+    """
+    h = np.asarray(height, dtype=np.float64)
+    gu = np.gradient(h, axis=1)
+    gv = -np.gradient(h, axis=0)
+    if mask is not None:
+        gu = gu[mask]
+        gv = gv[mask]
+    j11, j22, j12 = (gu * gu).sum(), (gv * gv).sum(), (gu * gv).sum()
+    grad_angle = 0.5 * math.atan2(2 * j12, j11 - j22)     # the gradients' main direction
+    tr = j11 + j22
+    coh = math.sqrt((j11 - j22) ** 2 + 4 * j12 ** 2) / tr if tr > 0 else 0.0
+    return float((grad_angle + math.pi / 2) % math.pi), float(coh)

@@ -1,0 +1,691 @@
+"""Large-scale wrinkles (Section 6): Bezier furrows displacing the mesh by S(l).
+
+Each large-scale wrinkle is a cubic Bezier curve in texture space, the furrow
+(Figure 7), with a depth ``d`` and a width ``w`` in millimetres. A vertex at
+distance ``l`` from the furrow moves along its normal by the wrinkle shape
+function (Equation 2)::
+
+    S(l) = d (l/w - 1) exp(-l/w)
+
+which is ``-d`` at the furrow, zero at ``l = w`` and peaks at ``l = 2w`` with
+``d exp(-2)``. Its integral over ``[0, inf)`` is zero (Equation 3, lost in the
+extracted text): the skin pressed down at the furrow makes up the bulges.
+Where wrinkles overlap, their displacements add.
+
+What the paper leaves open, and what is done here:
+
+* ``l`` is measured in texture space and converted to millimetres with the
+  map's local metric ``G = J^T J`` (J the 3x2 Jacobian of texture space -> mesh,
+  per triangle, area-averaged to vertices). The nearest point of the curve is
+  the nearest under that metric, so a wrinkle keeps its width in millimetres
+  where the map stretches, also when it stretches in one direction only.
+* Past the curve's ends ``l`` is the distance to the end point and the
+  amplitude fades smoothly over ``taper`` mm of along-curve distance past the
+  end (``taper = 0``: the abrupt end, nothing moves past the end).
+* Only vertices within ``band * w`` of the furrow move; over the outermost
+  ``w`` of the band S is faded smoothly to zero (there ``|S| < 3 % of d`` for the
+  default band of 6), so the band's edge leaves no step in the surface.
+* With a cylindrical map (``wrap_u``) u is periodic: offsets take the shorter
+  way around, and each control point is read as the nearest copy of itself to
+  the one before, so a curve may cross the seam (control u 0.95 then 0.05).
+
+:class:`WrinkleSet` precomputes, per wrinkle, the touched vertices, their
+profile and the curve's tangent there, so that editing one wrinkle recomputes
+only that wrinkle's vertices (the paper's "generated on the fly").
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from numba import njit
+
+from skinwrinkles.core.params import param
+from skinwrinkles.mesh.geometry import wrap_du
+
+__all__ = ["shape_function", "Wrinkle", "LargeOptions", "WrinkleSet", "WrinkleField",
+           "vertex_metric", "vertex_normals", "displaced_normals", "wrinkle_field", "bezier_points",
+           "control_points", "nearest_on_curve"]
+
+
+def shape_function(l: np.ndarray | float, depth: float, width: float) -> np.ndarray:
+    """The wrinkle shape function S(l) of Equation 2, in millimetres.
+
+    Parameters
+    ----------
+    l : array_like
+        Distances from the furrow, mm (>= 0; the profile is symmetric, |l| is used).
+    depth, width : float
+        Depth d and width w of the wrinkle, mm (> 0).
+
+    Returns
+    -------
+    ndarray, the shape of ``l``
+        ``d (l/w - 1) exp(-l/w)``: -d at the furrow, 0 at l = w, d e^-2 at l = 2w.
+    """
+    x = np.abs(np.asarray(l, dtype=np.float64)) / float(width)
+    return float(depth) * (x - 1.0) * np.exp(-x)
+
+
+@dataclass
+class Wrinkle:
+    """One large-scale wrinkle: a cubic Bezier furrow in texture space (a ``[[large.wrinkles]]``)."""
+
+    name: str = param("wrinkle", doc="a name, used in reports")
+    control: list[list[float]] = param(
+        [[0.25, 0.5], [0.4, 0.5], [0.6, 0.5], [0.75, 0.5]],
+        doc="the four [u, v] control points of the furrow's cubic Bezier curve, in [0,1]^2")
+    depth: float = param(1.0, lo=0.0, hi=100.0, lo_open=True, doc="depth d of the furrow, mm")
+    width: float = param(1.0, lo=0.0, hi=100.0, lo_open=True,
+                         doc="width w, mm: S is zero at l = w and peaks at l = 2w")
+    r: float = param(1.0, lo=0.0, hi=1.0,
+                     doc="amplitude modulation parameter r of Equation 5 (M(0) = r)")
+    taper: float | None = param(None, lo=0.0, hi=1000.0,
+                                doc="length past each end over which the wrinkle fades out, "
+                                    "mm (default 2 * width; 0 = abrupt end)")
+
+    def validate(self) -> None:
+        """Raise ValueError for a wrong number of control points or points outside [0,1]^2."""
+        c = self.control
+        if len(c) != 4:
+            raise ValueError(f"wrinkle '{self.name}': control has {len(c)} points; "
+                             "a cubic Bezier curve needs exactly 4 [u, v] points")
+        for k, p in enumerate(c):
+            if len(p) != 2:
+                raise ValueError(f"wrinkle '{self.name}': control point {k} has {len(p)} "
+                                 "coordinates; write it as [u, v]")
+            if not all(np.isfinite(x) and 0.0 <= x <= 1.0 for x in p):
+                raise ValueError(f"wrinkle '{self.name}': control point {k} {list(p)} is "
+                                 "outside the texture space [0,1]^2")
+
+    @property
+    def taper_mm(self) -> float:
+        """The taper length in mm (``taper``, or 2 * width when not given)."""
+        return 2.0 * self.width if self.taper is None else float(self.taper)
+
+
+@dataclass
+class LargeOptions:
+    """The ``[large]`` table: options of the large-scale wrinkles and the wrinkles themselves."""
+
+    band: float = param(6.0, lo=1.0, hi=20.0,
+                        doc="half-width of the band of moved vertices, in units of w "
+                            "(|S| < 1.3 % of d past 6 w)")
+    refine: bool = param(True, doc="refine the mesh inside the bands (Volino and Thalmann)")
+    refine_fraction: float = param(1.0, lo=0.05, hi=4.0,
+                                   doc="longest edge allowed within 2 w of a furrow, as a "
+                                       "fraction of w")
+    refine_grading: float = param(1.0, lo=0.0, hi=4.0,
+                                  doc="beyond 2 w from the furrow the allowed edge grows as "
+                                      "(l / 2w) ** refine_grading (0: uniform over the band)")
+    refine_core: float = param(0.35, lo=0.05, hi=1.0,
+                               doc="triangles the furrow may cross get edges this fraction "
+                                   "of the others near it (the crease is the sharpest part)")
+    snap: float = param(0.35, lo=0.0, hi=0.5,
+                        doc="after refining, new vertices closer to a furrow than this "
+                            "fraction of their edge length slide onto it (a crisp furrow "
+                            "line); 0 = off")
+    curved: float = param(0.75, lo=0.0, hi=1.0,
+                          doc="new vertices leave the flat input triangles for a smooth "
+                              "surface through them (Phong tessellation with the input "
+                              "vertex normals; this much of it): a refined coarse mesh then "
+                              "shades without facets. 0 = flat, as midpoints")
+    max_triangles: int = param(2_000_000, lo=1, hi=100_000_000,
+                               doc="refuse a refinement that would make more triangles")
+    wrinkles: list[Wrinkle] = param([], doc="the wrinkles, each a [[large.wrinkles]] table")
+
+    def validate(self) -> None:
+        names = [w.name for w in self.wrinkles]
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise ValueError(f"large.wrinkles: the name '{dup[0]}' is used more than once; "
+                             "give every wrinkle its own name")
+
+
+# ----------------------------------------------------------------------------- geometry
+
+def control_points(wrinkle: Wrinkle, wrap_u: bool = False) -> np.ndarray:
+    """The (4, 2) control points; with ``wrap_u`` each u is moved by whole turns to
+    lie within half a turn of the one before, so a curve may cross the seam."""
+    C = np.asarray(wrinkle.control, dtype=np.float64).reshape(4, 2).copy()
+    if wrap_u:
+        for k in range(1, 4):
+            C[k, 0] = C[k - 1, 0] + wrap_du(C[k, 0] - C[k - 1, 0])
+    return C
+
+
+def bezier_points(C: np.ndarray, t: np.ndarray, order: int = 0) -> np.ndarray:
+    """Points (order 0), first or second derivatives of the cubic Bezier ``C`` (4, 2) at ``t`` (k,)."""
+    t = np.asarray(t, dtype=np.float64)[:, None]
+    s = 1.0 - t
+    if order == 0:
+        return s**3 * C[0] + 3 * s * s * t * C[1] + 3 * s * t * t * C[2] + t**3 * C[3]
+    if order == 1:
+        return 3 * (s * s * (C[1] - C[0]) + 2 * s * t * (C[2] - C[1]) + t * t * (C[3] - C[2]))
+    return 6 * (s * (C[2] - 2 * C[1] + C[0]) + t * (C[3] - 2 * C[2] + C[1]))
+
+
+def vertex_metric(V: np.ndarray, F: np.ndarray, UV: np.ndarray, wrap_u: bool = False) -> np.ndarray:
+    """The metric of the map texture space -> mesh at each vertex, (n, 2, 2), mm^2 per uv^2.
+
+    Per triangle ``G = J^T J`` with J the 3x2 Jacobian of the linear map from
+    the triangle's texture coordinates to its corners; vertex values are the
+    3D-area-weighted mean over the incident triangles. A uv offset ``du`` at a
+    vertex is ``sqrt(du^T G du)`` millimetres long.
+    """
+    V = np.asarray(V, dtype=np.float64)
+    F = np.asarray(F, dtype=np.int64)
+    UV = np.asarray(UV, dtype=np.float64)
+    e1 = V[F[:, 1]] - V[F[:, 0]]
+    e2 = V[F[:, 2]] - V[F[:, 0]]
+    d1 = UV[F[:, 1]] - UV[F[:, 0]]
+    d2 = UV[F[:, 2]] - UV[F[:, 0]]
+    if wrap_u:
+        d1[:, 0] = wrap_du(d1[:, 0])
+        d2[:, 0] = wrap_du(d2[:, 0])
+    det = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]
+    area3 = 0.5 * np.linalg.norm(np.cross(e1, e2), axis=1)
+    ok = np.abs(det) > 1e-18
+    det = np.where(ok, det, 1.0)
+    # inverse of the uv edge matrix [d1 d2] (columns), so J = [e1 e2] inv
+    i00, i01 = d2[:, 1] / det, -d2[:, 0] / det
+    i10, i11 = -d1[:, 1] / det, d1[:, 0] / det
+    ju = e1 * i00[:, None] + e2 * i10[:, None]
+    jv = e1 * i01[:, None] + e2 * i11[:, None]
+    Gt = np.empty((len(F), 3))
+    Gt[:, 0] = np.einsum("ij,ij->i", ju, ju)
+    Gt[:, 1] = np.einsum("ij,ij->i", ju, jv)
+    Gt[:, 2] = np.einsum("ij,ij->i", jv, jv)
+    wt = np.where(ok, area3, 0.0)
+    n = len(V)
+    acc = np.zeros((n, 3))
+    wsum = np.zeros(n)
+    for k in range(3):
+        np.add.at(acc, F[:, k], Gt * wt[:, None])
+        np.add.at(wsum, F[:, k], wt)
+    good = wsum > 0
+    if good.any():
+        fallback = (Gt * wt[:, None]).sum(0) / max(wt.sum(), 1e-300)
+    else:
+        fallback = np.array([1.0, 0.0, 1.0])
+    acc[good] /= wsum[good, None]
+    acc[~good] = fallback
+    G = np.empty((n, 2, 2))
+    G[:, 0, 0] = acc[:, 0]
+    G[:, 0, 1] = G[:, 1, 0] = acc[:, 1]
+    G[:, 1, 1] = acc[:, 2]
+    return G
+
+
+def vertex_normals(V: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """Area-weighted unit vertex normals (n, 3) of the mesh (zero rows for unused vertices)."""
+    V = np.asarray(V, dtype=np.float64)
+    F = np.asarray(F, dtype=np.int64)
+    fn = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])  # length = 2 area
+    N = np.zeros_like(V)
+    for k in range(3):
+        np.add.at(N, F[:, k], fn)
+    ln = np.linalg.norm(N, axis=1)
+    N[ln > 0] /= ln[ln > 0, None]
+    return N
+
+
+def displaced_normals(V: np.ndarray, Vd: np.ndarray, F: np.ndarray, N: np.ndarray) -> np.ndarray:
+    """Unit normals (n, 3) of the displaced mesh ``Vd`` that keep the smoothness of ``N``.
+
+    The vertex normals of a refined coarse mesh show its facets (the new vertices
+    lie on the old flat triangles); the wrinkles should change the shading, not
+    the facets. So the change that the displacement makes to the mesh's own
+    normals, ``normals(Vd) - normals(V)``, is added to the smooth normals ``N``
+    (e.g. :attr:`LargeResult.normals`).
+    """
+    out = np.asarray(N, dtype=np.float64) + vertex_normals(Vd, F) - vertex_normals(V, F)
+    ln = np.linalg.norm(out, axis=1)
+    return np.where(ln[:, None] > 0, out / np.where(ln > 0, ln, 1.0)[:, None], 0.0)
+
+
+def _quad(G: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise a^T G b for G (k, 2, 2), a, b (k, 2)."""
+    return (a[:, 0] * (G[:, 0, 0] * b[:, 0] + G[:, 0, 1] * b[:, 1])
+            + a[:, 1] * (G[:, 1, 0] * b[:, 0] + G[:, 1, 1] * b[:, 1]))
+
+
+def nearest_on_curve(P: np.ndarray, G: np.ndarray, C: np.ndarray, wrap_u: bool = False,
+                     samples: int = 33, iterations: int = 6) -> tuple[np.ndarray, np.ndarray]:
+    """The parameter t of the curve point nearest each of P under each point's metric.
+
+    Compiled (numba); :func:`nearest_on_curve_numpy` is the same in numpy.
+
+    Coarse sampling of the curve picks the start, then Newton steps on
+    ``d/dt |B(t) - P|_G^2 = 0`` refine it, t kept in [0, 1].
+
+    Parameters
+    ----------
+    P : (k, 2) texture-space points. G : (k, 2, 2) their metrics. C : (4, 2) control points.
+
+    Returns
+    -------
+    t : (k,) parameters in [0, 1]; delta : (k, 2) the offsets P - B(t) (u wrapped).
+    """
+    P = np.ascontiguousarray(P, dtype=np.float64)
+    G = np.ascontiguousarray(G, dtype=np.float64)
+    if len(P) == 0:
+        return np.zeros(0), np.zeros((0, 2))
+    return _nearest_kernel(P, G, np.ascontiguousarray(C, dtype=np.float64), bool(wrap_u),
+                           int(samples), int(iterations))
+
+
+@njit(cache=True)
+def _power_basis(C, samples):
+    """B(t) = ((a t + b) t + c) t + d per coordinate, and B at ``samples`` even steps."""
+    a = -C[0] + 3.0 * C[1] - 3.0 * C[2] + C[3]
+    b = 3.0 * C[0] - 6.0 * C[1] + 3.0 * C[2]
+    c = -3.0 * C[0] + 3.0 * C[1]
+    d = C[0].copy()
+    Bu = np.empty(samples)
+    Bv = np.empty(samples)
+    for j in range(samples):
+        t = j / (samples - 1.0)
+        Bu[j] = ((a[0] * t + b[0]) * t + c[0]) * t + d[0]
+        Bv[j] = ((a[1] * t + b[1]) * t + c[1]) * t + d[1]
+    return a, b, c, d, Bu, Bv
+
+
+@njit(cache=True)
+def _nearest_t(pu, pv, g00, g01, g11, a, b, c, d, Bu, Bv, lim, wrap_u, iterations):
+    """Parameter t of the curve point nearest to (pu, pv) in the metric g.
+
+    The best of the samples (Bu, Bv), then Newton steps on t (each at most one
+    sample spacing ``lim``), clamped to [0, 1]; u wraps when ``wrap_u``.
+    """
+    samples = Bu.shape[0]
+    best, tb = np.inf, 0.0
+    for j in range(samples):
+        du = pu - Bu[j]
+        if wrap_u:
+            du -= np.floor(du + 0.5)
+        dv = pv - Bv[j]
+        q = (g00 * du + 2.0 * g01 * dv) * du + g11 * dv * dv
+        if q < best:
+            best, tb = q, j / (samples - 1.0)
+    t = tb
+    for _ in range(iterations):
+        eu = pu - (((a[0] * t + b[0]) * t + c[0]) * t + d[0])
+        if wrap_u:
+            eu -= np.floor(eu + 0.5)
+        ev = pv - (((a[1] * t + b[1]) * t + c[1]) * t + d[1])
+        su = (3.0 * a[0] * t + 2.0 * b[0]) * t + c[0]
+        sv = (3.0 * a[1] * t + 2.0 * b[1]) * t + c[1]
+        qu = 6.0 * a[0] * t + 2.0 * b[0]
+        qv = 6.0 * a[1] * t + 2.0 * b[1]
+        gsu = g00 * su + g01 * sv
+        gsv = g01 * su + g11 * sv
+        g = -(eu * gsu + ev * gsv)
+        h = su * gsu + sv * gsv - (eu * (g00 * qu + g01 * qv) + ev * (g01 * qu + g11 * qv))
+        if h <= 1e-30:
+            break
+        tn = min(max(t - min(max(g / h, -lim), lim), 0.0), 1.0)
+        if abs(tn - t) < 1e-13:
+            return tn
+        t = tn
+    return t
+
+
+@njit(cache=True)
+def _nearest_kernel(P, G, C, wrap_u, samples, iterations):
+    k = P.shape[0]
+    t_out = np.empty(k)
+    delta = np.empty((k, 2))
+    a, b, c, d, Bu, Bv = _power_basis(C, samples)
+    lim = 1.0 / (samples - 1.0)
+    for i in range(k):
+        pu, pv = P[i, 0], P[i, 1]
+        g00, g01, g11 = G[i, 0, 0], G[i, 0, 1], G[i, 1, 1]
+        t = _nearest_t(pu, pv, g00, g01, g11, a, b, c, d, Bu, Bv, lim, wrap_u, iterations)
+        eu = pu - (((a[0] * t + b[0]) * t + c[0]) * t + d[0])
+        if wrap_u:
+            eu -= np.floor(eu + 0.5)
+        t_out[i] = t
+        delta[i, 0] = eu
+        delta[i, 1] = pv - (((a[1] * t + b[1]) * t + c[1]) * t + d[1])
+    return t_out, delta
+
+
+def nearest_on_curve_numpy(P: np.ndarray, G: np.ndarray, C: np.ndarray, wrap_u: bool = False,
+                           samples: int = 33, iterations: int = 6) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`nearest_on_curve` in plain numpy (the reference the tests compare with)."""
+    k = len(P)
+    if k == 0:
+        return np.zeros(0), np.zeros((0, 2))
+    ts = np.linspace(0.0, 1.0, samples)
+    B = bezier_points(C, ts)                                      # (s, 2)
+    pu, pv = P[:, 0], P[:, 1]
+    g00, g01, g11 = G[:, 0, 0], G[:, 0, 1], G[:, 1, 1]
+    du = pu[:, None] - B[None, :, 0]
+    if wrap_u:
+        du = wrap_du(du)
+    dv = pv[:, None] - B[None, :, 1]
+    d2 = (g00[:, None] * du + 2 * g01[:, None] * dv) * du + g11[:, None] * dv * dv
+    t = ts[np.argmin(d2, axis=1)]
+    # power basis B(t) = ((a t + b) t + c) t + d, per coordinate (1D arrays are faster)
+    a = -C[0] + 3 * C[1] - 3 * C[2] + C[3]
+    b = 3 * C[0] - 6 * C[1] + 3 * C[2]
+    c = -3 * C[0] + 3 * C[1]
+    d = C[0]
+    lim = 1.0 / (samples - 1)
+    for _ in range(iterations):
+        eu = pu - (((a[0] * t + b[0]) * t + c[0]) * t + d[0])
+        if wrap_u:
+            eu = wrap_du(eu)
+        ev = pv - (((a[1] * t + b[1]) * t + c[1]) * t + d[1])
+        su = (3 * a[0] * t + 2 * b[0]) * t + c[0]
+        sv = (3 * a[1] * t + 2 * b[1]) * t + c[1]
+        qu = 6 * a[0] * t + 2 * b[0]
+        qv = 6 * a[1] * t + 2 * b[1]
+        Gsu = g00 * su + g01 * sv
+        Gsv = g01 * su + g11 * sv
+        g = -(eu * Gsu + ev * Gsv)                       # half the derivative of |.|^2
+        h = su * Gsu + sv * Gsv - (eu * (g00 * qu + g01 * qv) + ev * (g01 * qu + g11 * qv))
+        pos = h > 1e-30
+        step = np.where(pos, g / np.where(pos, h, 1.0), 0.0)
+        # keep the step within a sample spacing: Newton may leave the basin otherwise
+        np.clip(step, -lim, lim, out=step)
+        t = np.clip(t - step, 0.0, 1.0)
+    delta = np.empty((k, 2))
+    delta[:, 0] = pu - (((a[0] * t + b[0]) * t + c[0]) * t + d[0])
+    if wrap_u:
+        delta[:, 0] = wrap_du(delta[:, 0])
+    delta[:, 1] = pv - (((a[1] * t + b[1]) * t + c[1]) * t + d[1])
+    return t, delta
+
+
+def _smoothstep(x: np.ndarray) -> np.ndarray:
+    x = np.clip(x, 0.0, 1.0)
+    return x * x * (3.0 - 2.0 * x)
+
+
+@dataclass
+class WrinkleField:
+    """What one wrinkle does to the vertices it touches.
+
+    ids : (j,) touched vertex ids. distance : (j,) l in mm. past_end : (j,) mm of
+    along-curve distance past the nearest end (0 beside the curve). t : (j,) the
+    curve parameter of the nearest point. tangent : (j, 2) unit texture-space
+    tangent of the curve there. fade : (j,) the end taper times the band-edge
+    window, in [0, 1]. profile : (j,) S(l) * fade, mm (unit amplitude).
+    """
+
+    ids: np.ndarray
+    distance: np.ndarray
+    past_end: np.ndarray
+    t: np.ndarray
+    tangent: np.ndarray
+    fade: np.ndarray
+    profile: np.ndarray
+
+
+def _candidates(UV: np.ndarray, G: np.ndarray, C: np.ndarray, reach: float,
+                wrap_u: bool) -> np.ndarray:
+    """Vertices whose uv lies within ``reach`` mm of the control polygon's box (a superset
+    of those within reach of the curve: the curve lies in its control points' hull)."""
+    lo, hi = C.min(0), C.max(0)
+    centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    du = UV[:, 0] - centre[0]
+    if wrap_u:
+        du = wrap_du(du)
+    gu = np.maximum(np.abs(du) - half[0], 0.0)
+    gv = np.maximum(np.abs(UV[:, 1] - centre[1]) - half[1], 0.0)
+    a, b, c = G[:, 0, 0], G[:, 0, 1], G[:, 1, 1]
+    lam = 0.5 * (a + c) - np.sqrt(0.25 * (a - c) ** 2 + b * b)     # smallest eigenvalue
+    lam = np.maximum(lam, 1e-300)
+    return np.flatnonzero(lam * (gu * gu + gv * gv) <= reach * reach)
+
+
+def wrinkle_field(UV: np.ndarray, G: np.ndarray, wrinkle: Wrinkle, band: float,
+                  wrap_u: bool = False, reach: float | None = None,
+                  ids: np.ndarray | None = None) -> WrinkleField:
+    """The touched vertices of one wrinkle and its profile there (compiled).
+
+    Parameters as :func:`wrinkle_field_numpy`, which computes the same in numpy.
+    """
+    UV = np.ascontiguousarray(UV, dtype=np.float64)
+    G = np.ascontiguousarray(G, dtype=np.float64)
+    C = np.ascontiguousarray(control_points(wrinkle, wrap_u))
+    w = float(wrinkle.width)
+    limit = band * w
+    reach = limit if reach is None else float(reach)
+    cand = _candidates(UV, G, C, reach, wrap_u) if ids is None else \
+        np.ascontiguousarray(ids, dtype=np.int64)
+    t, l, past, fade, profile, tangent, keep = _field_kernel(
+        UV, G, cand, C, bool(wrap_u), w, float(wrinkle.depth), limit, reach,
+        float(wrinkle.taper_mm), 33, 6)
+    return WrinkleField(ids=cand[keep], distance=l[keep], past_end=past[keep], t=t[keep],
+                        tangent=tangent[keep], fade=fade[keep], profile=profile[keep])
+
+
+@njit(cache=True)
+def _smooth1(x):
+    x = min(max(x, 0.0), 1.0)
+    return x * x * (3.0 - 2.0 * x)
+
+
+@njit(cache=True)
+def _field_kernel(UV, G, cand, C, wrap_u, w, depth, limit, reach, taper, samples, iterations):
+    k = cand.shape[0]
+    t_out = np.empty(k)
+    l_out = np.empty(k)
+    past_out = np.zeros(k)
+    fade_out = np.empty(k)
+    prof = np.empty(k)
+    tang = np.empty((k, 2))
+    keep = np.zeros(k, np.bool_)
+    a, b, c, d, Bu, Bv = _power_basis(C, samples)
+    lim = 1.0 / (samples - 1.0)
+    edge = min(w, 0.5 * limit)
+    for i in range(k):
+        v = cand[i]
+        pu, pv = UV[v, 0], UV[v, 1]
+        g00, g01, g11 = G[v, 0, 0], G[v, 0, 1], G[v, 1, 1]
+        t = _nearest_t(pu, pv, g00, g01, g11, a, b, c, d, Bu, Bv, lim, wrap_u, iterations)
+        eu = pu - (((a[0] * t + b[0]) * t + c[0]) * t + d[0])
+        if wrap_u:
+            eu -= np.floor(eu + 0.5)
+        ev = pv - (((a[1] * t + b[1]) * t + c[1]) * t + d[1])
+        su = (3.0 * a[0] * t + 2.0 * b[0]) * t + c[0]
+        sv = (3.0 * a[1] * t + 2.0 * b[1]) * t + c[1]
+        l = np.sqrt(max((g00 * eu + 2.0 * g01 * ev) * eu + g11 * ev * ev, 0.0))
+        past = 0.0
+        if t == 0.0 or t == 1.0:
+            sign = -1.0 if t == 0.0 else 1.0
+            gsu = g00 * su + g01 * sv
+            gsv = g01 * su + g11 * sv
+            norm = np.sqrt(max(su * gsu + sv * gsv, 1e-300))
+            past = max(sign * (eu * gsu + ev * gsv) / norm, 0.0)
+        if taper > 0.0:
+            fade = 1.0 - _smooth1(past / taper)
+        else:
+            fade = 1.0 if past <= 1e-9 * w else 0.0
+        ok = l < reach
+        if reach <= limit:
+            ok = ok and fade > 0.0
+        fade *= 1.0 - _smooth1((l - (limit - edge)) / edge)
+        x = l / w
+        tn = np.sqrt(su * su + sv * sv)
+        if tn <= 0.0:
+            tn = 1.0
+        t_out[i] = t
+        l_out[i] = l
+        past_out[i] = past
+        fade_out[i] = fade
+        prof[i] = depth * (x - 1.0) * np.exp(-x) * fade
+        tang[i, 0] = su / tn
+        tang[i, 1] = sv / tn
+        keep[i] = ok
+    return t_out, l_out, past_out, fade_out, prof, tang, keep
+
+
+def wrinkle_field_numpy(UV: np.ndarray, G: np.ndarray, wrinkle: Wrinkle, band: float,
+                        wrap_u: bool = False, reach: float | None = None,
+                        ids: np.ndarray | None = None) -> WrinkleField:
+    """The touched vertices of one wrinkle and its profile there.
+
+    Parameters
+    ----------
+    UV : (n, 2) texture coordinates. G : (n, 2, 2) the metric (:func:`vertex_metric`).
+    wrinkle : Wrinkle. band : float, the band half-width in units of w.
+    reach : float, optional
+        Return every vertex within this many mm (default ``band * w``), also
+        those the wrinkle leaves still (used by the refinement).
+    ids : (k,) int, optional
+        Consider only these vertices.
+    """
+    UV = np.asarray(UV, dtype=np.float64)
+    C = control_points(wrinkle, wrap_u)
+    w = float(wrinkle.width)
+    limit = band * w
+    reach = limit if reach is None else float(reach)
+    cand = _candidates(UV, G, C, reach, wrap_u) if ids is None else np.asarray(ids, np.int64)
+    Gc = G[cand]
+    t, delta = nearest_on_curve_numpy(UV[cand], Gc, C, wrap_u)
+    l = np.sqrt(np.maximum(_quad(Gc, delta, delta), 0.0))
+    b1 = bezier_points(C, t, 1)
+    # along-curve distance past an end: the (metric) component of the offset along the
+    # outward end tangent; zero beside the curve
+    past = np.zeros(len(cand))
+    for end, sign in ((0.0, -1.0), (1.0, 1.0)):
+        at = t == end
+        if at.any():
+            tg = b1[at]
+            norm = np.sqrt(np.maximum(_quad(Gc[at], tg, tg), 1e-300))
+            past[at] = np.maximum(sign * _quad(Gc[at], delta[at], tg) / norm, 0.0)
+    keep = l < reach
+    taper = wrinkle.taper_mm
+    if taper > 0:
+        fade = 1.0 - _smoothstep(past / taper)
+    else:
+        fade = (past <= 1e-9 * w).astype(np.float64)
+    if reach <= limit:
+        keep &= fade > 0
+    # fade S to zero over the band's outermost w so its edge leaves no step
+    edge = min(w, 0.5 * limit)
+    fade = fade * (1.0 - _smoothstep((l - (limit - edge)) / edge))
+    tn = np.linalg.norm(b1, axis=1)
+    tangent = b1 / np.where(tn > 0, tn, 1.0)[:, None]
+    profile = shape_function(l, wrinkle.depth, w) * fade
+    return WrinkleField(ids=cand[keep], distance=l[keep], past_end=past[keep], t=t[keep],
+                        tangent=tangent[keep], fade=fade[keep], profile=profile[keep])
+
+
+# ----------------------------------------------------------------------------- the set
+
+class WrinkleSet:
+    """The large-scale wrinkles over one mesh, kept up to date edit by edit.
+
+    Parameters
+    ----------
+    V : (n, 3) mm, F : (m, 3), UV : (n, 2) the (refined) mesh and its texture space.
+    wrinkles : list of Wrinkle. options : LargeOptions, optional (its ``band`` is used).
+    wrap_u : bool, u is periodic (cylindrical map).
+
+    Attributes
+    ----------
+    ids, profile, tangent : lists, one entry per wrinkle
+        The touched vertex ids (j,), S(l) at them (j,) mm at unit amplitude, and
+        the unit texture-space tangent (j, 2) of the curve at each one's nearest
+        point (for shrinkage perpendicular to the wrinkle).
+    fields : list of WrinkleField, everything else per wrinkle (l, t, fade).
+    """
+
+    def __init__(self, V: np.ndarray, F: np.ndarray, UV: np.ndarray, wrinkles: list[Wrinkle],
+                 options: LargeOptions | None = None, wrap_u: bool = False,
+                 metric: np.ndarray | None = None) -> None:
+        self.options = LargeOptions() if options is None else options
+        self.UV = np.asarray(UV, dtype=np.float64)
+        self.n = len(self.UV)
+        self.wrap_u = bool(wrap_u)
+        self.G = vertex_metric(V, F, self.UV, wrap_u) if metric is None else metric
+        self.wrinkles: list[Wrinkle] = []
+        self.fields: list[WrinkleField] = []
+        self._total = np.zeros(self.n)
+        for wr in wrinkles:
+            self.wrinkles.append(wr)
+            f = self._field(wr)
+            self.fields.append(f)
+            self._total[f.ids] += f.profile        # ids are unique within a field
+
+    def _field(self, wrinkle: Wrinkle) -> WrinkleField:
+        return wrinkle_field(self.UV, self.G, wrinkle, self.options.band, self.wrap_u)
+
+    @property
+    def ids(self) -> list[np.ndarray]:
+        return [f.ids for f in self.fields]
+
+    @property
+    def profile(self) -> list[np.ndarray]:
+        return [f.profile for f in self.fields]
+
+    @property
+    def tangent(self) -> list[np.ndarray]:
+        return [f.tangent for f in self.fields]
+
+    def touched(self) -> np.ndarray:
+        """Every vertex some wrinkle moves, sorted."""
+        if not self.fields:
+            return np.zeros(0, np.int64)
+        return np.unique(np.concatenate([f.ids for f in self.fields]))
+
+    def displacement(self, amplitude=None) -> np.ndarray:
+        """Offsets along the normal (n,) mm: the sum over wrinkles of amplitude_i * S_i.
+
+        Parameters
+        ----------
+        amplitude : None or sequence, one entry per wrinkle
+            Each a scalar or a (len(ids[i]),) array (the modulation M(s) at the
+            touched vertices). None: unit amplitude (the cached sum, no work).
+        """
+        if amplitude is None:
+            return self._total.copy()
+        if len(amplitude) != len(self.fields):
+            raise ValueError(f"amplitude has {len(amplitude)} entries for "
+                             f"{len(self.fields)} wrinkles")
+        out = np.zeros(self.n)
+        for f, a in zip(self.fields, amplitude):
+            np.add.at(out, f.ids, np.asarray(a, dtype=np.float64) * f.profile)
+        return out
+
+    def displacement_at(self, ids: np.ndarray) -> np.ndarray:
+        """The unit-amplitude displacement (k,) at vertices ``ids`` (after :meth:`update`)."""
+        return self._total[np.asarray(ids, dtype=np.int64)]
+
+    def displace(self, V: np.ndarray, N: np.ndarray, amplitude=None) -> np.ndarray:
+        """The displaced vertices ``V + N * displacement(amplitude)`` (n, 3)."""
+        return np.asarray(V, dtype=np.float64) + np.asarray(N) * self.displacement(amplitude)[:, None]
+
+    def update(self, i: int, wrinkle: Wrinkle | None = None, **changes) -> np.ndarray:
+        """Replace wrinkle ``i`` (or change its fields) and recompute only it.
+
+        ``update(2, depth=0.8)`` or ``update(2, new_wrinkle)``. Returns the ids of
+        the vertices whose displacement changed (its old and new touched sets):
+        only those need moving, ``V[ids] = V0[ids] + N[ids] * displacement()[ids]``.
+        """
+        old = self.wrinkles[i]
+        new = replace(old if wrinkle is None else wrinkle, **changes)
+        new.validate()
+        f_old = self.fields[i]
+        f_new = self._field(new)
+        self.wrinkles[i] = new
+        self.fields[i] = f_new
+        mask = np.zeros(self.n, bool)
+        mask[f_old.ids] = True
+        mask[f_new.ids] = True
+        ids = np.flatnonzero(mask)
+        # re-sum every wrinkle at the changed vertices only (exact, no residue from
+        # subtracting the old profile); a field's ids are unique, so += is safe
+        self._total[ids] = 0.0
+        for f in self.fields:
+            sel = mask[f.ids]
+            if sel.any():
+                self._total[f.ids[sel]] += f.profile[sel]
+        return ids

@@ -1,0 +1,522 @@
+"""Adaptive refinement of the mesh around large-scale wrinkles (Volino and Thalmann).
+
+A coarse mesh cannot show a furrow a millimetre wide, so the triangles inside a
+wrinkle's band are split until their edges are short enough (Sections 4 and 6
+of the paper; the method is Volino and Thalmann's adaptive refinement, here in
+its conforming longest-edge form). The allowed edge of a triangle near a
+wrinkle of width w is ``refine_fraction * w`` within 2 w of the furrow, growing
+as ``(l / 2w) ** refine_grading`` further out (S is nearly flat there), and
+``refine_core`` times that in the triangles the furrow may cross (the crease,
+where S has its kink). Per level:
+
+1. mark the edges longer than the target of every triangle that reaches into a
+   band (the smallest target of the wrinkles it reaches);
+2. closure: every triangle with a marked edge gets its longest edge marked too,
+   repeated until nothing changes (so each triangle is split at its longest
+   edge first, which keeps its angles bounded, Rivara's rule);
+3. split every marked edge at its midpoint, and each triangle by the pattern
+   of its marked edges (longest edge, then the one or two others): two, three
+   or four children. A shared edge is split on both sides, so no T-junction
+   appears.
+
+Each level is a handful of numpy operations over all triangles; levels repeat
+until no triangle in a band is too coarse. New vertices are edge midpoints and
+carry the linear interpolation of every per-vertex attribute (texture
+coordinates, unwrapped across the seam of a cylindrical map; skin weights, whose
+rows stay normalised; blend-shape deltas; normals). Old vertices keep their
+indices and values, so anything indexed by vertex stays valid.
+
+Then new vertices close to a furrow slide onto it inside their input
+triangle (:func:`snap_to_furrows`, ``snap``), with position and attributes
+re-interpolated there: the crease then runs along vertices instead of
+zig-zagging between them. Last, the new vertices leave the flat input triangles
+for the smooth surface that Phong tessellation puts through them
+(:func:`curve_new_vertices`, ``curved``), so that a refined coarse mesh does not
+shade as facets; on flat input nothing moves.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from skinwrinkles.core.errors import ResourceError
+from skinwrinkles.mesh.geometry import wrap_du
+from skinwrinkles.wrinkles.large_scale import LargeOptions, Wrinkle, vertex_metric, wrinkle_field
+
+__all__ = ["refine_mesh", "RefineReport", "split_edges", "triangles_near_wrinkles",
+           "t_junctions", "snap_to_furrows", "curve_new_vertices"]
+
+
+@dataclass
+class RefineReport:
+    """What a refinement did: counts per level and the time it took."""
+
+    vertices_before: int = 0
+    triangles_before: int = 0
+    vertices_after: int = 0
+    triangles_after: int = 0
+    levels: list[int] = field(default_factory=list)   # triangles after each level
+    snapped: int = 0                                  # new vertices moved onto furrows
+    seconds: float = 0.0
+
+
+def _edges(F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unique edges E (ne, 2) (sorted pairs) and FE (m, 3): the id of the edge opposite
+    each corner (libigl's order: edge k joins corners k+1 and k+2)."""
+    m = len(F)
+    half = np.concatenate([F[:, [1, 2]], F[:, [2, 0]], F[:, [0, 1]]])   # (3m, 2) by k
+    lo = np.minimum(half[:, 0], half[:, 1])
+    hi = np.maximum(half[:, 0], half[:, 1])
+    n = int(F.max()) + 1 if m else 1
+    # one int64 key per edge: a 1D unique is much faster than unique(axis=0)
+    keys, inv = np.unique(lo * n + hi, return_inverse=True)
+    E = np.stack([keys // n, keys % n], axis=1)
+    FE = inv.reshape(3, m).T
+    return E, FE
+
+
+def _lengths(V: np.ndarray, E: np.ndarray) -> np.ndarray:
+    return np.linalg.norm(V[E[:, 1]] - V[E[:, 0]], axis=1)
+
+
+def _interpolate(a: np.ndarray, E: np.ndarray) -> np.ndarray:
+    return 0.5 * (a[E[:, 0]] + a[E[:, 1]])
+
+
+def split_edges(F: np.ndarray, FE: np.ndarray, marked: np.ndarray, lengths: np.ndarray,
+                n_vertices: int, return_parent: bool = False):
+    """Split the marked edges at their midpoints and the triangles that hold them.
+
+    ``marked`` must be closed: every triangle with a marked edge has its longest
+    edge marked (:func:`_close`). Midpoint vertices are numbered from
+    ``n_vertices`` in the order of the marked edges' ids.
+
+    Returns
+    -------
+    F2 : (m2, 3) the new triangles (unsplit ones first, in their order).
+    mid_edges : (k,) ids of the split edges (the new vertex ``n_vertices + j``
+        is the midpoint of edge ``mid_edges[j]``).
+    parent : (m2,) the input triangle each new one lies in (with ``return_parent``).
+    """
+    mid_edges = np.flatnonzero(marked)
+    mid = np.full(len(marked), -1, np.int64)
+    mid[mid_edges] = n_vertices + np.arange(len(mid_edges))
+    L = np.argmax(lengths[FE], axis=1)                     # local index of the longest edge
+    split = marked[FE].any(axis=1)
+    keep = F[~split]
+    s = np.flatnonzero(split)
+    Ls = L[s]
+    # rotate so the longest edge is opposite corner a: (a, b, c) with bc longest
+    a = F[s, Ls]
+    b = F[s, (Ls + 1) % 3]
+    c = F[s, (Ls + 2) % 3]
+    e0 = FE[s, Ls]                    # bc
+    e1 = FE[s, (Ls + 1) % 3]          # ca
+    e2 = FE[s, (Ls + 2) % 3]          # ab
+    m0, m1, m2 = mid[e0], mid[e1], mid[e2]
+    has1, has2 = m1 >= 0, m2 >= 0
+    out = [keep]
+    par = [np.flatnonzero(~split)]
+    # the half (a, b, m0): whole, or split at m2 on ab
+    h = ~has2
+    out.append(np.stack([a[h], b[h], m0[h]], axis=1))
+    par.append(s[h])
+    h = has2
+    out.append(np.stack([a[h], m2[h], m0[h]], axis=1))
+    out.append(np.stack([m2[h], b[h], m0[h]], axis=1))
+    par += [s[h], s[h]]
+    # the half (a, m0, c): whole, or split at m1 on ca
+    h = ~has1
+    out.append(np.stack([a[h], m0[h], c[h]], axis=1))
+    par.append(s[h])
+    h = has1
+    out.append(np.stack([a[h], m0[h], m1[h]], axis=1))
+    out.append(np.stack([m1[h], m0[h], c[h]], axis=1))
+    par += [s[h], s[h]]
+    F2 = np.concatenate(out).astype(np.int64)
+    if return_parent:
+        return F2, mid_edges, np.concatenate(par).astype(np.int64)
+    return F2, mid_edges
+
+
+def _close(marked: np.ndarray, FE: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+    """Mark the longest edge of every triangle with a marked edge, until stable."""
+    L = np.argmax(lengths[FE], axis=1)
+    longest = FE[np.arange(len(FE)), L]
+    marked = marked.copy()
+    while True:
+        need = marked[FE].any(axis=1) & ~marked[longest]
+        if not need.any():
+            return marked
+        marked[longest[need]] = True
+
+
+def triangles_near_wrinkles(V: np.ndarray, F: np.ndarray, UV: np.ndarray,
+                            wrinkles: list[Wrinkle], options: LargeOptions,
+                            wrap_u: bool = False,
+                            lengths: np.ndarray | None = None) -> np.ndarray:
+    """The target edge length (m,) mm of each triangle: the smallest
+    ``refine_fraction * w`` of the wrinkles whose band it may reach, inf elsewhere;
+    beyond 2 w from the furrow it grows as ``(l / 2w) ** refine_grading``.
+
+    A triangle may reach a band when a corner lies within ``band * w`` plus the
+    triangle's longest edge of the furrow (the distance changes by at most the
+    edge length across the triangle), and within the taper past the ends.
+    """
+    m = len(F)
+    target = np.full(m, np.inf)
+    if not wrinkles:
+        return target
+    if lengths is None:
+        E, FE = _edges(F)
+        lengths = _lengths(V, E)[FE]
+    hmax_t = lengths.max(axis=1)
+    hmax = float(hmax_t.max())
+    G = vertex_metric(V, F, UV, wrap_u)
+    dist = np.full(len(V), np.inf)
+    past = np.full(len(V), np.inf)
+    hit = np.zeros(len(V), bool)
+    for wr in wrinkles:
+        limit = options.band * wr.width
+        f = wrinkle_field(UV, G, wr, options.band, wrap_u, reach=limit + hmax)
+        if len(f.ids) == 0:
+            continue
+        dist[f.ids] = f.distance
+        past[f.ids] = f.past_end
+        hit[f.ids] = True
+        # only the triangles with a corner within reach can be near this wrinkle
+        tri = np.flatnonzero(hit[F].any(axis=1))
+        Ft = F[tri]
+        dmin = dist[Ft].min(axis=1) - hmax_t[tri]
+        pmin = past[Ft].min(axis=1) - hmax_t[tri]
+        dist[f.ids] = np.inf
+        past[f.ids] = np.inf
+        hit[f.ids] = False
+        taper = wr.taper_mm
+        near = (dmin < limit) & (pmin < max(taper, 0.0) + (0.0 if taper > 0 else 1e-9))
+        # S bends most within 2 w of the furrow; further out it is nearly flat, so
+        # the allowed edge grows with the distance (grading 0: uniform)
+        grow = np.maximum(1.0, np.maximum(dmin[near], 0.0) / (2.0 * wr.width))
+        h = options.refine_fraction * wr.width * grow ** options.refine_grading
+        # the crease itself (|l| has a kink at 0) wants the finest edges, and new
+        # vertices there to snap onto it: triangles the furrow may cross get core * h
+        h = np.where(dmin[near] <= 0.0, options.refine_core * h, h)
+        idx = tri[near]
+        target[idx] = np.minimum(target[idx], h)
+    return target
+
+
+def refine_mesh(V: np.ndarray, F: np.ndarray, UV: np.ndarray, wrinkles: list[Wrinkle],
+                options: LargeOptions | None = None,
+                attributes: dict[str, np.ndarray] | None = None, wrap_u: bool = False,
+                max_levels: int = 40, report: RefineReport | None = None,
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+    """Refine the triangles inside the wrinkles' bands until their edges are short enough.
+
+    Parameters
+    ----------
+    V : (n, 3) mm. F : (m, 3) int. UV : (n, 2) texture coordinates.
+    wrinkles : list of Wrinkle. options : LargeOptions (band, refine_fraction,
+        max_triangles); ``options.refine = False`` returns the mesh unchanged.
+    attributes : dict of name -> (n, ...) arrays, optional
+        Per-vertex data to carry (skin weights (n, k), blend-shape deltas (n, 3),
+        normals, ...): new vertices get the mean of their edge's two ends.
+    wrap_u : bool
+        u is periodic: new texture coordinates are taken the shorter way round.
+    report : RefineReport, optional
+        Filled with counts per level and the time taken.
+
+    Returns
+    -------
+    V2 (n2, 3), F2 (m2, 3), UV2 (n2, 2), attributes2 (dict, each (n2, ...))
+        The first n rows of V2, UV2 and every attribute are the inputs' rows.
+
+    Raises
+    ------
+    ResourceError
+        When the next level would make more than ``options.max_triangles`` triangles.
+    """
+    import time
+
+    t0 = time.perf_counter()
+    options = LargeOptions() if options is None else options
+    V = np.asarray(V, dtype=np.float64)
+    F = np.asarray(F, dtype=np.int64)
+    UV = np.asarray(UV, dtype=np.float64)
+    attrs = {k: np.asarray(a) for k, a in (attributes or {}).items()}
+    for k, a in attrs.items():
+        if len(a) != len(V):
+            raise ValueError(f"attribute '{k}' has {len(a)} rows for {len(V)} vertices")
+    rep = report if report is not None else RefineReport()
+    rep.vertices_before, rep.triangles_before = len(V), len(F)
+    rep.levels = []
+    V0, F0, UV0 = V, F, UV
+    attrs0 = dict(attrs)
+    origin = np.arange(len(F))            # the input triangle each triangle lies in
+    if options.refine and wrinkles:
+        for _ in range(max_levels):
+            E, FE = _edges(F)
+            elen = _lengths(V, E)
+            tl = elen[FE]
+            target = triangles_near_wrinkles(V, F, UV, wrinkles, options, wrap_u, lengths=tl)
+            coarse = tl.max(axis=1) > target
+            if not coarse.any():
+                break
+            marked = np.zeros(len(E), bool)
+            too_long = tl > target[:, None]
+            marked[FE[coarse][too_long[coarse]]] = True
+            marked = _close(marked, FE, elen)
+            n_children = 1 + marked[FE].sum(axis=1)
+            predicted = int(n_children.sum())
+            if predicted > options.max_triangles:
+                raise ResourceError(
+                    f"refining around the wrinkles would make more than {predicted:,} "
+                    f"triangles (limit large.max_triangles = {options.max_triangles:,})",
+                    place="large.refine_fraction",
+                    fix="raise large.refine_fraction or large.max_triangles, narrow "
+                        "large.band, or set large.refine = false")
+            F, mids, parent = split_edges(F, FE, marked, elen, len(V), return_parent=True)
+            origin = origin[parent]
+            Em = E[mids]
+            V = np.concatenate([V, _interpolate(V, Em)])
+            d = UV[Em[:, 1]] - UV[Em[:, 0]]
+            if wrap_u:
+                d[:, 0] = wrap_du(d[:, 0])
+            uv_new = UV[Em[:, 0]] + 0.5 * d
+            if wrap_u:
+                uv_new[:, 0] = np.mod(uv_new[:, 0], 1.0)
+            UV = np.concatenate([UV, uv_new])
+            for k, a in attrs.items():
+                attrs[k] = np.concatenate([a, _interpolate(a.astype(np.float64), Em)
+                                           .astype(a.dtype, copy=False)])
+            rep.levels.append(len(F))
+        if options.snap and len(V) > len(V0):
+            V, UV, attrs, rep.snapped = snap_to_furrows(
+                V, F, UV, attrs, origin, V0, F0, UV0, attrs0, wrinkles, options, wrap_u)
+        if options.curved > 0.0 and len(V) > len(V0):
+            V = curve_new_vertices(V, F, UV, origin, V0, F0, UV0, options.curved, wrap_u)
+    rep.vertices_after, rep.triangles_after = len(V), len(F)
+    rep.seconds = time.perf_counter() - t0
+    return V, F, UV, attrs
+
+
+def _corner_uv(UV: np.ndarray, F: np.ndarray, wrap_u: bool) -> np.ndarray:
+    """(m, 3, 2) corner texture coordinates, u unwrapped to the first corner's turn."""
+    C = UV[F].copy()
+    if wrap_u:
+        C[:, 1:, 0] = C[:, :1, 0] + wrap_du(C[:, 1:, 0] - C[:, :1, 0])
+    return C
+
+
+def _barycentric(C: np.ndarray, P: np.ndarray) -> np.ndarray:
+    """Barycentric coordinates (k, 3) of points P (k, 2) in triangles C (k, 3, 2)."""
+    e1 = C[:, 1] - C[:, 0]
+    e2 = C[:, 2] - C[:, 0]
+    d = P - C[:, 0]
+    det = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+    det = np.where(np.abs(det) > 1e-300, det, 1e-300)
+    b1 = (d[:, 0] * e2[:, 1] - d[:, 1] * e2[:, 0]) / det
+    b2 = (e1[:, 0] * d[:, 1] - e1[:, 1] * d[:, 0]) / det
+    return np.stack([1.0 - b1 - b2, b1, b2], axis=1)
+
+
+def _signed_uv_areas(UV: np.ndarray, F: np.ndarray, wrap_u: bool) -> np.ndarray:
+    C = _corner_uv(UV, F, wrap_u)
+    e1, e2 = C[:, 1] - C[:, 0], C[:, 2] - C[:, 0]
+    return 0.5 * (e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+
+
+def _min_angles(V: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """The smallest corner angle (m,) of each triangle, radians."""
+    P = V[F]
+    out = np.full(len(F), np.pi)
+    for k in range(3):
+        a = P[:, (k + 1) % 3] - P[:, k]
+        b = P[:, (k + 2) % 3] - P[:, k]
+        c = np.einsum("ij,ij->i", a, b) / np.maximum(
+            np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1), 1e-300)
+        out = np.minimum(out, np.arccos(np.clip(c, -1.0, 1.0)))
+    return out
+
+
+def _bary_in(P: np.ndarray, tris: np.ndarray, F0: np.ndarray, UV0: np.ndarray,
+             wrap_u: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Barycentric coordinates of texture points P (k, 2) in input triangles ``tris``."""
+    Ct = _corner_uv(UV0, F0[tris], wrap_u)
+    p = np.array(P, dtype=np.float64)
+    if wrap_u:
+        p[:, 0] = Ct[:, 0, 0] + wrap_du(p[:, 0] - Ct[:, 0, 0])
+    return _barycentric(Ct, p), F0[tris]
+
+
+def _position(P, tris, V0, F0, UV0, wrap_u):
+    bc, corners = _bary_in(P, tris, F0, UV0, wrap_u)
+    return np.einsum("kc,kcj->kj", bc, V0[corners])
+
+
+def snap_to_furrows(V, F, UV, attrs, origin, V0, F0, UV0, attrs0, wrinkles, options,
+                    wrap_u=False):
+    """Move new vertices lying close to a furrow onto it, within their input triangle.
+
+    The furrow of S(l) is a crease (|l| has a kink at 0): a mesh whose vertices
+    straddle it shows it blunted and jagged. Each new vertex (index >= len(V0))
+    inside one input triangle and within ``options.snap`` times its mean edge
+    length of a furrow (beside the curve, not past its ends) slides in texture
+    space onto the curve; its position and every attribute are re-interpolated
+    in the input triangle, so they stay exact for linear data and the surface
+    keeps its shape. Moves that would fold a triangle in texture space (or
+    shrink it below a tenth of its area) are undone. Returns V, UV, attrs and the
+    number of vertices moved.
+    """
+    from skinwrinkles.wrinkles.large_scale import control_points, nearest_on_curve, vertex_metric, wrinkle_field
+    n0, n = len(V0), len(V)
+    # the input triangle of each new vertex, when all its triangles agree
+    tri_of = np.full(n, -1)
+    lo = np.full(n, np.iinfo(np.int64).max)
+    hi = np.full(n, -1)
+    for k in range(3):
+        np.minimum.at(lo, F[:, k], origin)
+        np.maximum.at(hi, F[:, k], origin)
+    inside = (lo == hi) & (np.arange(n) >= n0)
+    tri_of[inside] = lo[inside]
+    # mean length of the edges at each vertex (mm)
+    el = np.linalg.norm(V[F] - V[F[:, [1, 2, 0]]], axis=2)       # edge k: corner k -> k+1
+    esum = np.zeros(n)
+    ecnt = np.zeros(n)
+    for k in range(3):
+        for c in (k, (k + 1) % 3):
+            np.add.at(esum, F[:, c], el[:, k])
+            np.add.at(ecnt, F[:, c], 1.0)
+    h = esum / np.maximum(ecnt, 1.0)
+    G = vertex_metric(V, F, UV, wrap_u)
+    UV = UV.copy()
+    V = V.copy()
+    locked = ~inside
+    moved_any = np.zeros(n, bool)
+    for wr in wrinkles:
+        f = wrinkle_field(UV, G, wr, options.band, wrap_u, reach=options.band * wr.width)
+        sel = (~locked[f.ids]) & (f.past_end <= 0.0) & (f.distance < options.snap * h[f.ids])
+        ids = f.ids[sel]
+        if len(ids) == 0:
+            continue
+        C = control_points(wr, wrap_u)
+        _, delta = nearest_on_curve(UV[ids], G[ids], C, wrap_u)
+        target = UV[ids] - delta
+        # stay inside the input triangle (a little margin off its edges)
+        Ct = _corner_uv(UV0, F0[tri_of[ids]], wrap_u)
+        tu = target.copy()
+        if wrap_u:
+            tu[:, 0] = Ct[:, 0, 0] + wrap_du(tu[:, 0] - Ct[:, 0, 0])
+        bc = _barycentric(Ct, tu)
+        ok = (bc > 1e-6).all(axis=1)
+        ids, target = ids[ok], target[ok]
+        if wrap_u:
+            target[:, 0] = np.mod(target[:, 0], 1.0)
+        # the triangles these moves can change, and their state before
+        touched = np.zeros(n, bool)
+        touched[ids] = True
+        tri0 = np.flatnonzero(touched[F].any(axis=1))
+        before = _signed_uv_areas(UV, F[tri0], wrap_u)
+        ang_before = _min_angles(V, F[tri0])
+        old = UV[ids].copy()
+        oldV = V[ids].copy()
+        UV[ids] = target
+        V[ids] = _position(UV[ids], tri_of[ids], V0, F0, UV0, wrap_u)
+        for _ in range(8):
+            touched[:] = False
+            touched[ids] = True
+            sel = touched[F[tri0]].any(axis=1)
+            tri = tri0[sel]
+            after = _signed_uv_areas(UV, F[tri], wrap_u)
+            # no fold, and no triangle much thinner than it was
+            bad = tri[(np.sign(after) != np.sign(before[sel])) |
+                      (_min_angles(V, F[tri]) < 0.5 * ang_before[sel])]
+            if len(bad) == 0:
+                break
+            undo = np.zeros(n, bool)
+            undo[F[bad].ravel()] = True
+            back = undo[ids]
+            UV[ids[back]] = old[back]
+            V[ids[back]] = oldV[back]
+            ids, old, oldV = ids[~back], old[~back], oldV[~back]
+        locked[ids] = True
+        moved_any[ids] = True
+    mv = np.flatnonzero(moved_any)
+    if len(mv):
+        bc, corners = _bary_in(UV[mv], tri_of[mv], F0, UV0, wrap_u)
+        attrs = dict(attrs)
+        for key, a0 in attrs0.items():
+            a = attrs[key].copy()
+            vals = np.einsum("kc,kc...->k...", bc, np.asarray(a0, dtype=np.float64)[corners])
+            a[mv] = vals.astype(a.dtype, copy=False)
+            attrs[key] = a
+    return V, UV, attrs, int(len(mv))
+
+
+def curve_new_vertices(V: np.ndarray, F: np.ndarray, UV: np.ndarray, origin: np.ndarray,
+                       V0: np.ndarray, F0: np.ndarray, UV0: np.ndarray, alpha: float = 0.75,
+                       wrap_u: bool = False) -> np.ndarray:
+    """Move new vertices onto the Phong-tessellation surface of their input triangle.
+
+    A new vertex at barycentric coordinates b in input triangle (x1, x2, x3) with
+    vertex normals n_i goes to ``(1 - alpha) p + alpha sum_i b_i pi_i(p)``, where
+    p = sum_i b_i x_i and pi_i projects onto the tangent plane at x_i (Boubekeur
+    and Alexa, 2008). A vertex on an input edge gets the same point from both
+    triangles (the opposite corner's b is 0), so the surface stays conforming;
+    where the input is flat (all n_i equal) nothing moves, so linear data stays
+    exact. Returns the new V (the first len(V0) rows unchanged).
+    """
+    from skinwrinkles.wrinkles.large_scale import vertex_normals
+    n0, n = len(V0), len(V)
+    if n == n0:
+        return V
+    # any input triangle the vertex lies in (a vertex on an input edge has two: either will do)
+    tri = np.full(n, -1)
+    for k in range(3):
+        tri[F[:, k]] = origin
+    new = np.arange(n0, n)
+    bc, corners = _bary_in(UV[new], tri[new], F0, UV0, wrap_u)
+    bc = np.clip(bc, 0.0, 1.0)
+    bc /= bc.sum(axis=1, keepdims=True)
+    N0 = vertex_normals(V0, F0)
+    X, Nc = V0[corners], N0[corners]                      # (k, 3, 3)
+    p = np.einsum("kc,kcj->kj", bc, X)
+    proj = p[:, None, :] - np.einsum("kcj,kcj->kc", p[:, None, :] - X, Nc)[..., None] * Nc
+    q = (1.0 - alpha) * p + alpha * np.einsum("kc,kcj->kj", bc, proj)
+    out = np.array(V, dtype=np.float64, copy=True)
+    out[new] = V[new] + (q - p)       # keep any offset of V from p (there is none today)
+    return out
+
+
+def t_junctions(V: np.ndarray, F: np.ndarray, tol: float = 1e-9) -> int:
+    """The number of vertices lying inside an edge they are not an end of (T-junctions).
+
+    Checks, for each boundary-or-interior edge, whether a vertex of the mesh sits
+    on its open segment; only edges used by a single triangle can hide one in a
+    conforming split, so those are the ones tested. For tests and reports.
+    """
+    E, FE = _edges(F)
+    count = np.bincount(FE.ravel(), minlength=len(E))
+    single = E[count == 1]
+    if len(single) == 0:
+        return 0
+    from scipy.spatial import cKDTree
+    used = np.unique(F)
+    tree = cKDTree(V[used])
+    p, q = V[single[:, 0]], V[single[:, 1]]
+    mid = 0.5 * (p + q)
+    half = 0.5 * np.linalg.norm(q - p, axis=1)
+    found = 0
+    for j, cand in enumerate(tree.query_ball_point(mid, half * (1 + 1e-9))):
+        for c in cand:
+            v = used[c]
+            if v in single[j]:
+                continue
+            x = V[v]
+            seg = q[j] - p[j]
+            tt = np.dot(x - p[j], seg) / np.dot(seg, seg)
+            if 0 < tt < 1 and np.linalg.norm(p[j] + tt * seg - x) <= tol * max(half[j], 1e-300):
+                found += 1
+    return found
