@@ -14,6 +14,10 @@ Exit codes
 4   refused: the request would need more memory than this machine has (or the disk
     filled up while writing; nothing was moved into the output folder)
 130 interrupted (Ctrl-C or SIGTERM); the output folder is left as it was
+
+The errors about a bad value (:class:`UsageError`, :class:`SceneError`,
+:class:`MeshError`, :class:`ArgumentError`) are also :class:`ValueError`, so a
+library caller can catch the built-in exception.
 """
 
 from __future__ import annotations
@@ -51,22 +55,31 @@ class SkinwrinklesError(Exception):
         return f"{head} (fix: {self.fix})" if self.fix else head
 
 
-class UsageError(SkinwrinklesError):
+class UsageError(SkinwrinklesError, ValueError):
     """A bad command-line argument."""
 
     exit_code = 2
 
 
-class SceneError(SkinwrinklesError):
+class SceneError(SkinwrinklesError, ValueError):
     """A scene file with an unknown key, a wrong type or a value out of range."""
 
     exit_code = 2
 
 
-class MeshError(SkinwrinklesError):
+class MeshError(SkinwrinklesError, ValueError):
     """A mesh or other input data that cannot be used as it is."""
 
     exit_code = 3
+
+
+class ArgumentError(MeshError):
+    """A bad argument to a library function: wrong shape, NaN, out of range.
+
+    Raised by the checks of :mod:`skinwrinkles.core.checks` at every public
+    entry; ``place`` is the argument's name. Bad input data, as a
+    :class:`MeshError` is (exit code 3), and a :class:`ValueError`.
+    """
 
 
 class MappingError(MeshError):

@@ -59,14 +59,21 @@ which bump-maps without the staircase of a flat line.
 from __future__ import annotations
 
 import math
+import os
+import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Callable, Sequence
 
 import numpy as np
 from numba import njit
 
+from skinwrinkles.core.checks import (check_array, check_choice, check_F, check_fields,
+                                      check_number, check_UV, old_keywords)
+from skinwrinkles.core.errors import ArgumentError, MeshError
 from skinwrinkles.core.params import param
+from skinwrinkles.texture.raster import corner_uv, triangle_index_image, uv_to_pixel
 
 __all__ = ["FurrowParams", "CarveResult", "InitialState", "equation1", "carve_furrows",
            "carve", "carve_fields", "carve_all", "superimpose", "normal_map",
@@ -567,7 +574,6 @@ def carve(uv: np.ndarray, faces: np.ndarray, field: np.ndarray, size: int, seed:
     -------
     CarveResult
     """
-    from skinwrinkles.texture.raster import corner_uv, triangle_index_image, uv_to_pixel
     p = FurrowParams() if params is None else params
     size = int(size)
     uv = np.asarray(uv, dtype=np.float64)
@@ -576,7 +582,6 @@ def carve(uv: np.ndarray, faces: np.ndarray, field: np.ndarray, size: int, seed:
     if fv.shape != (len(uv), 2):
         raise ValueError(f"field must be (n, 2) with n = {len(uv)}, got {fv.shape}")
     if not (np.isfinite(fv).all() and np.isfinite(uv).all()):
-        from skinwrinkles.core.errors import MeshError
         raise MeshError("the texture coordinates or the direction field contain NaN or infinity",
                         place="carving", fix="check the mapping and the [[field]] vectors")
     t0 = time.perf_counter()
@@ -627,31 +632,76 @@ def carve(uv: np.ndarray, faces: np.ndarray, field: np.ndarray, size: int, seed:
                        random_furrows=int(ctl[5]) - n_seeded, seeded_furrows=n_seeded)
 
 
-def carve_furrows(uv: np.ndarray, faces: np.ndarray, field: np.ndarray, size: int,
+@old_keywords(uv="UV", faces="F")
+def carve_furrows(UV: np.ndarray, F: np.ndarray, field: np.ndarray, size: int,
                   seed: int = 0, params: FurrowParams | None = None,
                   wrap_u: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Carve one direction field's furrows into a height image (Section 5.2).
 
     Parameters
     ----------
-    uv : (n, 2) float
-        Texture coordinates, v up.
-    faces : (m, 3) int
-    field : (n, 2) float
-        Direction vectors in texture space; their length is the magnitude m.
+    UV : (n, 2) float ndarray
+        Texture coordinates of the vertices, texture space ([0, 1]^2, v up).
+        (The old keyword ``uv=`` still works.)
+    F : (m, 3) int ndarray
+        Triangles, indices into UV. (The old keyword ``faces=`` still works.)
+    field : (n, 2) float ndarray
+        Direction vectors in texture space (u, v), one per vertex; their length
+        is the magnitude m in [0, 1] (longer vectors count as m = 1).
     size : int
+        Side of the square images, texels (at least 1; Equation 1's pixel
+        lengths scale with ``size / params.reference_size``).
     seed : int
+        Random seed: the same seed gives the same bytes.
     params : FurrowParams, optional
+        Equation 1's coefficients (the ``[fine]`` table); its own ``size`` is
+        not used, the argument is.
     wrap_u : bool
-        u wraps around (cylindrical mapping).
+        u wraps around (a cylindrical mapping).
 
     Returns
     -------
-    height : (size, size) float64 in [0, 1], 1 = untouched skin; row 0 is v = 1.
-    occupancy : (size, size) bool.
+    height : (size, size) float64 ndarray
+        In [0, 1], 1 = untouched skin, lower = deeper; row 0 is v = 1.
+    occupancy : (size, size) bool ndarray
+        Where no new furrow may start (near a furrow, or off the mesh).
+
+    Raises
+    ------
+    ArgumentError
+        (a ValueError) for arrays of the wrong shape, indices out of range,
+        NaN, a size below 1 or parameters out of their ranges.
+
+    Examples
+    --------
+    >>> UV = np.array([[0.1, 0.1], [0.9, 0.1], [0.9, 0.9], [0.1, 0.9]])
+    >>> F = np.array([[0, 1, 2], [0, 2, 3]])
+    >>> h, occ = carve_furrows(UV, F, np.tile([0.5, 0.0], (4, 1)), 64)
+    >>> h.shape, occ.dtype, bool(h.min() < 1.0)
+    ((64, 64), dtype('bool'), True)
     """
-    r = carve(uv, faces, field, size, seed=seed, params=params, wrap_u=wrap_u)
+    UV, F, field, size, seed, p = _check_carve_args(UV, F, field, size, seed, params)
+    r = carve(UV, F, field, size, seed=seed, params=p, wrap_u=bool(wrap_u))
     return r.height, r.occupancy
+
+
+def _check_carve_args(UV, F, field, size, seed, params):
+    """The arguments of :func:`carve_furrows`, checked (each failing with an ArgumentError)."""
+    uv = check_UV(UV)
+    F = check_F(F, len(uv), vertices="UV")
+    fv = check_array(field, "field", (len(uv), 2))
+    size = check_number(size, "size", 1, 16384, integer=True)
+    seed = check_number(seed, "seed", 0, 2**63 - 1, integer=True)
+    p = FurrowParams() if params is None else params
+    if not isinstance(p, FurrowParams):
+        raise ArgumentError(f"expected a FurrowParams, got {type(params).__name__}",
+                        place="params", fix="give skinwrinkles.FurrowParams(...) or None")
+    check_fields(p, "params.")
+    try:
+        p.validate()
+    except ValueError as e:
+        raise ArgumentError(str(e), place="params", fix="give each *_min at most its *_max") from None
+    return uv, F, fv, size, seed, p
 
 
 def carve_all(uv: np.ndarray, F: np.ndarray, fields: Sequence[np.ndarray], size: int,
@@ -666,11 +716,6 @@ def carve_all(uv: np.ndarray, F: np.ndarray, fields: Sequence[np.ndarray], size:
     the results do not depend on it. ``progress`` is called with the fraction
     of the whole job done.
     """
-    import os
-    import threading
-    from concurrent.futures import ThreadPoolExecutor
-
-    from skinwrinkles.texture.raster import triangle_index_image
     raster = triangle_index_image(uv, F, int(size), wrap_u)
     k_all = len(fields)
     if k_all == 0:
@@ -704,18 +749,32 @@ def carve_fields(uv: np.ndarray, F: np.ndarray, fields: Sequence[np.ndarray], si
 
 
 def superimpose(h1: np.ndarray, h2: np.ndarray, combine: str = "sum") -> np.ndarray:
-    """Superimpose two height images.
+    """Superimpose two height images (Section 5.2: the two fields' furrows together).
 
-    ``"sum"``: depths add, ``1 - ((1 - h1) + (1 - h2))`` clipped to [0, 1] (a
-    texel where furrows of both families cross is cut by both); ``"min"``: the
-    deeper of the two.
+    Parameters
+    ----------
+    h1, h2 : (H, W) float ndarray
+        Height images of the same shape, 1 = untouched skin, 0 = a full furrow.
+    combine : {'sum', 'min'}
+        ``"sum"``: depths add, ``1 - ((1 - h1) + (1 - h2))`` clipped to [0, 1] (a
+        texel where furrows of both families cross is cut by both); ``"min"``:
+        the deeper of the two.
+
+    Returns
+    -------
+    (H, W) float64 ndarray
+        The combined height image, in [0, 1].
+
+    Examples
+    --------
+    >>> superimpose(np.array([[1.0, 0.7]]), np.array([[0.8, 0.7]]))
+    array([[0.8, 0.4]])
     """
-    h1 = np.asarray(h1, dtype=np.float64)
-    h2 = np.asarray(h2, dtype=np.float64)
+    h1 = check_array(h1, "h1", (None, None))
+    h2 = check_array(h2, "h2", h1.shape)
+    check_choice(combine, "combine", ("sum", "min"))
     if combine == "min":
         return np.minimum(h1, h2)
-    if combine != "sum":
-        raise ValueError(f"combine must be 'sum' or 'min', got {combine!r}")
     return np.clip(h1 + h2 - 1.0, 0.0, 1.0)
 
 
@@ -724,20 +783,30 @@ def normal_map(height: np.ndarray, depth_px: float = 1.0, wrap_u: bool = False) 
 
     Parameters
     ----------
-    height : (size, size) float
-        1 = untouched skin; row 0 is v = 1.
+    height : (H, W) float ndarray
+        Height image, 1 = untouched skin; row 0 is v = 1 (at least 2 x 2).
     depth_px : float
-        How deep a full furrow (height 0) is, in texels: the surface is
+        How deep a full furrow (height 0) is, in texels (>= 0): the surface is
         z = depth_px * height with x, y in texels.
     wrap_u : bool
         Columns wrap around (the difference at u = 0/1 uses the other edge).
 
     Returns
     -------
-    (size, size, 3) float64 in [0, 1]: (n + 1) / 2 with +x = +u, +y = +v (up),
-    +z out of the skin (OpenGL convention; flip green for DirectX).
+    (H, W, 3) float64 ndarray
+        In [0, 1]: (n + 1) / 2 with +x = +u, +y = +v (up), +z out of the skin
+        (OpenGL convention; flip green for DirectX).
+
+    Examples
+    --------
+    >>> normal_map(np.ones((4, 4)))[0, 0]
+    array([0.5, 0.5, 1. ])
     """
-    h = np.asarray(height, dtype=np.float64) * float(depth_px)
+    height = check_array(height, "height", (None, None))
+    if min(height.shape) < 2:
+        raise ArgumentError(f"expected an image of at least 2 x 2 texels, got {height.shape}",
+                        place="height", fix="give a larger height image")
+    h = height * check_number(depth_px, "depth_px", 0.0)
     if wrap_u:
         dx = 0.5 * (np.roll(h, -1, axis=1) - np.roll(h, 1, axis=1))
     else:
@@ -752,7 +821,6 @@ def normal_map(height: np.ndarray, depth_px: float = 1.0, wrap_u: bool = False) 
 def texel_size_mm(V: np.ndarray, F: np.ndarray, uv: np.ndarray, size: int,
                   wrap_u: bool = False) -> float:
     """The mean side of a texel on the surface, in mm: sqrt(3D area / texture area) / size."""
-    from skinwrinkles.texture.raster import corner_uv
     V = np.asarray(V, dtype=np.float64)
     F = np.asarray(F, dtype=np.int64)
     a3 = 0.5 * np.linalg.norm(np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]), axis=1)
