@@ -48,7 +48,7 @@ def test_melanin_absorbs_more_blue_than_red_and_hemoglobin_spares_red():
     assert A_HEMOGLOBIN[0] < A_HEMOGLOBIN[1] and A_HEMOGLOBIN[0] < A_HEMOGLOBIN[2]
 
 
-@given(st.floats(-5, 5), st.floats(-5, 5))
+@given(st.floats(0, 5), st.floats(0, 5))   # negative amounts are refused (tests/test_api.py)
 @settings(max_examples=40, deadline=None)
 def test_clipped_to_unit_cube(m, h):
     c = skin_color(m, h)

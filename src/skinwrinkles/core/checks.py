@@ -109,7 +109,7 @@ def check_array(x: Any, name: str, shape: Sequence[int | str | None] = (), *,
         if a.size and a.dtype.kind == "u" and a.max() > np.iinfo(np.int64).max:
             raise _fail(name, f"has an index {a.max()} too large for int64",
                         "give indices into the vertex array")
-    return np.ascontiguousarray(a, dtype=dtype)
+    return np.asarray(a, dtype=dtype, order="C")  # (ascontiguousarray makes 0-d 1-d)
 
 
 def check_V(V: Any, name: str = "V", dims: Sequence[int] = (3,)) -> np.ndarray:
@@ -168,11 +168,10 @@ def check_F(F: Any, n_vertices: int, name: str = "F", vertices: str = "V") -> np
     bad = (a < 0) | (a >= n_vertices)
     if bad.any():
         j, k = (int(i) for i in np.argwhere(bad)[0])
+        n_bad = int(bad.any(axis=1).sum())
         raise _fail(name, f"triangle {j} uses vertex {int(a[j, k])} but {vertices} has "
-                          f"{n_vertices} vertices ({int(bad.any(axis=1).sum())} such triangles)"
-                    if bad.sum() > 1 else
-                    f"triangle {j} uses vertex {int(a[j, k])} but {vertices} has "
-                    f"{n_vertices} vertices",
+                          f"{n_vertices} vertices"
+                          + (f" ({n_bad} such triangles)" if n_bad > 1 else ""),
                     f"give indices in 0..{n_vertices - 1}")
     return a
 

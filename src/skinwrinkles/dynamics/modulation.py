@@ -30,6 +30,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from skinwrinkles.core.checks import check_array, check_values
+from skinwrinkles.core.errors import ArgumentError
+
 __all__ = ["modulation", "modulate_height", "R_FINE_DEFAULT"]
 
 #: the paper's default r for fine-scale wrinkles ("usually 0.5")
@@ -41,22 +44,40 @@ def modulation(s: np.ndarray | float, r: np.ndarray | float = R_FINE_DEFAULT) ->
 
     Parameters
     ----------
-    s : array_like, any shape
-        Shrinkage (Equation 4): 0 at rest, < 0 stretched, up to 1 shrunk.
-        Values above 1 are clipped to 1.
-    r : array_like, broadcastable to ``s``, in [0, 1]
+    s : float or ndarray, any shape
+        Shrinkage (Equation 4), dimensionless: 0 at rest, < 0 stretched, up to
+        1 shrunk. Values above 1 are clipped to 1; -inf (stretched without
+        end) gives 0 for r < 1. NaN is refused.
+    r : float or ndarray, broadcastable to ``s``, in [0, 1]
         The rest-state height relative to the maximum height.
 
     Returns
     -------
     ndarray, the broadcast shape of ``s`` and ``r``
-        M(s) in [0, 1].
+        M(s) in [0, 1], dimensionless.
+
+    Raises
+    ------
+    ArgumentError
+        (a ValueError) for NaN in ``s``, ``r`` outside [0, 1] or shapes that
+        do not broadcast.
+
+    Examples
+    --------
+    >>> float(modulation(0.0, 0.5)), float(modulation(1.0, 0.5)), float(modulation(-1.0, 0.0))
+    (0.5, 1.0, 0.0)
     """
-    s = np.minimum(np.asarray(s, dtype=np.float64), 1.0)
-    r = np.asarray(r, dtype=np.float64)
-    if np.any((r < 0) | (r > 1)):
-        raise ValueError("r must lie in [0, 1]")
-    s, r = np.broadcast_arrays(s, r)
+    s = check_array(s, "s", finite=False)
+    if np.isnan(s).any():
+        raise ArgumentError(f"contains NaN ({int(np.isnan(s).sum())} such values)", place="s",
+                            fix="give finite shrinkage values (Equation 4)")
+    s = np.minimum(s, 1.0)
+    r = check_values(r, "r", 0.0, 1.0)
+    try:
+        s, r = np.broadcast_arrays(s, r)
+    except ValueError:
+        raise ArgumentError(f"s {s.shape} and r {r.shape} do not broadcast together",
+                            place="r", fix="give r as a number or in the shape of s") from None
     neg = s < 0
     # exponential branch only where s < 0 and r > 0; elsewhere 0 (r = 0) or unused
     safe_r = np.where(r > 0, r, 1.0)
@@ -78,6 +99,16 @@ def modulate_height(h: np.ndarray, m: np.ndarray | float) -> np.ndarray:
         Height image or per-vertex heights, 1 = skin level, lower = deeper.
     m : array_like, broadcastable to ``h``
         The modulation M(s), e.g. per pixel from an interpolated shrinkage map.
+
+    Returns
+    -------
+    ndarray, the broadcast shape of ``h`` and ``m``
+        The modulated heights (1 where ``m`` = 0).
+
+    Examples
+    --------
+    >>> float(modulate_height(0.4, 0.5))
+    0.7
     """
     h = np.asarray(h, dtype=np.float64)
     return 1.0 - np.asarray(m, dtype=np.float64) * (1.0 - h)

@@ -19,9 +19,12 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import igl
 import numpy as np
 
+from skinwrinkles.core.checks import check_array, check_F, check_V
 from skinwrinkles.core.errors import MeshError
+from skinwrinkles.io.output import atomic_path
 
 __all__ = ["CompareResult", "vertex_to_surface", "distance_stats", "compare", "heat_map",
            "view_direction"]
@@ -43,14 +46,29 @@ def vertex_to_surface(P: np.ndarray, V: np.ndarray, F: np.ndarray) -> np.ndarray
     -------
     d : (k,) float64 ndarray
         Unsigned distances, mm.
+
+    Raises
+    ------
+    MeshError
+        (a ValueError) for a mesh without triangles, arrays of the wrong
+        shape, NaN or indices out of range (checked here: libigl would crash).
+
+    Examples
+    --------
+    >>> V = np.array([[0., 0, 0], [1, 0, 0], [0, 1, 0]]); F = np.array([[0, 1, 2]])
+    >>> vertex_to_surface(np.array([[0.2, 0.2, 3.0]]), V, F)
+    array([3.])
     """
-    import igl
-    P = np.ascontiguousarray(P, dtype=np.float64).reshape(-1, 3)
-    V = np.ascontiguousarray(V, dtype=np.float64).reshape(-1, 3)
-    F = np.ascontiguousarray(F, dtype=np.int64).reshape(-1, 3)
-    if len(F) == 0 or len(V) == 0:
-        raise MeshError("the mesh has no triangles to measure a distance to",
+    return _distances(P, V, F, "P", "V", "F")
+
+
+def _distances(P, V, F, nP: str, nV: str, nF: str) -> np.ndarray:
+    P = check_array(np.asarray(P).reshape(-1, 3) if np.size(P) == 0 else P, nP, (None, 3))
+    if np.size(V) == 0 or np.size(F) == 0:
+        raise MeshError("the mesh has no triangles to measure a distance to", place=nF,
                         fix="give a mesh with at least one triangle")
+    V = check_V(V, nV)
+    F = check_F(F, len(V), nF, nV)
     if len(P) == 0:
         return np.zeros(0)
     sq, _, _ = igl.point_mesh_squared_distance(P, V, F)
@@ -58,7 +76,24 @@ def vertex_to_surface(P: np.ndarray, V: np.ndarray, F: np.ndarray) -> np.ndarray
 
 
 def distance_stats(d: np.ndarray) -> dict[str, float]:
-    """Mean, RMS, 95th percentile, maximum and count of distances ``d`` (k,)."""
+    """Mean, RMS, 95th percentile, maximum and count of distances.
+
+    Parameters
+    ----------
+    d : (k,) float ndarray
+        Distances, mm.
+
+    Returns
+    -------
+    dict
+        ``mean``, ``rms``, ``p95``, ``max`` (mm; 0 when ``d`` is empty) and
+        ``count``.
+
+    Examples
+    --------
+    >>> distance_stats(np.array([3.0, 4.0]))["rms"]
+    3.5355339059327378
+    """
     d = np.asarray(d, dtype=np.float64).ravel()
     if len(d) == 0:
         return {"mean": 0.0, "rms": 0.0, "p95": 0.0, "max": 0.0, "count": 0}
@@ -121,7 +156,13 @@ def compare(VA: np.ndarray, FA: np.ndarray, VB: np.ndarray, FB: np.ndarray) -> C
     Returns
     -------
     CompareResult
-        Per-vertex distances both ways and their statistics.
+        Per-vertex distances both ways (mm) and their statistics.
+
+    Raises
+    ------
+    MeshError
+        (a ValueError, naming the argument) for arrays of the wrong shape, NaN,
+        a mesh without triangles or indices out of range.
 
     Examples
     --------
@@ -129,19 +170,39 @@ def compare(VA: np.ndarray, FA: np.ndarray, VB: np.ndarray, FB: np.ndarray) -> C
     >>> round(compare(V, F, V + [0, 0, 2.0], F).mean, 6)
     2.0
     """
-    d_ab = vertex_to_surface(VA, VB, FB)
-    d_ba = vertex_to_surface(VB, VA, FA)
+    VA, VB = check_V(VA, "VA"), check_V(VB, "VB")
+    FA, FB = check_F(FA, len(VA), "FA", "VA"), check_F(FB, len(VB), "FB", "VB")
+    d_ab = _distances(VA, VB, FB, "VA", "VB", "FB")
+    d_ba = _distances(VB, VA, FA, "VB", "VA", "FA")
     stats = {"a_to_b": distance_stats(d_ab), "b_to_a": distance_stats(d_ba),
              "both": distance_stats(np.concatenate([d_ab, d_ba]))}
     return CompareResult(d_ab=d_ab, d_ba=d_ba, stats=stats)
 
 
 def view_direction(V: np.ndarray, F: np.ndarray) -> np.ndarray:
-    """A unit direction (3,) from which to look at a mesh: toward its mean normal.
+    """A unit direction from which to look at a mesh: toward its mean normal.
 
     The area-weighted mean face normal is used when it is clearly non-zero
     (an open surface such as a forehead); otherwise (a closed surface) the
     axis of least spread, from the principal components.
+
+    Parameters
+    ----------
+    V : (n, 3) float ndarray
+        Vertices, mm.
+    F : (m, 3) int ndarray
+        Triangles.
+
+    Returns
+    -------
+    (3,) float64 ndarray
+        Unit vector from the mesh toward the viewer.
+
+    Examples
+    --------
+    >>> V = np.array([[0., 0, 0], [1, 0, 0], [0, 1, 0]])
+    >>> view_direction(V, np.array([[0, 1, 2]]))
+    array([0., 0., 1.])
     """
     a, b, c = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
     n = np.cross(b - a, c - a).sum(axis=0)
@@ -175,17 +236,22 @@ def heat_map(path: str | Path, V: np.ndarray, F: np.ndarray, d: np.ndarray, *,
         Top of the colour scale (default: the 99th percentile of ``d``).
     view : (3,) ndarray, optional
         Direction from the mesh toward the viewer.
+    size_px : int
+        Width of the picture, pixels.
+
+    Returns
+    -------
+    Path
+        ``path``.
     """
-    import matplotlib
+    import matplotlib  # (heavy and optional: only when a picture is asked for)
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from matplotlib.collections import PolyCollection
 
-    from skinwrinkles.io.output import atomic_path
-
-    V = np.asarray(V, dtype=np.float64)
-    F = np.asarray(F, dtype=np.int64)
-    d = np.asarray(d, dtype=np.float64)
+    V = check_V(V)
+    F = check_F(F, len(V))
+    d = check_array(d, "d", (len(V),))
     w = view_direction(V, F) if view is None else np.asarray(view, float) / np.linalg.norm(view)
     # an orthonormal frame with the world's up (y, or z if w is along y) kept up on screen
     up = np.array([0.0, 1.0, 0.0]) if abs(w[1]) < 0.9 else np.array([0.0, 0.0, 1.0])

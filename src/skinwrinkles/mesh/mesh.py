@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from skinwrinkles.core.checks import check_array, check_F, check_number
 from skinwrinkles.core.errors import MeshError
 
 __all__ = ["Mesh", "UNIT_TO_MM", "validate_mesh", "non_manifold_edges",
@@ -36,6 +37,21 @@ class Mesh:
         The unit the file was written in (its lengths were scaled to mm).
     source : str
         The file it came from, for messages.
+    warnings : list of str
+        What :func:`validate_mesh` reported (non-manifold edges, duplicates).
+
+    Raises
+    ------
+    ArgumentError
+        (a ValueError) for arrays of the wrong shape, indices that are not
+        whole numbers or out of range, or an unknown unit. NaN coordinates
+        and zero-area triangles are :func:`validate_mesh`'s to report.
+
+    Examples
+    --------
+    >>> m = Mesh(V=[[0, 0, 0], [1, 0, 0], [0, 1, 0]], F=[[0, 1, 2]])
+    >>> m.n_vertices, m.F.dtype
+    (3, dtype('int64'))
     """
 
     V: np.ndarray
@@ -46,22 +62,48 @@ class Mesh:
     warnings: list[str] = field(default_factory=list)
 
     def __post_init__(self) -> None:
-        self.V = np.ascontiguousarray(self.V, dtype=np.float64).reshape(-1, 3)
-        self.F = np.ascontiguousarray(self.F, dtype=np.int64).reshape(-1, 3)
+        V = check_array(self.V, "V", finite=False)
+        self.V = check_array(V.reshape(0, 3) if V.size == 0 else V, "V", (None, 3), finite=False)
+        F = check_array(self.F, "F", dtype=np.int64)
+        F = check_array(F.reshape(0, 3) if F.size == 0 else F, "F", (None, 3), dtype=np.int64)
+        self.F = check_F(F, len(self.V)) if len(F) else F
         if self.UV is not None:
-            self.UV = np.ascontiguousarray(self.UV, dtype=np.float64).reshape(-1, 2)
+            self.UV = check_array(self.UV, "UV", (len(self.V), 2), finite=False)
+        if self.unit not in UNIT_TO_MM:
+            raise MeshError(f"unknown unit {self.unit!r}", place="unit",
+                            fix=f"use one of {', '.join(UNIT_TO_MM)}")
 
     @property
     def n_vertices(self) -> int:
+        """The number of vertices, n."""
         return len(self.V)
 
     @property
     def n_faces(self) -> int:
+        """The number of triangles, m."""
         return len(self.F)
 
 
 def triangle_areas(V: np.ndarray, F: np.ndarray) -> np.ndarray:
-    """Area of each triangle, (m,)."""
+    """Area of each triangle.
+
+    Parameters
+    ----------
+    V : (n, 3) or (n, 2) float ndarray
+        Vertex positions (mm, or texture space).
+    F : (m, 3) int ndarray
+        Triangles.
+
+    Returns
+    -------
+    (m,) float64 ndarray
+        Areas, mm^2 (or texture-space units for 2-D points).
+
+    Examples
+    --------
+    >>> triangle_areas(np.array([[0., 0, 0], [2, 0, 0], [0, 1, 0]]), np.array([[0, 1, 2]]))
+    array([1.])
+    """
     a, b, c = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
     if V.shape[1] == 2:
         return 0.5 * np.abs(np.cross(b - a, c - a))
@@ -69,14 +111,48 @@ def triangle_areas(V: np.ndarray, F: np.ndarray) -> np.ndarray:
 
 
 def edge_lengths(V: np.ndarray, F: np.ndarray) -> np.ndarray:
-    """(m, 3) lengths of the edges opposite each corner (libigl's order)."""
+    """Lengths of the edges opposite each corner (libigl's order).
+
+    Parameters
+    ----------
+    V : (n, d) float ndarray
+        Vertex positions, mm.
+    F : (m, 3) int ndarray
+        Triangles.
+
+    Returns
+    -------
+    (m, 3) float64 ndarray
+        Column k is the length of the edge opposite corner k, mm.
+
+    Examples
+    --------
+    >>> edge_lengths(np.array([[0., 0, 0], [3, 0, 0], [0, 4, 0]]), np.array([[0, 1, 2]]))
+    array([[5., 4., 3.]])
+    """
     return np.stack([np.linalg.norm(V[F[:, 1]] - V[F[:, 2]], axis=1),
                      np.linalg.norm(V[F[:, 2]] - V[F[:, 0]], axis=1),
                      np.linalg.norm(V[F[:, 0]] - V[F[:, 1]], axis=1)], axis=1)
 
 
 def non_manifold_edges(F: np.ndarray) -> np.ndarray:
-    """Edges (k, 2) shared by more than two triangles."""
+    """Edges shared by more than two triangles.
+
+    Parameters
+    ----------
+    F : (m, 3) int ndarray
+        Triangles.
+
+    Returns
+    -------
+    (k, 2) int ndarray
+        Each such edge once, its vertex ids sorted.
+
+    Examples
+    --------
+    >>> non_manifold_edges(np.array([[0, 1, 2], [1, 0, 3], [0, 1, 4]]))
+    array([[0, 1]])
+    """
     e = np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1)
     uniq, counts = np.unique(e, axis=0, return_counts=True)
     return uniq[counts > 2]
@@ -86,12 +162,41 @@ def validate_mesh(V: np.ndarray, F: np.ndarray, source: str = "<memory>",
                   area_eps: float = 1e-12) -> list[str]:
     """Check a mesh; raise on what cannot be used, return warnings for the rest.
 
-    Raises :class:`MeshError` for an empty mesh, NaN or infinite coordinates,
-    indices out of range and zero-area triangles. Returns a list of warnings
-    (non-manifold edges, duplicate triangles): these are reported, not fixed.
+    Parameters
+    ----------
+    V : (n, 3) float ndarray
+        Vertex positions, mm.
+    F : (m, 3) int ndarray
+        Triangles, indices into V.
+    source : str
+        The mesh's file name, for the messages.
+    area_eps : float
+        A triangle whose area is at most ``area_eps`` times the square of the
+        mesh's extent counts as zero-area (>= 0).
+
+    Returns
+    -------
+    list of str
+        Warnings: non-manifold edges, duplicate triangles (reported, not fixed).
+
+    Raises
+    ------
+    MeshError
+        (a ValueError) for arrays of the wrong shape, an empty mesh, NaN or
+        infinite coordinates, indices out of range and zero-area triangles.
+
+    Examples
+    --------
+    >>> validate_mesh(np.array([[0., 0, 0], [1, 0, 0], [0, 1, 0]]), np.array([[0, 1, 2]]))
+    []
     """
-    V = np.asarray(V)
-    F = np.asarray(F)
+    check_number(area_eps, "area_eps", 0.0)
+    V = check_array(V, "V", finite=False)
+    F = check_array(F, "F", dtype=np.int64)
+    if V.size and (V.ndim != 2 or V.shape[1] != 3):
+        check_array(V, "V", (None, 3))
+    if F.size and (F.ndim != 2 or F.shape[1] != 3):
+        check_array(F, "F", (None, 3))
     if V.size == 0 or len(V) == 0:
         raise MeshError("the mesh has no vertices", file=source,
                         fix="check that the file is a mesh and is not empty")

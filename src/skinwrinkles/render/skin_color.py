@@ -31,6 +31,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from skinwrinkles.core.checks import check_values
+from skinwrinkles.core.errors import ArgumentError, UsageError
 from skinwrinkles.core.params import param
 
 __all__ = ["SkinColor", "skin_color", "PRESETS", "preset", "BASE", "A_MELANIN",
@@ -47,20 +49,45 @@ def skin_color(melanin: float | np.ndarray, hemoglobin: float | np.ndarray,
 
     Parameters
     ----------
-    melanin, hemoglobin : float or array (...)
-        Amounts of the two pigments, about 0 to 1; arrays broadcast together.
-    base, a_m, a_h : (3,) array_like
-        Base colour and the absorption ratios of melanin and hemoglobin (RGB).
+    melanin, hemoglobin : float or ndarray (...)
+        Amounts m and h of the two pigments, dimensionless, >= 0 (0 = none,
+        about 1 = dark or very red skin; more only darkens towards black);
+        arrays broadcast together.
+    base : (3,) array_like
+        Base colour b of skin without pigment, RGB in [0, 1].
+    a_m, a_h : (3,) array_like
+        Light absorption ratios of melanin and hemoglobin, RGB, >= 0.
 
     Returns
     -------
-    (..., 3) float64
-        The skin colour in RGB, each channel in [0, 1]; (3,) for scalars.
+    (..., 3) float64 ndarray
+        The skin colour in linear RGB, each channel in [0, 1]; (3,) for scalars.
+
+    Raises
+    ------
+    ArgumentError
+        (a ValueError) for NaN or infinity, negative amounts or colours that
+        are not 3 values in range.
+
+    Examples
+    --------
+    >>> skin_color(0.0, 0.0)
+    array([0.98, 0.9 , 0.84])
+    >>> skin_color([0.1, 0.9], 0.3).shape
+    (2, 3)
     """
-    m = np.asarray(melanin, dtype=np.float64)[..., None]
-    h = np.asarray(hemoglobin, dtype=np.float64)[..., None]
-    b = np.asarray(base, dtype=np.float64)
-    c = b - m * np.asarray(a_m, dtype=np.float64) - h * np.asarray(a_h, dtype=np.float64)
+    m = check_values(melanin, "melanin", 0.0)[..., None]
+    h = check_values(hemoglobin, "hemoglobin", 0.0)[..., None]
+    b = check_values(base, "base", 0.0, 1.0, shape=(3,))
+    am = check_values(a_m, "a_m", 0.0, shape=(3,))
+    ah = check_values(a_h, "a_h", 0.0, shape=(3,))
+    try:
+        np.broadcast_shapes(m.shape, h.shape)
+    except ValueError:
+        raise ArgumentError(f"melanin {m.shape[:-1]} and hemoglobin {h.shape[:-1]} do not "
+                            "broadcast together", place="hemoglobin",
+                            fix="give arrays of the same shape, or a number") from None
+    c = b - m * am - h * ah
     return np.clip(c, 0.0, 1.0)
 
 
@@ -83,7 +110,13 @@ class SkinColor:
                 raise ValueError(f"skin.{name} must have 3 values (red, green, blue)")
 
     def rgb(self) -> np.ndarray:
-        """The colour of Equation 6, (3,) float64 in [0, 1]."""
+        """The colour of Equation 6.
+
+        Returns
+        -------
+        (3,) float64 ndarray
+            Linear RGB, each channel in [0, 1].
+        """
         return skin_color(self.melanin, self.hemoglobin, self.base, self.a_m, self.a_h)
 
 
@@ -97,9 +130,24 @@ PRESETS: dict[str, tuple[float, float]] = {
 
 
 def preset(name: str) -> SkinColor:
-    """A :class:`SkinColor` for one of :data:`PRESETS` (light, medium, olive, dark)."""
+    """A :class:`SkinColor` for one of :data:`PRESETS`.
+
+    Parameters
+    ----------
+    name : {'light', 'medium', 'olive', 'dark'}
+        The skin tone (Figure 16).
+
+    Returns
+    -------
+    SkinColor
+        Its melanin and hemoglobin amounts, the default constants.
+
+    Examples
+    --------
+    >>> preset("dark").melanin
+    0.9
+    """
     if name not in PRESETS:
-        from skinwrinkles.core.errors import UsageError
         raise UsageError(f"unknown skin preset '{name}'",
                          fix=f"use one of {', '.join(PRESETS)}")
     m, h = PRESETS[name]
