@@ -39,6 +39,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from skinwrinkles.core.checks import check_array, check_F, check_UV, old_keywords
+
 __all__ = ["shrinkage", "ShrinkageOperator", "shrinkage_map", "texture_direction"]
 
 _EPS_CONE = 1e-9     # how far outside a triangle's cone a ray may be (edge rays)
@@ -242,28 +244,36 @@ class ShrinkageOperator:
         return self._edges
 
 
-def shrinkage(uv: np.ndarray, faces: np.ndarray, rest: np.ndarray, deformed: np.ndarray,
+@old_keywords(uv="UV", faces="F")
+def shrinkage(UV: np.ndarray, F: np.ndarray, rest: np.ndarray, deformed: np.ndarray,
               directions: np.ndarray, wrap_u: bool = False) -> np.ndarray:
     """Shrinkage of the skin perpendicular to a wrinkle at each vertex (Equation 4).
 
     Parameters
     ----------
-    uv : (n, 2) ndarray
-        Texture coordinates.
-    faces : (m, 3) ndarray of int
-        Triangles.
-    rest, deformed : (n, 3) ndarray
-        Vertex positions at rest and animated.
-    directions : (n, 2) ndarray
+    UV : (n, 2) float ndarray
+        Texture coordinates, texture space ([0, 1]^2, v up). (The old keyword
+        ``uv=`` still works.)
+    F : (m, 3) int ndarray
+        Triangles. (The old keyword ``faces=`` still works.)
+    rest, deformed : (n, 3) float ndarray
+        Vertex positions at rest and animated, mm.
+    directions : (n, 2) float ndarray
         The wrinkle direction in texture space at each vertex (zero: none).
     wrap_u : bool
         Texture u is periodic (cylindrical mapping).
 
     Returns
     -------
-    (n,) ndarray
-        s = 1 - L'/L, averaged over dp and -dp: 0 at rest, < 0 stretched,
-        up to 1 shrunk.
+    (n,) float64 ndarray
+        s = 1 - L'/L, dimensionless, averaged over dp and -dp: 0 at rest,
+        < 0 stretched, up to 1 shrunk.
+
+    Raises
+    ------
+    ArgumentError
+        (a ValueError naming the argument) for arrays of the wrong shape, NaN
+        or indices out of range.
 
     Examples
     --------
@@ -276,7 +286,13 @@ def shrinkage(uv: np.ndarray, faces: np.ndarray, rest: np.ndarray, deformed: np.
     >>> np.round(shrinkage(uv, F, V, squeezed, d), 12)
     array([0.2, 0.2, 0.2, 0.2])
     """
-    op = ShrinkageOperator(uv, faces, directions, wrap_u=wrap_u)
+    UV = check_UV(UV)
+    n = len(UV)
+    F = check_F(F, n, vertices="UV")
+    rest = check_array(rest, "rest", (n, 3))
+    deformed = check_array(deformed, "deformed", (n, 3))
+    directions = check_array(directions, "directions", (n, 2))
+    op = ShrinkageOperator(UV, F, directions, wrap_u=wrap_u)
     return op(deformed, rest)
 
 

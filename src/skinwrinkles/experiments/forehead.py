@@ -171,7 +171,8 @@ def forehead_uv(V: np.ndarray, F: np.ndarray) -> np.ndarray:
     horizontal line in texture space and v is linear in height.
     """
     from skinwrinkles.texture.space import texture_map
-    return texture_map(V, F, "planar", axis=[0.0, 0.0, 1.0], up=[0.0, 1.0, 0.0])
+    return texture_map(V, F, "planar", axis=[0.0, 0.0, 1.0], up=[0.0, 1.0, 0.0],
+                       minimize="none")
 
 
 # ----------------------------------------------------------------------------- data

@@ -39,14 +39,16 @@ the report's ``texel_aspect`` says by how much.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from skinwrinkles.mesh.geometry import used_vertices, vertex_components
-from skinwrinkles.core.errors import MappingError
+from skinwrinkles.core.checks import (check_choice, check_F, check_fields, check_UV, check_V,
+                                      old_keywords)
+from skinwrinkles.core.errors import ArgumentError, MappingError
 from skinwrinkles.core.params import param
 
 __all__ = ["MappingOptions", "TextureSpace", "map_mesh", "texture_map", "mapping_report",
@@ -377,8 +379,20 @@ def _corner_angles(P: np.ndarray) -> np.ndarray:
     return out
 
 
-def mapping_report(V: np.ndarray, F: np.ndarray, uv: np.ndarray, wrap_u: bool = False) -> dict:
+@old_keywords(uv="UV")
+def mapping_report(V: np.ndarray, F: np.ndarray, UV: np.ndarray, wrap_u: bool = False) -> dict:
     """How good a texture-space map is.
+
+    Parameters
+    ----------
+    V : (n, 3) float ndarray
+        Vertex positions, mm.
+    F : (m, 3) int ndarray
+        Triangles.
+    UV : (n, 2) float ndarray
+        Texture coordinates, texture space (the old keyword ``uv=`` still works).
+    wrap_u : bool
+        u is periodic (cylindrical map).
 
     Returns
     -------
@@ -400,9 +414,9 @@ def mapping_report(V: np.ndarray, F: np.ndarray, uv: np.ndarray, wrap_u: bool = 
       ``in_unit_square``: every used vertex in [0, 1]^2 (u taken modulo 1 if it wraps);
       ``n_vertices``, ``n_faces``.
     """
-    V = np.asarray(V, dtype=np.float64)
-    F = np.asarray(F, dtype=np.int64)
-    uv = np.asarray(uv, dtype=np.float64)
+    V = check_V(V)
+    F = check_F(F, len(V))
+    uv = check_UV(UV, len(V))
     C = corner_uv(uv, F, wrap_u)
     sa = _signed_areas(C)
     a3 = _areas3(V, F)
@@ -918,32 +932,108 @@ def map_mesh(V: np.ndarray, F: np.ndarray, options: MappingOptions | None = None
     return ts
 
 
-def texture_map(V: np.ndarray, F: np.ndarray, method: str = "planar", **options) -> np.ndarray:
-    """Map a mesh into [0, 1]^2 in one call.
+#: what ``texture_map(method="auto")`` tries, in order, on the keys the caller left out
+AUTO_MAPPINGS: tuple[dict, ...] = (
+    {},                                                  # a scene's defaults
+    {"weights": "mean_value", "convexify": 1.0},         # Floater: 1-to-1 on a disk
+    {"method": "cylindrical"},                           # a tube (a finger)
+)
+
+
+def texture_map(V: np.ndarray, F: np.ndarray, method: str = "auto", *,
+                return_space: bool = False, **options) -> np.ndarray:
+    """Map a mesh into [0, 1]^2 in one call, with the defaults of a scene.
 
     Parameters
     ----------
-    V : (n, 3) float, mm
-    F : (m, 3) int
-    method : str
-        ``"planar"``, ``"cylindrical"`` or ``"uv"`` (then pass ``uv=``), each with
-        ``minimize`` as given in ``options`` (default ``"none"`` here); or
-        ``"harmonic"`` / ``"lscm"``: planar projection followed by that minimisation.
+    V : (n, 3) float ndarray
+        Vertex positions, mm.
+    F : (m, 3) int ndarray
+        Triangles.
+    method : {'auto', 'planar', 'cylindrical', 'uv', 'harmonic', 'lscm'}
+        ``"planar"``, ``"cylindrical"`` or ``"uv"`` (then pass ``UV=``): that
+        projection, then ``minimize`` (default ``"harmonic"``, as in a scene's
+        ``[mapping]``); ``"harmonic"`` / ``"lscm"``: planar projection followed
+        by that minimisation. ``"auto"`` (the default) tries a scene's
+        defaults (planar, harmonic), then the mean-value harmonic map with a
+        convex boundary (one-to-one on any disk), then a cylindrical map (a
+        tube), each only on the options not given, and returns the first
+        one-to-one map (see :data:`AUTO_MAPPINGS`).
+    return_space : bool, keyword only
+        Return the whole :class:`TextureSpace` (with ``wrap_u``: true for a
+        cylindrical map, whose u wraps) instead of its UV.
     **options
-        Any :class:`MappingOptions` field, and ``uv`` for ``method = "uv"``.
+        Any :class:`MappingOptions` field (``axis``, ``up``, ``minimize``,
+        ``weights``, ``convexify``, ``margin``, ...), and ``UV`` (the mesh's
+        own texture coordinates, (n, 2)) for ``method = "uv"``.
 
     Returns
     -------
-    (n, 2) float64 in [0, 1]^2 (u wraps for cylindrical)
+    (n, 2) float64 ndarray, or TextureSpace
+        UV in texture space [0, 1]^2, v up (u wraps when cylindrical).
 
     Raises
     ------
-    MappingError if the map is not one-to-one.
+    MappingError
+        (a ValueError) if no map tried is one-to-one; a closed mesh (no
+        boundary) never is.
+    ArgumentError
+        (a ValueError) for bad V or F, an unknown option or a value out of range.
+
+    Examples
+    --------
+    >>> V = np.array([[0., 0, 0], [10, 0, 0], [10, 10, 0], [0, 10, 0]])
+    >>> F = np.array([[0, 1, 2], [0, 2, 3]])
+    >>> texture_map(V, F).round(2)
+    array([[0.02, 0.02],
+           [0.98, 0.02],
+           [0.98, 0.98],
+           [0.02, 0.98]])
     """
-    uv = options.pop("uv", None)
+    V = check_V(V)
+    F = check_F(F, len(V))
+    check_choice(method, "method", ("auto", "planar", "cylindrical", "uv", "harmonic", "lscm"))
+    uv = options.pop("UV", options.pop("uv", None))
+    if uv is not None:
+        uv = check_UV(uv, len(V))
+    known = {f.name for f in fields(MappingOptions)} - {"method"}
+    for key in options:
+        if key not in known:
+            raise ArgumentError(f"unknown option '{key}'", place=key,
+                                fix=f"use one of: {', '.join(sorted(known))}")
     if method in ("harmonic", "lscm"):
         options.setdefault("minimize", method)
         method = "planar"
-    options.setdefault("minimize", "none")
-    opt = MappingOptions(method=method, **options)
-    return map_mesh(V, F, opt, uv=uv).uv
+    tries = AUTO_MAPPINGS if method == "auto" else ({"method": method},)
+    first = None
+    for extra in tries:
+        kw = {"method": "uv" if uv is not None and method == "auto" else "planar"}
+        kw.update({k: v for k, v in extra.items() if k not in options})
+        kw.update(options)
+        opt = check_fields(MappingOptions(**kw))
+        try:
+            opt.validate()
+        except ValueError as e:
+            raise ArgumentError(str(e), place="options",
+                                fix="see MappingOptions for the choices") from None
+        try:
+            ts = map_mesh(V, F, opt, uv=uv)
+        except MappingError as e:
+            first = first or e
+            continue
+        return ts if return_space else ts.uv
+    if len(tries) > 1 and _is_closed(F):
+        raise MappingError("the mesh is closed (it has no boundary): a closed surface has no "
+                           "one-to-one map into the plane", place="V, F",
+                           fix="cut it open or map an open piece of it (e.g. the bundled "
+                               "'hand' or 'face' rather than 'hand_arm' or 'head')")
+    raise first
+
+
+def _is_closed(F: np.ndarray) -> bool:
+    """True when some connected piece of the mesh has no boundary edge (one triangle's only)."""
+    _, comp = vertex_components(F, int(F.max()) + 1)
+    E = np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1)
+    uniq, cnt = np.unique(E, axis=0, return_counts=True)
+    open_comps = set(comp[uniq[cnt == 1, 0]].tolist())
+    return bool(set(comp[F[:, 0]].tolist()) - open_comps)

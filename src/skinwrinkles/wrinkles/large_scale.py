@@ -42,6 +42,7 @@ import numpy as np
 
 from numba import njit
 
+from skinwrinkles.core.checks import check_array, check_number
 from skinwrinkles.core.params import param
 from skinwrinkles.mesh.geometry import wrap_du
 
@@ -63,10 +64,25 @@ def shape_function(l: np.ndarray | float, depth: float, width: float) -> np.ndar
     Returns
     -------
     ndarray, the shape of ``l``
-        ``d (l/w - 1) exp(-l/w)``: -d at the furrow, 0 at l = w, d e^-2 at l = 2w.
+        S(l) = ``d (l/w - 1) exp(-l/w)``, mm: -d at the furrow, 0 at l = w,
+        d e^-2 at l = 2w.
+
+    Raises
+    ------
+    ArgumentError
+        (a ValueError) for NaN or infinite ``l``, or a depth or width that is
+        not a finite number > 0.
+
+    Examples
+    --------
+    >>> shape_function([0.0, 1.0], depth=2.0, width=1.0)
+    array([-2.,  0.])
     """
-    x = np.abs(np.asarray(l, dtype=np.float64)) / float(width)
-    return float(depth) * (x - 1.0) * np.exp(-x)
+    l = check_array(l, "l")
+    depth = check_number(depth, "depth", 0.0, lo_open=True)
+    width = check_number(width, "width", 0.0, lo_open=True)
+    x = np.abs(l) / width
+    return depth * (x - 1.0) * np.exp(-x)
 
 
 @dataclass
@@ -85,6 +101,14 @@ class Wrinkle:
     taper: float | None = param(None, lo=0.0, hi=1000.0,
                                 doc="length past each end over which the wrinkle fades out, "
                                     "mm (default 2 * width; 0 = abrupt end)")
+
+    def __post_init__(self) -> None:
+        # the numbers at construction (a scene file's ranges are checked before it)
+        self.depth = check_number(self.depth, "depth", 0.0, lo_open=True)
+        self.width = check_number(self.width, "width", 0.0, lo_open=True)
+        self.r = check_number(self.r, "r", 0.0, 1.0)
+        if self.taper is not None:
+            self.taper = check_number(self.taper, "taper", 0.0)
 
     def validate(self) -> None:
         """Raise ValueError for a wrong number of control points or points outside [0,1]^2."""
