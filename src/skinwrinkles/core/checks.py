@@ -27,14 +27,14 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Sequence, TypeVar, cast
 
 import numpy as np
 
 from skinwrinkles.core.errors import ArgumentError
 
 __all__ = ["check_V", "check_F", "check_UV", "check_array", "check_number", "check_values",
-           "check_choice", "check_fields", "old_keywords"]
+           "check_image", "check_choice", "check_fields", "old_keywords"]
 
 
 def _fail(name: str, problem: str, fix: str) -> ArgumentError:
@@ -273,6 +273,27 @@ def check_values(x: Any, name: str, lo: float | None = None, hi: float | None = 
     return a
 
 
+def check_image(img: Any, name: str = "img") -> np.ndarray:
+    """An image: (H, W), (H, W, 3) or (H, W, 4) finite float64, at least 1 x 1.
+
+    Parameters
+    ----------
+    img : array_like
+        The argument.
+    name : str
+        Its name, for the message.
+
+    Returns
+    -------
+    float64 ndarray
+    """
+    a = check_array(img, name)
+    if not (a.ndim == 2 or (a.ndim == 3 and a.shape[2] in (3, 4))) or 0 in a.shape:
+        raise _fail(name, f"expected an image (H, W), (H, W, 3) or (H, W, 4), got {a.shape}",
+                    "give a 2-D greyscale or 3-D RGB(A) array")
+    return a
+
+
 def check_choice(x: Any, name: str, choices: Sequence[Any]) -> Any:
     """``x`` if it is one of ``choices``.
 
@@ -327,7 +348,10 @@ def check_fields(obj: Any, prefix: str = "") -> Any:
     return obj
 
 
-def old_keywords(**renamed: str) -> Callable:
+_Fn = TypeVar("_Fn", bound=Callable[..., Any])
+
+
+def old_keywords(**renamed: str) -> Callable[[_Fn], _Fn]:
     """Decorator: accept a parameter's old keyword name as well as its new one.
 
     ``@old_keywords(uv="UV")`` lets ``f(uv=...)`` keep working after ``f``'s
@@ -352,7 +376,7 @@ def old_keywords(**renamed: str) -> Callable:
     >>> f(uv=1), f(UV=2), f(3)
     (1, 2, 3)
     """
-    def wrap(fn: Callable) -> Callable:
+    def wrap(fn: _Fn) -> _Fn:
         @functools.wraps(fn)
         def inner(*args, **kwargs):
             for old, new in renamed.items():
@@ -362,6 +386,6 @@ def old_keywords(**renamed: str) -> Callable:
                                         f"give only '{new}'")
                     kwargs[new] = kwargs.pop(old)
             return fn(*args, **kwargs)
-        return inner
+        return cast(_Fn, inner)   # the same signature, as editors and type checkers see it
     return wrap
 

@@ -28,6 +28,8 @@ from typing import Any, Iterator
 
 import numpy as np
 
+from skinwrinkles.core.checks import check_image
+
 __all__ = ["atomic_path", "OutputDir", "save_png16", "save_png8", "save_json",
            "save_exr", "exr_bytes", "to_uint16", "to_uint8"]
 
@@ -90,7 +92,26 @@ def _png_bytes(a: np.ndarray) -> bytes:
 
 
 def save_png16(path: str | os.PathLike, img: np.ndarray) -> Path:
-    """Save ``img`` (values in [0, 1], greyscale or RGB) as a 16-bit PNG, atomically."""
+    """Save an image as a 16-bit PNG, atomically.
+
+    Parameters
+    ----------
+    path : str or PathLike
+        The file to write (replaced as one step: never half written).
+    img : (H, W) or (H, W, 3) or (H, W, 4) float ndarray
+        Values in [0, 1] (clipped), greyscale, RGB or RGBA; row 0 is the top.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    ArgumentError
+        (a ValueError) for NaN or an array that is not an image.
+    """
+    img = check_image(img)
     data = _png_bytes(to_uint16(img))
     with atomic_path(path) as tmp:
         tmp.write_bytes(data)
