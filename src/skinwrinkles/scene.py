@@ -93,7 +93,36 @@ def _section_class(name: str) -> type:
 
 @dataclass
 class Scene:
-    """A validated scene. Attributes are the sections (``field`` is a list)."""
+    """A validated scene: one attribute per section of the file.
+
+    Made by :func:`load_scene`; each section is the dataclass of the module it
+    configures (see the table of :mod:`skinwrinkles.scene`).
+
+    Parameters
+    ----------
+    scene : SceneInfo
+        ``[scene]``: name, seed, description.
+    part : PartSpec
+        ``[part]``: the bundled part or mesh file.
+    mapping : MappingOptions
+        ``[mapping]``: the texture-space map (Section 4).
+    field : list of FieldSpec
+        ``[[field]]``: the two direction fields (Section 5.1).
+    fine : FurrowParams
+        ``[fine]``: furrow carving, Equation 1 (Sections 5.2, 5.3).
+    multipart : MultiPartSpec
+        ``[multipart]``: a strip shared with another part (Section 5.4).
+    large : LargeOptions
+        ``[large]``: the large-scale wrinkles (Section 6).
+    animation : AnimationSpec
+        ``[animation]``: skeleton, muscles or shapes (Section 7).
+    skin : SkinColor
+        ``[skin]``: Equation 6's skin colour.
+    render : RenderParams
+        ``[render]``: rendering options (Section 8).
+    path : Path or None
+        The file it was read from (relative mesh paths start there).
+    """
 
     scene: Any
     part: Any
@@ -189,11 +218,27 @@ def resolve_scene_path(name_or_path: str | Path) -> Path:
 def load_scene(name_or_path: str | Path) -> Scene:
     """Load and validate a scene, by file path or by bundled name.
 
+    Parameters
+    ----------
+    name_or_path : str or Path
+        A bundled scene's name (``"hand"``, ``"face"``, ...: ``skinwrinkles
+        parts`` lists them) or a ``.toml`` file.
+
+    Returns
+    -------
+    Scene
+        Every section validated, missing keys at their defaults.
+
+    Examples
+    --------
+    >>> load_scene("hand").part.bundled
+    'hand'
+
     Raises
     ------
     SceneError
-        A missing file, malformed TOML, an unknown key, a wrong type or a value
-        out of range; the message names the file and the key.
+        (a ValueError) a missing file, malformed TOML, an unknown key, a wrong
+        type or a value out of range; the message names the file and the key.
     """
     path = resolve_scene_path(name_or_path)
     try:

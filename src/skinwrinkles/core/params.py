@@ -11,6 +11,7 @@ dataclass.
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import math
 import types
 import typing
@@ -18,7 +19,7 @@ from typing import Any, Mapping
 
 from skinwrinkles.core.errors import SceneError
 
-__all__ = ["param", "from_mapping", "to_mapping", "describe"]
+__all__ = ["param", "from_mapping", "to_mapping", "describe", "document_fields"]
 
 
 def param(default: Any, lo: float | None = None, hi: float | None = None,
@@ -223,3 +224,27 @@ def describe(cls: type) -> list[tuple[str, str, Any, str]]:
             doc += "."
         rows.append((f.name, _type_name(hints[f.name]), default, (doc + rng).strip()))
     return rows
+
+
+def document_fields(cls: type) -> type:
+    """Class decorator: append a numpydoc ``Parameters`` section made from the fields.
+
+    Each field's type, default, description and range come from its
+    :func:`param`, so the docstring cannot drift from the code.
+
+    Parameters
+    ----------
+    cls : dataclass type
+        A dataclass whose fields were made by :func:`param`.
+
+    Returns
+    -------
+    type
+        ``cls``, its ``__doc__`` extended.
+    """
+    lines = ["", "Parameters", "----------"]
+    for key, tp, default, doc in describe(cls):
+        lines.append(f"{key} : {tp}, default {default!r}")
+        lines.append(f"    {doc}" if doc else "    (no description)")
+    cls.__doc__ = inspect.cleandoc(cls.__doc__ or "") + "\n" + "\n".join(lines) + "\n"
+    return cls

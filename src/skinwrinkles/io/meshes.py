@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from skinwrinkles.core.checks import check_array, check_F, check_UV, check_V
 from skinwrinkles.core.errors import MeshError, UsageError
 from skinwrinkles.mesh.mesh import UNIT_TO_MM, Mesh, validate_mesh
 from skinwrinkles.io.output import atomic_path
@@ -165,7 +166,37 @@ def save_mesh(path: str | os.PathLike, V: np.ndarray, F: np.ndarray,
 
     Coordinates are written in ``unit`` (scaled from millimetres). UVs and
     normals are written when given.
+
+    Parameters
+    ----------
+    path : str or PathLike
+        The file; its extension picks the format (.obj, .ply, .gltf, .glb).
+    V : (n, 3) float ndarray
+        Vertex positions, mm.
+    F : (m, 3) int ndarray
+        Triangles.
+    UV : (n, 2) float ndarray, optional
+        Texture coordinates, texture space.
+    N : (n, 3) float ndarray, optional
+        Vertex normals (unit).
+    unit : {'mm', 'cm', 'dm', 'm', 'in'}
+        The unit written to the file.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    ArgumentError
+        (a ValueError naming the argument) for arrays of the wrong shape, NaN
+        or indices out of range; UsageError for an unknown format or unit.
     """
+    V = check_V(V)
+    F = check_F(F, len(V))
+    UV = None if UV is None else check_UV(UV, len(V))
+    N = None if N is None else check_array(N, "N", (len(V), 3))
     import trimesh
 
     path = Path(path)

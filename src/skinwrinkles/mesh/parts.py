@@ -101,14 +101,22 @@ class BodyPart:
 
     @property
     def n_vertices(self) -> int:
+        """The number of vertices, n."""
         return len(self.V)
 
     @property
     def n_faces(self) -> int:
+        """The number of triangles, m."""
         return len(self.F)
 
     def copy(self) -> "BodyPart":
-        """A deep copy (its arrays can be changed freely)."""
+        """A deep copy.
+
+        Returns
+        -------
+        BodyPart
+            Equal to this one; its arrays can be changed freely.
+        """
         return BodyPart(
             name=self.name, V=self.V.copy(), F=self.F.copy(),
             UV=None if self.UV is None else self.UV.copy(),
@@ -129,7 +137,18 @@ def _folder():
 
 
 def part_names() -> list[str]:
-    """Names of the bundled parts, sorted."""
+    """Names of the bundled parts.
+
+    Returns
+    -------
+    list of str
+        Sorted.
+
+    Examples
+    --------
+    >>> "hand" in part_names()
+    True
+    """
     return sorted(p.name[:-4] for p in _folder().iterdir() if p.name.endswith(".npz"))
 
 
@@ -168,20 +187,50 @@ def load_part(name: str) -> BodyPart:
     The data is read once per process; each call returns a fresh copy, so the
     caller may change its arrays.
 
+    Parameters
+    ----------
+    name : str
+        One of :func:`part_names` (``face``, ``finger``, ``foot``, ``forearm``,
+        ``hand``, ``hand_arm``, ``head``).
+
+    Returns
+    -------
+    BodyPart
+        Its mesh (V (n, 3) in mm, F (m, 3)), skeleton, skin weights and shape
+        targets.
+
     Raises
     ------
     UsageError
-        For a name that is not bundled (the message lists the names).
+        (a ValueError) for a name that is not bundled (the message lists the names).
+
+    Examples
+    --------
+    >>> hand = load_part("hand")
+    >>> hand.V.shape[1], hand.F.dtype
+    (3, dtype('int64'))
     """
     names = part_names()
-    if name not in names:
-        raise UsageError(f"there is no bundled body part called '{name}'",
+    if not isinstance(name, str) or name not in names:
+        raise UsageError(f"there is no bundled body part called {name!r}",
                          place="part", fix=f"use one of: {', '.join(names)}")
     return _read(name).copy()
 
 
 def list_parts() -> list[tuple[str, str, int, int]]:
-    """(name, description, number of vertices, number of triangles) of each part."""
+    """The bundled body parts.
+
+    Returns
+    -------
+    list of (str, str, int, int)
+        (name, description, number of vertices, number of triangles) of each
+        part, sorted by name.
+
+    Examples
+    --------
+    >>> [p[0] for p in list_parts()][:3]
+    ['face', 'finger', 'foot']
+    """
     out = []
     for name in part_names():
         p = _read(name)

@@ -72,7 +72,7 @@ from numba import njit
 from skinwrinkles.core.checks import (check_array, check_choice, check_F, check_fields,
                                       check_number, check_UV, old_keywords)
 from skinwrinkles.core.errors import ArgumentError, MeshError
-from skinwrinkles.core.params import param
+from skinwrinkles.core.params import document_fields, param
 from skinwrinkles.texture.raster import corner_uv, triangle_index_image, uv_to_pixel
 
 __all__ = ["FurrowParams", "CarveResult", "InitialState", "equation1", "carve_furrows",
@@ -80,6 +80,7 @@ __all__ = ["FurrowParams", "CarveResult", "InitialState", "equation1", "carve_fu
            "texel_size_mm", "dominant_orientation"]
 
 
+@document_fields
 @dataclass
 class FurrowParams:
     """The ``[fine]`` section: furrow carving (Section 5.2) and Equation 1 (Section 5.3).

@@ -43,7 +43,7 @@ import numpy as np
 from numba import njit
 
 from skinwrinkles.core.checks import check_array, check_number
-from skinwrinkles.core.params import param
+from skinwrinkles.core.params import document_fields, param
 from skinwrinkles.mesh.geometry import wrap_du
 
 __all__ = ["shape_function", "Wrinkle", "LargeOptions", "WrinkleSet", "WrinkleField",
@@ -85,6 +85,7 @@ def shape_function(l: np.ndarray | float, depth: float, width: float) -> np.ndar
     return depth * (x - 1.0) * np.exp(-x)
 
 
+@document_fields
 @dataclass
 class Wrinkle:
     """One large-scale wrinkle: a cubic Bezier furrow in texture space (a ``[[large.wrinkles]]``)."""
