@@ -287,3 +287,42 @@ def test_signatures_spell_V_F_UV():
             continue
         params = set(inspect.signature(obj).parameters)
         assert not params & {"uv", "faces", "verts", "vertices"}, (name, params)
+
+
+# ----------------------------------------------------------------------------- logging
+
+
+def test_library_code_does_not_print():
+    """Outside the front ends (commands, cli, gallery scripts' __main__), no print()."""
+    root = Path(sw.__file__).parent
+    allowed = {"cli.py", "__main__.py"}
+    # print() calls still to be turned into logging by their owners (see the report)
+    pending = {"session/stages.py", "io/output.py", "gallery/large.py"}
+    found = []
+    for p in sorted(root.rglob("*.py")):
+        rel = p.relative_to(root).as_posix()
+        if rel.startswith("commands/") or rel in allowed or rel in pending:
+            continue
+        for node in ast.walk(ast.parse(p.read_text())):
+            if isinstance(node, ast.Call) and getattr(node.func, "id", "") == "print":
+                found.append(f"{rel}:{node.lineno}")
+    assert not found, found
+
+
+def test_the_command_line_shows_library_warnings(monkeypatch, capsys):
+    import logging
+
+    import skinwrinkles.commands.parts as parts
+    from skinwrinkles.cli import main
+
+    def run(args):
+        logging.getLogger("skinwrinkles.session.stages").warning("m.obj: 2 duplicate triangle(s)")
+        logging.getLogger("skinwrinkles.session.stages").info("not shown")
+        return 0
+
+    monkeypatch.setattr(parts, "run", run)
+    assert main(["parts"]) == 0
+    err = capsys.readouterr().err
+    assert err == "skinwrinkles: warning: m.obj: 2 duplicate triangle(s)\n"
+    assert not [h for h in logging.getLogger("skinwrinkles").handlers
+                if not isinstance(h, logging.NullHandler)]     # removed after the run

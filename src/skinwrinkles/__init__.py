@@ -18,8 +18,13 @@ True
 from __future__ import annotations
 
 import importlib
+import logging
 
 __version__ = "0.1.0"
+
+# Library code logs through logging.getLogger(__name__); an application decides
+# what to show (the command line prints warnings as "skinwrinkles: warning: ...").
+logging.getLogger(__name__).addHandler(logging.NullHandler())
 
 # public name -> module that defines it ("module:attr" where the names differ).
 # Keep __init__.pyi in step (tests/test_api.py checks that they agree).

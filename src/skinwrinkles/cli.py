@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import errno
 import importlib
+import logging
 import signal
 import sys
 
@@ -98,6 +99,25 @@ def _on_signal(signum, frame):
 _pending: list[int] = []
 
 
+class _WarningsToStderr(logging.Handler):
+    """The library's log records of WARNING and above as ``skinwrinkles: warning: ...`` lines.
+
+    Library code logs through :mod:`logging` (``logging.getLogger(__name__)``);
+    the command line shows what a user must see. The stream is looked up at
+    each record, so a redirected ``sys.stderr`` gets it.
+    """
+
+    def __init__(self) -> None:
+        super().__init__(logging.WARNING)
+
+    def emit(self, record: logging.LogRecord) -> None:
+        try:
+            print(f"skinwrinkles: {record.levelname.lower()}: {record.getMessage()}",
+                  file=sys.stderr)
+        except Exception:  # (a logging handler must never raise)
+            self.handleError(record)
+
+
 def _name_scene_file(e: SkinwrinklesError, args: argparse.Namespace) -> None:
     """An error at a scene key that names no file is about the command's scene file."""
     scene = getattr(args, "scene", None)
@@ -132,6 +152,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = _ArgumentParser(prog=f"skinwrinkles {name}", description=COMMANDS[name])
     module.add_arguments(parser)
     args = parser.parse_args(argv[1:])
+    log = logging.getLogger("skinwrinkles")
+    handler = _WarningsToStderr()
+    log.addHandler(handler)
     old = {s: signal.signal(s, _on_signal) for s in (signal.SIGTERM, signal.SIGINT)}
     old[signal.SIGALRM] = signal.getsignal(signal.SIGALRM)   # _on_signal may borrow it
     try:
@@ -154,6 +177,7 @@ def main(argv: list[str] | None = None) -> int:
               file=sys.stderr)
         return EXIT_INTERRUPTED
     finally:
+        log.removeHandler(handler)
         if signal.getsignal(signal.SIGALRM) is _on_signal:
             signal.setitimer(signal.ITIMER_REAL, 0)
         _pending.clear()
