@@ -126,7 +126,18 @@ class CompareResult:
         return self.stats["both"]["mean"]
 
     def table(self, name_a: str = "A", name_b: str = "B") -> str:
-        """The statistics as a small text table (mm)."""
+        """The statistics as a small text table.
+
+        Parameters
+        ----------
+        name_a, name_b : str
+            Names of the two meshes in the rows' labels.
+
+        Returns
+        -------
+        str
+            Mean, RMS, 95th percentile and maximum distance (mm) both ways.
+        """
         rows = [("", "mean", "rms", "p95", "max", "vertices")]
         for key, label in (("a_to_b", f"{name_a} -> {name_b}"), ("b_to_a", f"{name_b} -> {name_a}"),
                            ("both", "both")):

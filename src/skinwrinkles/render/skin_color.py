@@ -33,7 +33,7 @@ import numpy as np
 
 from skinwrinkles.core.checks import check_values
 from skinwrinkles.core.errors import ArgumentError, UsageError
-from skinwrinkles.core.params import param
+from skinwrinkles.core.params import document_fields, param
 
 __all__ = ["SkinColor", "skin_color", "PRESETS", "preset", "BASE", "A_MELANIN",
            "A_HEMOGLOBIN"]
@@ -91,6 +91,7 @@ def skin_color(melanin: float | np.ndarray, hemoglobin: float | np.ndarray,
     return np.clip(c, 0.0, 1.0)
 
 
+@document_fields
 @dataclass
 class SkinColor:
     """The ``[skin]`` table: pigment amounts and the constants of Equation 6."""

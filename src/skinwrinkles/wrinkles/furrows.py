@@ -123,7 +123,23 @@ class FurrowParams:
                 raise ValueError(f"fine.{a}_min is larger than fine.{a}_max")
 
     def scale(self, size: int | None = None) -> float:
-        """Pixel scale s = size / reference_size (or ``pixel_scale`` when set)."""
+        """Pixel scale s of Equation 1's pixel lengths.
+
+        Parameters
+        ----------
+        size : int, optional
+            Image side in texels (default ``self.size``).
+
+        Returns
+        -------
+        float
+            ``size / reference_size``, or ``pixel_scale`` when set.
+
+        Examples
+        --------
+        >>> FurrowParams().scale(1024)
+        2.0
+        """
         if self.pixel_scale > 0:
             return self.pixel_scale
         return (self.size if size is None else size) / self.reference_size
@@ -491,12 +507,19 @@ def _carve_seeds(tri, cxy, fc, height, fid, occ, prm, state, ctl, segs, starts, 
 class InitialState:
     """A carving's starting state (Section 5.4): images already carved elsewhere.
 
-    height : (size, size) float; occupancy : (size, size) bool;
-    carved : (size, size) bool, texels that belong to furrows carved before
-    (a new furrow stops where it meets them); seeds : (k, 2) float, pixel
-    points (x = column, y = row) where furrows are grown first, before the
-    random start points, whatever the occupancy there (to continue furrows
-    cut at the other part's edge).
+    Attributes
+    ----------
+    height : (size, size) float ndarray
+        Heights carved before, 1 = untouched skin.
+    occupancy : (size, size) bool ndarray
+        Where no furrow may start.
+    carved : (size, size) bool ndarray
+        Texels that belong to furrows carved before (a new furrow stops where
+        it meets them).
+    seeds : (k, 2) float ndarray or None
+        Pixel points (x = column, y = row) where furrows are grown first,
+        before the random start points, whatever the occupancy there (to
+        continue furrows cut at the other part's edge).
     """
 
     height: np.ndarray
@@ -509,17 +532,26 @@ class InitialState:
 class CarveResult:
     """One field's carving.
 
-    height : (size, size) float64 in [0, 1], 1 = untouched skin, row 0 at v = 1.
-    occupancy : (size, size) bool.
-    furrow_id : (size, size) int32, the furrow whose core covers each texel
-        (-1 none, -2 carried over from an initial state).
-    segments : (k, 5) float64, x0, y0, x1, y1 (pixels, x = column, y = row) and furrow id.
-    starts : (f, 2) float64, each furrow's start point (pixels): first the
-        seeded ones, then the random ones, then those of the scan.
-    mask : (size, size) bool, where the mesh maps.
-    seconds : float, carving time.
-    random_furrows, seeded_furrows : int, how many furrows started at random
-        points and at the initial state's seeds.
+    Attributes
+    ----------
+    height : (size, size) float64 ndarray
+        In [0, 1], 1 = untouched skin, row 0 at v = 1.
+    occupancy : (size, size) bool ndarray
+        Where no furrow may start.
+    furrow_id : (size, size) int32 ndarray
+        The furrow whose core covers each texel (-1 none, -2 carried over
+        from an initial state).
+    segments : (k, 5) float64 ndarray
+        x0, y0, x1, y1 (pixels, x = column, y = row) and furrow id.
+    starts : (f, 2) float64 ndarray
+        Each furrow's start point (pixels): first the seeded ones, then the
+        random ones, then those of the scan.
+    mask : (size, size) bool ndarray
+        Where the mesh maps.
+    seconds : float
+        Carving time, seconds.
+    random_furrows, seeded_furrows : int
+        How many furrows started at random points and at the initial state's seeds.
     """
 
     height: np.ndarray
@@ -714,8 +746,35 @@ def carve_all(uv: np.ndarray, F: np.ndarray, fields: Sequence[np.ndarray], size:
 
     The fields are carved in parallel threads (the compiled kernel releases the
     GIL), ``workers`` of them (default: one per field, at most the CPU count);
-    the results do not depend on it. ``progress`` is called with the fraction
-    of the whole job done.
+    the results do not depend on it.
+
+    Parameters
+    ----------
+    uv : (n, 2) float ndarray
+        Texture coordinates, texture space.
+    F : (m, 3) int ndarray
+        Triangles.
+    fields : sequence of (n, 2) float ndarray
+        Direction fields in texture space (length = magnitude m).
+    size : int
+        Side of the images, texels.
+    seed : int
+        Random seed.
+    params : FurrowParams, optional
+        Equation 1's coefficients.
+    wrap_u : bool
+        u wraps around (cylindrical mapping).
+    progress : callable, optional
+        Called with the fraction of the whole job done.
+    inits : sequence of InitialState or None, optional
+        A starting state per field (multi-part carving).
+    workers : int, optional
+        Threads to use.
+
+    Returns
+    -------
+    list of CarveResult
+        One per field, in order.
     """
     raster = triangle_index_image(uv, F, int(size), wrap_u)
     k_all = len(fields)
@@ -745,7 +804,18 @@ def carve_all(uv: np.ndarray, F: np.ndarray, fields: Sequence[np.ndarray], size:
 def carve_fields(uv: np.ndarray, F: np.ndarray, fields: Sequence[np.ndarray], size: int,
                  seed: int = 0, params: FurrowParams | None = None, wrap_u: bool = False,
                  progress: Callable[[float], None] | None = None) -> list[np.ndarray]:
-    """One height image per direction field (see :func:`carve_all`); list of (size, size)."""
+    """One height image per direction field (see :func:`carve_all`).
+
+    Parameters
+    ----------
+    uv, F, fields, size, seed, params, wrap_u, progress
+        As for :func:`carve_all`.
+
+    Returns
+    -------
+    list of (size, size) float64 ndarray
+        Height images, 1 = untouched skin.
+    """
     return [r.height for r in carve_all(uv, F, fields, size, seed, params, wrap_u, progress)]
 
 
@@ -821,7 +891,32 @@ def normal_map(height: np.ndarray, depth_px: float = 1.0, wrap_u: bool = False) 
 
 def texel_size_mm(V: np.ndarray, F: np.ndarray, uv: np.ndarray, size: int,
                   wrap_u: bool = False) -> float:
-    """The mean side of a texel on the surface, in mm: sqrt(3D area / texture area) / size."""
+    """The mean side of a texel on the surface: sqrt(3D area / texture area) / size.
+
+    Parameters
+    ----------
+    V : (n, 3) float ndarray
+        Vertex positions, mm.
+    F : (m, 3) int ndarray
+        Triangles.
+    uv : (n, 2) float ndarray
+        Texture coordinates, texture space.
+    size : int
+        Side of the image, texels.
+    wrap_u : bool
+        u wraps around (cylindrical mapping).
+
+    Returns
+    -------
+    float
+        Millimetres per texel (NaN when the map has no area).
+
+    Examples
+    --------
+    >>> V = np.array([[0., 0, 0], [10, 0, 0], [0, 10, 0]])
+    >>> texel_size_mm(V, np.array([[0, 1, 2]]), V[:, :2] / 10, 100)
+    0.1
+    """
     V = np.asarray(V, dtype=np.float64)
     F = np.asarray(F, dtype=np.int64)
     a3 = 0.5 * np.linalg.norm(np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]), axis=1)
@@ -836,6 +931,13 @@ def texel_size_mm(V: np.ndarray, F: np.ndarray, uv: np.ndarray, size: int,
 
 def dominant_orientation(height: np.ndarray, mask: np.ndarray | None = None) -> tuple[float, float]:
     """Dominant furrow orientation of a height image, by the structure tensor.
+
+    Parameters
+    ----------
+    height : (H, W) float ndarray
+        Height image, row 0 at v = 1.
+    mask : (H, W) bool ndarray, optional
+        The texels to count (default all).
 
     Returns
     -------

@@ -41,6 +41,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from skinwrinkles.core.checks import check_F, check_UV, check_V
 from skinwrinkles.core.errors import ResourceError
 from skinwrinkles.mesh.geometry import wrap_du
 from skinwrinkles.wrinkles.large_scale import LargeOptions, Wrinkle, vertex_metric, wrinkle_field
@@ -242,9 +243,9 @@ def refine_mesh(V: np.ndarray, F: np.ndarray, UV: np.ndarray, wrinkles: list[Wri
 
     t0 = time.perf_counter()
     options = LargeOptions() if options is None else options
-    V = np.asarray(V, dtype=np.float64)
-    F = np.asarray(F, dtype=np.int64)
-    UV = np.asarray(UV, dtype=np.float64)
+    V = check_V(V)
+    F = check_F(F, len(V))
+    UV = check_UV(UV, len(V))
     attrs = {k: np.asarray(a) for k, a in (attributes or {}).items()}
     for k, a in attrs.items():
         if len(a) != len(V):
