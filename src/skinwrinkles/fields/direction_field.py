@@ -5,20 +5,32 @@ direction vectors at the rest of the vertices are interpolated from these
 vectors. For interpolation, again we minimize the [harmonic] energy ... with
 the vertices fixed." Each vector lives in texture space: its direction is the
 furrows' direction in the texture, its length is the magnitude m in [0, 1]
-that sets the wrinkles' character (Equation 1). The two components are
-interpolated separately by the cotangent Laplacian of the 3D mesh with the
-given vertices as Dirichlet conditions, so the field is smooth over the skin
-(not over the texture) and equals the given vectors exactly where they are
-given. Where neighbouring constraints point opposite ways the interpolated
-vectors shrink (their average is short): give the vectors of one furrow family
-consistent signs (a furrow is drawn both ways, d and -d, so the sign of a
-vector carries no other meaning). Interpolated lengths are clipped to 1
-(negative cotangent weights can overshoot the largest given magnitude slightly).
+that sets the wrinkles' character (Equation 1). The interpolation is harmonic
+for the cotangent Laplacian of the 3D mesh with the given vertices as
+Dirichlet conditions (libigl's ``harmonic``), so the field is smooth over the
+skin (not over the texture) and equals the given vectors where they are given.
+
+A furrow has no sign: it is drawn both ways, d and -d. Two kinds of field say
+how the given vectors are read (``[[field]] kind``):
+
+``"vector"`` (the paper's)
+    The two components are interpolated separately. Where neighbouring
+    constraints point opposite ways the interpolated vectors shrink (their
+    average is short), so the vectors of one furrow family need consistent
+    signs. Interpolated lengths are clipped to 1 (negative cotangent weights
+    can overshoot the largest given magnitude slightly).
+``"line"`` (the default for new scenes)
+    Each vector is read as a line: d and -d give the same field. The doubled
+    angle is interpolated (a 2-RoSy field: harmonic in (m cos 2a, m sin 2a),
+    then the angle halved) and the magnitude m separately as a harmonic scalar,
+    so neither opposite nor perpendicular constraints cancel the magnitude.
+    The bundled scenes say ``kind = "vector"``, which keeps their look.
 
 In a scene, each ``[[field]]`` table is one family with its ``[[field.vectors]]``::
 
     [[field]]
     name = "family 1"
+    kind = "line"            # or "vector" (the paper's; opposite vectors cancel)
     [[field.vectors]]
     near_uv = [0.5, 0.6]     # or vertex = 123, or near_point = [x, y, z] (mm)
     angle = 45.0             # degrees counter-clockwise from +u; or direction = [1, 1]
@@ -31,12 +43,19 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
+from scipy.sparse.csgraph import breadth_first_order, connected_components, minimum_spanning_tree
 
 from skinwrinkles.core.errors import SceneError
 from skinwrinkles.core.params import param
+from skinwrinkles.mesh.geometry import used_vertices, vertex_components
+from skinwrinkles.texture.space import cotangent_matrix
 
-__all__ = ["DirectionVector", "FieldSpec", "DirectionFieldError", "interpolate_direction_field",
-           "resolve_vectors", "fields_from_specs", "dirichlet_energy"]
+__all__ = ["DirectionVector", "FieldSpec", "DirectionFieldError", "FIELD_KINDS",
+           "interpolate_direction_field", "resolve_vectors", "fields_from_specs",
+           "dirichlet_energy"]
+
+#: the values of ``[[field]] kind``: how given vectors are read (see the module docstring)
+FIELD_KINDS = ("line", "vector")
 
 
 @dataclass
@@ -95,6 +114,10 @@ class FieldSpec:
     """One ``[[field]]`` table: a furrow family's direction vectors."""
 
     name: str = param("", doc="a name for messages and file names.")
+    kind: str = param("line", choices=FIELD_KINDS,
+                      doc="how the vectors are read: \"line\" (d and -d are the same furrow "
+                          "direction; the doubled angle is interpolated) or \"vector\" (the "
+                          "paper's: the components are interpolated, opposite vectors cancel).")
     vectors: list[DirectionVector] = param([], doc="the [[field.vectors]] entries.")
 
     def validate(self) -> None:
@@ -102,62 +125,191 @@ class FieldSpec:
             raise ValueError(f"field '{self.name}' has no [[field.vectors]] entries")
 
 
-def _cot_laplacian(V: np.ndarray, F: np.ndarray) -> sp.csr_matrix:
-    from skinwrinkles.texture.space import cotangent_matrix as lap
-    return lap(V, F)
-
-
 def dirichlet_energy(V: np.ndarray, F: np.ndarray, X: np.ndarray) -> float:
-    """The harmonic (Dirichlet) energy sum_k x_k^T (-L) x_k of a per-vertex field.
+    """The harmonic (Dirichlet) energy of a per-vertex field, sum_k x_k^T (-L) x_k.
 
     Parameters
     ----------
-    V : (n, 3), F : (m, 3), X : (n,) or (n, k)
+    V : (n, 3) array_like of float
+        Vertex positions (mm).
+    F : (m, 3) array_like of int
+        Triangles.
+    X : (n,) or (n, k) array_like of float
+        The field, one value (or k components) per vertex.
+
+    Returns
+    -------
+    float
+        The energy (units of X squared; the cotangent weights are dimensionless).
     """
-    L = _cot_laplacian(np.asarray(V, float), np.asarray(F, np.int64))
+    L = cotangent_matrix(np.asarray(V, float), np.asarray(F, np.int64))
     X = np.asarray(X, dtype=np.float64).reshape(len(V), -1)
     return float(-np.einsum("ik,ik->", X, L @ X))
 
 
 def interpolate_direction_field(V: np.ndarray, F: np.ndarray, fixed_ids, fixed_vectors,
-                                source: str | None = None, place: str | None = None
-                                ) -> np.ndarray:
+                                line: bool = False, *, source: str | None = None,
+                                place: str | None = None) -> np.ndarray:
     """Harmonic interpolation of direction vectors given at a few vertices.
 
     Parameters
     ----------
-    V : (n, 3) float, mm
-    F : (m, 3) int
-    fixed_ids : (k,) int, the vertices with a given vector (repeats must agree)
-    fixed_vectors : (k, 2) float, texture-space vectors of length (magnitude) <= 1
+    V : (n, 3) array_like of float
+        Vertex positions, mm (the result does not depend on the unit).
+    F : (m, 3) array_like of int
+        Triangles, indices into ``V``.
+    fixed_ids : (k,) array_like of int
+        The vertices with a given vector; a vertex may repeat only with the
+        same vector.
+    fixed_vectors : (k, 2) array_like of float
+        The given texture-space vectors (u, v): the furrow direction times the
+        magnitude m, 0 <= m <= 1 (dimensionless).
+    line : bool, default False
+        False: the paper's vector field, each component harmonic (opposite
+        vectors cancel). True: a line field, in which a vector and its
+        negative are the same constraint (see Notes).
+    source, place : str, optional
+        The scene file and the place in it that the vectors come from; they
+        only go into error messages.
 
     Returns
     -------
-    (n, 2) float64: the given vectors at ``fixed_ids`` exactly; elsewhere the
-    minimiser of the cotangent (Eck et al.) energy, lengths clipped to 1;
-    zero at vertices in no triangle.
+    X : (n, 2) ndarray of float64
+        A texture-space vector per vertex whose length is the magnitude, in
+        [0, 1]. At ``fixed_ids`` it is the given vector (exactly; with
+        ``line=True`` possibly its negative), zero at vertices in no triangle.
 
     Raises
     ------
-    SceneError (a ValueError too)
-        No constraints, an index out of range, conflicting repeats, a
-        non-finite vector, a magnitude outside [0, 1], all vectors zero, or a
-        connected part of the mesh with no given vector.
+    DirectionFieldError
+        A ``ValueError`` (and a ``SceneError``) with a one-line message and a
+        fix: arrays of the wrong shape or type, an index out of range, NaN or
+        infinity, a magnitude outside [0, 1], conflicting repeats, all vectors
+        zero, a connected part of the mesh with no given vector, or a mesh with
+        zero-area triangles.
+
+    Notes
+    -----
+    Both kinds minimise the cotangent (Eck et al.) Dirichlet energy of the 3D
+    mesh with the given vertices fixed, one solve of libigl's ``harmonic``.
+
+    ``line=False`` interpolates (u, v) and clips lengths above 1 (negative
+    cotangent weights can overshoot slightly): Section 5.1 as written.
+
+    ``line=True`` reads each vector m (cos a, sin a) as a line (2-RoSy): the
+    doubled-angle vector m (cos 2a, sin 2a), which d and -d share, is
+    interpolated and its angle halved, so opposite constraints agree. The
+    magnitude is interpolated on its own as a harmonic scalar (clipped to
+    [0, 1]) rather than taken from the length of the doubled-angle vector:
+    that length shrinks wherever neighbouring lines differ (perpendicular
+    lines are opposite in the doubled angle), while a furrow's character
+    should follow the given magnitudes. Strong constraints still weigh more
+    in the direction, since the doubled-angle vector is m long. Perpendicular
+    constraints are the line field's opposite vectors: between just two of
+    them the direction turns over a short distance rather than gradually
+    (give a vector at 45 degrees where a family should turn smoothly); where
+    the doubled-angle vector vanishes (a singularity) the direction is
+    undefined and the one returned there is arbitrary, the magnitude is not.
+    The signs of the returned vectors are chosen to vary smoothly over the
+    mesh (combed along a spanning tree of its most aligned edges), so that
+    interpolating them across a triangle does not cancel; only the seam that a
+    singularity of index 1/2 forces flips the sign between neighbours. Flipping
+    the sign of any given vector changes nothing in the result.
+
+    Examples
+    --------
+    A square of four triangles round a centre vertex 4, with opposite vectors
+    at two opposite corners:
+
+    >>> import numpy as np
+    >>> V = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0.5, 0.5, 0]])
+    >>> F = np.array([[0, 1, 4], [1, 2, 4], [2, 3, 4], [3, 0, 4]])
+    >>> vectors = [[0.8, 0.0], [-0.8, 0.0]]
+    >>> X = interpolate_direction_field(V, F, [0, 2], vectors)
+    >>> float(np.linalg.norm(X[4]))             # the paper's vectors cancel
+    0.0
+    >>> X = interpolate_direction_field(V, F, [0, 2], vectors, line=True)
+    >>> np.abs(X[4]).round(6).tolist()          # as lines they agree
+    [0.8, 0.0]
     """
-    from skinwrinkles.mesh.geometry import used_vertices, vertex_components
-    from skinwrinkles.texture.space import dirichlet_solve
-
-    V = np.asarray(V, dtype=np.float64)
-    F = np.asarray(F, dtype=np.int64)
-    n = len(V)
-    ids = np.asarray(fixed_ids).reshape(-1)
-    vec = np.asarray(fixed_vectors, dtype=np.float64).reshape(-1, 2)
-
     def bad(problem: str, fix: str) -> DirectionFieldError:
         return DirectionFieldError(problem, file=source, place=place, fix=fix)
 
+    if not isinstance(line, (bool, np.bool_)):
+        raise bad(f"line must be True or False, got {line!r}",
+                  "pass line=True for a line field, line=False for the paper's vectors")
+    V, F = _checked_mesh(V, F, bad)
+    n = len(V)
+    ids, vec = _checked_constraints(fixed_ids, fixed_vectors, n, bad)
+    used = used_vertices(F, n)
+    _, lab = vertex_components(F, n)
+    missing = np.setdiff1d(np.unique(lab[used]), np.unique(lab[ids]))
+    if len(missing):
+        first = int(np.flatnonzero(lab == missing[0])[0])
+        raise bad(f"{len(missing)} connected part(s) of the mesh have no direction vector "
+                  f"(first: the part of vertex {first})",
+                  "give each part of the mesh at least one vector")
+    fixed = np.zeros(n, dtype=bool)
+    fixed[ids] = True
+    fixed |= ~used                 # vertices in no triangle stay zero
+    if not line:
+        values = np.zeros((n, 2))
+        values[ids] = vec
+        X = _harmonic(V, F, fixed, values, bad)
+        free = ~fixed
+        norm = np.linalg.norm(X[free], axis=1)
+        over = norm > 1.0
+        if over.any():
+            X[np.flatnonzero(free)[over]] /= norm[over, None]
+        return X
+    return _line_field(V, F, ids, vec, fixed, used, bad)
+
+
+def _checked_mesh(V, F, bad) -> tuple[np.ndarray, np.ndarray]:
+    """V as (n, 3) float64 and F as (m, 3) int64, or a clear error."""
+    try:
+        V = np.asarray(V, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise bad("V is not an array of numbers", "give V as an (n, 3) float array") from None
+    if V.ndim != 2 or V.shape[1] != 3:
+        raise bad(f"V must be an (n, 3) array, got shape {V.shape}",
+                  "give one row of x, y, z (mm) per vertex")
+    if not np.isfinite(V).all():
+        raise bad("V contains NaN or infinity", "give finite vertex positions")
+    F = np.asarray(F)
+    if F.ndim != 2 or F.shape[1] != 3:
+        raise bad(f"F must be an (m, 3) array, got shape {F.shape}",
+                  "give one row of three vertex indices per triangle")
+    if F.size and not np.issubdtype(F.dtype, np.integer):
+        raise bad(f"F must hold integers, got {F.dtype}", "give whole-number vertex indices")
+    F = F.astype(np.int64)
+    if F.size and (F.min() < 0 or F.max() >= len(V)):
+        bad_id = int(F.min() if F.min() < 0 else F.max())
+        raise bad(f"F refers to vertex {bad_id}, out of range 0..{len(V) - 1}",
+                  f"use vertex indices below {len(V)}")
+    return V, F
+
+
+def _checked_constraints(fixed_ids, fixed_vectors, n: int, bad
+                         ) -> tuple[np.ndarray, np.ndarray]:
+    """The constraints as (k,) int64 ids and (k, 2) float64 vectors, or a clear error."""
+    ids = np.asarray(fixed_ids)
+    if ids.ndim > 1:
+        raise bad(f"fixed_ids must be a 1-D list of vertex ids, got shape {ids.shape}",
+                  "give one vertex id per vector")
+    ids = ids.reshape(-1)
     if len(ids) == 0:
         raise bad("no direction vectors are given", "add [[field.vectors]] entries")
+    try:
+        vec = np.asarray(fixed_vectors, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise bad("fixed_vectors is not an array of numbers",
+                  "give a (k, 2) array of texture-space vectors") from None
+    if vec.shape == (2,) and len(ids) == 1:
+        vec = vec.reshape(1, 2)
+    if vec.ndim != 2 or vec.shape[1] != 2:
+        raise bad(f"fixed_vectors must be a (k, 2) array, got shape {vec.shape}",
+                  "give one (u, v) vector per vertex id")
     if len(ids) != len(vec):
         raise bad(f"{len(ids)} vertex ids but {len(vec)} vectors", "give one vector per id")
     if not np.issubdtype(ids.dtype, np.integer):
@@ -181,27 +333,90 @@ def interpolate_direction_field(V: np.ndarray, F: np.ndarray, fixed_ids, fixed_v
     if same.any() and not np.allclose(svec[1:][same], svec[:-1][same]):
         raise bad(f"vertex {int(sid[1:][same][0])} is given two different vectors",
                   "give each vertex one vector")
-    used = used_vertices(F, n)
-    ncomp, lab = vertex_components(F, n)
-    fixed = np.zeros(n, dtype=bool)
-    fixed[ids] = True
-    missing = np.setdiff1d(np.unique(lab[used]), np.unique(lab[ids]))
-    if len(missing):
-        first = int(np.flatnonzero(lab == missing[0])[0])
-        raise bad(f"{len(missing)} connected part(s) of the mesh have no direction vector "
-                  f"(first: the part of vertex {first})",
-                  "give each part of the mesh at least one vector")
-    values = np.zeros((n, 2))
-    values[ids] = vec
-    fixed_all = fixed | ~used  # vertices in no triangle stay zero
-    L = _cot_laplacian(V, F)
-    X = dirichlet_solve(L, fixed_all, values)
-    free = ~fixed_all
-    norm = np.linalg.norm(X[free], axis=1)
-    over = norm > 1.0
-    if over.any():
-        X[np.flatnonzero(free)[over]] /= norm[over, None]
+    return ids, vec
+
+
+def _harmonic(V: np.ndarray, F: np.ndarray, fixed: np.ndarray, values: np.ndarray, bad
+              ) -> np.ndarray:
+    """The cotangent-harmonic (n, k) field equal to ``values`` at the ``fixed`` rows."""
+    import igl   # imported here: 0.4 s, and loading a scene imports this module
+    b = np.flatnonzero(fixed)
+    if len(b) == len(V):
+        return values.copy()
+    try:
+        X = igl.harmonic(V, F, b, np.ascontiguousarray(values[b]), 1)
+    except (RuntimeError, ValueError):
+        X = None
+    if X is None or not np.isfinite(X).all():
+        raise bad("the mesh has degenerate (zero-area) triangles: the harmonic weights are "
+                  "infinite", "remove zero-area triangles from the mesh")
+    X = np.array(X, dtype=np.float64).reshape(len(V), -1)
+    X[b] = values[b]
     return X
+
+
+def _line_field(V, F, ids, vec, fixed, used, bad) -> np.ndarray:
+    """The 2-RoSy interpolation of ``interpolate_direction_field(..., line=True)``."""
+    n = len(V)
+    m = np.linalg.norm(vec, axis=1)
+    values = np.zeros((n, 3))
+    nz = m > 0
+    x, y, mm = vec[nz, 0], vec[nz, 1], m[nz]
+    # m (cos 2a, sin 2a) = (x^2 - y^2, 2 x y) / m: the same bits for (x, y) and (-x, -y)
+    values[ids[nz], 0] = (x * x - y * y) / mm
+    values[ids[nz], 1] = 2.0 * x * y / mm
+    values[ids, 2] = m
+    Y = _harmonic(V, F, fixed, values, bad)
+    half = 0.5 * np.arctan2(Y[:, 1], Y[:, 0])
+    U = np.stack([np.cos(half), np.sin(half)], axis=1)
+    U *= _comb_signs(F, U)[:, None]
+    X = np.clip(Y[:, 2], 0.0, 1.0)[:, None] * U
+    # the given vectors exactly, in the sign the combed field has there
+    agree = np.einsum("ij,ij->i", vec, U[ids]) >= 0.0
+    X[ids] = np.where(agree[:, None], vec, -vec)
+    X[~used] = 0.0
+    return X
+
+
+def _comb_signs(F: np.ndarray, U: np.ndarray) -> np.ndarray:
+    """(n,) of +1 / -1 that make the unit lines ``U`` a smoothly varying vector field.
+
+    The signs agree along a maximum spanning tree of the mesh's edges weighted
+    by |U_i . U_j| (a forest, one tree per connected part, rooted at its first
+    vertex, which keeps its sign), so the edges where neighbours disagree are
+    the least aligned ones. The result depends only on the lines, not on the
+    signs of ``U``.
+    """
+    n = len(U)
+    if len(F) == 0:
+        return np.ones(n)
+    E = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
+    E = np.unique(np.sort(E, axis=1), axis=0)
+    E = E[E[:, 0] != E[:, 1]]
+    align = np.einsum("ij,ij->i", U[E[:, 0]], U[E[:, 1]])
+    cost = 2.0 - np.abs(align)               # in [1, 2]: no edge is dropped as a zero
+    T = minimum_spanning_tree(sp.csr_matrix((cost, (E[:, 0], E[:, 1])), shape=(n, n)))
+    ti, tj = T.nonzero()
+    _, lab = connected_components(T, directed=False)
+    _, roots = np.unique(lab, return_index=True)
+    # one breadth-first walk from a virtual vertex n joined to every tree's root
+    ri = np.concatenate([ti, np.full(len(roots), n)])
+    rj = np.concatenate([tj, roots])
+    G = sp.csr_matrix((np.ones(len(ri)), (ri, rj)), shape=(n + 1, n + 1))
+    _, pred = breadth_first_order(G, n, directed=False, return_predecessors=True)
+    parent = pred[:n].astype(np.int64)
+    is_root = parent == n
+    parent[is_root] = np.flatnonzero(is_root)
+    flip = np.einsum("ij,ij->i", U, U[parent]) < 0.0
+    flip[is_root] = False
+    # the parity of flips on each vertex's path to its root, by pointer jumping
+    while True:
+        up = parent[parent]
+        if np.array_equal(up, parent):
+            break
+        flip = flip ^ flip[parent]
+        parent = up
+    return np.where(flip, -1.0, 1.0)
 
 
 class DirectionFieldError(SceneError, ValueError):
@@ -279,5 +494,6 @@ def fields_from_specs(specs: list[FieldSpec], V: np.ndarray, F: np.ndarray,
         _, last = np.unique(ids[::-1], return_index=True)
         keep = len(ids) - 1 - last
         out.append(interpolate_direction_field(V, F, ids[keep], vecs[keep],
+                                               line=spec.kind == "line",
                                                source=source, place=place))
     return out
