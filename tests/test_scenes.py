@@ -60,3 +60,16 @@ def test_scene_docs_are_up_to_date():
     r = subprocess.run([sys.executable, str(root / "tools" / "scene_docs.py")],
                        capture_output=True, text=True, check=True)
     assert r.stdout == (root / "docs" / "scene.md").read_text()
+
+
+def test_bundled_fields_say_their_kind_and_new_scenes_get_line_fields(tmp_path):
+    """The bundled scenes keep the paper's vector interpolation they were made with (their
+    look is unchanged); a scene that does not say gets line fields."""
+    for name in scene_names():
+        assert all(f.kind == "vector" for f in load_scene(name).field), name
+    p = tmp_path / "new.toml"
+    p.write_text('[scene]\nname = "new"\n[part]\nbundled = "hand"\n[[field]]\nname = "a"\n'
+                 '[[field.vectors]]\nvertex = 3\nangle = 10.0\n')
+    scene = load_scene(p)
+    assert scene.field[0].kind == "line"
+    assert load_scene(save_scene(scene, tmp_path / "again.toml")).field[0].kind == "line"
