@@ -155,7 +155,8 @@ def carve_scene(scene, size: int | None = None, seed: int | None = None,
         b, tr = carve_after(first.part, body.V, body.F, ts.uv, _base_ids(body, scene),
                             params.size, seed=seed, params=params, wrap_b=ts.wrap_u,
                             strip_b=strip_b, own=own, match_scale=mp.match_scale,
-                            continue_furrows=mp.continue_furrows, progress=cb)
+                            continue_furrows=mp.continue_furrows, progress=cb,
+                            lines=[spec.kind == "line" for spec in scene.field])
         t["carve_s"] = time.perf_counter() - t0
         b.name = scene.name
         t0 = time.perf_counter()

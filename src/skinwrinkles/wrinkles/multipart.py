@@ -316,7 +316,7 @@ def _nearest(img: np.ndarray, uv: np.ndarray, wrap_u: bool) -> np.ndarray:
 
 
 def constrained_fields(V: np.ndarray, F: np.ndarray, own: Sequence[tuple[np.ndarray, np.ndarray]],
-                       tr: Transfer) -> list[np.ndarray]:
+                       tr: Transfer, lines: Sequence[bool] = ()) -> list[np.ndarray]:
     """B's direction fields: its own constraints plus A's vectors on the strip (which win).
 
     Parameters
@@ -324,6 +324,7 @@ def constrained_fields(V: np.ndarray, F: np.ndarray, own: Sequence[tuple[np.ndar
     V, F : part B
     own : per field, (ids, vectors) of B's own [[field.vectors]] (may be empty)
     tr : the transfer from A
+    lines : per field, whether it is a line field (``[[field]] kind = "line"``); missing: False
 
     Returns
     -------
@@ -336,7 +337,8 @@ def constrained_fields(V: np.ndarray, F: np.ndarray, own: Sequence[tuple[np.ndar
         keep = ~np.isin(ids0, tr.field_ids)
         ids = np.concatenate([np.asarray(ids0, np.int64)[keep], tr.field_ids])
         vecs = np.concatenate([np.asarray(v0, float).reshape(-1, 2)[keep], vec])
-        out.append(interpolate_direction_field(V, F, ids, vecs))
+        line = bool(lines[k]) if k < len(lines) else False
+        out.append(interpolate_direction_field(V, F, ids, vecs, line=line))
     return out
 
 
@@ -346,7 +348,7 @@ def carve_after(a: CarvedPart, V_b: np.ndarray, F_b: np.ndarray, uv_b: np.ndarra
                 strip_b: np.ndarray | None = None,
                 own: Sequence[tuple[np.ndarray, np.ndarray]] = (),
                 match_scale: bool = True, continue_furrows: bool = True,
-                progress: Callable[[float], None] | None = None
+                progress: Callable[[float], None] | None = None, lines: Sequence[bool] = ()
                 ) -> tuple[CarvedPart, Transfer]:
     """Carve part B starting from part A's strip (Section 5.4).
 
@@ -361,7 +363,7 @@ def carve_after(a: CarvedPart, V_b: np.ndarray, F_b: np.ndarray, uv_b: np.ndarra
                         fix="check multipart.strip / strip_source and the parts' base ids")
     if match_scale and tr.pixel_scale > 0:
         p = dataclasses.replace(p, pixel_scale=tr.pixel_scale)
-    fields = constrained_fields(V_b, F_b, own, tr)
+    fields = constrained_fields(V_b, F_b, own, tr, lines)
     results = carve_all(uv_b, F_b, fields, size_b, seed=seed, params=p, wrap_u=wrap_b,
                         progress=progress, inits=tr.inits)
     b = CarvedPart(V=np.asarray(V_b, float), F=np.asarray(F_b, np.int64),
