@@ -390,9 +390,9 @@ def _comb_signs(F: np.ndarray, U: np.ndarray) -> np.ndarray:
     n = len(U)
     if len(F) == 0:
         return np.ones(n)
-    E = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
-    E = np.unique(np.sort(E, axis=1), axis=0)
-    E = E[E[:, 0] != E[:, 1]]
+    E = np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1)
+    key = np.unique(E[E[:, 0] != E[:, 1]] @ np.array([n, 1], dtype=np.int64))
+    E = np.stack([key // n, key % n], axis=1)
     align = np.einsum("ij,ij->i", U[E[:, 0]], U[E[:, 1]])
     cost = 2.0 - np.abs(align)               # in [1, 2]: no edge is dropped as a zero
     T = minimum_spanning_tree(sp.csr_matrix((cost, (E[:, 0], E[:, 1])), shape=(n, n)))
