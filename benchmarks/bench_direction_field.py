@@ -77,12 +77,20 @@ def main() -> None:
         values = np.zeros((n, 2))
         values[ids] = vec
         b = np.flatnonzero(fixed)
-        old = lambda: dirichlet_solve(cotangent_matrix(V, F), fixed, values)  # noqa: E731
-        new = lambda: igl.harmonic(V, F.astype(np.int64), b, values[b], 1)    # noqa: E731
+        F64 = F.astype(np.int64)
+
+        def old(V=V, F=F, fixed=fixed, values=values):
+            return dirichlet_solve(cotangent_matrix(V, F), fixed, values)
+
+        def new(V=V, F=F64, b=b, values=values):
+            return igl.harmonic(V, F, b, values[b], 1)
+
+        def whole(line, V=V, F=F, ids=ids, vec=vec):
+            return lambda: interpolate_direction_field(V, F, ids, vec, line=line)
+
         diff = float(np.abs(old() - new()).max())
         t_old, t_new = _median(old, a.runs), _median(new, a.runs)
-        t_vec = _median(lambda: interpolate_direction_field(V, F, ids, vec), a.runs)
-        t_line = _median(lambda: interpolate_direction_field(V, F, ids, vec, line=True), a.runs)
+        t_vec, t_line = _median(whole(False), a.runs), _median(whole(True), a.runs)
         print(f"{label:16s} {n:8d} {t_old:10.4f} {t_new:9.4f} {diff:9.1e} "
               f"{t_vec:9.4f} {t_line:9.4f}")
 

@@ -433,10 +433,32 @@ def resolve_vectors(spec: FieldSpec, V: np.ndarray, uv: np.ndarray | None,
     mapped vertex in texture space (only vertices of triangles ``F`` when F is
     given; with ``wrap_u`` u distances are taken round the seam).
 
+    Parameters
+    ----------
+    spec : FieldSpec
+        One ``[[field]]`` table.
+    V : (n, 3) array_like of float
+        Vertex positions, mm.
+    uv : (n, 2) array_like of float or None
+        The texture-space map (needed only by ``near_uv`` entries).
+    F : (m, 3) array_like of int, optional
+        Triangles; when given only their vertices are candidates.
+    source, place : str, optional
+        The scene file and the place in it, for error messages.
+    wrap_u : bool, default False
+        u is periodic (a cylindrical map).
+
     Returns
     -------
-    ids : (k,) int64
-    vectors : (k, 2) float64
+    ids : (k,) ndarray of int64
+        One vertex per entry, in the entries' order.
+    vectors : (k, 2) ndarray of float64
+        The entries' texture-space vectors (unit direction times magnitude).
+
+    Raises
+    ------
+    DirectionFieldError
+        An entry that is invalid, out of range or (``near_point``) off the part.
     """
     V = np.asarray(V, dtype=np.float64)
     n = len(V)
@@ -482,10 +504,30 @@ def resolve_vectors(spec: FieldSpec, V: np.ndarray, uv: np.ndarray | None,
 def fields_from_specs(specs: list[FieldSpec], V: np.ndarray, F: np.ndarray,
                       uv: np.ndarray | None, source: str | None = None,
                       wrap_u: bool = False) -> list[np.ndarray]:
-    """Interpolate every ``[[field]]`` of a scene: a list of (n, 2) fields.
+    """Interpolate every ``[[field]]`` of a scene, each as its ``kind`` says.
 
     When two entries of one field pick the same vertex (near points that are
     close together), the later entry wins.
+
+    Parameters
+    ----------
+    specs : list of FieldSpec
+        The scene's ``[[field]]`` tables.
+    V : (n, 3) array_like of float
+        Vertex positions, mm.
+    F : (m, 3) array_like of int
+        Triangles.
+    uv : (n, 2) array_like of float or None
+        The texture-space map (for ``near_uv`` entries).
+    source : str, optional
+        The scene file, for error messages.
+    wrap_u : bool, default False
+        u is periodic (a cylindrical map).
+
+    Returns
+    -------
+    list of (n, 2) ndarray of float64
+        One field per spec (see :func:`interpolate_direction_field`).
     """
     out = []
     for i, spec in enumerate(specs):
