@@ -41,11 +41,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+import scipy.sparse as sp
+
 from skinwrinkles.core.errors import ResourceError
 from skinwrinkles.mesh.geometry import wrap_du
 from skinwrinkles.wrinkles.large_scale import LargeOptions, Wrinkle, vertex_metric, wrinkle_field
 
-__all__ = ["refine_mesh", "RefineReport", "split_edges", "triangles_near_wrinkles",
+__all__ = ["refine_mesh", "RefineReport", "carry", "split_edges", "triangles_near_wrinkles",
            "t_junctions", "snap_to_furrows", "curve_new_vertices"]
 
 
@@ -60,6 +62,10 @@ class RefineReport:
     levels: list[int] = field(default_factory=list)   # triangles after each level
     snapped: int = 0                                  # new vertices moved onto furrows
     seconds: float = 0.0
+    #: the interpolation P (n_after x n_before, scipy CSR) from the input's vertices to
+    #: the refined mesh's: every carried per-vertex attribute of the refined mesh is
+    #: ``P @ a`` (the first n_before rows are the identity)
+    interpolation: "sp.csr_matrix | None" = None
 
 
 def _edges(F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -212,7 +218,7 @@ def refine_mesh(V: np.ndarray, F: np.ndarray, UV: np.ndarray, wrinkles: list[Wri
                 options: LargeOptions | None = None,
                 attributes: dict[str, np.ndarray] | None = None, wrap_u: bool = False,
                 max_levels: int = 40, report: RefineReport | None = None,
-                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+                return_interpolation: bool = False) -> tuple:
     """Refine the triangles inside the wrinkles' bands until their edges are short enough.
 
     Parameters
@@ -226,12 +232,22 @@ def refine_mesh(V: np.ndarray, F: np.ndarray, UV: np.ndarray, wrinkles: list[Wri
     wrap_u : bool
         u is periodic: new texture coordinates are taken the shorter way round.
     report : RefineReport, optional
-        Filled with counts per level and the time taken.
+        Filled with counts per level, the time taken and the interpolation
+        matrix ``report.interpolation``.
+    return_interpolation : bool
+        Also return that matrix, as a fifth value.
 
     Returns
     -------
     V2 (n2, 3), F2 (m2, 3), UV2 (n2, 2), attributes2 (dict, each (n2, ...))
         The first n rows of V2, UV2 and every attribute are the inputs' rows.
+        Every attribute is ``P @ a`` (reshaped to its trailing dimensions).
+    P : scipy.sparse.csr_matrix (n2, n), with ``return_interpolation``
+        The interpolation from the input's vertices to the refined ones: new
+        vertices are midpoints of midpoints (Rivara splits), re-interpolated
+        barycentrically in their input triangle where they snapped onto a
+        furrow. Carry any per-vertex data with it (fields, weights, normals):
+        it is exactly what refinement does to ``attributes``.
 
     Raises
     ------
@@ -254,6 +270,7 @@ def refine_mesh(V: np.ndarray, F: np.ndarray, UV: np.ndarray, wrinkles: list[Wri
     rep.levels = []
     V0, F0, UV0 = V, F, UV
     attrs0 = dict(attrs)
+    P = sp.identity(len(V0), dtype=np.float64, format="csr")
     origin = np.arange(len(F))            # the input triangle each triangle lies in
     if options.refine and wrinkles:
         for _ in range(max_levels):
@@ -288,18 +305,31 @@ def refine_mesh(V: np.ndarray, F: np.ndarray, UV: np.ndarray, wrinkles: list[Wri
             if wrap_u:
                 uv_new[:, 0] = np.mod(uv_new[:, 0], 1.0)
             UV = np.concatenate([UV, uv_new])
-            for k, a in attrs.items():
-                attrs[k] = np.concatenate([a, _interpolate(a.astype(np.float64), Em)
-                                           .astype(a.dtype, copy=False)])
+            # a midpoint's row is the mean of its edge's two rows
+            P = sp.vstack([P, 0.5 * (P[Em[:, 0]] + P[Em[:, 1]])], format="csr")
             rep.levels.append(len(F))
         if options.snap and len(V) > len(V0):
-            V, UV, attrs, rep.snapped = snap_to_furrows(
-                V, F, UV, attrs, origin, V0, F0, UV0, attrs0, wrinkles, options, wrap_u)
+            V, UV, P, rep.snapped = snap_to_furrows(
+                V, F, UV, P, origin, V0, F0, UV0, wrinkles, options, wrap_u)
         if options.curved > 0.0 and len(V) > len(V0):
             V = curve_new_vertices(V, F, UV, origin, V0, F0, UV0, options.curved, wrap_u)
+    P.sum_duplicates()
+    P.eliminate_zeros()
+    attrs = {k: carry(P, a) for k, a in attrs0.items()}
+    rep.interpolation = P
     rep.vertices_after, rep.triangles_after = len(V), len(F)
     rep.seconds = time.perf_counter() - t0
+    if return_interpolation:
+        return V, F, UV, attrs, P
     return V, F, UV, attrs
+
+
+def carry(P, a: np.ndarray) -> np.ndarray:
+    """``P @ a`` for a per-vertex array ``a`` of any trailing shape, in ``a``'s dtype."""
+    a = np.asarray(a)
+    flat = np.asarray(a, dtype=np.float64).reshape(len(a), -1)
+    out = np.asarray(P @ flat).reshape((P.shape[0],) + a.shape[1:])
+    return out.astype(a.dtype, copy=False)
 
 
 def _corner_uv(UV: np.ndarray, F: np.ndarray, wrap_u: bool) -> np.ndarray:
@@ -356,8 +386,7 @@ def _position(P, tris, V0, F0, UV0, wrap_u):
     return np.einsum("kc,kcj->kj", bc, V0[corners])
 
 
-def snap_to_furrows(V, F, UV, attrs, origin, V0, F0, UV0, attrs0, wrinkles, options,
-                    wrap_u=False):
+def snap_to_furrows(V, F, UV, P, origin, V0, F0, UV0, wrinkles, options, wrap_u=False):
     """Move new vertices lying close to a furrow onto it, within their input triangle.
 
     The furrow of S(l) is a crease (|l| has a kink at 0): a mesh whose vertices
@@ -367,8 +396,9 @@ def snap_to_furrows(V, F, UV, attrs, origin, V0, F0, UV0, attrs0, wrinkles, opti
     space onto the curve; its position and every attribute are re-interpolated
     in the input triangle, so they stay exact for linear data and the surface
     keeps its shape. Moves that would fold a triangle in texture space (or
-    shrink it below a tenth of its area) are undone. Returns V, UV, attrs and the
-    number of vertices moved.
+    shrink it below a tenth of its area) are undone. ``P`` is the interpolation
+    (n, n0) so far; a moved vertex's row becomes its barycentric coordinates in
+    its input triangle. Returns V, UV, the new P and the number of vertices moved.
     """
     from skinwrinkles.wrinkles.large_scale import control_points, nearest_on_curve, vertex_metric, wrinkle_field
     n0, n = len(V0), len(V)
@@ -446,13 +476,12 @@ def snap_to_furrows(V, F, UV, attrs, origin, V0, F0, UV0, attrs0, wrinkles, opti
     mv = np.flatnonzero(moved_any)
     if len(mv):
         bc, corners = _bary_in(UV[mv], tri_of[mv], F0, UV0, wrap_u)
-        attrs = dict(attrs)
-        for key, a0 in attrs0.items():
-            a = attrs[key].copy()
-            vals = np.einsum("kc,kc...->k...", bc, np.asarray(a0, dtype=np.float64)[corners])
-            a[mv] = vals.astype(a.dtype, copy=False)
-            attrs[key] = a
-    return V, UV, attrs, int(len(mv))
+        keep = np.ones(n)
+        keep[mv] = 0.0
+        rows = np.repeat(mv, 3)
+        S = sp.csr_matrix((bc.ravel(), (rows, corners.ravel())), shape=P.shape)
+        P = (sp.diags(keep) @ P + S).tocsr()
+    return V, UV, P, int(len(mv))
 
 
 def curve_new_vertices(V: np.ndarray, F: np.ndarray, UV: np.ndarray, origin: np.ndarray,
