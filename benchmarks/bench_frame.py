@@ -82,7 +82,7 @@ def main() -> None:
     data = None
     if not args.synthetic:
         try:
-            from skinwrinkles.commands.animate import build_animation
+            from skinwrinkles.session import build_animation
             data = build_animation("hand", preset="fist", for_bench=True)
         except Exception as e:  # the bundled data may not be there yet
             print(f"(bundled hand not usable: {e}; using the synthetic grid)")

@@ -28,7 +28,7 @@ def median_time(fn, repeats: int) -> tuple[float, object]:
 
 
 def bench(name: str, repeats: int) -> None:
-    from skinwrinkles.commands.large import edit_timings
+    from skinwrinkles.session import edit_timings
     from skinwrinkles.wrinkles.large_scale import WrinkleSet
     from skinwrinkles.wrinkles.generation import apply_large_wrinkles
     from skinwrinkles.session.stages import load_body, texture_space_of

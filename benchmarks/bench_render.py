@@ -22,7 +22,7 @@ import time
 import numpy as np
 
 from skinwrinkles.render.camera import OrbitCamera
-from skinwrinkles.commands.render import render_scene
+from skinwrinkles.session import render_scene
 from skinwrinkles.render.renderer import RenderParams, Renderer, vertex_normals
 from skinwrinkles.scene import load_scene
 from skinwrinkles.render.skin_color import SkinColor

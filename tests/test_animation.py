@@ -74,12 +74,12 @@ def test_unknown_bone_lists_close_names():
 
 
 def test_scene_with_unknown_bone_fails_at_prepare():
-    from skinwrinkles.session.animation import prepare_animation
+    from skinwrinkles.session import Session
     scene = scene_from_dict({"part": {"bundled": "hand"}, "animation": {
         "kind": "skeleton", "keyframes": [{"time": 0.0}, {"time": 1.0, "rotations": {
             "finger9-1.L": [30.0, 0.0, 0.0]}}]}})
     with pytest.raises(SceneError) as e:
-        prepare_animation(scene, carve=False)
+        Session(scene, carve=False).prepare()
     assert "finger9-1.L" in str(e.value)
 
 
@@ -267,8 +267,8 @@ def test_gallery_topic(tmp_path):
 
 
 def test_keyframes_from_toml_round_trip(tmp_path):
-    from skinwrinkles.session.animation import prepare_animation
     from skinwrinkles.scene import load_scene, save_scene
+    from skinwrinkles.session import Session
     p = tmp_path / "k.toml"
     p.write_text('[part]\nbundled = "hand"\n[mapping]\nmethod = "planar"\n'
                  '[animation]\nkind = "skeleton"\ninterpolation = "linear"\n'
@@ -279,7 +279,7 @@ def test_keyframes_from_toml_round_trip(tmp_path):
     assert scene.animation.keyframes[1].rotations["finger2-1.L"] == [60.0, 0.0, 0.0]
     again = load_scene(save_scene(scene, tmp_path / "again.toml"))
     assert again.animation == scene.animation
-    anim = prepare_animation(scene, carve=False)
+    anim = Session(scene, carve=False).prepare()
     moved = np.linalg.norm(anim.deformed(1.0) - anim.V, axis=1)
     half = np.linalg.norm(anim.deformed(0.5) - anim.V, axis=1)
     assert moved.max() > 10 and 0 < half.max() < moved.max()
@@ -292,14 +292,13 @@ def test_bundled_hand_scene_fist_fades_finger_wrinkles():
     hand barely moves and keeps its wrinkles at r."""
     import dataclasses
 
-    from skinwrinkles.session.animation import prepare_animation
-    from skinwrinkles.commands.animate import _with_preset
     from skinwrinkles.scene import load_scene
-    scene = _with_preset(load_scene("hand"), "fist")
+    from skinwrinkles.session import Session, with_preset
+    scene = with_preset(load_scene("hand"), "fist")
     if not scene.field:
         pytest.skip("the hand scene has no direction fields")
     scene = dataclasses.replace(scene, large=dataclasses.replace(scene.large, wrinkles=[]))
-    anim = prepare_animation(scene, carve=False)
+    anim = Session(scene, carve=False).prepare()
     st = anim.updater.update(anim.deformed(0.5 * (anim.keys[0].time + anim.keys[-1].time)))
     owner = anim.part.weights.argmax(axis=1)
     names = anim.rig.names

@@ -13,13 +13,20 @@ timings and the range of s per frame.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import time
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
-__all__ = ["add_arguments", "run", "shrinkage_colors", "build_animation"]
+from skinwrinkles.core.errors import UsageError
+from skinwrinkles.io.meshes import save_mesh
+from skinwrinkles.io.output import OutputDir, save_json, save_png8, save_png16
+from skinwrinkles.scene import load_scene
+from skinwrinkles.session import build_animation, with_preset
+from skinwrinkles.texture.raster import rasterize_attribute
+
+__all__ = ["add_arguments", "run", "shrinkage_colors", "build_animation", "with_preset"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -51,82 +58,21 @@ def shrinkage_colors(s_img: np.ndarray, limit: float = 0.5) -> np.ndarray:
     return np.round(np.clip(rgb, 0, 1) * 255).astype(np.uint8)
 
 
-def _with_preset(scene, preset: str | None):
-    if not preset:
-        return scene
-    from skinwrinkles.motion.animation import PRESETS
-    from skinwrinkles.core.errors import UsageError
-    spec = scene.animation
-    kind = spec.kind
-    kinds = [k for k, v in PRESETS.items() if preset in v]
-    if not kinds:
-        raise UsageError(f"unknown preset '{preset}'", place="--preset",
-                         fix="use one of " + ", ".join(sorted({p for v in PRESETS.values()
-                                                                for p in v})))
-    if kind != "none" and kind not in kinds:
-        raise UsageError(f"preset '{preset}' is not a {kind} animation, which this scene is",
-                         place="--preset", fix="use one of " + ", ".join(PRESETS[kind]))
-    if kind == "none":
-        kind = kinds[0]
-    new = dataclasses.replace(spec, kind=kind, preset=preset)
-    new.validate()
-    return dataclasses.replace(scene, animation=new)
-
-
-def build_animation(scene_or_name, preset: str | None = None, size: int | None = None,
-                    carve: bool = True, progress=None, for_bench: bool = False):
-    """The scene, prepared for animation (:func:`skinwrinkles.session.animation.prepare_animation`).
-
-    With ``for_bench`` it returns what ``benchmarks/bench_frame.py`` times
-    (a namespace with V, F, UV, wrap_u, W, skeleton, fields, wrinkles, rotations).
-    """
-    from types import SimpleNamespace
-
-    from skinwrinkles.session.animation import prepare_animation
-
-    from skinwrinkles.motion.animation import sample
-    from skinwrinkles.scene import load_scene
-    scene = load_scene(scene_or_name) if isinstance(scene_or_name, (str, Path)) else scene_or_name
-    scene = _with_preset(scene, preset)
-    anim = prepare_animation(scene, size=size, carve=carve and not for_bench, progress=progress)
-    if not for_bench:
-        return anim
-    if anim.rig.kind != "skeleton":
-        raise ValueError("the benchmark needs a skeleton animation")
-    mid = sample(anim.keys, 0.5 * (anim.keys[0].time + anim.keys[-1].time))
-    return SimpleNamespace(V=anim.V, F=anim.F, UV=anim.UV, wrap_u=anim.wrap_u,
-                           W=anim.rig.weights, skeleton=anim.rig.skeleton, fields=anim.fields,
-                           wrinkles=anim.wrinkles, rotations=mid.rotations,
-                           source=f"scene '{scene.name}' (refined)")
-
-
 def run(args: argparse.Namespace) -> int:
-    from skinwrinkles.session.animation import r_fine_of
-    from skinwrinkles.core.errors import UsageError
-    from skinwrinkles.dynamics.frame import HeightModulator
-    from skinwrinkles.io.meshes import save_mesh
-    from skinwrinkles.io.output import OutputDir, save_json, save_png8, save_png16
-    from skinwrinkles.scene import load_scene
-
     if args.frames is not None and args.frames < 1:
         raise UsageError(f"--frames must be at least 1, got {args.frames}", place="--frames",
                          fix="give a positive number of frames")
-    scene = _with_preset(load_scene(args.scene), args.preset)
+    scene = with_preset(load_scene(args.scene), args.preset)
     out_root = Path(args.out) if args.out else Path(f"animate-{scene.name}")
     bar = None
-    if not args.quiet:
-        from tqdm import tqdm
     t_prep = time.perf_counter()
     anim = build_animation(scene, size=args.size, carve=not args.no_heights)
     t_prep = time.perf_counter() - t_prep
     n = args.frames or scene.animation.frames
     times = anim.times(n)
     spec = scene.animation
-    r_fine = r_fine_of(scene)
-    hm = None
-    if anim.heights:
-        hm = HeightModulator(anim.UV, anim.F, anim.heights, anim.wrap_u,
-                             combine=getattr(scene.fine, "combine", "sum"))
+    r_fine = anim.r_fine
+    hm = anim.height_modulator()
     if not anim.fields:
         print(f"{scene.name}: no direction fields in the scene: no fine wrinkles to modulate")
     print(f"{scene.name}: {len(anim.V):,} vertices, {len(anim.F):,} triangles, "
@@ -198,5 +144,4 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _interp(anim, values: np.ndarray, size: int) -> np.ndarray:
-    from skinwrinkles.texture.raster import rasterize_attribute
     return rasterize_attribute(anim.UV, anim.F, values, size, anim.wrap_u)

@@ -34,7 +34,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from skinwrinkles.core.errors import UsageError
     from skinwrinkles.wrinkles.furrows import normal_map
-    from skinwrinkles.session.carving import carve_scene
+    from skinwrinkles.session import Session
     from skinwrinkles.io.output import OutputDir, save_exr, save_json, save_png8, save_png16
     from skinwrinkles.core.params import to_mapping
     from skinwrinkles.scene import load_scene
@@ -60,7 +60,8 @@ def run(args: argparse.Namespace) -> int:
 
     t_all = time.perf_counter()
     try:
-        cs = carve_scene(scene, size=args.size, seed=args.seed, progress=progress)
+        cs = Session(scene, size=args.size).carved(size=args.size, seed=args.seed,
+                                                   progress=progress)
     finally:
         if bar is not None:
             bar.close()

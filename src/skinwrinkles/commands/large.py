@@ -10,6 +10,18 @@ of a single edit of one wrinkle).
 from __future__ import annotations
 
 import argparse
+import dataclasses
+
+import numpy as np
+
+from skinwrinkles.core.errors import UsageError
+from skinwrinkles.io.meshes import save_mesh
+from skinwrinkles.io.output import OutputDir, save_json
+from skinwrinkles.scene import load_scene
+from skinwrinkles.session import Session, edit_timings
+from skinwrinkles.wrinkles.large_scale import displaced_normals
+
+__all__ = ["add_arguments", "run", "edit_timings"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -21,57 +33,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="single edits to time (default 20; 0 skips the timing)")
 
 
-def edit_timings(ws, V, N, repeats: int = 20) -> dict:
-    """Time single edits (depth, width, a control point) of one wrinkle of ``ws``.
-
-    Each edit recomputes that wrinkle and moves only the vertices it touches;
-    the wrinkle is set back afterwards. Returns the median and worst in ms.
-    """
-    import time
-
-    import numpy as np
-    if not ws.wrinkles or repeats <= 0:
-        return {}
-    # the wrinkle touching most vertices: the slowest edit
-    i = int(np.argmax([len(f.ids) for f in ws.fields]))
-    orig = ws.wrinkles[i]
-    Vw = ws.displace(V, N)
-    times = []
-    for k in range(repeats):
-        kind = k % 3
-        if kind == 0:
-            change = {"depth": orig.depth * (1.0 + 0.05 * (k % 5 + 1))}
-        elif kind == 1:
-            change = {"width": orig.width * (1.0 + 0.05 * (k % 5 + 1))}
-        else:
-            ctrl = [list(p) for p in orig.control]
-            ctrl[1] = [min(max(ctrl[1][0] + 0.002 * (k % 5 + 1), 0.0), 1.0), ctrl[1][1]]
-            change = {"control": ctrl}
-        t0 = time.perf_counter()
-        ids = ws.update(i, orig, **change)
-        d = ws.displacement_at(ids)
-        Vw[ids] = V[ids] + N[ids] * d[:, None]
-        times.append(time.perf_counter() - t0)
-    ws.update(i, orig)
-    times = np.array(times) * 1e3
-    return {"wrinkle": orig.name, "touched": int(len(ws.fields[i].ids)),
-            "median_ms": float(np.median(times)), "max_ms": float(times.max()),
-            "repeats": int(repeats)}
-
-
 def run(args: argparse.Namespace) -> int:
-    import dataclasses
-
-    import numpy as np
-
-    from skinwrinkles.core.errors import UsageError
-    from skinwrinkles.wrinkles.large_scale import displaced_normals
-    from skinwrinkles.wrinkles.generation import apply_large_wrinkles
-    from skinwrinkles.io.meshes import save_mesh
-    from skinwrinkles.io.output import OutputDir, save_json
-    from skinwrinkles.session.stages import load_body, texture_space_of
-    from skinwrinkles.scene import load_scene
-
     if args.edits < 0:
         raise UsageError(f"--edits must be 0 or more, got {args.edits}", place="--edits",
                          fix="give a whole number such as 20")
@@ -79,16 +41,9 @@ def run(args: argparse.Namespace) -> int:
     opts = scene.large
     if args.no_refine:
         opts = dataclasses.replace(opts, refine=False)
-    body = load_body(scene)
-    ts = texture_space_of(scene, body)
-    attrs = {}
-    part = body.part
-    if part is not None:
-        if getattr(part, "weights", None) is not None and np.size(part.weights):
-            attrs["weights"] = part.weights
-        for name, delta in (getattr(part, "targets", None) or {}).items():
-            attrs[f"target:{name}"] = delta
-    res = apply_large_wrinkles(body.V, body.F, ts.uv, opts, wrap_u=ts.wrap_u, attributes=attrs)
+    session = Session(scene)
+    body, ts = session.body, session.texture_space
+    res = session.large_result(opts)
     edit = edit_timings(res.wrinkles, res.V, res.normals, args.edits)
     report = {
         "scene": scene.name,

@@ -49,15 +49,16 @@ def format_report(name: str, rep: dict, timings: dict) -> list[str]:
 
 
 def run(args: argparse.Namespace) -> int:
-    import skinwrinkles.session.stages as pipeline
     from skinwrinkles.fields.direction_field import resolve_vectors
+    from skinwrinkles.session import Session
     from skinwrinkles.io.output import OutputDir, save_json
     from skinwrinkles.scene import load_scene
 
     scene = load_scene(args.scene)
     out_root = Path(args.out) if args.out else Path(f"map-{scene.name}")
-    p = pipeline.prepare(scene)
-    body, ts, fields, t = p.body, p.ts, p.fields, dict(p.timings)
+    p = Session(scene)
+    body, ts, fields = p.body, p.texture_space, p.fields
+    t = {k: p.timings[k] for k in ("load", "map", "fields") if k in p.timings}
     given = [resolve_vectors(s, body.V, ts.uv, body.F, wrap_u=ts.wrap_u) for s in scene.field]
     if scene.field:
         used = np.unique(body.F)

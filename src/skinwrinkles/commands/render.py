@@ -2,8 +2,8 @@
 
 Builds everything the scene describes (texture space, fine-scale height
 fields, large-scale wrinkles with refinement, the animation) through
-:class:`skinwrinkles.viewer.model.ViewerModel` (the same model the viewer
-draws, so a scene looks the same in both), then per frame: the CPU update
+:class:`skinwrinkles.session.Session` (the same runtime the viewer edits
+and draws, so a scene looks the same in both), then per frame: the CPU update
 (pose, shrinkage, modulation, displacement, normals) and the draw through
 :class:`skinwrinkles.render.renderer.Renderer` on a headless EGL context.
 
@@ -20,13 +20,11 @@ renderer's name, the mesh size and the frame times.
 from __future__ import annotations
 
 import argparse
-import statistics
-import sys
-import time
 from pathlib import Path
-from typing import Any, Callable
 
 import numpy as np
+
+from skinwrinkles.session import RenderResult, render_scene
 
 __all__ = ["add_arguments", "run", "render_scene", "RenderResult", "apply_settings"]
 
@@ -47,151 +45,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="change the scene before rendering, e.g. --set skin.melanin=0.8 "
                              "--set render.brdf=lafortune --set large.wrinkles.0.depth=1.5 "
                              "(repeatable)")
-
-
-class RenderResult:
-    """Images and timings of :func:`render_scene`.
-
-    Attributes
-    ----------
-    images : list of (size, size, 3) uint8
-    times : (frames,) float, the animation times rendered (s)
-    update_s, draw_s : list of float
-        Per frame: CPU update (pose, shrinkage, modulation, displacement,
-        normals, vertex upload) and draw including the read-back, seconds.
-    info : dict
-        Mesh and setup facts (vertices, triangles, texture size, notes, GL renderer).
-    """
-
-    def __init__(self) -> None:
-        self.images: list[np.ndarray] = []
-        self.times: np.ndarray = np.zeros(0)
-        self.update_s: list[float] = []
-        self.draw_s: list[float] = []
-        self.info: dict[str, Any] = {}
-
-    def summary(self) -> dict[str, Any]:
-        """Medians over the frames after the first (which compiles shaders)."""
-        up = self.update_s[1:] or self.update_s
-        dr = self.draw_s[1:] or self.draw_s
-        mu = statistics.median(up) if up else 0.0
-        md = statistics.median(dr) if dr else 0.0
-        whole = [a + b for a, b in zip(up, dr)]
-        mw = statistics.median(whole) if whole else 0.0
-        return {"fps": 1.0 / mw if mw > 0 else None,
-                "median_frame_ms": 1000 * mw,
-                "median_update_ms": 1000 * mu,
-                "median_draw_ms": 1000 * md,
-                "first_frame_ms": 1000 * (self.update_s[0] + self.draw_s[0]) if self.draw_s else None}
-
-
-def render_scene(scene, frames: int | None = None, size: int | None = None,
-                 texture_size: int | None = None, times=None, renderer=None,
-                 model=None, keep_images: bool = True,
-                 on_frame: Callable[[int, np.ndarray], None] | None = None,
-                 progress: bool = False) -> RenderResult:
-    """Render a scene's animation offscreen.
-
-    Parameters
-    ----------
-    scene : skinwrinkles.scene.Scene
-    frames : int, optional
-        Default ``scene.animation.frames`` (1 for a scene without animation).
-    size : int, optional
-        Image size; default ``scene.render.size``.
-    texture_size : int, optional
-        Height-field size; default ``scene.fine.size``.
-    times : sequence of float, optional
-        Animation times to render instead of ``frames`` evenly spread ones.
-    renderer : Renderer, optional
-        Reuse a renderer (and its GL context).
-    model : ViewerModel, optional
-        Reuse an already built model of ``scene`` (it is not rebuilt).
-    keep_images : bool
-        Keep the images in the result (False: only pass them to ``on_frame``).
-    on_frame : callable(k, image), optional
-        Called with each frame as it is read back.
-    progress : bool
-        Show a progress bar on stderr.
-
-    Returns
-    -------
-    RenderResult
-    """
-    import dataclasses
-
-    from skinwrinkles.render.camera import OrbitCamera
-    from skinwrinkles.render.renderer import Renderer
-    from skinwrinkles.viewer.model import ViewerModel
-
-    t0 = time.perf_counter()
-    own_model = model is None
-    if own_model:
-        model = ViewerModel(scene, texture_size=texture_size, background=False)
-    build_s = time.perf_counter() - t0
-    params = model.scene.render
-    if size is not None:
-        params = dataclasses.replace(params, size=int(size))
-    res = RenderResult()
-    if times is None:
-        animator = getattr(model, "animator", None)
-        n = frames if frames is not None else (model.scene.animation.frames if animator else 1)
-        if animator is not None and getattr(animator, "keys", None):
-            from skinwrinkles.motion.animation import frame_times
-            times = frame_times(model.scene.animation, animator.keys, n)
-        else:
-            times = np.zeros(n)
-    res.times = np.asarray(times, dtype=np.float64)
-    own = renderer is None
-    rend = Renderer(size=params.size) if own else renderer
-    try:
-        h = model.heights
-        rend.set_mesh(model.F, model.UV, wrap_u=model.wrap_u)
-        # r of the fine wrinkles: [fine] r_fine (as the frame updater uses), else [animation]
-        r_fine = float(getattr(model.scene.fine, "r_fine",
-                               getattr(model.scene.animation, "r_fine", 0.5)))
-        combine = getattr(model.scene.fine, "combine", "sum")
-        rend.set_heights(h[0], h[1] if len(h) > 1 else None, r=r_fine,
-                         combine=combine if combine in ("sum", "min") else "sum")
-        cam = OrbitCamera.from_params(params, model.V_rest)
-        it = res.times
-        bar = None
-        if progress:
-            from tqdm import tqdm
-            bar = tqdm(total=len(it), desc="render", unit="frame", file=sys.stderr)
-        for k, t in enumerate(it):
-            t1 = time.perf_counter()
-            model.time = float(t)
-            fr = model.frame()
-            rend.update(fr.V, fr.N, fr.s_fine)
-            t2 = time.perf_counter()
-            rend.draw(params, cam, model.scene.skin)
-            img = rend.read()
-            t3 = time.perf_counter()
-            res.update_s.append(t2 - t1)
-            res.draw_s.append(t3 - t2)
-            if keep_images:
-                res.images.append(img)
-            if on_frame is not None:
-                on_frame(k, img)
-            if bar is not None:
-                bar.update(1)
-        if bar is not None:
-            bar.close()
-        res.info = {"scene": model.scene.name, "vertices": int(len(model.V_rest)),
-                    "triangles": int(len(model.F)), "size": int(params.size),
-                    "texture_size": int(np.shape(h[0])[0]), "build_s": build_s,
-                    "timings_s": dict(getattr(model, "timings", {})),
-                    "notes": list(getattr(model, "notes", [])),
-                    "gl_renderer": rend.gl_renderer(), "brdf": params.brdf,
-                    "shadows": bool(params.shadows), "bump": float(params.bump),
-                    "bump_enabled": bool(params.bump_enabled)}
-    finally:
-        if own:
-            rend.release()
-        if own_model:
-            model.close()
-    return res
 
 
 def apply_settings(scene, settings: list[str]):

@@ -44,6 +44,8 @@ from typing import Callable
 
 import numpy as np
 
+from skinwrinkles.session import Session
+
 __all__ = ["Maps", "bake_maps", "unweld_seam", "write_gltf", "write_obj", "export_scene",
            "FORMATS", "UNIT_SCALE"]
 
@@ -253,7 +255,6 @@ def export_scene(scene, path: Callable[[str], Path], fmt: str = "gltf", frames: 
     from skinwrinkles.core.errors import UsageError
     from skinwrinkles.wrinkles.furrows import texel_size_mm
     from skinwrinkles.io.output import save_png16, save_png8
-    from skinwrinkles.viewer.model import ViewerModel
     if fmt not in FORMATS:
         raise UsageError(f"unknown export format '{fmt}'", place="--format",
                          fix=f"use one of {', '.join(FORMATS)}")
@@ -262,12 +263,16 @@ def export_scene(scene, path: Callable[[str], Path], fmt: str = "gltf", frames: 
                          fix=f"use one of {', '.join(UNIT_SCALE)}")
     say = progress or (lambda s: None)
     t0 = time.perf_counter()
-    model = ViewerModel(scene, texture_size=size, background=False)
+    model = Session(scene, size=size)
+    heights = model.heights()
+    if not heights:  # no fine wrinkles: flat skin
+        blank = np.ones((model.size, model.size))
+        heights = [blank, blank.copy()]
     t_build = time.perf_counter() - t0
     F, UV, wrap_u = model.F, model.UV, model.wrap_u
-    texel = texel_size_mm(model.V_rest, F, UV, model.texture_size, wrap_u)
+    texel = texel_size_mm(model.V_rest, F, UV, model.size, wrap_u)
     fine = scene.fine
-    maps = bake_maps(model.heights, getattr(fine, "combine", "sum"),
+    maps = bake_maps(heights, getattr(fine, "combine", "sum"),
                      float(getattr(fine, "bump_depth_mm", 0.08)), texel, scene.skin.rgb(),
                      wrap_u=wrap_u)
     rep = ExportReport()
@@ -282,7 +287,7 @@ def export_scene(scene, path: Callable[[str], Path], fmt: str = "gltf", frames: 
     save_png16(put("normal16.png"), maps.normal)
     save_png8(put("normal.png"), maps.normal)
     save_png8(put("base_color.png"), maps.base_color)
-    animated = model.animator is not None and model.duration > 0
+    animated = model.animated and model.duration > 0
     n_frames = (int(frames) if frames is not None else
                 (int(scene.animation.frames) if animated else 1))
     if n_frames < 1:
@@ -295,15 +300,11 @@ def export_scene(scene, path: Callable[[str], Path], fmt: str = "gltf", frames: 
     per_frame_maps = animate_maps and n_frames > 1 and bool(model.fields)
     if fmt == "obj" and not per_frame_maps:
         write_mtl(put("wrinkled.mtl"))
-    hm = None
-    if per_frame_maps:
-        from skinwrinkles.dynamics.frame import HeightModulator
-        hm = HeightModulator(UV, F, model.heights, wrap_u, getattr(fine, "combine", "sum"))
-    r_fine = float(getattr(fine, "r_fine", 0.5))
+    hm = model.height_modulator() if per_frame_maps else None
+    r_fine = model.r_fine
     n_out = None
     for i, t in enumerate(times):
-        model.scrub(float(t))
-        fr = model.frame()
+        fr = model.frame(float(t))
         V = np.asarray(fr.V, float)
         N = _normals(V, F)
         V2, F2, UV2, (N2,) = unweld_seam(V, F, UV, wrap_u, [N])
@@ -332,7 +333,7 @@ def export_scene(scene, path: Callable[[str], Path], fmt: str = "gltf", frames: 
         "per_frame_maps": bool(per_frame_maps), "r_fine": r_fine,
         "vertices": int(len(model.V_rest)), "vertices_written": int(n_out),
         "seam_duplicates": int(n_out - len(model.V_rest)), "triangles": int(len(F)),
-        "texture_size": int(model.texture_size), "texel_mm": float(texel),
+        "texture_size": int(model.size), "texel_mm": float(texel),
         "normal_map": {"depth_px": maps.depth_px, "bump_depth_mm":
                        float(getattr(fine, "bump_depth_mm", 0.08)),
                        "convention": "tangent space, OpenGL/glTF (+x = +u, +y = +v up, +z out)"},
@@ -340,5 +341,4 @@ def export_scene(scene, path: Callable[[str], Path], fmt: str = "gltf", frames: 
         "large_wrinkles": len(scene.large.wrinkles), "notes": list(model.notes),
         "seconds": {"build": t_build, "total": time.perf_counter() - t0},
     }
-    model.close()
     return rep

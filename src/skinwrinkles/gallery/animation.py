@@ -78,21 +78,18 @@ def make(out: Path, quick: bool) -> tuple[list[Figure], list[Timing]]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from skinwrinkles.session.animation import prepare_animation, r_fine_of
-
     from skinwrinkles.motion.animation import sample
-    from skinwrinkles.commands.animate import _with_preset
-    from skinwrinkles.dynamics.frame import HeightModulator
     from skinwrinkles.scene import load_scene
+    from skinwrinkles.session import Session, with_preset
     out = Path(out)
     size = 256 if quick else 512
     figures: list[Figure] = [figure10(out)]
     timings: list[Timing] = []
 
     # ---- the hand in a fist: shrinkage of both fields, and the modulated heights
-    hand = _with_preset(load_scene("hand"), "fist")
+    hand = with_preset(load_scene("hand"), "fist")
     t0 = time.perf_counter()
-    anim = prepare_animation(hand, size=size, carve=True)
+    anim = Session(hand, size=size).prepare()
     prep = time.perf_counter() - t0
     mid = 0.5 * (anim.keys[0].time + anim.keys[-1].time)
     Vf = anim.rig(sample(anim.keys, mid))
@@ -123,10 +120,9 @@ def make(out: Path, quick: bool) -> tuple[list[Figure], list[Timing]]:
                               note=f"{len(anim.V):,} vertices, {n_tri:,} triangles; median s "
                                    + ", ".join(f"{m:+.3f}" for m in med)
                                    + "; the two fields differ where their directions do."))
-    if anim.heights:
-        hm = HeightModulator(anim.UV, anim.F, anim.heights, anim.wrap_u,
-                             combine=getattr(hand.fine, "combine", "sum"))
-        r = r_fine_of(hand)
+    hm = anim.height_modulator()
+    if hm is not None:
+        r = anim.r_fine
         rest = hm(np.zeros_like(st.s_fine), r)
         fist = hm(st.s_fine, r)
         diff = fist - rest
@@ -157,9 +153,9 @@ def make(out: Path, quick: bool) -> tuple[list[Figure], list[Timing]]:
                                "refinement, rig)", value=round(prep, 2), unit="s"))
 
     # ---- the face raising its brows (Waters' frontalis): s on the forehead
-    face = _with_preset(load_scene("face"), "brow_raise")
+    face = with_preset(load_scene("face"), "brow_raise")
     try:
-        fa = prepare_animation(face, carve=False)
+        fa = Session(face, carve=False).prepare(heights=False)
         uv, F, V, wrap = fa.UV, fa.F, fa.V, fa.wrap_u
         Vd = fa.rig(sample(fa.keys, 0.5 * (fa.keys[0].time + fa.keys[-1].time)))
         note_map = "the scene's texture space"

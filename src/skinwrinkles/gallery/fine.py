@@ -64,7 +64,7 @@ def make(out: Path, quick: bool) -> tuple[list[Figure], list[Timing]]:
 
     from skinwrinkles.wrinkles.furrows import carve_all
     from skinwrinkles.wrinkles.multipart import CarvedPart, seam_difference
-    from skinwrinkles.session.carving import carve_scene
+    from skinwrinkles.session import Session
     from skinwrinkles.io.output import atomic_path
     from skinwrinkles.scene import load_scene
 
@@ -80,7 +80,7 @@ def make(out: Path, quick: bool) -> tuple[list[Figure], list[Timing]]:
     # ---- Figure 6: the two height fields over the hand, and their superimposition
     hand = load_scene("hand")
     t0 = time.perf_counter()
-    cs = carve_scene(hand, size=size)
+    cs = Session(hand, size=size).carved(size=size)
     wall = time.perf_counter() - t0
     part = cs.part
     mask = part.results[0].mask
@@ -114,7 +114,7 @@ def make(out: Path, quick: bool) -> tuple[list[Figure], list[Timing]]:
     # ---- the seam: forearm carved after the hand from their shared strip
     fore = load_scene("forearm")
     t0 = time.perf_counter()
-    cf = carve_scene(fore, size=size)
+    cf = Session(fore, size=size).carved(size=size)
     wall_f = time.perf_counter() - t0
     A, B = cf.first.part, cf.part
     s = cf.seam

@@ -211,14 +211,12 @@ def refined_wireframe(path: Path, res, zoom: tuple, wrap_u: bool = False) -> Non
 
 def run_scene(name: str, edits: int = 20):
     """Load a bundled scene, refine and displace it; returns (scene, body, ts, result, edit)."""
-    from skinwrinkles.commands.large import edit_timings
-    from skinwrinkles.wrinkles.generation import apply_large_wrinkles
-    from skinwrinkles.session.stages import load_body, texture_space_of
     from skinwrinkles.scene import load_scene
+    from skinwrinkles.session import Session, edit_timings
     scene = load_scene(name)
-    body = load_body(scene)
-    ts = texture_space_of(scene, body)
-    res = apply_large_wrinkles(body.V, body.F, ts.uv, scene.large, wrap_u=ts.wrap_u)
+    session = Session(scene)
+    body, ts = session.body, session.texture_space
+    res = session.large_result()
     edit = edit_timings(res.wrinkles, res.V, res.normals, edits)
     return scene, body, ts, res, edit
 
@@ -316,11 +314,11 @@ def place_wrinkles(name: str) -> list:
     vertex groups and eye landmarks (:func:`face_wrinkles`).
     """
     from skinwrinkles.wrinkles.placement import finger_joint_wrinkles
-    from skinwrinkles.session.stages import load_body, texture_space_of
     from skinwrinkles.scene import load_scene
+    from skinwrinkles.session import Session
     scene = load_scene(name)
-    body = load_body(scene)
-    ts = texture_space_of(scene, body)
+    session = Session(scene)
+    body, ts = session.body, session.texture_space
     if body.part is None:
         raise ValueError(f"scene '{name}' has no bundled part to place wrinkles on")
     aged = name.endswith("_aged")

@@ -222,13 +222,14 @@ def map_scene(scene_name: str):
     resolved (ids, vectors) of each field and timings (seconds) has
     ``load``, ``map`` (with the stages in ``ts.report['timings_s']``) and ``fields``.
     """
-    import skinwrinkles.session.stages as pipeline
     from skinwrinkles.fields.direction_field import resolve_vectors
     from skinwrinkles.scene import load_scene
-    p = pipeline.prepare(load_scene(scene_name))
-    given = [resolve_vectors(s, p.body.V, p.ts.uv, p.body.F, wrap_u=p.ts.wrap_u)
-             for s in p.scene.field]
-    return p.scene, p.body, p.ts, p.fields, given, dict(p.timings)
+    from skinwrinkles.session import Session
+    p = Session(load_scene(scene_name))
+    body, ts, fields = p.body, p.texture_space, p.fields
+    given = [resolve_vectors(s, body.V, ts.uv, body.F, wrap_u=ts.wrap_u) for s in p.scene.field]
+    t = {k: p.timings[k] for k in ("load", "map", "fields") if k in p.timings}
+    return p.scene, body, ts, fields, given, t
 
 
 def write_pictures(out: Path, prefix: str, body, ts, fields, given, names, title: str

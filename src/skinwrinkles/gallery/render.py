@@ -68,15 +68,15 @@ def _view(model, name: str, size: int, samples: int, **changes) -> None:
 
 
 def _shot(model, rend, out: Path, file: str, t: float = 0.0) -> np.ndarray:
-    from skinwrinkles.commands.render import render_scene
     from skinwrinkles.io.output import save_png8
+    from skinwrinkles.session import render_scene
     res = render_scene(model.scene, times=[t], model=model, renderer=rend)
     save_png8(out / file, res.images[0])
     return res.images[0]
 
 
 def _fps(model, rend, frames: int) -> tuple[float, dict]:
-    from skinwrinkles.commands.render import render_scene
+    from skinwrinkles.session import render_scene
     model.set_render(samples=0, size=512)   # as the paper: 512 x 512, no anti-aliasing
     res = render_scene(model.scene, frames=frames, model=model, renderer=rend, keep_images=False)
     s = res.summary()

@@ -22,8 +22,12 @@ Edits are of two speeds, as in the paper:
   :meth:`ViewerModel.poll` swaps the new heights in when done. Edits that
   arrive while a carving runs are coalesced into one more carving.
 
-The mesh drawn is the body refined once around the wrinkles the scene opened
-with (Volino and Thalmann's refinement, :mod:`skinwrinkles.wrinkles.refinement`);
+The scene is built by a :class:`~skinwrinkles.session.Session` (the one
+runtime every command uses); the model is the editor on top of it. The mesh
+drawn is the body refined once around the wrinkles the scene opened with
+(Volino and Thalmann's refinement); per-vertex data (direction fields after a
+re-carve, skin weights, shape deltas) is carried onto it by the refinement's
+interpolation matrix ``session.P``;
 moving a wrinkle later does not re-refine (the vertex ids, skin weights and
 operators stay valid while editing): save and reopen to refine for the new
 curves.
@@ -48,23 +52,11 @@ import numpy as np
 
 from skinwrinkles.core.errors import SceneError, SkinwrinklesError, UsageError
 from skinwrinkles.core.params import from_mapping, to_mapping
-from skinwrinkles.mesh.geometry import vertex_normals
+from skinwrinkles.session import FrameInputs, Session, snapshot_wrinkles
 from skinwrinkles.viewer.geometry import arrow_tip, clamp_uv
+from skinwrinkles.viewer.worker import CarveWorker, carve_job
 
 __all__ = ["ViewerModel", "FrameInputs", "parse_setting", "numeric_fields"]
-
-
-@dataclasses.dataclass
-class FrameInputs:
-    """What the renderer needs for one frame.
-
-    V (n,3) displaced, deformed positions (mm); N (n,3) their unit normals;
-    s_fine (2, n) per-vertex shrinkage of each fine field (zeros at rest).
-    """
-
-    V: np.ndarray
-    N: np.ndarray
-    s_fine: np.ndarray
 
 
 def parse_setting(text: str) -> tuple[str, Any]:
@@ -200,19 +192,23 @@ class ViewerModel:
             self.notes.append(text)
 
     def _build(self) -> None:
-        import skinwrinkles.session.stages as pipeline
+        # the session shares the edited scene: edits change it, then invalidate stages
+        self.session = Session(self.scene, size=self.texture_size)
         t0 = time.perf_counter()
-        self.body = pipeline.load_body(self.scene)
-        self.ts = pipeline.texture_space_of(self.scene, self.body)
-        self.uv0 = np.asarray(self.ts.uv, dtype=np.float64)
-        self.wrap_u = bool(getattr(self.ts, "wrap_u", False))
+        self.body = self.session.body
+        self.ts = self.session.texture_space
+        self.uv0 = self.session.uv0
+        self.wrap_u = self.session.wrap_u
         self.timings["prepare"] = time.perf_counter() - t0
         # fine scale: fields and heights at the viewer's texture size
         self.fields: list[np.ndarray] = []
         self.heights: list[np.ndarray] = []
         try:
             t0 = time.perf_counter()
-            self.fields, self.heights = self._carve_all(copy.deepcopy(self.scene), None)
+            if not self.scene.field:
+                raise SceneError("the scene has no direction field")
+            self.fields, self.heights = self.session.fine(self.texture_size)
+            self.fields, self.heights = list(self.fields), list(self.heights)
             self.timings["carve"] = time.perf_counter() - t0
         except SceneError as e:
             if "no direction field" not in e.problem:
@@ -237,56 +233,32 @@ class ViewerModel:
         (:attr:`refined_for`); later edits move the wrinkles on that mesh
         without re-refining it, so the vertex ids stay valid while editing.
         """
-        import skinwrinkles.session.stages as pipeline
-        V, F, uv = self.body.V, self.body.F, self.uv0
-        self.attributes = self._vertex_attributes()
+        s = self.session
         self.refined_for = None
-        self._refine_op = None
         self.wrinkles = None
         large = self.scene.large
+        t0 = time.perf_counter()
+        refined = s.refined
+        if refined.report is not None:
+            self.refined_for = copy.deepcopy(large.wrinkles)
+            self.timings["refine"] = time.perf_counter() - t0
+        self.attributes = s.attributes
         if large.wrinkles:
             try:
-                if getattr(large, "refine", False):
-                    from skinwrinkles.wrinkles.refinement import refine_mesh
-                    t0 = time.perf_counter()
-                    self.refined_for = copy.deepcopy(large.wrinkles)
-                    V, F, uv, self.attributes = refine_mesh(
-                        V, F, uv, self.refined_for, large, attributes=self.attributes,
-                        wrap_u=self.wrap_u)
-                    if len(V) > len(self.body.V):
-                        from skinwrinkles.viewer.worker import refinement_operator
-                        self._refine_op = refinement_operator(self.body.V, self.body.F, V)
-                    self.timings["refine"] = time.perf_counter() - t0
                 t0 = time.perf_counter()
-                self.wrinkles = pipeline.wrinkle_set_of(self.scene, V, F, uv, self.wrap_u)
+                self.wrinkles = s.wrinkles
                 self.timings["wrinkles"] = time.perf_counter() - t0
             except ImportError as e:
                 self._note(f"no large-scale wrinkles in this build ({e.name} is missing)")
-        self.V_rest = np.asarray(V, dtype=np.float64)
-        self._N_rest = None
-        self.F = np.asarray(F, dtype=np.int64)
-        self.UV = np.asarray(uv, dtype=np.float64)
+        self.V_rest = s.V
+        self.F = s.F
+        self.UV = s.UV
         self.versions["mesh"] += 1
         self._touch_geometry()
 
-    def _vertex_attributes(self) -> dict[str, np.ndarray]:
-        """Per-vertex data of the body mesh that refinement must carry (the fields go
-        through :func:`~skinwrinkles.viewer.worker.refinement_operator`, as they change)."""
-        att: dict[str, np.ndarray] = {}
-        part = getattr(self.body, "part", None)
-        W = getattr(part, "weights", None)
-        if W is not None and np.size(W):
-            att["weights"] = np.asarray(W, dtype=np.float64)
-        for name, d in (getattr(part, "targets", None) or {}).items():
-            att[f"target:{name}"] = np.asarray(d, dtype=np.float64)
-        return att
-
     def _fields_for_mesh(self, fields: list) -> list[np.ndarray]:
-        """Direction fields at the vertices of the mesh drawn (refined: interpolated)."""
-        fields = [np.asarray(f, dtype=np.float64) for f in fields]
-        if self._refine_op is None:
-            return fields
-        return [self._refine_op @ f for f in fields]
+        """Direction fields at the vertices of the mesh drawn: ``session.P @ f``."""
+        return [self.session.carry(np.asarray(f, dtype=np.float64)) for f in fields]
 
     def _build_animation(self) -> None:
         """An animator ``V(t)`` of the mesh drawn, or None (the scene shows its rest pose)."""
@@ -298,8 +270,8 @@ class ViewerModel:
             self._note("no animation: the scene's [animation] kind is none")
             return
         try:
-            from skinwrinkles.viewer.animation import make_animator
-            self.animator = make_animator(self.scene, self.body, self.V_rest, self.attributes)
+            self.session.invalidate("animation")  # the scene's [animation] may have changed
+            self.animator = self.session.animator
         except ImportError as e:
             self._note(f"no animation in this build ({e.name} is missing)")
             return
@@ -324,21 +296,12 @@ class ViewerModel:
 
     def _updater_inputs(self):
         """A snapshot of what the FrameUpdater reads (safe to use from another thread)."""
-        from types import SimpleNamespace
-        ws = None
-        if self.wrinkles is not None:
-            ws = SimpleNamespace(ids=list(self.wrinkles.ids), profile=list(self.wrinkles.profile),
-                                 tangent=list(self.wrinkles.tangent),
-                                 wrinkles=list(self.wrinkles.wrinkles))
-        r_fine = float(getattr(self.scene.fine, "r_fine", 0.5))
-        return list(self.mesh_fields), r_fine, ws
+        return list(self.mesh_fields), self.session.r_fine, snapshot_wrinkles(self.wrinkles)
 
     def _make_updater(self, inputs):
-        from skinwrinkles.dynamics.frame import FrameUpdater
         fields, r_fine, ws = inputs
         t0 = time.perf_counter()
-        u = FrameUpdater(self.V_rest, self.F, self.UV, wrap_u=self.wrap_u, fields=fields,
-                         r_fine=r_fine, wrinkles=ws)
+        u = self.session.make_updater(fields=fields, wrinkles=ws, r_fine=r_fine)
         return u, time.perf_counter() - t0
 
     def _get_updater(self):
@@ -398,23 +361,35 @@ class ViewerModel:
             st = updater.update(V)
             out = FrameInputs(np.asarray(st.V), np.asarray(st.N), np.asarray(st.s_fine))
         else:  # at rest, or animated while the updater is rebuilt after an edit
-            if self.animator is None:
-                V = self.V_rest
-                if self._N_rest is None:  # the rest normals never change
-                    self._N_rest = vertex_normals(V, self.F)
-                N = self._N_rest
-            else:
-                V = np.asarray(self.animator(self.time), dtype=np.float64)
-                N = vertex_normals(V, self.F)
-            if self.wrinkles is not None:
-                from skinwrinkles.dynamics.modulation import modulation
-                amp = [float(modulation(0.0, w.r)) for w in self.wrinkles.wrinkles]
-                V = self.wrinkles.displace(V, N, amplitude=amp)
-                N = vertex_normals(V, self.F)
-            out = FrameInputs(V, N, np.zeros((2, len(V))))
+            V = None if self.animator is None else self.animator(self.time)
+            out = self.session.rest_frame(V, wrinkles=self.wrinkles)
         self.timings["frame_update"] = time.perf_counter() - t0
         self._frame_cache = (key, out)
         return out
+
+    def frame_state(self):
+        """The FrameUpdater's full result (s_large, m_fine, ...) at the current time, or
+        None for a still scene or while the updater is rebuilt after an edit."""
+        updater = self._get_updater() if self.animator is not None else None
+        if updater is None:
+            return None
+        return updater.update(np.asarray(self.animator(self.time), dtype=np.float64))
+
+    def frame_at(self, t: float) -> FrameInputs:
+        """Move the clock to ``t`` (seconds) and return that frame (as :meth:`frame`)."""
+        self.time = float(t)
+        return self.frame()
+
+    @property
+    def animated(self) -> bool:
+        """The scene moves (its animator is set up)."""
+        return self.animator is not None
+
+    def times(self, frames: int | None = None) -> np.ndarray:
+        """Animation times of ``frames`` frames (zeros for a still scene)."""
+        if self.animator is None:
+            return np.zeros(int(frames or 1))
+        return self.session.times(frames)
 
     # ------------------------------------------------------------ playback
     def play(self) -> None:
@@ -592,7 +567,6 @@ class ViewerModel:
 
     def _carve_all(self, scene, progress) -> tuple[list, list]:
         """Fields and heights of a scene snapshot."""
-        from skinwrinkles.viewer.worker import carve_job
         return carve_job(self._payload(scene), progress)
 
     def _recarve(self) -> None:
@@ -609,7 +583,6 @@ class ViewerModel:
     def start_worker(self) -> None:
         """Start the carving process now (the window does, so the first edit needs no wait)."""
         if self.background and self.carver == "process" and self._worker is None:
-            from skinwrinkles.viewer.worker import CarveWorker
             try:
                 self._worker = CarveWorker()
             except OSError as e:

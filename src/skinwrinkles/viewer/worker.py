@@ -21,13 +21,18 @@ import sys
 import threading
 from typing import Any, Callable
 
-import numpy as np
+from skinwrinkles.core.errors import SkinwrinklesError
+from skinwrinkles.session import fine_job
 
-__all__ = ["carve_job", "refinement_operator", "CarveWorker"]
+__all__ = ["carve_job", "CarveWorker"]
 
 
 def carve_job(payload: dict, progress: Callable[[float], None] | None = None) -> tuple:
     """Direction fields and height fields for one scene snapshot.
+
+    Runs :func:`skinwrinkles.session.fine_job`, the recipe a
+    :class:`~skinwrinkles.session.Session` carves with, so a re-carve of an
+    unedited scene gives the session's arrays.
 
     Parameters
     ----------
@@ -41,57 +46,8 @@ def carve_job(payload: dict, progress: Callable[[float], None] | None = None) ->
     (fields, heights)
         Lists of (n0, 2) and (size, size) arrays.
     """
-    import skinwrinkles.session.stages as pipeline
-    from skinwrinkles.session.carving import fine_heights_of
-    scene, body, ts = payload["scene"], payload["body"], payload["ts"]
-    mp = getattr(scene, "multipart", None)
-    if mp is not None and getattr(mp, "enabled", False):
-        # Section 5.4: carve the part it shares a strip with first, start from its strip
-        from skinwrinkles.session.carving import carve_scene
-        cs = carve_scene(scene, size=payload["size"],
-                         progress=None if progress is None else (lambda label, f: progress(f)))
-        return ([np.asarray(f, dtype=np.float64) for f in cs.part.fields],
-                [np.asarray(r.height, dtype=np.float64) for r in cs.part.results])
-    fields = pipeline.direction_fields_of(scene, body, ts)
-    heights = fine_heights_of(scene, body, ts, fields, size=payload["size"],
-                                       progress=progress)
-    return ([np.asarray(f, dtype=np.float64) for f in fields],
-            [np.asarray(h, dtype=np.float64) for h in heights])
-
-
-def refinement_operator(V: np.ndarray, F: np.ndarray, V2: np.ndarray):
-    """Sparse P (n2, n) with ``P @ a`` = any per-vertex attribute ``a`` carried by refinement.
-
-    Refinement (:mod:`skinwrinkles.wrinkles.refinement`) keeps the first n vertices and
-    puts every new one at an edge midpoint, interpolating attributes there; so
-    each new vertex lies on an original triangle and its attribute is the
-    barycentric mix of that triangle's corners (exact for the piecewise-linear
-    data refinement carries). The triangle is found by libigl's AABB query in
-    3D (no texture-space seam to mind). Re-running the refinement to carry a
-    new direction field costs seconds on the refined hand; this costs a sparse
-    product.
-    """
-    import igl
-    import scipy.sparse as sp
-    V = np.asarray(V, dtype=np.float64)
-    F = np.asarray(F, dtype=np.int64)
-    n = len(V)
-    P = np.ascontiguousarray(np.asarray(V2, dtype=np.float64)[n:])
-    if len(P) == 0:
-        return sp.eye(n, format="csr")
-    _, I, C = igl.point_mesh_squared_distance(P, V, F)
-    I = np.asarray(I, dtype=np.int64).reshape(-1)
-    A, B, D = V[F[I, 0]], V[F[I, 1]], V[F[I, 2]]
-    e0, e1, e2 = B - A, D - A, np.asarray(C) - A
-    d00, d01, d11 = (e0 * e0).sum(1), (e0 * e1).sum(1), (e1 * e1).sum(1)
-    d20, d21 = (e2 * e0).sum(1), (e2 * e1).sum(1)
-    den = d00 * d11 - d01 * d01
-    b1 = (d11 * d20 - d01 * d21) / den
-    b2 = (d00 * d21 - d01 * d20) / den
-    w = np.c_[1.0 - b1 - b2, b1, b2]
-    rows = np.repeat(np.arange(len(P)), 3)
-    new = sp.csr_matrix((w.ravel(), (rows, F[I].ravel())), shape=(len(P), n))
-    return sp.vstack([sp.eye(n, format="csr"), new]).tocsr()
+    return fine_job(payload["scene"], payload["body"], payload["ts"], payload["size"],
+                    progress=progress)
 
 
 # ------------------------------------------------------------------- framing
@@ -168,7 +124,6 @@ class CarveWorker:
                 if kind == "done":
                     fut.set_result(msg[2])
                 else:
-                    from skinwrinkles.core.errors import SkinwrinklesError
                     cls = SkinwrinklesError if msg[2] == "user" else RuntimeError
                     fut.set_exception(cls(msg[3]))
         except (EOFError, OSError, pickle.UnpicklingError) as e:
@@ -202,7 +157,6 @@ def main() -> int:
     out = os.fdopen(os.dup(1), "wb")
     os.dup2(2, 1)
     inp = sys.stdin.buffer
-    from skinwrinkles.core.errors import SkinwrinklesError
     while True:
         try:
             kind, jid, payload = _recv(inp)

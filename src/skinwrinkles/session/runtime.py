@@ -1,0 +1,532 @@
+"""The one scene runtime: a :class:`Session` turns a scene into everything a frame needs.
+
+mesh -> texture space -> direction fields -> fine heights (carved per texture
+size) -> refinement around the large wrinkles (with its interpolation matrix
+P) -> the fields, skin weights and shape deltas carried onto the refined mesh
+by P -> the WrinkleSet -> the rig and its keyframes, ``V(t)`` -> the
+FrameUpdater -> a frame (V, N, s_fine) at time t or at rest.
+
+Every stage is computed on first use and cached, so a command that needs only
+the texture space pays only for that. The commands (``animate``, ``render``,
+``export``, ``view``, ``large``, ``map``, ``fine``), the viewer's model and the
+demo all build their scene here, so a scene means the same arrays everywhere.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+from types import SimpleNamespace
+from typing import Any, Callable
+
+import numpy as np
+import scipy.sparse as sp
+
+import skinwrinkles.session.stages as stages
+from skinwrinkles.core.errors import UsageError
+from skinwrinkles.dynamics.frame import FrameState, FrameUpdater, HeightModulator
+from skinwrinkles.dynamics.modulation import R_FINE_DEFAULT, modulation
+from skinwrinkles.mesh.geometry import vertex_normals
+from skinwrinkles.motion.animation import PRESETS, Rig, frame_times, rig_of, sample
+from skinwrinkles.scene import load_scene
+from skinwrinkles.session.carving import CarvedScene, carve_scene, fine_heights_of
+from skinwrinkles.wrinkles.generation import LargeResult, apply_large_wrinkles
+from skinwrinkles.wrinkles.large_scale import LargeOptions
+from skinwrinkles.wrinkles.refinement import RefineReport, carry, refine_mesh
+
+__all__ = ["Session", "FrameInputs", "Animator", "Refined", "fine_job", "r_fine_of",
+           "with_preset", "build_animation", "FrameState", "snapshot_wrinkles"]
+
+
+@dataclass
+class FrameInputs:
+    """What the renderer needs for one frame.
+
+    V (n,3) displaced, deformed positions (mm); N (n,3) their unit normals;
+    s_fine (2, n) per-vertex shrinkage of each fine field (zeros at rest).
+    """
+
+    V: np.ndarray
+    N: np.ndarray
+    s_fine: np.ndarray
+
+
+@dataclass
+class Refined:
+    """The rest mesh drawn and animated: the body refined around the large wrinkles.
+
+    V (n, 3) mm, F (m, 3), UV (n, 2); P (n, n0) the scipy CSR interpolation from
+    the body's vertices (the identity when nothing was refined); report the
+    :class:`~skinwrinkles.wrinkles.refinement.RefineReport` (None when not refined).
+    """
+
+    V: np.ndarray
+    F: np.ndarray
+    UV: np.ndarray
+    P: sp.csr_matrix
+    report: RefineReport | None = None
+
+
+class Animator:
+    """``V(t)``: the deformed, undisplaced positions (n, 3) at time ``t`` seconds.
+
+    Attributes
+    ----------
+    rig : Rig; keys : the keyframes; spec : the scene's AnimationSpec.
+    duration : float
+        Seconds from the first keyframe to the last.
+    """
+
+    def __init__(self, rig: Callable[[Any], np.ndarray], keys: list, spec) -> None:
+        self.rig, self.keys, self.spec = rig, keys, spec
+        self.duration = float(max(keys[-1].time - keys[0].time, 0.0)) if keys else 0.0
+
+    def __call__(self, t: float) -> np.ndarray:
+        key = sample(self.keys, float(t), self.spec.interpolation, loop=bool(self.spec.loop))
+        return np.asarray(self.rig(key), dtype=np.float64)
+
+
+def r_fine_of(scene) -> float:
+    """r of Equation 5 for the scene's fine wrinkles: ``[fine] r_fine`` (paper: 0.5)."""
+    return float(getattr(scene.fine, "r_fine", R_FINE_DEFAULT))
+
+
+def with_preset(scene, preset: str | None):
+    """``scene`` with its animation set to a named preset (``fist``, ``smile``, ...).
+
+    A scene without animation gets the preset's kind. Raises UsageError for an
+    unknown preset or one of another kind than the scene's animation.
+    """
+    if not preset:
+        return scene
+    spec = scene.animation
+    kind = spec.kind
+    kinds = [k for k, v in PRESETS.items() if preset in v]
+    if not kinds:
+        raise UsageError(f"unknown preset '{preset}'", place="--preset",
+                         fix="use one of " + ", ".join(sorted({p for v in PRESETS.values()
+                                                                for p in v})))
+    if kind != "none" and kind not in kinds:
+        raise UsageError(f"preset '{preset}' is not a {kind} animation, which this scene is",
+                         place="--preset", fix="use one of " + ", ".join(PRESETS[kind]))
+    if kind == "none":
+        kind = kinds[0]
+    new = dataclasses.replace(spec, kind=kind, preset=preset)
+    new.validate()
+    return dataclasses.replace(scene, animation=new)
+
+
+def fine_job(scene, body, ts, size: int, fields: list | None = None,
+             progress: Callable[[float], None] | None = None) -> tuple[list, list]:
+    """Direction fields and fine height fields of a scene (the one carving recipe).
+
+    A scene with ``[multipart]`` is carved after the part it names and its
+    fields are the ones that carving used (Section 5.4); otherwise the fields
+    are interpolated over ``body`` (or ``fields`` when given) and carved.
+    Used by :class:`Session` and by the viewer's background re-carving, so both
+    give identical arrays. Returns lists of (n0, 2) and (size, size) float64.
+    """
+    mp = getattr(scene, "multipart", None)
+    if mp is not None and getattr(mp, "enabled", False):
+        cs = carve_scene(scene, size=size,
+                         progress=None if progress is None else (lambda label, f: progress(f)))
+        return ([np.asarray(f, dtype=np.float64) for f in cs.part.fields],
+                [np.asarray(r.height, dtype=np.float64) for r in cs.part.results])
+    if fields is None:
+        fields = stages.direction_fields_of(scene, body, ts)
+    heights = fine_heights_of(scene, body, ts, fields, size=size, progress=progress)
+    return ([np.asarray(f, dtype=np.float64) for f in fields],
+            [np.asarray(h, dtype=np.float64) for h in heights])
+
+
+class Session:
+    """A scene's runtime, built lazily stage by stage and cached.
+
+    Parameters
+    ----------
+    scene : skinwrinkles.scene.Scene
+        Used as given (not copied): an editor that changes it calls
+        :meth:`invalidate` for the stages the change touches.
+    size : int, optional
+        Texture size of the fine height fields (default the scene's ``fine.size``).
+    carve : bool
+        False: :meth:`heights` is empty (meshes and shrinkage only, much faster).
+    progress : callable(float), optional
+        Carving progress.
+
+    Attributes (each computed on first use)
+    ----------
+    body, texture_space (ts), uv0, wrap_u : the body part and its texture space.
+    fields : list of (n0, 2), the direction fields over the body mesh.
+    refined : :class:`Refined`; V, F, UV, P : its rest mesh and interpolation.
+    mesh_fields, weights, targets, attributes : per-vertex data on the refined
+        mesh, each ``P @`` the body's.
+    wrinkles : the WrinkleSet (None without large wrinkles).
+    animator : :class:`Animator` (None for ``kind = "none"``); rig, keys, duration.
+    updater : the FrameUpdater of the scene's fields and wrinkles.
+    timings : seconds per stage built; notes : what could not be set up.
+    """
+
+    def __init__(self, scene, size: int | None = None, carve: bool = True,
+                 progress: Callable[[float], None] | None = None) -> None:
+        self.scene = scene
+        self.size = int(size or scene.fine.size)
+        self.carve = bool(carve)
+        self.progress = progress
+        self.timings: dict[str, float] = {}
+        self.notes: list[str] = []
+        self._heights: dict[int, list[np.ndarray]] = {}
+        self._fine: dict[int, tuple[list, list]] = {}
+        self._modulators: dict[int, HeightModulator | None] = {}
+
+    @classmethod
+    def of(cls, scene_or_name, size: int | None = None, preset: str | None = None,
+           carve: bool = True) -> "Session":
+        """A session of a scene, a scene file or a bundled scene name (with a preset)."""
+        scene = load_scene(scene_or_name) if isinstance(scene_or_name, (str, Path)) \
+            else scene_or_name
+        return cls(with_preset(scene, preset), size=size, carve=carve)
+
+    def _timed(self, key: str, t0: float) -> None:
+        self.timings[key] = self.timings.get(key, 0.0) + time.perf_counter() - t0
+
+    def invalidate(self, *names: str) -> None:
+        """Forget cached stages (``"animation"``, ``"updater"``, ``"heights"``, ``"wrinkles"``)."""
+        groups = {"animation": ("rig", "keys", "animator"), "updater": ("updater",),
+                  "wrinkles": ("wrinkles", "updater"),
+                  "heights": ()}
+        for name in names:
+            if name == "heights":
+                self._heights.clear()
+                self._fine.clear()
+                self._modulators.clear()
+            for attr in groups.get(name, (name,)):
+                self.__dict__.pop(attr, None)
+
+    # ------------------------------------------------------ body, texture space, fields
+    @cached_property
+    def body(self) -> stages.Body:
+        t0 = time.perf_counter()
+        b = stages.load_body(self.scene)
+        self._timed("load", t0)
+        return b
+
+    @cached_property
+    def texture_space(self):
+        body = self.body
+        t0 = time.perf_counter()
+        ts = stages.texture_space_of(self.scene, body)
+        self._timed("map", t0)
+        return ts
+
+    @property
+    def ts(self):
+        return self.texture_space
+
+    @property
+    def uv0(self) -> np.ndarray:
+        """The body's texture coordinates (n0, 2)."""
+        return np.asarray(self.texture_space.uv, dtype=np.float64)
+
+    @property
+    def wrap_u(self) -> bool:
+        return bool(getattr(self.texture_space, "wrap_u", False))
+
+    @property
+    def part(self):
+        return self.body.part
+
+    @cached_property
+    def fields(self) -> list[np.ndarray]:
+        """The direction fields over the body mesh, (n0, 2) each; [] without ``[[field]]``.
+
+        A multi-part scene's fields are those its carving starts from (Section 5.4).
+        """
+        if not self.scene.field:
+            return []
+        if getattr(self.scene.multipart, "enabled", False):
+            return self.fine(self.size)[0]
+        body, ts = self.body, self.texture_space
+        t0 = time.perf_counter()
+        out = [np.asarray(f, dtype=np.float64) for f in stages.direction_fields_of(self.scene, body, ts)]
+        self._timed("fields", t0)
+        return out
+
+    # --------------------------------------------------------------- fine heights
+    def fine(self, size: int | None = None,
+             progress: Callable[[float], None] | None = None) -> tuple[list, list]:
+        """(fields, heights) at texture size ``size``, carved once per size."""
+        size = int(size or self.size)
+        if size not in self._fine:
+            body, ts = self.body, self.texture_space
+            given = None
+            if not getattr(self.scene.multipart, "enabled", False):
+                given = self.fields
+            t0 = time.perf_counter()
+            self._fine[size] = fine_job(self.scene, body, ts, size, fields=given,
+                                        progress=progress or self.progress)
+            self._timed("carving", t0)
+        return self._fine[size]
+
+    def heights(self, size: int | None = None,
+                progress: Callable[[float], None] | None = None) -> list[np.ndarray]:
+        """The fine height fields (size, size), one per direction field; [] when not carved."""
+        if not self.carve or not self.scene.field:
+            return []
+        return self.fine(size, progress)[1]
+
+    def height_modulator(self, size: int | None = None) -> HeightModulator | None:
+        """Per-frame modulated, superimposed heights (Equations 4 and 5) on the CPU, or None."""
+        size = int(size or self.size)
+        if size not in self._modulators:
+            h = self.heights(size)
+            self._modulators[size] = HeightModulator(
+                self.UV, self.F, h, self.wrap_u,
+                combine=getattr(self.scene.fine, "combine", "sum")) if h else None
+        return self._modulators[size]
+
+    def carved(self, size: int | None = None, seed: int | None = None,
+               progress: Callable[[str, float], None] | None = None) -> CarvedScene:
+        """The full carving record (timings, seam, the first part of a multi-part scene)."""
+        return carve_scene(self.scene, size=size, seed=seed, progress=progress)
+
+    # ------------------------------------------------------------ refined mesh
+    @cached_property
+    def refined(self) -> Refined:
+        """The body refined around the scene's large wrinkles (as it opened), with P."""
+        body, uv = self.body, self.uv0
+        V, F = np.asarray(body.V, dtype=np.float64), np.asarray(body.F, dtype=np.int64)
+        large = self.scene.large
+        if not large.wrinkles or not getattr(large, "refine", False):
+            return Refined(V, F, uv, sp.identity(len(V), dtype=np.float64, format="csr"))
+        rep = RefineReport()
+        t0 = time.perf_counter()
+        V2, F2, UV2, _, P = refine_mesh(V, F, uv, large.wrinkles, large, wrap_u=self.wrap_u,
+                                        report=rep, return_interpolation=True)
+        self._timed("refinement", t0)
+        return Refined(np.asarray(V2, dtype=np.float64), np.asarray(F2, dtype=np.int64),
+                       np.asarray(UV2, dtype=np.float64), P, rep)
+
+    @property
+    def V(self) -> np.ndarray:
+        """The rest mesh's vertices (n, 3) mm, refined (undisplaced)."""
+        return self.refined.V
+
+    V_rest = V
+
+    @property
+    def F(self) -> np.ndarray:
+        return self.refined.F
+
+    @property
+    def UV(self) -> np.ndarray:
+        return self.refined.UV
+
+    @property
+    def P(self) -> sp.csr_matrix:
+        """The interpolation (n, n0) from the body's vertices to the rest mesh's."""
+        return self.refined.P
+
+    def carry(self, a: np.ndarray) -> np.ndarray:
+        """A per-vertex array of the body mesh carried onto the rest mesh: ``P @ a``."""
+        return carry(self.P, a)
+
+    @cached_property
+    def mesh_fields(self) -> list[np.ndarray]:
+        """The direction fields on the rest mesh, (n, 2) each."""
+        return [self.carry(f) for f in self.fields]
+
+    @cached_property
+    def body_attributes(self) -> dict[str, np.ndarray]:
+        """Skin weights (``weights``) and shape deltas (``target:<name>``) of the body mesh."""
+        att: dict[str, np.ndarray] = {}
+        part = self.body.part
+        W = getattr(part, "weights", None)
+        if W is not None and np.size(W):
+            att["weights"] = np.asarray(W, dtype=np.float64)
+        for name, d in (getattr(part, "targets", None) or {}).items():
+            att[f"target:{name}"] = np.asarray(d, dtype=np.float64)
+        return att
+
+    @cached_property
+    def attributes(self) -> dict[str, np.ndarray]:
+        """:attr:`body_attributes` on the rest mesh."""
+        return {k: self.carry(a) for k, a in self.body_attributes.items()}
+
+    @property
+    def weights(self) -> np.ndarray | None:
+        return self.attributes.get("weights")
+
+    @property
+    def targets(self) -> dict[str, np.ndarray] | None:
+        t = {k[len("target:"):]: a for k, a in self.attributes.items() if k.startswith("target:")}
+        return t or None
+
+    @cached_property
+    def normals_rest(self) -> np.ndarray:
+        """Unit vertex normals (n, 3) of the undisplaced rest mesh."""
+        return vertex_normals(self.V, self.F)
+
+    @cached_property
+    def wrinkles(self):
+        """The large wrinkles' WrinkleSet over the rest mesh, or None."""
+        V, F, UV = self.V, self.F, self.UV
+        t0 = time.perf_counter()
+        ws = stages.wrinkle_set_of(self.scene, V, F, UV, self.wrap_u)
+        self._timed("wrinkles", t0)
+        return ws
+
+    def large_result(self, options: LargeOptions | None = None) -> LargeResult:
+        """Section 6 in one call on the body (``large`` command): refined, then displaced.
+
+        ``options`` overrides the scene's ``[large]`` (e.g. ``refine = False``).
+        """
+        return apply_large_wrinkles(self.body.V, self.body.F, self.uv0,
+                                    self.scene.large if options is None else options,
+                                    wrap_u=self.wrap_u, attributes=self.body_attributes)
+
+    # ---------------------------------------------------------------- animation
+    @property
+    def animated(self) -> bool:
+        """The scene has an animation (``[animation] kind`` is not none)."""
+        return getattr(self.scene.animation, "kind", "none") not in ("none", "", None)
+
+    @cached_property
+    def rig(self) -> Rig:
+        """The rig over the rest mesh (bones, muscles or blend shapes), with carried weights."""
+        spec, part, V = self.scene.animation, self.body.part, self.V
+        t0 = time.perf_counter()
+        kind = spec.kind
+        weights = self.weights if (part is not None and kind == "skeleton") else None
+        targets = self.targets if (part is not None and kind == "blendshapes") else None
+        rig = rig_of(spec, part, V, weights=weights, targets=targets,
+                     muscles_on=None if part is None else part.V)
+        self._timed("rig", t0)
+        return rig
+
+    @cached_property
+    def keys(self) -> list:
+        return self.rig.keyframes(self.scene.animation)
+
+    @cached_property
+    def animator(self) -> Animator | None:
+        """``V(t)`` of the rest mesh, or None when the scene does not move."""
+        if not self.animated:
+            return None
+        return Animator(self.rig, self.keys, self.scene.animation)
+
+    @property
+    def duration(self) -> float:
+        a = self.animator
+        return 0.0 if a is None else a.duration
+
+    def deformed(self, t: float) -> np.ndarray:
+        """The rest mesh animated to time ``t`` (undisplaced), (n, 3)."""
+        a = self.animator
+        if a is None:
+            return self.V
+        return a(t)
+
+    def times(self, frames: int | None = None) -> np.ndarray:
+        """The animation times of ``frames`` frames (the scene's count by default)."""
+        if not self.animated:
+            return np.zeros(int(frames or 1))
+        return np.asarray(frame_times(self.scene.animation, self.keys, frames), dtype=np.float64)
+
+    # ---------------------------------------------------------------- the frame
+    @property
+    def r_fine(self) -> float:
+        return r_fine_of(self.scene)
+
+    def make_updater(self, fields: list | None = None, wrinkles=None, r_fine: float | None = None,
+                     threads: int = 1) -> FrameUpdater:
+        """A FrameUpdater of the rest mesh for given fields (rest-mesh, (n, 2)) and wrinkles.
+
+        Defaults are the session's :attr:`mesh_fields`, :attr:`wrinkles` and ``r_fine``;
+        an editor passes snapshots of its edited ones.
+        """
+        V, F, UV = self.V, self.F, self.UV
+        return FrameUpdater(V, F, UV, self.wrap_u,
+                            self.mesh_fields if fields is None else fields,
+                            self.r_fine if r_fine is None else r_fine,
+                            self.wrinkles if wrinkles is None else wrinkles, threads=threads)
+
+    @cached_property
+    def updater(self) -> FrameUpdater:
+        """The per-frame updater (shrinkage, modulation, displacement, normals)."""
+        fields, ws = self.mesh_fields, self.wrinkles
+        t0 = time.perf_counter()
+        u = self.make_updater(fields, snapshot_wrinkles(ws))
+        self._timed("updater", t0)
+        return u
+
+    def state(self, t: float = 0.0) -> FrameState:
+        """The FrameUpdater's full result at time ``t`` (s_large, timings, ...)."""
+        return self.updater.update(self.deformed(t))
+
+    def rest_frame(self, V: np.ndarray | None = None, wrinkles=None) -> FrameInputs:
+        """A frame without shrinkage: every large wrinkle displaced by M(0) S = r S.
+
+        ``V`` defaults to the rest mesh (then its normals are cached); ``wrinkles``
+        to the session's (an editor passes its edited set).
+        """
+        ws = self.wrinkles if wrinkles is None else wrinkles
+        if V is None:
+            V, N = self.V, self.normals_rest
+        else:
+            V = np.asarray(V, dtype=np.float64)
+            N = vertex_normals(V, self.F)
+        if ws is not None:
+            amp = [float(modulation(0.0, w.r)) for w in ws.wrinkles]
+            V = ws.displace(V, N, amplitude=amp)
+            N = vertex_normals(V, self.F)
+        return FrameInputs(V, N, np.zeros((2, len(V))))
+
+    def frame(self, t: float | None = None) -> FrameInputs:
+        """The renderer's inputs at time ``t``: posed through the updater when animated,
+        else (or with ``t=None`` on a still scene) the rest frame."""
+        if not self.animated:
+            return self.rest_frame()
+        st = self.state(0.0 if t is None else float(t))
+        return FrameInputs(np.asarray(st.V), np.asarray(st.N), np.asarray(st.s_fine))
+
+    frame_at = frame
+
+    def prepare(self, heights: bool = True) -> "Session":
+        """Build every stage now (what ``animate`` times as its preparation)."""
+        if heights:
+            self.heights()
+        _ = self.mesh_fields, self.attributes, self.wrinkles, self.keys, self.updater
+        return self
+
+
+def snapshot_wrinkles(ws):
+    """What a FrameUpdater reads of a WrinkleSet, copied (safe to use from another thread)."""
+    if ws is None:
+        return None
+    return SimpleNamespace(ids=list(ws.ids), profile=list(ws.profile), tangent=list(ws.tangent),
+                           wrinkles=list(ws.wrinkles))
+
+
+def build_animation(scene_or_name, preset: str | None = None, size: int | None = None,
+                    carve: bool = True, progress=None, for_bench: bool = False):
+    """A scene (or bundled name) with a preset, its Session built for animation.
+
+    With ``for_bench`` it returns what ``benchmarks/bench_frame.py`` times
+    (a namespace with V, F, UV, wrap_u, W, skeleton, fields, wrinkles, rotations).
+    """
+    scene = load_scene(scene_or_name) if isinstance(scene_or_name, (str, Path)) else scene_or_name
+    scene = with_preset(scene, preset)
+    s = Session(scene, size=size, carve=carve and not for_bench, progress=progress).prepare()
+    if not for_bench:
+        return s
+    if s.rig.kind != "skeleton":
+        raise ValueError("the benchmark needs a skeleton animation")
+    mid = sample(s.keys, 0.5 * (s.keys[0].time + s.keys[-1].time))
+    return SimpleNamespace(V=s.V, F=s.F, UV=s.UV, wrap_u=s.wrap_u,
+                           W=s.rig.weights, skeleton=s.rig.skeleton, fields=s.mesh_fields,
+                           wrinkles=s.wrinkles, rotations=mid.rotations,
+                           source=f"scene '{scene.name}' (refined)")
