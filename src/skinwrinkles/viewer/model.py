@@ -50,7 +50,7 @@ from typing import Any
 
 import numpy as np
 
-from skinwrinkles.core.errors import SceneError, SkinwrinklesError, UsageError
+from skinwrinkles.core.errors import SkinwrinklesError, UsageError
 from skinwrinkles.core.params import from_mapping, to_mapping
 from skinwrinkles.session import FrameInputs, Session, snapshot_wrinkles
 from skinwrinkles.viewer.geometry import arrow_tip, clamp_uv
@@ -136,6 +136,9 @@ class ViewerModel:
     ----------
     scene : Scene
         The edited scene (save it with :meth:`save_scene`).
+    session : skinwrinkles.session.Session
+        The runtime the scene was built by (it shares ``scene``); the model
+        keeps the edited state (fields after a re-carve, the frame updater).
     notes : list of str
         What the viewer could not set up (a stage missing in this build, a
         scene without animation): shown in the window, printed headless.
@@ -206,14 +209,11 @@ class ViewerModel:
         try:
             t0 = time.perf_counter()
             if not self.scene.field:
-                raise SceneError("the scene has no direction field")
-            self.fields, self.heights = self.session.fine(self.texture_size)
-            self.fields, self.heights = list(self.fields), list(self.heights)
-            self.timings["carve"] = time.perf_counter() - t0
-        except SceneError as e:
-            if "no direction field" not in e.problem:
-                raise
-            self._note("no fine-scale wrinkles: the scene has no [[field]] tables")
+                self._note("no fine-scale wrinkles: the scene has no [[field]] tables")
+            else:
+                fields, heights = self.session.fine(self.texture_size)
+                self.fields, self.heights = list(fields), list(heights)
+                self.timings["carve"] = time.perf_counter() - t0
         except ImportError as e:
             self._note(f"no fine-scale wrinkles in this build ({e.name} is missing)")
         if not self.heights:
