@@ -221,6 +221,8 @@ BAD_CALLS = [
     ("save_mesh F range", sw.save_mesh, ("x.obj", V, F + 100), {}, "F"),
     ("load_scene", sw.load_scene, ("no_such_scene",), {}, "no_such_scene"),
     ("load_mesh missing", sw.load_mesh, ("missing.obj",), {}, "missing.obj"),
+    ("direction field magnitude 3", sw.interpolate_direction_field,
+     (V, F, np.array([0]), np.array([[3.0, 0.0]])), {}, "magnitude"),
     ("refine_mesh F range", sw.refine_mesh, (V, F + 5, UV, [sw.Wrinkle()]), {}, "F"),
     ("refine_mesh UV shape", sw.refine_mesh, (V, F, UV[:, :1], [sw.Wrinkle()]), {}, "UV"),
     ("refine_mesh V NaN", sw.refine_mesh, (NAN_V, F, UV, [sw.Wrinkle()]), {}, "V"),
