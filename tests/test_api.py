@@ -332,3 +332,29 @@ def test_the_command_line_shows_library_warnings(monkeypatch, capsys):
     assert err == "skinwrinkles: warning: m.obj: 2 duplicate triangle(s)\n"
     assert not [h for h in logging.getLogger("skinwrinkles").handlers
                 if not isinstance(h, logging.NullHandler)]     # removed after the run
+
+
+# ----------------------------------------------------------------------------- type checkers
+
+
+def test_a_type_checker_sees_the_lazy_api(tmp_path, monkeypatch):
+    """mypy (when installed) reads __init__.pyi: the names have their real signatures."""
+    api = pytest.importorskip("mypy.api")
+    script = tmp_path / "user.py"
+    script.write_text(textwrap.dedent("""
+        import numpy as np
+        import skinwrinkles as sw
+
+        hand = sw.load_part("hand")
+        UV = sw.texture_map(hand.V, hand.F)
+        h, occ = sw.carve_furrows(UV, hand.F, np.zeros((len(UV), 2)), 64)
+        reveal_type(sw.carve_furrows)
+        n: int = sw.shape_function(0.0, 1.0, 1.0)
+        sw.no_such_function()
+    """))
+    monkeypatch.setenv("MYPYPATH", str(Path(sw.__file__).parents[1]))
+    out, err, _ = api.run([str(script), "--ignore-missing-imports", "--follow-imports=silent",
+                           "--no-incremental", "--cache-dir", str(tmp_path / "cache")])
+    assert 'Revealed type is "def (UV:' in out, out + err     # the signature, not Any
+    assert 'Module has no attribute "no_such_function"' in out, out
+    assert "Incompatible types in assignment" in out, out    # shape_function gives an ndarray
