@@ -358,3 +358,11 @@ def test_a_type_checker_sees_the_lazy_api(tmp_path, monkeypatch):
     assert 'Revealed type is "def (UV:' in out, out + err     # the signature, not Any
     assert 'Module has no attribute "no_such_function"' in out, out
     assert "Incompatible types in assignment" in out, out    # shape_function gives an ndarray
+
+
+def test_every_part_example_runs():
+    script = Path(__file__).resolve().parents[1] / "examples" / "every_part.py"
+    r = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.count("one-to-one=True") == 5 and r.stdout.count("refused:") == 2
+    assert r.stdout.count("ValueError:") == 4
