@@ -32,6 +32,7 @@ import scipy.sparse as sp
 
 from numba import njit, prange
 
+from skinwrinkles.mesh.geometry import vertex_normals  # noqa: F401 (re-exported)
 from skinwrinkles.dynamics.modulation import R_FINE_DEFAULT, modulate_height, modulation
 from skinwrinkles.dynamics.shrinkage import ShrinkageOperator
 
@@ -184,12 +185,6 @@ class NormalOperator:
         N = self.A @ fn
         ln = np.sqrt(np.einsum("ij,ij->i", N, N))
         return N / np.where(ln > 0, ln, 1.0)[:, None]
-
-
-def vertex_normals(V: np.ndarray, F: np.ndarray) -> np.ndarray:
-    """Area-weighted unit vertex normals (n, 3); zero rows for unused vertices."""
-    V = np.asarray(V, dtype=np.float64)
-    return NormalOperator(F, len(V))(V)
 
 
 @dataclass

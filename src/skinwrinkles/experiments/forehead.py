@@ -127,7 +127,7 @@ def ripple_field(V: np.ndarray, F: np.ndarray, D: np.ndarray, Ds: np.ndarray) ->
     N are the unit vertex normals of the smoothly moved mesh ``V + Ds``;
     negative values are furrows (into the skin).
     """
-    from skinwrinkles.wrinkles.large_scale import vertex_normals
+    from skinwrinkles.mesh.geometry import vertex_normals
     N = vertex_normals(np.asarray(V) + Ds, F)
     return np.einsum("ij,ij->i", np.asarray(D) - Ds, N)
 
@@ -262,7 +262,8 @@ def generate(fh: Forehead, wrinkles: list, large=None, refine: bool = True
         ``vertices``, ``triangles``, ``mean_shrinkage`` (per wrinkle, over its
         touched vertices), ``seconds``.
     """
-    from skinwrinkles.wrinkles.large_scale import LargeOptions, WrinkleSet, vertex_normals
+    from skinwrinkles.mesh.geometry import vertex_normals
+    from skinwrinkles.wrinkles.large_scale import LargeOptions, WrinkleSet
     from skinwrinkles.wrinkles.refinement import refine_mesh
     t0 = time.perf_counter()
     large = LargeOptions() if large is None else large

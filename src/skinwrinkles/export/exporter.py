@@ -44,6 +44,8 @@ from typing import Callable
 
 import numpy as np
 
+from skinwrinkles.mesh.geometry import vertex_normals
+
 __all__ = ["Maps", "bake_maps", "unweld_seam", "write_gltf", "write_obj", "export_scene",
            "FORMATS", "UNIT_SCALE"]
 
@@ -210,11 +212,6 @@ def write_obj(path: str | Path, V: np.ndarray, F: np.ndarray, UV: np.ndarray, N:
     return Path(path)
 
 
-def _normals(V: np.ndarray, F: np.ndarray) -> np.ndarray:
-    from skinwrinkles.wrinkles.large_scale import vertex_normals
-    return vertex_normals(V, F)
-
-
 @dataclass
 class ExportReport:
     """What :func:`export_scene` wrote."""
@@ -305,7 +302,7 @@ def export_scene(scene, path: Callable[[str], Path], fmt: str = "gltf", frames: 
         model.scrub(float(t))
         fr = model.frame()
         V = np.asarray(fr.V, float)
-        N = _normals(V, F)
+        N = vertex_normals(V, F)
         V2, F2, UV2, (N2,) = unweld_seam(V, F, UV, wrap_u, [N])
         n_out = len(V2)
         stem = f"frame_{i:04d}" if n_frames > 1 else "wrinkled"

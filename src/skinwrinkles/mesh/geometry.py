@@ -7,6 +7,7 @@ way round.
 
 from __future__ import annotations
 
+import igl
 import numpy as np
 
 __all__ = ["wrap_du", "vertex_normals", "used_vertices", "vertex_components"]
@@ -49,7 +50,6 @@ def vertex_normals(V: np.ndarray, F: np.ndarray) -> np.ndarray:
         Unit normals; a vertex in no triangle (or only in degenerate ones) gets
         zeros.
     """
-    import igl
     V = np.ascontiguousarray(V, dtype=np.float64)
     F = np.ascontiguousarray(F, dtype=np.int64)
     if len(F) == 0:

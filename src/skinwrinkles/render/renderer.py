@@ -51,6 +51,7 @@ import numpy as np
 from skinwrinkles.render.camera import OrbitCamera, look_at, orthographic
 from skinwrinkles.core.params import param
 from skinwrinkles.render.skin_color import SkinColor
+from skinwrinkles.mesh.geometry import vertex_normals
 
 __all__ = ["RenderParams", "Renderer", "render_offscreen", "vertex_normals",
            "standalone_context", "SKIN_LOBES", "load_shader"]
@@ -166,33 +167,6 @@ def standalone_context():
 def load_shader(name: str) -> str:
     """The text of ``skinwrinkles/shaders/<name>``."""
     return (resources.files("skinwrinkles.render") / "shaders" / name).read_text()
-
-
-def vertex_normals(V: np.ndarray, F: np.ndarray) -> np.ndarray:
-    """Area-weighted unit vertex normals.
-
-    Parameters
-    ----------
-    V : (n, 3) float
-    F : (m, 3) int
-
-    Returns
-    -------
-    (n, 3) float64; vertices in no triangle get (0, 0, 1).
-    """
-    V = np.asarray(V, dtype=np.float64)
-    F = np.asarray(F, dtype=np.int64)
-    fn = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
-    n = len(V)
-    N = np.empty((n, 3))
-    idx = F.ravel()
-    for k in range(3):
-        N[:, k] = np.bincount(idx, weights=np.repeat(fn[:, k], 3), minlength=n)
-    ln = np.linalg.norm(N, axis=1)
-    bad = ln < 1e-300
-    N[bad] = (0.0, 0.0, 1.0)
-    ln[bad] = 1.0
-    return N / ln[:, None]
 
 
 def _gl(m: np.ndarray) -> bytes:
@@ -460,6 +434,7 @@ class Renderer:
             raise ValueError(f"update: {len(V)} vertices, the mesh has {self._n_src}")
         if N is None:
             N = vertex_normals(V, self._F)
+            N[~N.any(axis=1)] = (0.0, 0.0, 1.0)    # vertices in no (proper) triangle
         if s_fine is not None:
             s_fine = np.asarray(s_fine)
             if s_fine.ndim == 1:

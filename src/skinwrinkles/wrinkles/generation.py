@@ -12,7 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from skinwrinkles.wrinkles.large_scale import LargeOptions, WrinkleSet, vertex_normals
+from skinwrinkles.mesh.geometry import vertex_normals
+from skinwrinkles.wrinkles.large_scale import LargeOptions, WrinkleSet
 from skinwrinkles.wrinkles.refinement import RefineReport, refine_mesh
 
 __all__ = ["LargeResult", "apply_large_wrinkles"]

@@ -43,7 +43,7 @@ import numpy as np
 from numba import njit
 
 from skinwrinkles.core.params import param
-from skinwrinkles.mesh.geometry import wrap_du
+from skinwrinkles.mesh.geometry import vertex_normals, wrap_du  # noqa: F401 (vertex_normals: re-exported)
 
 __all__ = ["shape_function", "Wrinkle", "LargeOptions", "WrinkleSet", "WrinkleField",
            "vertex_metric", "vertex_normals", "displaced_normals", "wrinkle_field", "bezier_points",
@@ -217,19 +217,6 @@ def vertex_metric(V: np.ndarray, F: np.ndarray, UV: np.ndarray, wrap_u: bool = F
     G[:, 0, 1] = G[:, 1, 0] = acc[:, 1]
     G[:, 1, 1] = acc[:, 2]
     return G
-
-
-def vertex_normals(V: np.ndarray, F: np.ndarray) -> np.ndarray:
-    """Area-weighted unit vertex normals (n, 3) of the mesh (zero rows for unused vertices)."""
-    V = np.asarray(V, dtype=np.float64)
-    F = np.asarray(F, dtype=np.int64)
-    fn = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])  # length = 2 area
-    N = np.zeros_like(V)
-    for k in range(3):
-        np.add.at(N, F[:, k], fn)
-    ln = np.linalg.norm(N, axis=1)
-    N[ln > 0] /= ln[ln > 0, None]
-    return N
 
 
 def displaced_normals(V: np.ndarray, Vd: np.ndarray, F: np.ndarray, N: np.ndarray) -> np.ndarray:
