@@ -429,3 +429,112 @@ def test_gallery_topic_makes_figures_3_and_4(tmp_path):
     for f in figures:
         assert (tmp_path / f.file).stat().st_size > 10_000
     assert all(t.value > 0 for t in timings)
+
+
+# ------------------------------------------------ libigl replaces the old helpers
+# The numpy helpers the texture space used before libigl did the work, kept as
+# references: the libigl versions must give the same numbers.
+
+def old_boundary_edges(F):
+    F = np.asarray(F, dtype=np.int64)
+    m = len(F)
+    E = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
+    face = np.tile(np.arange(m), 3)
+    corner = np.repeat(np.arange(3), m)
+    _, inv, cnt = np.unique(np.sort(E, axis=1), axis=0, return_inverse=True,
+                            return_counts=True)
+    once = cnt[inv.ravel()] == 1
+    return E[once], face[once], corner[once]
+
+
+def old_corner_angles(P):
+    out = np.empty(P.shape[:2])
+    for k in range(3):
+        a = P[:, (k + 1) % 3] - P[:, k]
+        b = P[:, (k + 2) % 3] - P[:, k]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            cosv = np.einsum("ij,ij->i", a, b) / (np.linalg.norm(a, axis=1)
+                                                 * np.linalg.norm(b, axis=1))
+        out[:, k] = np.arccos(np.clip(np.nan_to_num(cosv, nan=1.0), -1.0, 1.0))
+    return out
+
+
+def old_areas3(V, F):
+    return 0.5 * np.linalg.norm(np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]),
+                                axis=1)
+
+
+def old_hole_fan(F, loop, c):
+    E = old_boundary_edges(F)[0]
+    nxt = {int(a): int(b) for a, b in E}
+    return np.asarray([[nxt[int(a)], int(a), c] for a in loop if int(a) in nxt])
+
+
+def holed_sheet(n=12):
+    """A bumpy square with a square hole in the middle (and one lone vertex)."""
+    V, F = bumpy(n)
+    centre = np.abs(V[:, :2] - V[:, :2].mean(axis=0)).max(axis=1)
+    inner = np.flatnonzero(centre < 0.2 * np.ptp(V[:, 0]))
+    F = F[~np.isin(F, inner).any(axis=1)]
+    return np.r_[V, [[0.0, 0.0, 99.0]]], F
+
+
+def small_meshes():
+    yield bumpy(6)
+    yield holed_sheet()
+    yield cylinder(8, 4)
+    V, F = rect(4, 3)
+    yield V, np.r_[F, [[0, 0, 1]]]                          # with a degenerate triangle
+
+
+def test_boundary_edges_from_libigl_equal_the_old_ones():
+    from skinwrinkles.texture.space import boundary_edges
+    for V, F in small_meshes():
+        E, face, corner = boundary_edges(F)
+        E0, face0, corner0 = old_boundary_edges(F)
+        key = lambda E, f, c: sorted(map(tuple, np.c_[E, f, c].tolist()))  # noqa: E731
+        assert key(E, face, corner) == key(E0, face0, corner0)
+        np.testing.assert_array_equal(np.asarray(F)[face, corner], E[:, 0])
+        np.testing.assert_array_equal(np.asarray(F)[face, (corner + 1) % 3], E[:, 1])
+
+
+def test_corner_angles_and_areas_from_libigl_equal_the_old_ones():
+    from skinwrinkles.texture.space import _areas3, _corner_angles
+    for k, (V, F) in enumerate(small_meshes()):
+        F = np.asarray(F, np.int64)
+        np.testing.assert_allclose(_corner_angles(V[F]), old_corner_angles(V[F]),
+                                   rtol=0, atol=1e-14)
+        np.testing.assert_allclose(_areas3(V, F), old_areas3(V, F), rtol=1e-14, atol=1e-14)
+        if k == 2:
+            # the cylinder seen from its side has slivers, where the old arccos was off by
+            # up to 4e-14 (2e-8 at a collinear corner; libigl gives the exact 0 or pi)
+            continue
+        # 2D corners too (slivers excepted: there the old arccos is off by eps / angle)
+        uv = V[:, :2][F]
+        np.testing.assert_allclose(_corner_angles(uv), old_corner_angles(uv), rtol=0,
+                                   atol=1e-14)
+
+
+def test_hole_fan_from_libigl_equals_the_old_fan_and_the_map_is_the_same():
+    from skinwrinkles.texture.space import _hole_fan, boundary_edges, split_loops
+    V, F = holed_sheet()
+    uv = V[:, :2] / np.ptp(V[:, :2])
+    outer, holes = split_loops(V, F, uv)
+    assert len(holes) == 1
+    E, _, _ = boundary_edges(F)
+    nxt = {int(a): int(b) for a, b in E}
+    c = len(V)
+    new = _hole_fan([(nxt[int(a)], int(a)) for a in holes[0]], c)
+    old = old_hole_fan(F, holes[0], c)
+    # the same triangles, each in the same cyclic order
+    rot = lambda T: sorted(tuple(np.roll(t, -int(np.argmin(t)))) for t in T.tolist())  # noqa
+    assert rot(new) == rot(old)
+    # and the harmonic map through the old fan equals today's
+    from skinwrinkles.texture.space import cotangent_matrix, dirichlet_solve
+    fixed = np.zeros(len(V) + 1, dtype=bool)
+    fixed[outer[0]] = True
+    fixed[np.setdiff1d(np.arange(len(V)), F)] = True     # vertices in no triangle
+    V2 = np.r_[V, [V[holes[0]].mean(axis=0)]]
+    uv2 = np.r_[uv, [uv[holes[0]].mean(axis=0)]]
+    ref = dirichlet_solve(cotangent_matrix(V2, np.r_[F, old]), fixed, uv2)[:len(V)]
+    np.testing.assert_allclose(harmonic_map(V, F, uv), ref, rtol=0, atol=1e-14)

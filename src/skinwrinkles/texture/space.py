@@ -41,6 +41,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 
+import igl
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
@@ -290,8 +291,11 @@ def _signed_areas(C: np.ndarray) -> np.ndarray:
 
 
 def _areas3(V: np.ndarray, F: np.ndarray) -> np.ndarray:
-    return 0.5 * np.linalg.norm(np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]),
-                                axis=1)
+    """(m,) triangle areas in 3D (libigl's doublearea, halved)."""
+    if len(F) == 0:
+        return np.zeros(0)
+    return 0.5 * igl.doublearea(np.ascontiguousarray(V, dtype=np.float64),
+                                np.ascontiguousarray(F, dtype=np.int64))
 
 
 def jacobian_scale(V: np.ndarray, F: np.ndarray, uv: np.ndarray, wrap_u: bool = False
@@ -309,23 +313,23 @@ def jacobian_scale(V: np.ndarray, F: np.ndarray, uv: np.ndarray, wrap_u: bool = 
 
 
 def boundary_edges(F: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The edges that belong to one triangle only.
+    """The edges that belong to one triangle only (libigl's boundary_facets).
 
     Returns
     -------
     E : (b, 2) int64, vertex ids in the owning triangle's order
     face : (b,) int64, the owning triangle
     corner : (b,) int64, the corner (0, 1, 2) where the edge starts
+
+    The edges come in libigl's order (not sorted).
     """
-    F = np.asarray(F, dtype=np.int64)
-    m = len(F)
-    E = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
-    face = np.tile(np.arange(m), 3)
-    corner = np.repeat(np.arange(3), m)
-    key = np.sort(E, axis=1)
-    _, inv, cnt = np.unique(key, axis=0, return_inverse=True, return_counts=True)
-    once = cnt[inv.ravel()] == 1
-    return E[once], face[once], corner[once]
+    F = np.ascontiguousarray(F, dtype=np.int64).reshape(-1, 3)
+    if len(F) == 0:
+        z = np.zeros(0, dtype=np.int64)
+        return np.zeros((0, 2), dtype=np.int64), z, z.copy()
+    E, face, opposite = igl.boundary_facets(F)
+    return (np.asarray(E, dtype=np.int64).reshape(-1, 2), np.asarray(face, dtype=np.int64),
+            (np.asarray(opposite, dtype=np.int64) + 1) % 3)
 
 
 def _boundary_crossings(C: np.ndarray, F: np.ndarray, wrap_u: bool) -> np.ndarray:
@@ -364,17 +368,14 @@ def _boundary_crossings(C: np.ndarray, F: np.ndarray, wrap_u: bool) -> np.ndarra
 
 
 def _corner_angles(P: np.ndarray) -> np.ndarray:
-    """(m, 3) corner angles in radians of triangles given as (m, 3, d) corners."""
-    out = np.empty(P.shape[:2])
-    for k in range(3):
-        a = P[:, (k + 1) % 3] - P[:, k]
-        b = P[:, (k + 2) % 3] - P[:, k]
-        na = np.linalg.norm(a, axis=1)
-        nb = np.linalg.norm(b, axis=1)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            cosv = np.einsum("ij,ij->i", a, b) / (na * nb)
-        out[:, k] = np.arccos(np.clip(np.nan_to_num(cosv, nan=1.0), -1.0, 1.0))
-    return out
+    """(m, 3) corner angles in radians of triangles given as (m, 3, d) corners
+    (libigl's internal_angles); a corner beside a zero-length edge gets 0."""
+    m, _, d = P.shape
+    if m == 0:
+        return np.zeros((0, 3))
+    A = igl.internal_angles(np.ascontiguousarray(P.reshape(3 * m, d), dtype=np.float64),
+                            np.arange(3 * m, dtype=np.int64).reshape(m, 3))
+    return np.nan_to_num(A, nan=0.0)
 
 
 def mapping_report(V: np.ndarray, F: np.ndarray, uv: np.ndarray, wrap_u: bool = False) -> dict:
@@ -548,7 +549,6 @@ def convexify_boundary(uv: np.ndarray, loop: np.ndarray, amount: float,
 
 def cotangent_matrix(V: np.ndarray, F: np.ndarray) -> sp.csr_matrix:
     """The cotangent matrix (Eck et al.'s harmonic weights), negative semi-definite."""
-    import igl
     L = igl.cotmatrix(np.ascontiguousarray(V, dtype=np.float64),
                       np.ascontiguousarray(F, dtype=np.int64))
     L = sp.csr_matrix(L)
@@ -629,7 +629,6 @@ def split_loops(V: np.ndarray, F: np.ndarray, uv: np.ndarray, wrap_u: bool = Fal
     outer : list of (k,) int64 loops, in order
     holes : list of (k,) int64 loops
     """
-    import igl
     loops = [np.asarray(L, dtype=np.int64) for L in igl.boundary_loop_all(F) if len(L) >= 3]
     if not loops:
         return [], []
@@ -654,6 +653,21 @@ def split_loops(V: np.ndarray, F: np.ndarray, uv: np.ndarray, wrap_u: bool = Fal
         outer.append(ls[k])
         holes += [L for i, L in enumerate(ls) if i != k]
     return outer, holes
+
+
+def _hole_fan(edges: list, c: int) -> np.ndarray:
+    """Triangles (k, 3) joining each directed edge (b, a) to the vertex ``c`` (libigl's
+    triangle_fan): faces (c, b, a), i.e. each hole edge reversed, consistent with the
+    mesh's own faces.
+
+    libigl fans from the first vertex of the last edge and skips the edges touching it,
+    so a last edge (c, c) makes the virtual centre vertex the apex of every triangle.
+    """
+    E = np.asarray(list(edges) + [(c, c)], dtype=np.int64).reshape(-1, 2)
+    cap = np.asarray(igl.triangle_fan(E), dtype=np.int64).reshape(-1, 3)
+    if len(cap) != len(E) - 1 or not np.all(cap[:, 0] == c):   # another libigl's apex rule
+        cap = np.c_[np.full(len(E) - 1, c), E[:-1]]
+    return cap
 
 
 def harmonic_map(V: np.ndarray, F: np.ndarray, uv: np.ndarray, wrap_u: bool = False,
@@ -710,12 +724,9 @@ def harmonic_map(V: np.ndarray, F: np.ndarray, uv: np.ndarray, wrap_u: bool = Fa
             c = n + len(extra_v)
             extra_v.append(V[L].mean(axis=0))
             extra_uv.append(uv[L].mean(axis=0) if not wrap_u else uv[L[0]])
-            for a in L:
-                b = nxt.get(int(a))
-                if b is not None:
-                    extra_f.append([b, int(a), c])  # reversed: consistent with the faces
+            extra_f.append(_hole_fan([(nxt[int(a)], int(a)) for a in L if int(a) in nxt], c))
         V2 = np.concatenate([V, np.asarray(extra_v)])
-        F2 = np.concatenate([F, np.asarray(extra_f, dtype=np.int64)])
+        F2 = np.concatenate([F] + extra_f)
         uv2 = np.concatenate([uv, np.asarray(extra_uv)])
         fixed2 = np.concatenate([fixed, np.zeros(len(extra_v), dtype=bool)])
     L = cotangent_matrix(V2, F2) if weights == "cotangent" else _mean_value_laplacian(V2, F2)
@@ -743,7 +754,6 @@ def lscm_map(V: np.ndarray, F: np.ndarray, uv: np.ndarray) -> np.ndarray:
     -------
     (n, 2) float64, not yet fitted to the unit square
     """
-    import igl
     V = np.ascontiguousarray(V, dtype=np.float64)
     F = np.ascontiguousarray(F, dtype=np.int64)
     n = len(V)
