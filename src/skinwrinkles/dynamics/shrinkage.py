@@ -39,6 +39,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from skinwrinkles.mesh.geometry import corner_uv
+from skinwrinkles.texture.raster import rasterize_attribute
+
 __all__ = ["shrinkage", "ShrinkageOperator", "shrinkage_map", "texture_direction"]
 
 _EPS_CONE = 1e-9     # how far outside a triangle's cone a ray may be (edge rays)
@@ -46,16 +49,17 @@ _EPS_DIR = 1e-12     # directions shorter than this mean "no wrinkle here"
 
 
 def _corner_edges(uv: np.ndarray, F: np.ndarray, wrap_u: bool) -> tuple[np.ndarray, ...]:
-    """Per corner (3m of them): ids v1, v2, v3 and texture edges e2, e3 (3m, 2)."""
+    """Per corner (3m of them): ids v1, v2, v3 and texture edges e2, e3 (3m, 2).
+
+    With ``wrap_u`` the edges are those of the triangle unwrapped by the one
+    seam rule (:func:`skinwrinkles.mesh.geometry.corner_uv`).
+    """
     v1 = F.reshape(-1)
     v2 = np.roll(F, -1, axis=1).reshape(-1)
     v3 = np.roll(F, -2, axis=1).reshape(-1)
-    e2 = uv[v2] - uv[v1]
-    e3 = uv[v3] - uv[v1]
-    if wrap_u:
-        # u is periodic (cylindrical map): take the short way round the seam
-        e2[:, 0] -= np.round(e2[:, 0])
-        e3[:, 0] -= np.round(e3[:, 0])
+    C = corner_uv(uv, F, wrap_u)                                 # (m, 3, 2)
+    e2 = (np.roll(C, -1, axis=1) - C).reshape(-1, 2)
+    e3 = (np.roll(C, -2, axis=1) - C).reshape(-1, 2)
     return v1, v2, v3, e2, e3
 
 
@@ -349,38 +353,5 @@ def shrinkage_map(uv: np.ndarray, F: np.ndarray, s: np.ndarray, size: int,
     (size, size) ndarray
         Row 0 at v = 1; NaN where no triangle maps.
     """
-    try:
-        from skinwrinkles.texture.raster import rasterize_attribute
-    except ImportError:
-        rasterize_attribute = None
-    if rasterize_attribute is not None:
-        img = rasterize_attribute(uv, F, np.asarray(s, dtype=np.float64), size, wrap_u)
-        return np.asarray(img, dtype=np.float64).reshape(size, size)
-    return _rasterize_local(uv, F, np.asarray(s, dtype=np.float64), size)
-
-
-def _rasterize_local(uv: np.ndarray, F: np.ndarray, vals: np.ndarray, size: int) -> np.ndarray:
-    """Barycentric rasteriser used until :mod:`skinwrinkles.texture.raster` exists (no wrap)."""
-    img = np.full((size, size), np.nan)
-    P = uv[F] * size - 0.5                                   # (m, 3, 2) pixel centres
-    for f in range(F.shape[0]):
-        p = P[f]
-        x0, y0 = np.floor(p.min(axis=0)).astype(int)
-        x1, y1 = np.ceil(p.max(axis=0)).astype(int)
-        x0, y0 = max(x0, 0), max(y0, 0)
-        x1, y1 = min(x1, size - 1), min(y1, size - 1)
-        if x1 < x0 or y1 < y0:
-            continue
-        xs, ys = np.meshgrid(np.arange(x0, x1 + 1), np.arange(y0, y1 + 1))
-        T = np.array([p[1] - p[0], p[2] - p[0]]).T
-        det = np.linalg.det(T)
-        if abs(det) < 1e-14:
-            continue
-        rel = np.stack([xs.ravel() - p[0, 0], ys.ravel() - p[0, 1]])
-        bc = np.linalg.solve(T, rel)
-        b0 = 1 - bc[0] - bc[1]
-        ok = (bc[0] >= -1e-9) & (bc[1] >= -1e-9) & (b0 >= -1e-9)
-        v = b0 * vals[F[f, 0]] + bc[0] * vals[F[f, 1]] + bc[1] * vals[F[f, 2]]
-        rows = size - 1 - ys.ravel()[ok]
-        img[rows, xs.ravel()[ok]] = v[ok]
-    return img
+    img = rasterize_attribute(uv, F, np.asarray(s, dtype=np.float64), size, wrap_u)
+    return np.asarray(img, dtype=np.float64).reshape(size, size)

@@ -44,7 +44,7 @@ from typing import Callable
 
 import numpy as np
 
-from skinwrinkles.mesh.geometry import vertex_normals
+from skinwrinkles.mesh.geometry import split_seam, vertex_normals
 
 __all__ = ["Maps", "bake_maps", "unweld_seam", "write_gltf", "write_obj", "export_scene",
            "FORMATS", "UNIT_SCALE"]
@@ -121,22 +121,10 @@ def unweld_seam(V: np.ndarray, F: np.ndarray, UV: np.ndarray, wrap_u: bool,
     extra = [] if extra is None else list(extra)
     if not wrap_u:
         return V, F, UV, extra
-    from skinwrinkles.texture.raster import corner_uv
-    cuv = corner_uv(UV, F, True)                                 # (m, 3, 2)
-    shift = np.round(cuv[:, :, 0] - np.asarray(UV)[F][:, :, 0]).astype(np.int64)
-    moved = shift != 0
-    if not moved.any():
+    F2, UV2, vmap = split_seam(F, UV, True)
+    if len(vmap) == len(UV):
         return V, F, UV, extra
-    # one copy per (vertex, whole turns of u) pair
-    keys = np.stack([F[moved], shift[moved]], axis=1)
-    uniq, inv = np.unique(keys, axis=0, return_inverse=True)
-    n = len(V)
-    F2 = F.copy()
-    F2[moved] = n + inv.ravel()
-    V2 = np.concatenate([V, V[uniq[:, 0]]])
-    UV2 = np.concatenate([UV, UV[uniq[:, 0]] + np.stack([uniq[:, 1], 0 * uniq[:, 1]], 1)])
-    extra2 = [np.concatenate([a, a[uniq[:, 0]]]) for a in extra]
-    return V2, F2, UV2, extra2
+    return np.asarray(V)[vmap], F2, UV2, [np.asarray(a)[vmap] for a in extra]
 
 
 def _pil(img: np.ndarray):

@@ -10,7 +10,8 @@ from __future__ import annotations
 import igl
 import numpy as np
 
-__all__ = ["wrap_du", "vertex_normals", "used_vertices", "vertex_components"]
+__all__ = ["wrap_du", "unwrap_corners", "corner_uv", "split_seam", "vertex_normals",
+           "used_vertices", "vertex_components"]
 
 
 def wrap_du(du: np.ndarray) -> np.ndarray:
@@ -32,6 +33,116 @@ def wrap_du(du: np.ndarray) -> np.ndarray:
     -0.09999999999999998
     """
     return du - np.floor(du + 0.5)
+
+
+def unwrap_corners(u: np.ndarray) -> np.ndarray:
+    """The seam rule: corner u values of each triangle unwrapped the shortest way round.
+
+    The corners' u values (taken modulo 1) split the circle of one turn into
+    three gaps; the triangle is cut open at its widest gap, so its corners lie
+    on the shortest arc that holds all three, and the corners past the cut get
+    u + 1. The smallest corner u of every triangle is then in [0, 1) and the
+    largest is ``min + span``, with ``span = 1 - widest gap``.
+
+    A narrow triangle (span below half a turn, every mesh with enough
+    triangles round its cylinder) is unwrapped uniquely: each of its edges is
+    then taken the short way round (as :func:`wrap_du` takes it). A *wide*
+    triangle, whose corners leave no gap of more than half a turn, has no
+    unwrapping with every edge the short way; the rule still takes the
+    shortest arc, so it spans 1/2 to 2/3 of a turn (2/3 when its corners are a
+    third of a turn apart), and on a tie between equal gaps it cuts at the
+    first of them in increasing u. Such a triangle covers half the cylinder;
+    refine the mesh round the axis rather than rely on how it is unwrapped.
+
+    Parameters
+    ----------
+    u : (m, k) ndarray
+        The u coordinate (texture space, one turn = 1) of each triangle's k
+        corners (k = 3 for triangles).
+
+    Returns
+    -------
+    (m, k) ndarray of float64
+        Unwrapped u: equal to ``u`` modulo 1, each row within ``span`` of its
+        minimum, which is in [0, 1).
+
+    Examples
+    --------
+    >>> unwrap_corners(np.array([[0.95, 0.02, 0.9]])).round(2).tolist()
+    [[0.95, 1.02, 0.9]]
+    """
+    u = np.mod(np.asarray(u, dtype=np.float64), 1.0)
+    if u.size == 0:
+        return u.copy()
+    order = np.argsort(u, axis=1, kind="stable")
+    s = np.take_along_axis(u, order, axis=1)
+    gaps = np.diff(np.concatenate([s, s[:, :1] + 1.0], axis=1), axis=1)  # gap after s[i]
+    cut = np.argmax(gaps, axis=1)              # the corners up to the cut move a turn on
+    thresh = np.take_along_axis(s, cut[:, None], axis=1)
+    last = cut == u.shape[1] - 1               # widest gap is the one across 1 = 0: none moves
+    out = u + ((u <= thresh) & ~last[:, None])
+    out -= np.floor(out.min(axis=1))[:, None]
+    return out
+
+
+def corner_uv(UV: np.ndarray, F: np.ndarray, wrap_u: bool = False) -> np.ndarray:
+    """Texture coordinates of each triangle's corners, unwrapped by the seam rule.
+
+    Parameters
+    ----------
+    UV : (n, 2) ndarray
+        Per-vertex texture coordinates.
+    F : (m, 3) ndarray of int
+        Triangles.
+    wrap_u : bool
+        u is periodic (a cylindrical map): unwrap u by :func:`unwrap_corners`.
+
+    Returns
+    -------
+    (m, 3, 2) ndarray of float64
+        Without ``wrap_u`` plainly ``UV[F]``.
+    """
+    C = np.asarray(UV, dtype=np.float64)[np.asarray(F, dtype=np.int64)].copy()
+    if wrap_u and len(C):
+        C[:, :, 0] = unwrap_corners(C[:, :, 0])
+    return C
+
+
+def split_seam(F: np.ndarray, UV: np.ndarray, wrap_u: bool = True
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Copies of the vertices whose corners the seam rule moves by whole turns.
+
+    A renderer or file format interpolates texture coordinates per triangle
+    without knowing that u wraps; each corner whose unwrapped u
+    (:func:`corner_uv`) differs from its vertex's u by k turns gets a copy of
+    its vertex with u + k (one copy per vertex and k), so ``UV2[F2]`` equals
+    ``corner_uv(UV, F, True)``.
+
+    Returns
+    -------
+    F2 : (m, 3) ndarray of int64
+        Triangles over the vertices and their copies (original ids kept).
+    UV2 : (n2, 2) ndarray of float64
+    vmap : (n2,) ndarray of int64
+        The source vertex of each (identity for the first n).
+    """
+    F = np.asarray(F, dtype=np.int64)
+    UV = np.asarray(UV, dtype=np.float64)
+    n = len(UV)
+    if not wrap_u or len(F) == 0:
+        return F.copy(), UV.copy(), np.arange(n)
+    shift = np.round(corner_uv(UV, F, True)[:, :, 0] - UV[F][:, :, 0]).astype(np.int64)
+    moved = shift != 0
+    if not moved.any():
+        return F.copy(), UV.copy(), np.arange(n)
+    uniq, inv = np.unique(np.stack([F[moved], shift[moved]], axis=1), axis=0,
+                          return_inverse=True)
+    F2 = F.copy()
+    F2[moved] = n + inv.ravel()
+    vmap = np.concatenate([np.arange(n), uniq[:, 0]])
+    UV2 = UV[vmap]
+    UV2[n:, 0] += uniq[:, 1]
+    return F2, UV2, vmap
 
 
 def vertex_normals(V: np.ndarray, F: np.ndarray) -> np.ndarray:

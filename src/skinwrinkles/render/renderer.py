@@ -51,7 +51,7 @@ import numpy as np
 from skinwrinkles.render.camera import OrbitCamera, look_at, orthographic
 from skinwrinkles.core.params import param
 from skinwrinkles.render.skin_color import SkinColor
-from skinwrinkles.mesh.geometry import vertex_normals
+from skinwrinkles.mesh.geometry import split_seam, vertex_normals
 
 __all__ = ["RenderParams", "Renderer", "render_offscreen", "vertex_normals",
            "standalone_context", "SKIN_LOBES", "load_shader"]
@@ -177,32 +177,16 @@ def _gl(m: np.ndarray) -> bytes:
 def _split_seam(F: np.ndarray, UV: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Duplicate vertices of triangles that cross the u seam of a cylindrical map.
 
-    A triangle whose u values span more than 1/2 wraps around u = 0 = 1; its
-    corners with u < 1/2 get a copy of their vertex with u + 1, so that the
-    texture (GL_REPEAT in u) is interpolated the short way round.
+    The seam rule (:func:`skinwrinkles.mesh.geometry.split_seam`): each corner
+    that the rule moves by whole turns gets a copy of its vertex with u moved
+    so, and the texture (GL_REPEAT in u) is interpolated the short way round.
 
     Returns
     -------
     F2 : (m, 3) int32, UV2 : (n2, 2) float32, vmap : (n2,) int64 source vertex of each.
     """
-    n = len(UV)
-    cu = UV[F, 0]
-    seam = (cu.max(axis=1) - cu.min(axis=1)) > 0.5
-    if not seam.any():
-        return F.astype(np.int32), UV.astype(np.float32), np.arange(n)
-    shift = seam[:, None] & (cu < 0.5)
-    key = F.astype(np.int64) + n * shift        # vertex id, or id + n for its copy
-    uniq, inv = np.unique(key.ravel(), return_inverse=True)
-    # keep the original vertices at their own index so vmap is identity there
-    extra = uniq[uniq >= n]
-    vmap = np.concatenate([np.arange(n), extra - n])
-    new_index = np.empty(2 * n, dtype=np.int64)
-    new_index[:n] = np.arange(n)
-    new_index[extra] = n + np.arange(len(extra))
-    F2 = new_index[key].astype(np.int32)
-    UV2 = UV[vmap].astype(np.float32)
-    UV2[n:, 0] += 1.0
-    return F2, UV2, vmap
+    F2, UV2, vmap = split_seam(F, UV, True)
+    return F2.astype(np.int32), UV2.astype(np.float32), vmap
 
 
 class Renderer:

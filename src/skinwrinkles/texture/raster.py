@@ -20,18 +20,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from skinwrinkles.mesh.geometry import corner_uv
+
 __all__ = ["corner_uv", "rasterize", "triangle_index_image", "rasterize_attribute",
            "sample_image", "uv_to_pixel", "pixel_to_uv"]
-
-
-def corner_uv(uv: np.ndarray, F: np.ndarray, wrap_u: bool = False) -> np.ndarray:
-    """(m, 3, 2) corner texture coordinates, unwrapped across the seam.
-
-    The rule is :func:`skinwrinkles.texture.space.corner_uv`'s (every triangle
-    spans the shortest way round; a rasteriser draws u modulo 1).
-    """
-    from skinwrinkles.texture.space import corner_uv as _corner_uv
-    return np.asarray(_corner_uv(uv, F, wrap_u), dtype=np.float64)
 
 
 def uv_to_pixel(uv: np.ndarray, size: int) -> np.ndarray:

@@ -46,7 +46,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from skinwrinkles.mesh.geometry import used_vertices, vertex_components
+from skinwrinkles.mesh.geometry import corner_uv, used_vertices, vertex_components
 from skinwrinkles.core.errors import MappingError
 from skinwrinkles.core.params import param
 
@@ -249,39 +249,6 @@ def _cylinder_axis(V: np.ndarray, F: np.ndarray, longest: np.ndarray) -> np.ndar
     across = vecs[:, 0]
     score = lambda x: float(area @ np.abs(n @ x)) / float(area.sum())  # mean |n . axis|
     return across if score(across) < score(longest) - 0.05 else longest
-
-
-def corner_uv(uv: np.ndarray, F: np.ndarray, wrap_u: bool = False) -> np.ndarray:
-    """Texture coordinates of each triangle's corners, unwrapped across the u seam.
-
-    With ``wrap_u`` each triangle is cut where the circular gap between its
-    corners' u values is largest, and the corners before the cut get u + 1, so
-    every triangle spans the shortest way round (at most 2/3 of the square,
-    in practice a few texels). The smallest corner u of every triangle is in
-    [0, 1) and the largest below 1 + 2/3: a rasteriser draws u modulo 1.
-
-    Parameters
-    ----------
-    uv : (n, 2) float
-    F : (m, 3) int
-    wrap_u : bool
-
-    Returns
-    -------
-    (m, 3, 2) float64
-    """
-    C = np.asarray(uv, dtype=np.float64)[np.asarray(F, dtype=np.int64)].copy()
-    if not wrap_u or len(C) == 0:
-        return C
-    u = np.mod(C[:, :, 0], 1.0)
-    s = np.sort(u, axis=1)
-    gaps = np.stack([s[:, 1] - s[:, 0], s[:, 2] - s[:, 1], s[:, 0] + 1.0 - s[:, 2]], axis=1)
-    cut = np.argmax(gaps, axis=1)  # 2: no shift; 0: s0 moves; 1: s0 and s1 move
-    thresh = np.where(cut == 0, s[:, 0], np.where(cut == 1, s[:, 1], -1.0))
-    u = u + (u <= thresh[:, None])
-    u -= np.floor(u.min(axis=1))[:, None]
-    C[:, :, 0] = u
-    return C
 
 
 def _signed_areas(C: np.ndarray) -> np.ndarray:

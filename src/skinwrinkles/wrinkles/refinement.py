@@ -42,7 +42,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from skinwrinkles.core.errors import ResourceError
-from skinwrinkles.mesh.geometry import wrap_du
+from skinwrinkles.mesh.geometry import corner_uv, wrap_du
 from skinwrinkles.wrinkles.large_scale import LargeOptions, Wrinkle, vertex_metric, wrinkle_field
 
 __all__ = ["refine_mesh", "RefineReport", "split_edges", "triangles_near_wrinkles",
@@ -303,11 +303,8 @@ def refine_mesh(V: np.ndarray, F: np.ndarray, UV: np.ndarray, wrinkles: list[Wri
 
 
 def _corner_uv(UV: np.ndarray, F: np.ndarray, wrap_u: bool) -> np.ndarray:
-    """(m, 3, 2) corner texture coordinates, u unwrapped to the first corner's turn."""
-    C = UV[F].copy()
-    if wrap_u:
-        C[:, 1:, 0] = C[:, :1, 0] + wrap_du(C[:, 1:, 0] - C[:, :1, 0])
-    return C
+    """(m, 3, 2) corner texture coordinates, u unwrapped by the one seam rule."""
+    return corner_uv(UV, F, wrap_u)
 
 
 def _barycentric(C: np.ndarray, P: np.ndarray) -> np.ndarray:
