@@ -36,6 +36,7 @@ from typing import Any
 
 from skinwrinkles.core.errors import SceneError
 from skinwrinkles.core.params import from_mapping, param, to_mapping
+from skinwrinkles.core.units import UNITS
 
 __all__ = ["Scene", "SceneInfo", "PartSpec", "load_scene", "save_scene", "scene_names",
            "scene_from_dict", "resolve_scene_path", "SECTIONS"]
@@ -63,7 +64,7 @@ class PartSpec:
 
     bundled: str = param("", doc="name of a bundled body part (skinwrinkles parts)")
     mesh: str = param("", doc="mesh file (OBJ, PLY, glTF, GLB), relative to the scene file")
-    unit: str = param("mm", choices=("mm", "cm", "dm", "m", "in"),
+    unit: str = param("mm", choices=UNITS,
                       doc="the unit of the mesh file's coordinates")
 
     def validate(self) -> None:

@@ -6,7 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
-UNITS = ("mm", "cm", "dm", "m", "in")
+from skinwrinkles.core.units import UNITS
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -44,14 +44,18 @@ from typing import Callable
 
 import numpy as np
 
+from skinwrinkles.core.units import EXPORT_UNITS, UNIT_TO_MM
+from skinwrinkles.io.meshes import write_obj as write_obj_file
+from skinwrinkles.io.output import atomic_path
 from skinwrinkles.mesh.geometry import split_seam, vertex_normals
 
 __all__ = ["Maps", "bake_maps", "unweld_seam", "write_gltf", "write_obj", "export_scene",
            "FORMATS", "UNIT_SCALE"]
 
 FORMATS = ("gltf", "obj")
-UNIT_SCALE = {"m": 1e-3, "cm": 0.1, "mm": 1.0}
-"""Factor from millimetres to each unit an export may be written in."""
+UNIT_SCALE = {u: 1.0 / UNIT_TO_MM[u] for u in EXPORT_UNITS}
+"""Factor from millimetres to each unit an export may be written in (from the one table,
+:data:`skinwrinkles.core.units.UNIT_TO_MM`)."""
 
 
 @dataclass
@@ -156,11 +160,10 @@ def write_gltf(path: str | Path, V: np.ndarray, F: np.ndarray, UV: np.ndarray, N
     from trimesh.visual import TextureVisuals
     from trimesh.visual.material import PBRMaterial
 
-    from skinwrinkles.io.output import atomic_path
     mat = PBRMaterial(name=name, baseColorTexture=_pil(maps.base_color),
                       normalTexture=_pil(maps.normal), metallicFactor=0.0,
                       roughnessFactor=0.6, doubleSided=False)
-    mesh = trimesh.Trimesh(vertices=np.asarray(V, float) * UNIT_SCALE[unit],
+    mesh = trimesh.Trimesh(vertices=np.asarray(V, float) / UNIT_TO_MM[unit],
                            faces=np.asarray(F, np.int64), vertex_normals=np.asarray(N, float),
                            visual=TextureVisuals(uv=np.asarray(UV, float), material=mat),
                            process=False, validate=False)
@@ -175,7 +178,6 @@ def write_gltf(path: str | Path, V: np.ndarray, F: np.ndarray, UV: np.ndarray, N
 def write_mtl(path: str | Path, name: str = "skin", normal: str = "normal.png",
               height: str = "height.png") -> Path:
     """An MTL naming ``base_color.png`` (map_Kd), the normal map (norm) and the height (map_Bump)."""
-    from skinwrinkles.io.output import atomic_path
     text = (f"# skinwrinkles export\nnewmtl {name}\nKa 0 0 0\nKd 1 1 1\nKs 0.04 0.04 0.04\n"
             f"Ns 40\nillum 2\nmap_Kd base_color.png\nnorm {normal}\nmap_Bump {height}\n")
     with atomic_path(path) as tmp:
@@ -185,19 +187,12 @@ def write_mtl(path: str | Path, name: str = "skin", normal: str = "normal.png",
 
 def write_obj(path: str | Path, V: np.ndarray, F: np.ndarray, UV: np.ndarray, N: np.ndarray,
               mtl: str = "wrinkled.mtl", unit: str = "m", name: str = "skin") -> Path:
-    """Write an OBJ with texture coordinates and normals that uses material ``name`` of ``mtl``."""
-    from skinwrinkles.io.output import atomic_path
-    Vs = np.asarray(V, float) * UNIT_SCALE[unit]
-    idx = np.asarray(F, np.int64) + 1
-    parts = [f"# skinwrinkles export, unit {unit}\nmtllib {mtl}\no {name}\n",
-             "".join(f"v {x:.7g} {y:.7g} {z:.7g}\n" for x, y, z in Vs),
-             "".join(f"vt {u:.7g} {v:.7g}\n" for u, v in np.asarray(UV, float)),
-             "".join(f"vn {x:.6f} {y:.6f} {z:.6f}\n" for x, y, z in np.asarray(N, float)),
-             f"usemtl {name}\ns 1\n",
-             "".join(f"f {a}/{a}/{a} {b}/{b}/{b} {c}/{c}/{c}\n" for a, b, c in idx)]
-    with atomic_path(path) as tmp:
-        tmp.write_text("".join(parts))
-    return Path(path)
+    """Write an OBJ with texture coordinates and normals that uses material ``name`` of ``mtl``
+    (through the one OBJ writer, :func:`skinwrinkles.io.meshes.write_obj`)."""
+    if unit not in EXPORT_UNITS:
+        raise ValueError(f"unit must be one of {', '.join(EXPORT_UNITS)}, got {unit!r}")
+    return write_obj_file(path, V, F, UV, N, unit=unit, mtllib=mtl, material=name,
+                          comment=f"skinwrinkles export, unit {unit}")
 
 
 @dataclass

@@ -12,19 +12,16 @@ from pathlib import Path
 import numpy as np
 
 from skinwrinkles.core.errors import MeshError, UsageError
-from skinwrinkles.mesh.mesh import UNIT_TO_MM, Mesh, validate_mesh
+from skinwrinkles.core.units import mm_per
+from skinwrinkles.mesh.mesh import Mesh, validate_mesh
 from skinwrinkles.io.output import atomic_path
 
-__all__ = ["load_mesh", "save_mesh", "FORMATS"]
+__all__ = ["load_mesh", "save_mesh", "write_obj", "obj_text", "FORMATS"]
 
 FORMATS = {".obj": "obj", ".ply": "ply", ".gltf": "gltf", ".glb": "glb"}
 
-
-def _unit_factor(unit: str, source: str) -> float:
-    if unit not in UNIT_TO_MM:
-        raise UsageError(f"unknown unit '{unit}'", file=source, place="unit",
-                         fix=f"use one of {', '.join(UNIT_TO_MM)}")
-    return UNIT_TO_MM[unit]
+OBJ_DIGITS = {"v": "%.8g", "vt": "%.8g", "vn": "%.6g"}
+"""How every OBJ line is written: significant digits of positions, UVs and normals."""
 
 
 def load_mesh(path: str | os.PathLike, unit: str = "mm", validate: bool = True) -> Mesh:
@@ -61,7 +58,7 @@ def load_mesh(path: str | os.PathLike, unit: str = "mm", validate: bool = True) 
                         "scene are relative to the scene file)")
     if path.stat().st_size == 0:
         raise MeshError("the file is empty", file=src, fix="export the mesh again")
-    factor = _unit_factor(unit, src)
+    factor = mm_per(unit, src)
     if ext == ".obj":
         head = path.read_bytes()[:4096]
         if b"\x00" in head:
@@ -173,15 +170,14 @@ def save_mesh(path: str | os.PathLike, V: np.ndarray, F: np.ndarray,
     if ext not in FORMATS:
         raise UsageError(f"unknown mesh format '{ext or '(none)'}'", file=str(path),
                          fix=f"use one of {', '.join(FORMATS)}")
-    factor = _unit_factor(unit, str(path))
+    factor = mm_per(unit, str(path))
+    if ext == ".obj":
+        return write_obj(path, V, F, UV, N, unit=unit)
     with atomic_path(path) as tmp:
-        if ext == ".obj":
-            tmp.write_text(_obj_text(np.asarray(V) / factor, np.asarray(F), UV, N))
-        else:
-            visual = trimesh.visual.TextureVisuals(uv=np.asarray(UV)) if UV is not None else None
-            tm = trimesh.Trimesh(vertices=np.asarray(V) / factor, faces=np.asarray(F),
-                                 vertex_normals=N, visual=visual, process=False)
-            tm.export(str(tmp), file_type=FORMATS[ext])
+        visual = trimesh.visual.TextureVisuals(uv=np.asarray(UV)) if UV is not None else None
+        tm = trimesh.Trimesh(vertices=np.asarray(V) / factor, faces=np.asarray(F),
+                             vertex_normals=N, visual=visual, process=False)
+        tm.export(str(tmp), file_type=FORMATS[ext])
     return path
 
 
@@ -193,13 +189,63 @@ def _rows(tag: str, a: np.ndarray, fmt: str) -> str:
     return (line * len(a)) % tuple(a.ravel().tolist())
 
 
-def _obj_text(V: np.ndarray, F: np.ndarray, UV: np.ndarray | None, N: np.ndarray | None) -> str:
-    """Wavefront OBJ text: one vt and vn per vertex when given, faces v/vt/vn."""
-    parts = ["# skinwrinkles\n", _rows("v", V, "%.8g")]
+def write_obj(path: str | os.PathLike, V: np.ndarray, F: np.ndarray,
+              UV: np.ndarray | None = None, N: np.ndarray | None = None, unit: str = "mm",
+              mtllib: str | None = None, material: str | None = None,
+              comment: str = "skinwrinkles") -> Path:
+    """Write a Wavefront OBJ, atomically: the one OBJ writer (meshes and exports).
+
+    Parameters
+    ----------
+    path : path-like
+        The ``.obj`` to write.
+    V : (n, 3) ndarray, mm
+        Vertices; written in ``unit``.
+    F : (m, 3) ndarray of int
+        Triangles (0-based).
+    UV : (n, 2) ndarray, optional
+        One texture coordinate per vertex (``vt``).
+    N : (n, 3) ndarray, optional
+        One unit normal per vertex (``vn``).
+    unit : str
+        A unit of :data:`skinwrinkles.core.units.UNIT_TO_MM`.
+    mtllib, material : str, optional
+        The material library to name (``mtllib``) and the material the faces use
+        (``o``/``usemtl``, smooth shading on).
+    comment : str
+        The first line's comment.
+
+    Returns
+    -------
+    Path
+    """
+    path = Path(path)
+    text = obj_text(np.asarray(V, dtype=np.float64) / mm_per(unit, str(path)), F, UV, N,
+                    mtllib=mtllib, material=material, comment=comment)
+    with atomic_path(path) as tmp:
+        tmp.write_text(text)
+    return path
+
+
+def obj_text(V: np.ndarray, F: np.ndarray, UV: np.ndarray | None = None,
+             N: np.ndarray | None = None, mtllib: str | None = None,
+             material: str | None = None, comment: str = "skinwrinkles") -> str:
+    """Wavefront OBJ text: one vt and vn per vertex when given, faces v/vt/vn.
+
+    Numbers as :data:`OBJ_DIGITS`; coordinates as given (no unit scaling).
+    """
+    parts = [f"# {comment}\n"]
+    if mtllib is not None:
+        parts.append(f"mtllib {mtllib}\n")
+    if material is not None:
+        parts.append(f"o {material}\n")
+    parts.append(_rows("v", np.asarray(V, dtype=np.float64), OBJ_DIGITS["v"]))
     if UV is not None:
-        parts.append(_rows("vt", np.asarray(UV), "%.8g"))
+        parts.append(_rows("vt", np.asarray(UV, dtype=np.float64), OBJ_DIGITS["vt"]))
     if N is not None:
-        parts.append(_rows("vn", np.asarray(N), "%.5g"))
+        parts.append(_rows("vn", np.asarray(N, dtype=np.float64), OBJ_DIGITS["vn"]))
+    if material is not None:
+        parts.append(f"usemtl {material}\ns 1\n")
     f = np.asarray(F, dtype=np.int64) + 1
     if UV is not None and N is not None:
         parts.append(_faces(f, "{0}/{0}/{0}"))

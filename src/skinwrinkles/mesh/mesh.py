@@ -17,7 +17,7 @@ from skinwrinkles.core.errors import MeshError
 __all__ = ["Mesh", "UNIT_TO_MM", "validate_mesh", "non_manifold_edges",
            "triangle_areas", "edge_lengths"]
 
-UNIT_TO_MM = {"mm": 1.0, "cm": 10.0, "dm": 100.0, "m": 1000.0, "in": 25.4}
+from skinwrinkles.core.units import UNIT_TO_MM  # noqa: E402,F401 (the one unit table)
 
 
 @dataclass
