@@ -8,10 +8,9 @@ stopped by Ctrl-C or SIGTERM leaves the folder as it was; and files that an
 earlier run of the same command wrote but this run did not are removed (and
 listed) so old and new results never mix silently.
 
-16-bit images: Pillow writes 16-bit greyscale but not 16-bit RGB, so RGB
-normal maps are encoded here with :mod:`zlib` following the PNG specification;
-float images go to OpenEXR, encoded here too (imageio has no EXR backend
-without an extra plugin).
+Images: PNGs (8- and 16-bit, greyscale or RGB; Pillow writes no 16-bit RGB)
+through ``pypng``, float images to OpenEXR through the ``OpenEXR`` bindings;
+both give the same bytes for the same image.
 """
 
 from __future__ import annotations
@@ -19,17 +18,18 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import io
 import shutil
-import struct
 import tempfile
-import zlib
 from pathlib import Path
 from typing import Any, Iterator
 
 import numpy as np
+import OpenEXR
+import png
 
 __all__ = ["atomic_path", "OutputDir", "save_png16", "save_png8", "save_json",
-           "save_exr", "exr_bytes", "to_uint16", "to_uint8"]
+           "save_exr", "exr_bytes", "png_bytes", "to_uint16", "to_uint8"]
 
 MANIFEST = ".skinwrinkles-manifest.json"
 
@@ -69,29 +69,44 @@ def to_uint8(img: np.ndarray) -> np.ndarray:
     return np.round(np.clip(np.asarray(img, dtype=np.float64), 0.0, 1.0) * 255.0).astype(np.uint8)
 
 
-def _png_bytes(a: np.ndarray) -> bytes:
-    """Encode a uint8 or uint16 (H, W), (H, W, 3) or (H, W, 4) array as PNG."""
+PNG_COMPRESSION = 6
+"""zlib level of every PNG written (the same bytes for the same image)."""
+
+
+def png_bytes(a: np.ndarray) -> bytes:
+    """Encode a uint8 or uint16 (H, W), (H, W, 2), (H, W, 3) or (H, W, 4) array as PNG (pypng).
+
+    Parameters
+    ----------
+    a : ndarray of uint8 or uint16
+        Grey, grey + alpha, RGB or RGBA; uint16 gives a 16-bit PNG.
+
+    Returns
+    -------
+    bytes
+        The PNG file, row 0 at the top.
+    """
     a = np.ascontiguousarray(a)
+    if a.dtype not in (np.uint8, np.uint16):
+        raise ValueError(f"png_bytes takes uint8 or uint16, got {a.dtype}")
     if a.ndim == 2:
         a = a[:, :, None]
     h, w, c = a.shape
-    color = {1: 0, 2: 4, 3: 2, 4: 6}[c]
-    depth = 16 if a.dtype == np.uint16 else 8
-    rows = a.astype(">u2" if depth == 16 else np.uint8).reshape(h, -1).view(np.uint8)
-    raw = np.concatenate([np.zeros((h, 1), np.uint8), rows.reshape(h, -1)], axis=1).tobytes()
-
-    def chunk(tag: bytes, data: bytes) -> bytes:
-        return struct.pack(">I", len(data)) + tag + data + struct.pack(
-            ">I", zlib.crc32(tag + data) & 0xFFFFFFFF)
-
-    ihdr = struct.pack(">IIBBBBB", w, h, depth, color, 0, 0, 0)
-    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr)
-            + chunk(b"IDAT", zlib.compress(raw, 6)) + chunk(b"IEND", b""))
+    if c not in (1, 2, 3, 4) or h == 0 or w == 0:
+        raise ValueError(f"png_bytes takes (H, W) or (H, W, 1-4) of positive size, got {a.shape}")
+    writer = png.Writer(width=w, height=h, greyscale=c <= 2, alpha=c in (2, 4),
+                        bitdepth=16 if a.dtype == np.uint16 else 8,
+                        compression=PNG_COMPRESSION)
+    # rows handed over already packed (big-endian samples), which pypng takes as they are
+    rows = a.astype(">u2" if a.dtype == np.uint16 else np.uint8).reshape(h, -1).view(np.uint8)
+    buf = io.BytesIO()
+    writer.write_packed(buf, rows)
+    return buf.getvalue()
 
 
 def save_png16(path: str | os.PathLike, img: np.ndarray) -> Path:
     """Save ``img`` (values in [0, 1], greyscale or RGB) as a 16-bit PNG, atomically."""
-    data = _png_bytes(to_uint16(img))
+    data = png_bytes(to_uint16(img))
     with atomic_path(path) as tmp:
         tmp.write_bytes(data)
     return Path(path)
@@ -100,61 +115,52 @@ def save_png16(path: str | os.PathLike, img: np.ndarray) -> Path:
 def save_png8(path: str | os.PathLike, img: np.ndarray) -> Path:
     """Save ``img`` (floats in [0, 1] or uint8) as an 8-bit PNG, atomically."""
     img = np.asarray(img)
-    data = _png_bytes(img if img.dtype == np.uint8 else to_uint8(img))
+    data = png_bytes(img if img.dtype == np.uint8 else to_uint8(img))
     with atomic_path(path) as tmp:
         tmp.write_bytes(data)
     return Path(path)
 
 
-def exr_bytes(img: np.ndarray) -> bytes:
-    """An image as an uncompressed scan-line OpenEXR file of 32-bit floats.
-
-    (H, W) becomes channel Y, (H, W, 3) channels R, G, B (and A for 4).
-    Encoded here, following the OpenEXR file layout, because imageio has no
-    EXR backend without an extra plugin; the tests read it back through
-    ffmpeg's EXR decoder.
-    """
-    a = np.asarray(img, dtype=np.float32)
+def _exr_file(img: np.ndarray) -> "OpenEXR.File":
+    a = np.ascontiguousarray(img, dtype=np.float32)
     if a.ndim == 2:
         chans = {"Y": a}
+    elif a.ndim == 3 and a.shape[2] in (3, 4):
+        chans = {"RGB" if a.shape[2] == 3 else "RGBA": a}
     else:
-        chans = {"R": a[..., 0], "G": a[..., 1], "B": a[..., 2]}
-        if a.shape[2] == 4:
-            chans["A"] = a[..., 3]
-    names = sorted(chans)            # EXR stores channels in alphabetical order
-    h, w = a.shape[:2]
+        raise ValueError(f"an EXR image is (H, W), (H, W, 3) or (H, W, 4), got {a.shape}")
+    header = {"compression": OpenEXR.NO_COMPRESSION, "type": OpenEXR.scanlineimage}
+    return OpenEXR.File(header, chans)
 
-    def attr(name: str, typ: str, data: bytes) -> bytes:
-        return name.encode() + b"\0" + typ.encode() + b"\0" + struct.pack("<i", len(data)) + data
-    # chlist: name, pixel type 2 (FLOAT), pLinear, 3 reserved bytes, x and y sampling
-    chl = b"".join(n.encode() + b"\0" + struct.pack("<iB3xii", 2, 0, 1, 1) for n in names) + b"\0"
-    box = struct.pack("<iiii", 0, 0, w - 1, h - 1)
-    # magic, version 2 (single-part scan-line), the required attributes, 0 ends the header
-    header = (b"\x76\x2f\x31\x01" + struct.pack("<i", 2)
-              + attr("channels", "chlist", chl) + attr("compression", "compression", b"\0")
-              + attr("dataWindow", "box2i", box) + attr("displayWindow", "box2i", box)
-              + attr("lineOrder", "lineOrder", b"\0")
-              + attr("pixelAspectRatio", "float", struct.pack("<f", 1.0))
-              + attr("screenWindowCenter", "v2f", struct.pack("<ff", 0.0, 0.0))
-              + attr("screenWindowWidth", "float", struct.pack("<f", 1.0)) + b"\0")
-    # no compression: one scan line per block (y, byte count, each channel's row),
-    # preceded by the table of the blocks' file offsets
-    line = 4 * w * len(names)
-    first = len(header) + 8 * h
-    offsets = np.arange(h, dtype="<u8") * (8 + line) + first
-    rows = np.stack([chans[n].astype("<f4") for n in names], axis=1)   # (h, c, w)
-    blocks = np.empty((h, 8 + line), np.uint8)
-    blocks[:, :4] = np.arange(h, dtype="<i4").view(np.uint8).reshape(h, 4)
-    blocks[:, 4:8] = np.full(h, line, "<i4").view(np.uint8).reshape(h, 4)
-    blocks[:, 8:] = rows.reshape(h, -1).view(np.uint8)
-    return header + offsets.tobytes() + blocks.tobytes()
+
+def exr_bytes(img: np.ndarray) -> bytes:
+    """An image as an uncompressed scan-line OpenEXR file of 32-bit floats (OpenEXR).
+
+    (H, W) becomes channel Y, (H, W, 3) channels R, G, B (and A for 4).
+
+    Parameters
+    ----------
+    img : ndarray
+        (H, W), (H, W, 3) or (H, W, 4); stored as float32.
+
+    Returns
+    -------
+    bytes
+    """
+    fd, tmp = tempfile.mkstemp(suffix=".exr")
+    os.close(fd)
+    try:
+        _exr_file(img).write(tmp)
+        return Path(tmp).read_bytes()
+    finally:
+        os.unlink(tmp)
 
 
 def save_exr(path: str | os.PathLike, img: np.ndarray) -> Path:
     """Save ``img`` as a 32-bit float OpenEXR file (:func:`exr_bytes`), atomically."""
-    data = exr_bytes(img)
+    f = _exr_file(img)
     with atomic_path(path) as tmp:
-        tmp.write_bytes(data)
+        f.write(str(tmp))
     return Path(path)
 
 
