@@ -28,11 +28,10 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.sparse as sp
 
 from numba import njit, prange
 
-from skinwrinkles.mesh.geometry import vertex_normals  # noqa: F401 (re-exported)
+from skinwrinkles.mesh.geometry import vertex_normals
 from skinwrinkles.dynamics.modulation import R_FINE_DEFAULT, modulate_height, modulation
 from skinwrinkles.dynamics.shrinkage import ShrinkageOperator
 
@@ -155,7 +154,13 @@ def _vertex_faces(F: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 class NormalOperator:
-    """Area-weighted vertex normals of a fixed triangulation, as a sparse product.
+    """Area-weighted vertex normals of a fixed triangulation (libigl's, as
+    :func:`skinwrinkles.mesh.geometry.vertex_normals`), optionally at some vertices only.
+
+    The plain twin of the compiled per-frame normals that the tests compare
+    them with; the per-frame path itself stays compiled (it recomputes only the
+    faces round the displaced vertices, and is 3x faster than libigl on 33k
+    triangles: ``benchmarks/bench_normals.py``).
 
     Parameters
     ----------
@@ -163,28 +168,20 @@ class NormalOperator:
     n : int
         Number of vertices.
     rows : (j,) ndarray of int, optional
-        Compute normals only at these vertices.
+        Return normals only at these vertices.
     """
 
     def __init__(self, F: np.ndarray, n: int, rows: np.ndarray | None = None) -> None:
-        F = np.asarray(F, dtype=np.int64)
-        self.F = F
-        m = len(F)
-        A = sp.csr_matrix((np.ones(3 * m), (F.reshape(-1), np.repeat(np.arange(m), 3))),
-                          shape=(n, m))
-        self.A = A if rows is None else A[np.asarray(rows, dtype=np.int64)]
-        self.A.sum_duplicates()
+        self.F = np.asarray(F, dtype=np.int64)
+        self.n = int(n)
+        self.rows = None if rows is None else np.asarray(rows, dtype=np.int64)
 
-    def face_normals(self, V: np.ndarray) -> np.ndarray:
-        """Unnormalised face normals (m, 3), length twice the area."""
-        F = self.F
-        return np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
-
-    def __call__(self, V: np.ndarray, fn: np.ndarray | None = None) -> np.ndarray:
-        fn = self.face_normals(V) if fn is None else fn
-        N = self.A @ fn
-        ln = np.sqrt(np.einsum("ij,ij->i", N, N))
-        return N / np.where(ln > 0, ln, 1.0)[:, None]
+    def __call__(self, V: np.ndarray) -> np.ndarray:
+        V = np.asarray(V, dtype=np.float64)
+        if len(V) != self.n:
+            raise ValueError(f"V has {len(V)} vertices, the operator {self.n}")
+        N = vertex_normals(V, self.F)
+        return N if self.rows is None else N[self.rows]
 
 
 @dataclass
@@ -298,7 +295,6 @@ class FrameUpdater:
         self._all_vertices = np.arange(n, dtype=np.int64)
         self._vptr, self._vfaces = _vertex_faces(self.F, n)
         self._fn = np.zeros((len(self.F), 3))
-        self.normals = NormalOperator(self.F, n)
 
     def update(self, V_deformed: np.ndarray) -> FrameState:
         """Shrinkage, M(s), displacement and normals for one frame.

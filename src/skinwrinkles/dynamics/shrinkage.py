@@ -40,7 +40,6 @@ from __future__ import annotations
 import numpy as np
 
 from skinwrinkles.mesh.geometry import corner_uv
-from skinwrinkles.texture.raster import rasterize_attribute
 
 __all__ = ["shrinkage", "ShrinkageOperator", "shrinkage_map", "texture_direction"]
 
@@ -353,5 +352,8 @@ def shrinkage_map(uv: np.ndarray, F: np.ndarray, s: np.ndarray, size: int,
     (size, size) ndarray
         Row 0 at v = 1; NaN where no triangle maps.
     """
+    # here, not at the top: the rasteriser compiles with numba, and `import skinwrinkles`
+    # (which binds `shrinkage`) stays cheap
+    from skinwrinkles.texture.raster import rasterize_attribute
     img = rasterize_attribute(uv, F, np.asarray(s, dtype=np.float64), size, wrap_u)
     return np.asarray(img, dtype=np.float64).reshape(size, size)

@@ -7,7 +7,6 @@ way round.
 
 from __future__ import annotations
 
-import igl
 import numpy as np
 
 __all__ = ["wrap_du", "unwrap_corners", "corner_uv", "split_seam", "vertex_normals",
@@ -161,6 +160,7 @@ def vertex_normals(V: np.ndarray, F: np.ndarray) -> np.ndarray:
         Unit normals; a vertex in no triangle (or only in degenerate ones) gets
         zeros.
     """
+    import igl      # here, not at the top: `import skinwrinkles` stays cheap (numpy only)
     V = np.ascontiguousarray(V, dtype=np.float64)
     F = np.ascontiguousarray(F, dtype=np.int64)
     if len(F) == 0:

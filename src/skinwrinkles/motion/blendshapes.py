@@ -15,7 +15,7 @@ import numpy as np
 
 from skinwrinkles.core.errors import SceneError
 
-__all__ = ["apply_shapes", "check_shapes", "ShapeRig"]
+__all__ = ["apply_shapes", "check_shapes"]
 
 
 def check_shapes(targets: dict, weights: dict, place: str = "animation") -> None:
@@ -59,14 +59,3 @@ def apply_shapes(V_rest: np.ndarray, targets: dict[str, np.ndarray],
             out += float(w) * d
     return out
 
-
-class ShapeRig:
-    """A mesh's rest positions and its named shape deltas."""
-
-    def __init__(self, V_rest: np.ndarray, targets: dict[str, np.ndarray]) -> None:
-        self.V_rest = np.asarray(V_rest, dtype=np.float64)
-        self.targets = dict(targets)
-        self.names = sorted(self.targets)
-
-    def __call__(self, weights: dict[str, float]) -> np.ndarray:
-        return apply_shapes(self.V_rest, self.targets, weights)
