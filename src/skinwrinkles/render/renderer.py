@@ -51,6 +51,7 @@ import numpy as np
 from skinwrinkles.render.camera import OrbitCamera, look_at, orthographic
 from skinwrinkles.core.params import param
 from skinwrinkles.render.skin_color import SkinColor
+from skinwrinkles.mesh.geometry import split_seam, vertex_normals
 
 __all__ = ["RenderParams", "Renderer", "render_offscreen", "vertex_normals",
            "standalone_context", "SKIN_LOBES", "load_shader"]
@@ -168,33 +169,6 @@ def load_shader(name: str) -> str:
     return (resources.files("skinwrinkles.render") / "shaders" / name).read_text()
 
 
-def vertex_normals(V: np.ndarray, F: np.ndarray) -> np.ndarray:
-    """Area-weighted unit vertex normals.
-
-    Parameters
-    ----------
-    V : (n, 3) float
-    F : (m, 3) int
-
-    Returns
-    -------
-    (n, 3) float64; vertices in no triangle get (0, 0, 1).
-    """
-    V = np.asarray(V, dtype=np.float64)
-    F = np.asarray(F, dtype=np.int64)
-    fn = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
-    n = len(V)
-    N = np.empty((n, 3))
-    idx = F.ravel()
-    for k in range(3):
-        N[:, k] = np.bincount(idx, weights=np.repeat(fn[:, k], 3), minlength=n)
-    ln = np.linalg.norm(N, axis=1)
-    bad = ln < 1e-300
-    N[bad] = (0.0, 0.0, 1.0)
-    ln[bad] = 1.0
-    return N / ln[:, None]
-
-
 def _gl(m: np.ndarray) -> bytes:
     """A (4, 4) matrix as GL column-major float32 bytes."""
     return np.ascontiguousarray(np.asarray(m, dtype=np.float32).T).tobytes()
@@ -203,32 +177,16 @@ def _gl(m: np.ndarray) -> bytes:
 def _split_seam(F: np.ndarray, UV: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Duplicate vertices of triangles that cross the u seam of a cylindrical map.
 
-    A triangle whose u values span more than 1/2 wraps around u = 0 = 1; its
-    corners with u < 1/2 get a copy of their vertex with u + 1, so that the
-    texture (GL_REPEAT in u) is interpolated the short way round.
+    The seam rule (:func:`skinwrinkles.mesh.geometry.split_seam`): each corner
+    that the rule moves by whole turns gets a copy of its vertex with u moved
+    so, and the texture (GL_REPEAT in u) is interpolated the short way round.
 
     Returns
     -------
     F2 : (m, 3) int32, UV2 : (n2, 2) float32, vmap : (n2,) int64 source vertex of each.
     """
-    n = len(UV)
-    cu = UV[F, 0]
-    seam = (cu.max(axis=1) - cu.min(axis=1)) > 0.5
-    if not seam.any():
-        return F.astype(np.int32), UV.astype(np.float32), np.arange(n)
-    shift = seam[:, None] & (cu < 0.5)
-    key = F.astype(np.int64) + n * shift        # vertex id, or id + n for its copy
-    uniq, inv = np.unique(key.ravel(), return_inverse=True)
-    # keep the original vertices at their own index so vmap is identity there
-    extra = uniq[uniq >= n]
-    vmap = np.concatenate([np.arange(n), extra - n])
-    new_index = np.empty(2 * n, dtype=np.int64)
-    new_index[:n] = np.arange(n)
-    new_index[extra] = n + np.arange(len(extra))
-    F2 = new_index[key].astype(np.int32)
-    UV2 = UV[vmap].astype(np.float32)
-    UV2[n:, 0] += 1.0
-    return F2, UV2, vmap
+    F2, UV2, vmap = split_seam(F, UV, True)
+    return F2.astype(np.int32), UV2.astype(np.float32), vmap
 
 
 class Renderer:
@@ -460,6 +418,7 @@ class Renderer:
             raise ValueError(f"update: {len(V)} vertices, the mesh has {self._n_src}")
         if N is None:
             N = vertex_normals(V, self._F)
+            N[~N.any(axis=1)] = (0.0, 0.0, 1.0)    # vertices in no (proper) triangle
         if s_fine is not None:
             s_fine = np.asarray(s_fine)
             if s_fine.ndim == 1:

@@ -44,7 +44,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from skinwrinkles.core.errors import ResourceError
-from skinwrinkles.mesh.geometry import wrap_du
+from skinwrinkles.mesh.geometry import corner_uv, wrap_du
 from skinwrinkles.wrinkles.large_scale import LargeOptions, Wrinkle, vertex_metric, wrinkle_field
 
 __all__ = ["refine_mesh", "RefineReport", "carry", "split_edges", "triangles_near_wrinkles",
@@ -333,11 +333,8 @@ def carry(P, a: np.ndarray) -> np.ndarray:
 
 
 def _corner_uv(UV: np.ndarray, F: np.ndarray, wrap_u: bool) -> np.ndarray:
-    """(m, 3, 2) corner texture coordinates, u unwrapped to the first corner's turn."""
-    C = UV[F].copy()
-    if wrap_u:
-        C[:, 1:, 0] = C[:, :1, 0] + wrap_du(C[:, 1:, 0] - C[:, :1, 0])
-    return C
+    """(m, 3, 2) corner texture coordinates, u unwrapped by the one seam rule."""
+    return corner_uv(UV, F, wrap_u)
 
 
 def _barycentric(C: np.ndarray, P: np.ndarray) -> np.ndarray:
