@@ -1,10 +1,8 @@
 """Errors, parameters, atomic outputs, mesh files and the command line."""
 
 import json
-import struct
 import subprocess
 import sys
-import zlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -55,33 +53,55 @@ def test_unknown_key_suggests_the_close_one():
 
 
 def _read_png(path):
-    data = open(path, "rb").read()
-    assert data[:8] == b"\x89PNG\r\n\x1a\n"
-    pos, idat, ihdr = 8, b"", None
-    while pos < len(data):
-        n = struct.unpack(">I", data[pos:pos + 4])[0]
-        tag, body = data[pos + 4:pos + 8], data[pos + 8:pos + 8 + n]
-        if tag == b"IHDR":
-            ihdr = struct.unpack(">IIBBBBB", body)
-        elif tag == b"IDAT":
-            idat += body
-        pos += 12 + n
-    w, h, depth, color = ihdr[:4]
-    c = {0: 1, 2: 3, 6: 4}[color]
-    raw = np.frombuffer(zlib.decompress(idat), np.uint8).reshape(h, -1)
-    assert (raw[:, 0] == 0).all()
-    return raw[:, 1:].copy().view(">u2" if depth == 16 else np.uint8).reshape(h, w, c)
+    """Decode a PNG with pypng, an implementation independent of ours: the pixels as an
+    (h, w, planes) array of the file's own bit depth, and pypng's info dict."""
+    import png
+    w, h, rows, info = png.Reader(filename=str(path)).read()
+    dtype = np.uint16 if info["bitdepth"] == 16 else np.uint8
+    pixels = np.vstack([np.asarray(r, dtype) for r in rows]).reshape(h, w, info["planes"])
+    return pixels, info
 
 
 def test_png16_rgb_and_grey_roundtrip(tmp_path):
     rgb = np.random.default_rng(0).random((5, 7, 3))
     save_png16(tmp_path / "n.png", rgb)
-    back = _read_png(tmp_path / "n.png")
+    back, info = _read_png(tmp_path / "n.png")
+    assert (info["bitdepth"], info["planes"], info["greyscale"], info["alpha"]) == (16, 3, False, False)
+    assert info["size"] == (7, 5) and back.shape == (5, 7, 3)
     assert np.array_equal(back, np.round(rgb * 65535).astype(np.uint16))
     grey = np.linspace(0, 1, 12).reshape(3, 4)
     save_png16(tmp_path / "g.png", grey)
+    back, info = _read_png(tmp_path / "g.png")
+    assert (info["bitdepth"], info["planes"], info["greyscale"], info["alpha"]) == (16, 1, True, False)
+    assert info["size"] == (4, 3)
+    assert np.array_equal(back[..., 0], np.round(grey * 65535).astype(np.uint16))
     import imageio.v3 as iio
     assert np.array_equal(iio.imread(tmp_path / "g.png"), np.round(grey * 65535).astype(np.uint16))
+
+
+def test_png16_values_are_exact_and_big_endian(tmp_path):
+    """Known values, written out by hand: a byte-order or scale bug cannot match them."""
+    img = np.array([[0.0, 1 / 65535, 256 / 65535, 0.5],
+                    [1.0, 1.5, -0.25, 65534 / 65535]])         # out-of-range values are clipped
+    save_png16(tmp_path / "v.png", img)
+    back, info = _read_png(tmp_path / "v.png")
+    assert info["bitdepth"] == 16 and back.shape == (2, 4, 1)
+    assert back[..., 0].tolist() == [[0, 1, 256, 32768], [65535, 65535, 0, 65534]]
+    rgb = np.zeros((1, 2, 3))
+    rgb[0, 0] = [1.0, 0.0, 0.0]                                # red, then blue: channel order
+    rgb[0, 1] = [0.0, 0.0, 1.0]
+    save_png16(tmp_path / "c.png", rgb)
+    back, _ = _read_png(tmp_path / "c.png")
+    assert back.tolist() == [[[65535, 0, 0], [0, 0, 65535]]]
+
+
+def test_png8_is_eight_bit_with_exact_values(tmp_path):
+    from skinwrinkles.io.output import save_png8
+    img = np.array([[[0.0, 0.5, 1.0], [1 / 255, 254 / 255, 2.0]]])
+    save_png8(tmp_path / "e.png", img)
+    back, info = _read_png(tmp_path / "e.png")
+    assert (info["bitdepth"], info["planes"], info["size"]) == (8, 3, (2, 1))
+    assert back.tolist() == [[[0, 128, 255], [1, 254, 255]]]
 
 
 def test_output_dir_commits_only_on_success(tmp_path):
