@@ -2,9 +2,17 @@ import os
 
 import numpy as np
 import pytest
+from hypothesis import settings
 
 # numba's cache would otherwise go next to the sources (fine) or fail on read-only installs
 os.environ.setdefault("NUMBA_CACHE_DIR", os.path.join(os.path.dirname(__file__), "..", ".numba_cache"))
+
+# Hypothesis: random exploration locally (a new seed each run finds new cases), but in CI
+# (the CI variable is set) the same examples every run, so a rare seed cannot turn CI red
+# by chance; HYPOTHESIS_PROFILE=ci reproduces CI's examples on any machine.
+settings.register_profile("ci", derandomize=True, database=None, deadline=None, print_blob=True)
+settings.register_profile("dev", print_blob=True)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE") or ("ci" if os.environ.get("CI") else "dev"))
 
 
 def grid(n: int = 10, size: float = 10.0):
