@@ -1,11 +1,19 @@
-"""export: glTF 2.0 / OBJ with the maps, loaded back by trimesh."""
+"""export: glTF 2.0 / OBJ with the maps.
+
+The .glb files are read back with pygltflib, not with trimesh (which writes them):
+trimesh flips v on the way out and back on the way in, so reading with it would hide
+a v-flip bug. Here the accessors' bytes are decoded by hand and checked against
+glTF 2.0's conventions (metres, TEXCOORD_0 v = 1 - v ours, counter-clockwise triangles).
+"""
 
 import json
 
 import numpy as np
+import png
 import pytest
+from pygltflib import GLTF2
 
-from skinwrinkles.export.exporter import bake_maps, unweld_seam
+from skinwrinkles.export.exporter import Maps, bake_maps, unweld_seam, write_gltf
 from skinwrinkles.render.skin_color import skin_color
 
 FINGER_SCENE = """
@@ -36,12 +44,107 @@ frames = 3
 """
 
 
-def _load_glb(path):
-    import trimesh
-    s = trimesh.load(str(path))
-    geoms = list(s.geometry.values()) if hasattr(s, "geometry") else [s]
-    assert len(geoms) == 1
-    return geoms[0]
+# glTF 2.0, section 3.6.2: accessor componentType and type
+_COMPONENT = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16, 5125: np.uint32,
+              5126: np.float32}
+_WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT4": 16}
+
+
+def _accessor(g, blob, index):
+    """The data of accessor ``index`` as an (count, width) array, read from the GLB's buffer."""
+    acc = g.accessors[index]
+    view = g.bufferViews[acc.bufferView]
+    assert view.buffer == 0 and g.buffers[0].uri is None        # the GLB's own BIN chunk
+    dtype = np.dtype(_COMPONENT[acc.componentType]).newbyteorder("<")
+    width = _WIDTH[acc.type]
+    item = dtype.itemsize * width
+    stride = view.byteStride or item
+    start = (view.byteOffset or 0) + (acc.byteOffset or 0)
+    assert start + stride * (acc.count - 1) + item <= (view.byteOffset or 0) + view.byteLength
+    rows = np.frombuffer(blob, np.uint8, count=stride * (acc.count - 1) + item, offset=start)
+    rows = np.lib.stride_tricks.as_strided(rows, (acc.count, item), (stride, 1))
+    return np.ascontiguousarray(rows).view(dtype).reshape(acc.count, width)
+
+
+def _image(g, blob, texture_index):
+    """Decode the PNG of texture ``texture_index`` (embedded in a buffer view) with pypng."""
+    img = g.images[g.textures[texture_index].source]
+    assert img.mimeType == "image/png"
+    view = g.bufferViews[img.bufferView]
+    data = blob[(view.byteOffset or 0):(view.byteOffset or 0) + view.byteLength]
+    w, h, rows, info = png.Reader(bytes=bytes(data)).read()
+    assert info["bitdepth"] == 8
+    return np.vstack([np.asarray(r, np.uint8) for r in rows]).reshape(h, w, info["planes"])
+
+
+def _read_glb(path):
+    """A .glb with one mesh of one triangle primitive: its arrays, material and images."""
+    g = GLTF2().load_binary(str(path))
+    assert g.asset.version == "2.0"
+    blob = g.binary_blob()
+    assert len(g.meshes) == 1 and len(g.meshes[0].primitives) == 1
+    scene = g.scenes[g.scene or 0]
+    assert [g.nodes[n].mesh for n in scene.nodes] == [0]
+    prim = g.meshes[0].primitives[0]
+    assert prim.mode in (None, 4)                                 # TRIANGLES
+    a = prim.attributes
+    out = {"V": _accessor(g, blob, a.POSITION), "N": _accessor(g, blob, a.NORMAL),
+           "UV": _accessor(g, blob, a.TEXCOORD_0),
+           "F": _accessor(g, blob, prim.indices).reshape(-1, 3).astype(np.int64)}
+    pos = g.accessors[a.POSITION]                                 # min and max are required
+    np.testing.assert_allclose(pos.min, out["V"].min(0), rtol=1e-6)
+    np.testing.assert_allclose(pos.max, out["V"].max(0), rtol=1e-6)
+    assert g.accessors[a.POSITION].componentType == 5126 and g.accessors[a.TEXCOORD_0].type == "VEC2"
+    assert out["F"].min() >= 0 and out["F"].max() < len(out["V"])
+    mat = g.materials[prim.material]
+    out["material"] = mat
+    out["base_color"] = _image(g, blob, mat.pbrMetallicRoughness.baseColorTexture.index)
+    out["normal"] = _image(g, blob, mat.normalTexture.index)
+    return out
+
+
+def _face_normals_agree(V, F, N):
+    """Share of vertices whose normal points the way its triangles (counter-clockwise) face."""
+    fn = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+    acc = np.zeros_like(V)
+    for k in range(3):
+        np.add.at(acc, F[:, k], fn)
+    return float(np.mean(np.einsum("ij,ij->i", acc, N) > 0))
+
+
+def test_gltf_accessors_hold_what_was_written(tmp_path):
+    """One quad, every value known: positions in metres, normals, v = 1 - v, the triangles as
+    given, and each texture the image that was meant, row 0 first (glTF's v = 0 is our v = 1)."""
+    V = np.array([[0.0, 0.0, 0.0], [20.0, 0.0, 1.0], [20.0, 10.0, 2.0], [0.0, 10.0, 3.0]])   # mm
+    F = np.array([[0, 1, 2], [0, 2, 3]])
+    UV = np.array([[0.0, 0.1], [1.0, 0.2], [0.9, 0.7], [0.05, 0.95]])
+    N = np.array([[0.0, 0.0, 1.0], [0.6, 0.0, 0.8], [0.0, 0.6, 0.8], [-0.6, 0.0, 0.8]])
+    rows = np.linspace(0.0, 1.0, 4)
+    base = np.zeros((4, 4, 3))
+    base[..., 0] = rows[:, None]                        # red grows down the image rows
+    base[..., 2] = rows[None, :]                        # blue along the columns
+    normal = np.zeros((4, 4, 3))
+    normal[..., 1] = 1.0 - rows[:, None]
+    normal[..., 2] = 1.0
+    maps = Maps(heights=[np.ones((4, 4))], height=np.ones((4, 4)), normal=normal,
+                base_color=base, depth_px=1.0)
+    write_gltf(tmp_path / "q.glb", V, F, UV, N, maps, unit="m", name="quad")
+    r = _read_glb(tmp_path / "q.glb")
+    np.testing.assert_allclose(r["V"], V * 1e-3, rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(r["N"], N, atol=1e-6)
+    np.testing.assert_allclose(r["UV"], np.c_[UV[:, 0], 1.0 - UV[:, 1]], atol=1e-6)
+    assert r["F"].tolist() == F.tolist()
+    assert _face_normals_agree(r["V"], r["F"], r["N"]) == 1.0
+    to8 = lambda a: np.round(a * 255).astype(np.uint8)          # noqa: E731
+    assert r["base_color"].shape == (4, 4, 3) and np.array_equal(r["base_color"], to8(base))
+    assert r["normal"].shape == (4, 4, 3) and np.array_equal(r["normal"], to8(normal))
+    mat = r["material"]
+    assert mat.pbrMetallicRoughness.metallicFactor == 0.0
+    assert mat.pbrMetallicRoughness.roughnessFactor == pytest.approx(0.6)
+    assert not mat.doubleSided
+    # millimetres when asked for
+    write_gltf(tmp_path / "mm.glb", V, F, UV, N, maps, unit="mm")
+    np.testing.assert_allclose(_read_glb(tmp_path / "mm.glb")["V"], V, rtol=1e-6)
 
 
 def test_bake_maps_flat_skin_and_equation6():
@@ -84,23 +187,38 @@ def test_gltf_of_the_forehead_loads_back_with_its_textures(tmp_path):
     from skinwrinkles.cli import main
     assert main(["export", "forehead", "--out", str(tmp_path), "--size", "64", "--quiet"]) == 0
     info = json.loads((tmp_path / "export.json").read_text())
-    m = _load_glb(tmp_path / "wrinkled.glb")
-    assert len(m.vertices) == info["vertices_written"] == info["vertices"]
+    m = _read_glb(tmp_path / "wrinkled.glb")
+    assert len(m["V"]) == info["vertices_written"] == info["vertices"]
     assert info["vertices"] > 1391                        # refined around the wrinkles
-    mat = m.visual.material
-    assert mat.baseColorTexture is not None and mat.normalTexture is not None
-    assert mat.baseColorTexture.size == (64, 64)
+    assert m["material"].pbrMetallicRoughness.baseColorTexture is not None
+    assert m["material"].normalTexture is not None
+    assert m["base_color"].shape == (64, 64, 3) and m["normal"].shape == (64, 64, 3)
     # metres, and the forehead's size (about 14 cm across)
-    ext = m.vertices.max(0) - m.vertices.min(0)
+    ext = m["V"].max(0) - m["V"].min(0)
     assert 0.10 < ext[0] < 0.2
-    # the texture coordinates come back as written (v up)
+    assert len(m["F"]) == info["triangles"]
+    assert _face_normals_agree(m["V"], m["F"], m["N"]) > 0.99
+    np.testing.assert_allclose(np.linalg.norm(m["N"], axis=1), 1.0, atol=1e-5)
+    # the texture coordinates come back as written: glTF's v runs down, ours up
     from skinwrinkles.scene import load_scene
     from skinwrinkles.viewer.model import ViewerModel
     vm = ViewerModel(load_scene("forehead"), texture_size=64, background=False)
-    np.testing.assert_allclose(m.visual.uv, vm.UV, atol=1e-6)
+    np.testing.assert_allclose(m["UV"], np.c_[vm.UV[:, 0], 1.0 - vm.UV[:, 1]], atol=1e-6)
+    assert m["F"].tolist() == np.asarray(vm.F).tolist()
+    vm.scrub(0.0)
+    np.testing.assert_allclose(m["V"], np.asarray(vm.frame().V) * 1e-3, rtol=1e-6, atol=1e-8)
+    # the embedded images are the ones written beside the mesh
+    assert np.array_equal(m["normal"], np.asarray(_png_file(tmp_path / "normal.png")))
+    assert np.array_equal(m["base_color"], np.asarray(_png_file(tmp_path / "base_color.png")))
     from PIL import Image
     h = np.asarray(Image.open(tmp_path / "height.png"))
     assert h.dtype == np.uint16 or Image.open(tmp_path / "height.png").mode.startswith("I")
+
+
+def _png_file(path):
+    w, h, rows, info = png.Reader(filename=str(path)).read()
+    dtype = np.uint16 if info["bitdepth"] == 16 else np.uint8
+    return np.vstack([np.asarray(r, dtype) for r in rows]).reshape(h, w, info["planes"])
 
 
 def test_obj_export_with_mtl(tmp_path):
@@ -115,6 +233,13 @@ def test_obj_export_with_mtl(tmp_path):
     assert "map_Kd base_color.png" in mtl and "norm normal.png" in mtl
     assert getattr(m.visual.material, "image", None) is not None   # map_Kd was found
     assert 100 < np.ptp(m.vertices[:, 0]) < 200                    # millimetres
+    # OBJ's vt is v up, as ours: the written coordinates are the model's, unflipped
+    text = (tmp_path / "wrinkled.obj").read_text().splitlines()
+    vt = np.array([l.split()[1:3] for l in text if l.startswith("vt ")], float)
+    from skinwrinkles.scene import load_scene
+    from skinwrinkles.viewer.model import ViewerModel
+    vm = ViewerModel(load_scene("forehead"), texture_size=32, background=False)
+    np.testing.assert_allclose(vt, vm.UV, atol=1e-6)
 
 
 @pytest.mark.slow
@@ -126,16 +251,21 @@ def test_animated_finger_exports_one_file_per_frame(tmp_path):
     assert main(["export", str(scene), "--out", str(out), "--quiet"]) == 0
     info = json.loads((out / "export.json").read_text())
     assert info["animated"] and info["frames"] == 3
-    meshes = [_load_glb(out / f"frame_{i:04d}.glb") for i in range(3)]
-    assert all(len(m.vertices) == info["vertices_written"] for m in meshes)
+    meshes = [_read_glb(out / f"frame_{i:04d}.glb") for i in range(3)]
+    assert all(len(m["V"]) == info["vertices_written"] for m in meshes)
     assert info["seam_duplicates"] > 0                        # cylindrical u
-    assert np.abs(meshes[1].vertices - meshes[0].vertices).max() > 1e-3   # it moved (metres)
+    assert np.abs(meshes[1]["V"] - meshes[0]["V"]).max() > 1e-3   # it moved (metres)
+    for m in meshes:                                          # unwelded: no triangle spans the seam
+        u = m["UV"][m["F"]][:, :, 0]
+        assert (u.max(1) - u.min(1)).max() < 0.5
+        assert m["F"].tolist() == meshes[0]["F"].tolist()
+        assert np.array_equal(m["UV"], meshes[0]["UV"])
     from PIL import Image
     nrm = np.asarray(Image.open(out / "normal.png")).astype(float) / 255
     assert nrm[..., 0].std() > 0.005                          # fine furrows in the normal map
     # each frame carries its own fine wrinkles, modulated by that frame's shrinkage
     assert info["per_frame_maps"]
-    tex = [np.asarray(m.visual.material.normalTexture).astype(float) for m in meshes]
+    tex = [m["normal"].astype(float) for m in meshes]
     assert np.abs(tex[1] - tex[0]).max() > 2                  # the fist changes the wrinkles
     h0 = np.asarray(Image.open(out / "frame_0000_height.png")).astype(float)
     h2 = np.asarray(Image.open(out / "frame_0002_height.png")).astype(float)
