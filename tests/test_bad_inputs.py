@@ -505,12 +505,19 @@ def test_estimate_covers_the_measured_peak(tmp_path):
     from skinwrinkles.scene import load_scene
     scene = load_scene("hand")
     size = 256
+
+    def carve_and_write(size):
+        cs = carve_scene(scene, size=size)
+        n = normal_map(cs.part.combined(), depth_px=3.0, wrap_u=cs.part.wrap_u)
+        save_png16(tmp_path / "n.png", n)
+
+    # warm up at a small size first: run alone on a cold numba cache, tracemalloc would
+    # otherwise count first imports and JIT compilation (~35 MB), which carving_bytes is
+    # not about; the peak after a warm-up equals that of a repeated 256^2 run
+    carve_and_write(32)
     tracemalloc.start()
     try:
-        cs = carve_scene(scene, size=size)
-        combined = cs.part.combined()
-        n = normal_map(combined, depth_px=3.0, wrap_u=cs.part.wrap_u)
-        save_png16(tmp_path / "n.png", n)
+        carve_and_write(size)
         _, peak = tracemalloc.get_traced_memory()
     finally:
         tracemalloc.stop()
