@@ -1,5 +1,6 @@
 """ict: the bundled ICT-FaceKit forehead extract and the full-face loader."""
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -12,8 +13,10 @@ from skinwrinkles.mesh.ict import (BROW_RAISE, BROW_SHAPES, brow_raise, load_ict
                               read_ict_obj)
 from skinwrinkles.mesh.mesh import non_manifold_edges
 
-SHARED = Path("/work/shared/data/ict-facekit")
 ROOT = Path(__file__).resolve().parents[1]
+# the full ICT-FaceKit (not bundled): $SKINWRINKLES_ICT_DIR, else shared/data/ict-facekit
+# beside the checkout
+SHARED = Path(os.environ.get("SKINWRINKLES_ICT_DIR") or ROOT.parent / "shared" / "data" / "ict-facekit")
 needs_shared = pytest.mark.skipif(not (SHARED / "generic_neutral_mesh.obj.gz").is_file(),
                                   reason="the ICT-FaceKit folder is not on this machine")
 

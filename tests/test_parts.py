@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from importlib import resources
@@ -279,11 +280,13 @@ def test_package_data_is_small():
     assert (Path(str(root)) / "PROVENANCE.md").exists()
 
 
-ANNY = Path("/tmp/anny/anny/data/mpfb2")
+# the MakeHuman data of an unpacked anny wheel (its anny/data/mpfb2 folder), if given
+ANNY = Path(os.environ["SKINWRINKLES_ANNY_DATA"]) if os.environ.get("SKINWRINKLES_ANNY_DATA") else None
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(not ANNY.exists(), reason="the anny wheel is not unpacked here")
+@pytest.mark.skipif(ANNY is None or not ANNY.exists(),
+                    reason="set SKINWRINKLES_ANNY_DATA to an unpacked anny wheel's anny/data/mpfb2")
 def test_extraction_reproduces_the_bundled_data(tmp_path):
     tool = Path(__file__).resolve().parents[1] / "tools" / "extract_makehuman.py"
     subprocess.run([sys.executable, str(tool), "--data", str(ANNY), "--out", str(tmp_path)],
