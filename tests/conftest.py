@@ -69,3 +69,20 @@ def load_or_clear_error(path):
 @pytest.fixture
 def plane():
     return grid()
+
+
+@pytest.fixture(scope="session")
+def demo_quick(tmp_path_factory):
+    """The folder of one ``skinwrinkles demo --quick`` run, shared by every test that looks
+    at the demo (test_demo, test_gallery). It runs in this process, through the command
+    line's ``main``, so that coverage sees the demo command and every gallery topic."""
+    import contextlib
+    import io
+
+    from skinwrinkles.cli import main
+    out = tmp_path_factory.mktemp("demo") / "out"
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        code = main(["demo", "--quick", "--out", str(out)])
+    assert code == 0, err.getvalue()[-3000:]
+    return out

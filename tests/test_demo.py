@@ -14,14 +14,24 @@ PAPER_FIGURES = ["3", "4a", "4b", "6", "7", "8b", "10", "11", "12a", "12b", "13"
 
 
 @pytest.fixture(scope="module")
-def demo(tmp_path_factory):
-    out = tmp_path_factory.mktemp("demo")
-    r = subprocess.run([sys.executable, "-m", "skinwrinkles", "demo", "--quick", "--out", str(out)],
-                       capture_output=True, text=True, timeout=600)
+def demo(demo_quick):
+    """One demo run (about a minute) serves this file and test_gallery.py: conftest.demo_quick."""
+    return demo_quick
+
+
+def test_the_command_line_runs_the_demo_topics(tmp_path):
+    """``python -m skinwrinkles demo`` as a user types it (one quick topic here; the whole
+    demo runs once, in-process, for the other tests)."""
+    out = tmp_path / "demo"
+    r = subprocess.run([sys.executable, "-m", "skinwrinkles", "demo", "--quick", "--only", "mapping",
+                        "--out", str(out)], capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-3000:]
-    return out
+    meta = json.loads((out / "demo.json").read_text())
+    assert {"3", "4a", "4b"} <= {f["key"] for f in meta["figures"]}
+    assert "wrote" in r.stdout and (out / "index.html").is_file()
 
 
+@pytest.mark.slow
 def test_every_paper_figure_is_listed_with_its_file(demo):
     index = (demo / "index.html").read_text()
     meta = json.loads((demo / "demo.json").read_text())
@@ -36,6 +46,7 @@ def test_every_paper_figure_is_listed_with_its_file(demo):
         assert f'id="fig-{key}"' in index
 
 
+@pytest.mark.slow
 def test_timing_table_stands_beside_the_papers(demo):
     index = (demo / "index.html").read_text()
     assert "Timings: this run beside the paper" in index
