@@ -3,6 +3,7 @@ import os
 import numpy as np
 import pytest
 from hypothesis import settings
+from pygltflib import GLTF2
 
 # numba's cache would otherwise go next to the sources (fine) or fail on read-only installs
 os.environ.setdefault("NUMBA_CACHE_DIR", os.path.join(os.path.dirname(__file__), "..", ".numba_cache"))
@@ -86,3 +87,50 @@ def demo_quick(tmp_path_factory):
         code = main(["demo", "--quick", "--out", str(out)])
     assert code == 0, err.getvalue()[-3000:]
     return out
+
+
+# glTF 2.0, section 3.6.2: accessor componentType and type
+_COMPONENT = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16, 5125: np.uint32,
+              5126: np.float32}
+_WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT4": 16}
+
+
+def glb_accessor(g, blob, index):
+    """The data of accessor ``index`` of the GLB ``g`` as a (count, width) array, decoded by
+    hand from its BIN chunk ``blob`` (little-endian, byteStride honoured)."""
+    acc = g.accessors[index]
+    view = g.bufferViews[acc.bufferView]
+    assert view.buffer == 0 and g.buffers[0].uri is None        # the GLB's own BIN chunk
+    dtype = np.dtype(_COMPONENT[acc.componentType]).newbyteorder("<")
+    width = _WIDTH[acc.type]
+    item = dtype.itemsize * width
+    stride = view.byteStride or item
+    start = (view.byteOffset or 0) + (acc.byteOffset or 0)
+    assert start + stride * (acc.count - 1) + item <= (view.byteOffset or 0) + view.byteLength
+    rows = np.frombuffer(blob, np.uint8, count=stride * (acc.count - 1) + item, offset=start)
+    rows = np.lib.stride_tricks.as_strided(rows, (acc.count, item), (stride, 1))
+    return np.ascontiguousarray(rows).view(dtype).reshape(acc.count, width)
+
+
+def read_glb(path):
+    """Read a .glb with pygltflib (not trimesh, which writes ours and would undo its own
+    v flip): (GLTF2, BIN chunk, {"V", "N", "UV", "F"}) of its one mesh's one triangle
+    primitive, N and UV None when absent. Checks glTF's required POSITION min and max."""
+    g = GLTF2().load_binary(str(path))
+    assert g.asset.version == "2.0"
+    blob = g.binary_blob()
+    assert len(g.meshes) == 1 and len(g.meshes[0].primitives) == 1
+    scene = g.scenes[g.scene or 0]
+    assert [g.nodes[n].mesh for n in scene.nodes] == [0]
+    prim = g.meshes[0].primitives[0]
+    assert prim.mode in (None, 4)                                 # TRIANGLES
+    a = prim.attributes
+    get = lambda i: None if i is None else glb_accessor(g, blob, i)   # noqa: E731
+    out = {"V": get(a.POSITION), "N": get(a.NORMAL), "UV": get(a.TEXCOORD_0),
+           "F": get(prim.indices).reshape(-1, 3).astype(np.int64)}
+    pos = g.accessors[a.POSITION]
+    assert pos.componentType == 5126
+    np.testing.assert_allclose(pos.min, out["V"].min(0), rtol=1e-6)
+    np.testing.assert_allclose(pos.max, out["V"].max(0), rtol=1e-6)
+    assert out["F"].min() >= 0 and out["F"].max() < len(out["V"])
+    return g, blob, out

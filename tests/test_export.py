@@ -11,8 +11,8 @@ import json
 import numpy as np
 import png
 import pytest
-from pygltflib import GLTF2
 
+from conftest import read_glb
 from skinwrinkles.export.exporter import Maps, bake_maps, unweld_seam, write_gltf
 from skinwrinkles.render.skin_color import skin_color
 
@@ -44,28 +44,6 @@ frames = 3
 """
 
 
-# glTF 2.0, section 3.6.2: accessor componentType and type
-_COMPONENT = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16, 5125: np.uint32,
-              5126: np.float32}
-_WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT4": 16}
-
-
-def _accessor(g, blob, index):
-    """The data of accessor ``index`` as an (count, width) array, read from the GLB's buffer."""
-    acc = g.accessors[index]
-    view = g.bufferViews[acc.bufferView]
-    assert view.buffer == 0 and g.buffers[0].uri is None        # the GLB's own BIN chunk
-    dtype = np.dtype(_COMPONENT[acc.componentType]).newbyteorder("<")
-    width = _WIDTH[acc.type]
-    item = dtype.itemsize * width
-    stride = view.byteStride or item
-    start = (view.byteOffset or 0) + (acc.byteOffset or 0)
-    assert start + stride * (acc.count - 1) + item <= (view.byteOffset or 0) + view.byteLength
-    rows = np.frombuffer(blob, np.uint8, count=stride * (acc.count - 1) + item, offset=start)
-    rows = np.lib.stride_tricks.as_strided(rows, (acc.count, item), (stride, 1))
-    return np.ascontiguousarray(rows).view(dtype).reshape(acc.count, width)
-
-
 def _image(g, blob, texture_index):
     """Decode the PNG of texture ``texture_index`` (embedded in a buffer view) with pypng."""
     img = g.images[g.textures[texture_index].source]
@@ -79,23 +57,10 @@ def _image(g, blob, texture_index):
 
 def _read_glb(path):
     """A .glb with one mesh of one triangle primitive: its arrays, material and images."""
-    g = GLTF2().load_binary(str(path))
-    assert g.asset.version == "2.0"
-    blob = g.binary_blob()
-    assert len(g.meshes) == 1 and len(g.meshes[0].primitives) == 1
-    scene = g.scenes[g.scene or 0]
-    assert [g.nodes[n].mesh for n in scene.nodes] == [0]
+    g, blob, out = read_glb(path)
     prim = g.meshes[0].primitives[0]
-    assert prim.mode in (None, 4)                                 # TRIANGLES
-    a = prim.attributes
-    out = {"V": _accessor(g, blob, a.POSITION), "N": _accessor(g, blob, a.NORMAL),
-           "UV": _accessor(g, blob, a.TEXCOORD_0),
-           "F": _accessor(g, blob, prim.indices).reshape(-1, 3).astype(np.int64)}
-    pos = g.accessors[a.POSITION]                                 # min and max are required
-    np.testing.assert_allclose(pos.min, out["V"].min(0), rtol=1e-6)
-    np.testing.assert_allclose(pos.max, out["V"].max(0), rtol=1e-6)
-    assert g.accessors[a.POSITION].componentType == 5126 and g.accessors[a.TEXCOORD_0].type == "VEC2"
-    assert out["F"].min() >= 0 and out["F"].max() < len(out["V"])
+    assert out["N"] is not None and out["UV"] is not None
+    assert g.accessors[prim.attributes.TEXCOORD_0].type == "VEC2"
     mat = g.materials[prim.material]
     out["material"] = mat
     out["base_color"] = _image(g, blob, mat.pbrMetallicRoughness.baseColorTexture.index)

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from conftest import grid
+from conftest import grid, read_glb
 from skinwrinkles.core.errors import MeshError, SceneError
 from skinwrinkles.mesh.mesh import validate_mesh
 from skinwrinkles.io.meshes import load_mesh, save_mesh
@@ -132,6 +132,21 @@ def test_mesh_roundtrip_formats(tmp_path):
         np.testing.assert_allclose(np.sort(m.V, axis=0), np.sort(V, axis=0), atol=1e-5)
     m = load_mesh(tmp_path / "m.obj", unit="cm")
     assert m.UV is not None
+
+
+def test_glb_mesh_file_follows_gltf_conventions(tmp_path):
+    """save_mesh's .glb read with pygltflib: the unit asked for, v = 1 - v ours, the triangles
+    as given; load_mesh brings back our own (mm, v up)."""
+    V, F = grid(3)
+    UV = np.c_[V[:, 0] / 10.0, V[:, 1] / 40.0 + 0.1]                   # v not symmetric about 1/2
+    p = save_mesh(tmp_path / "m.glb", V, F, UV=UV, unit="cm")
+    _, _, r = read_glb(p)
+    np.testing.assert_allclose(r["V"], V / 10.0, rtol=1e-6, atol=1e-6)   # cm
+    np.testing.assert_allclose(r["UV"], np.c_[UV[:, 0], 1.0 - UV[:, 1]], atol=1e-6)
+    assert r["F"].tolist() == F.tolist()
+    m = load_mesh(p, unit="cm")
+    np.testing.assert_allclose(m.V, V, atol=1e-5)
+    np.testing.assert_allclose(m.UV, UV, atol=1e-6)
 
 
 def test_quads_are_triangulated(tmp_path):
