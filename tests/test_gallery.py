@@ -89,6 +89,38 @@ def test_a_topic_writes_the_figures_it_lists_and_only_into_out(tmp_path):
     assert (img4.max(-1) - img4.min(-1)).max() > 0.3             # the fields: in colour
 
 
+def test_a_failing_topic_is_reported_and_the_others_kept(tmp_path, monkeypatch):
+    """One topic's bug must not hide the others' figures: the demo says which failed (index,
+    demo.json, exit code 1), and so it does for a figure whose file was never written."""
+    import contextlib
+    import io
+
+    from skinwrinkles.cli import main
+    from skinwrinkles.gallery import fine as fine_topic
+
+    def broken(out, quick):
+        raise RuntimeError("planted failure")
+
+    def forgetful(out, quick):
+        return [Figure("6", "fine_fig6.png", "never written")], [Timing("nothing", 1.0, "s")]
+
+    monkeypatch.setattr(mapping_topic, "make", broken)
+    monkeypatch.setattr(fine_topic, "make", forgetful)
+    out = tmp_path / "demo"
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        code = main(["demo", "--quick", "--only", "mapping", "fine", "--out", str(out)])
+    assert code == 1
+    assert "topic 'mapping' failed: RuntimeError: planted failure" in err.getvalue()
+    assert "1 topic(s) failed (mapping), 1 file(s) missing" in err.getvalue()
+    meta = json.loads((out / "demo.json").read_text())
+    assert meta["failed_topics"] == ["mapping"] and meta["missing_files"] == ["fine_fig6.png"]
+    assert [f["key"] for f in meta["figures"]] == ["6"]
+    index = (out / "index.html").read_text()
+    assert "Topic mapping failed" in index and "planted failure" in index
+    assert "Missing files: fine_fig6.png" in index
+
+
 # ----------------------------------------------------------------- the whole demo
 
 @pytest.mark.slow
