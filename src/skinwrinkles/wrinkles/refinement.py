@@ -50,6 +50,10 @@ from skinwrinkles.wrinkles.large_scale import LargeOptions, Wrinkle, vertex_metr
 __all__ = ["refine_mesh", "RefineReport", "carry", "split_edges", "triangles_near_wrinkles",
            "t_junctions", "snap_to_furrows", "curve_new_vertices"]
 
+# snapping never makes a triangle's smallest angle less than this share of the input
+# mesh's smallest angle (besides halving it at most)
+ANGLE_FLOOR = 0.45
+
 
 @dataclass
 class RefineReport:
@@ -392,8 +396,11 @@ def snap_to_furrows(V, F, UV, P, origin, V0, F0, UV0, wrinkles, options, wrap_u=
     length of a furrow (beside the curve, not past its ends) slides in texture
     space onto the curve; its position and every attribute are re-interpolated
     in the input triangle, so they stay exact for linear data and the surface
-    keeps its shape. Moves that would fold a triangle in texture space (or
-    shrink it below a tenth of its area) are undone. ``P`` is the interpolation
+    keeps its shape. Moves that would fold a triangle in texture space, or
+    make its smallest angle less than half of what it was before any snapping
+    or less than ``ANGLE_FLOOR`` of the input mesh's smallest angle, are undone
+    (the limits hold against the unsnapped mesh, so the moves for several
+    wrinkles cannot compound). ``P`` is the interpolation
     (n, n0) so far; a moved vertex's row becomes its barycentric coordinates in
     its input triangle. Returns V, UV, the new P and the number of vertices moved.
     """
@@ -418,6 +425,8 @@ def snap_to_furrows(V, F, UV, P, origin, V0, F0, UV0, wrinkles, options, wrap_u=
             np.add.at(ecnt, F[:, c], 1.0)
     h = esum / np.maximum(ecnt, 1.0)
     G = vertex_metric(V, F, UV, wrap_u)
+    # angle limits against the mesh before any snapping (the triangles never change here)
+    ang_limit = np.maximum(0.5 * _min_angles(V, F), ANGLE_FLOOR * _min_angles(V0, F0).min())
     UV = UV.copy()
     V = V.copy()
     locked = ~inside
@@ -446,12 +455,11 @@ def snap_to_furrows(V, F, UV, P, origin, V0, F0, UV0, wrinkles, options, wrap_u=
         touched[ids] = True
         tri0 = np.flatnonzero(touched[F].any(axis=1))
         before = _signed_uv_areas(UV, F[tri0], wrap_u)
-        ang_before = _min_angles(V, F[tri0])
         old = UV[ids].copy()
         oldV = V[ids].copy()
         UV[ids] = target
         V[ids] = _position(UV[ids], tri_of[ids], V0, F0, UV0, wrap_u)
-        for _ in range(8):
+        while len(ids):   # each pass undoes at least one move, so this ends
             touched[:] = False
             touched[ids] = True
             sel = touched[F[tri0]].any(axis=1)
@@ -459,7 +467,7 @@ def snap_to_furrows(V, F, UV, P, origin, V0, F0, UV0, wrinkles, options, wrap_u=
             after = _signed_uv_areas(UV, F[tri], wrap_u)
             # no fold, and no triangle much thinner than it was
             bad = tri[(np.sign(after) != np.sign(before[sel])) |
-                      (_min_angles(V, F[tri]) < 0.5 * ang_before[sel])]
+                      (_min_angles(V, F[tri]) < ang_limit[tri])]
             if len(bad) == 0:
                 break
             undo = np.zeros(n, bool)
