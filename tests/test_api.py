@@ -302,8 +302,7 @@ def test_library_code_does_not_print():
     """Outside the front ends (commands, cli, gallery scripts' __main__), no print()."""
     root = Path(sw.__file__).parent
     allowed = {"cli.py", "__main__.py"}
-    # print() calls still to be turned into logging by their owners (see the report)
-    pending = {"session/stages.py", "io/output.py", "gallery/large.py"}
+    pending: set[str] = set()
     found = []
     for p in sorted(root.rglob("*.py")):
         rel = p.relative_to(root).as_posix()

@@ -23,9 +23,6 @@ import skinwrinkles
 #: module -> why its doctests do not run here
 SKIP = {
     "skinwrinkles.__main__": "importing it runs the command line",
-    "skinwrinkles.render.renderer": "the module docstring's last example (r.read()) lacks "
-                                    "'# doctest: +SKIP' like the lines before it (it needs an "
-                                    "OpenGL context); owned by another change",
 }
 #: third-party modules whose absence skips a module (a window, a GUI toolkit)
 OPTIONAL = ("moderngl_window", "imgui_bundle", "pyglet", "glfw")

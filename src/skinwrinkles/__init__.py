@@ -57,9 +57,11 @@ _API = {
     "skin_color": "render.skin_color",
     # validation (8)
     "compare_meshes": "experiments.compare:compare",
-    # scenes (the scene-level runtime, session.Session, joins here when it lands)
+    # scenes and their runtime (the one place a scene becomes arrays, a frame, a render)
     "load_scene": "scene",
     "Scene": "scene",
+    "Session": "session.runtime",
+    "render_scene": "session.rendering",
     # errors: every one a user can cause is a SkinwrinklesError; the value errors
     # among them are also ValueError
     "SkinwrinklesError": "core.errors",

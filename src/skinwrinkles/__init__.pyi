@@ -23,6 +23,8 @@ from skinwrinkles.mesh.mesh import Mesh as Mesh, validate_mesh as validate_mesh
 from skinwrinkles.mesh.parts import list_parts as list_parts, load_part as load_part
 from skinwrinkles.render.skin_color import skin_color as skin_color
 from skinwrinkles.scene import load_scene as load_scene, Scene as Scene
+from skinwrinkles.session.rendering import render_scene as render_scene
+from skinwrinkles.session.runtime import Session as Session
 from skinwrinkles.texture.space import (
     mapping_report as mapping_report,
     texture_map as texture_map,
@@ -46,6 +48,7 @@ __all__ = [
     "Mesh",
     "MeshError",
     "Scene",
+    "Session",
     "SkinwrinklesError",
     "TextureSpace",
     "Wrinkle",
@@ -60,6 +63,7 @@ __all__ = [
     "modulation",
     "normal_map",
     "refine_mesh",
+    "render_scene",
     "save_mesh",
     "save_png16",
     "shape_function",

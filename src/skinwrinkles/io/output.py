@@ -16,9 +16,10 @@ both give the same bytes for the same image.
 from __future__ import annotations
 
 import contextlib
-import json
-import os
 import io
+import json
+import logging
+import os
 import shutil
 import tempfile
 from pathlib import Path
@@ -32,6 +33,8 @@ from skinwrinkles.core.checks import check_image
 
 __all__ = ["atomic_path", "OutputDir", "save_png16", "save_png8", "save_json",
            "save_exr", "exr_bytes", "png_bytes", "to_uint16", "to_uint8"]
+
+log = logging.getLogger(__name__)
 
 MANIFEST = ".skinwrinkles-manifest.json"
 
@@ -272,11 +275,10 @@ class OutputDir:
             with _signals_deferred(), _folder_lock(self.root):
                 self._commit(stage)
             if self.removed:
-                import sys
-                print(f"{self.root}: removed {len(self.removed)} file(s) that an earlier "
-                      f"'{self.command}' run wrote and this one did not: "
-                      + ", ".join(self.removed[:8]) + (" ..." if len(self.removed) > 8 else ""),
-                      file=sys.stderr)
+                log.warning(f"{self.root}: removed {len(self.removed)} file(s) that an earlier "
+                            f"'{self.command}' run wrote and this one did not: "
+                            + ", ".join(self.removed[:8])
+                            + (" ..." if len(self.removed) > 8 else ""))
             return False
         finally:
             shutil.rmtree(stage, ignore_errors=True)

@@ -37,7 +37,7 @@ Examples
 >>> r.set_mesh(F, UV); r.set_heights(h1, h2)                 # doctest: +SKIP
 >>> r.update(V, N, s_fine)                                   # doctest: +SKIP
 >>> r.draw(RenderParams(size=256), OrbitCamera().fit(V), SkinColor())  # doctest: +SKIP
->>> img = r.read()                                           # (256, 256, 3) uint8
+>>> img = r.read()                     # doctest: +SKIP
 """
 
 from __future__ import annotations

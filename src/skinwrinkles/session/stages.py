@@ -9,12 +9,16 @@ all go through here so that a scene means the same thing everywhere.
 
 from __future__ import annotations
 
+import logging
+
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from skinwrinkles.core.errors import SceneError
+
+log = logging.getLogger(__name__)
 
 __all__ = ["Body", "load_body", "texture_space_of", "direction_fields_of",
            "wrinkle_set_of", "Prepared", "prepare"]
@@ -54,13 +58,12 @@ def load_body(scene) -> Body:
     from skinwrinkles.io.meshes import load_mesh
     path = (scene.folder / spec.mesh)
     mesh = load_mesh(path, unit=spec.unit)
-    import sys
     across = float(np.linalg.norm(np.ptp(mesh.V, axis=0)))
     if not 5.0 <= across <= 5000.0:   # a body part is centimetres to a metre or two
         mesh.warnings.append(f"{path}: the part is {across:.3g} mm across; is part.unit "
                              f"= \"{spec.unit}\" the unit of the file?")
     for w in mesh.warnings:  # reported, not silently repaired (see docs/guide.md)
-        print(f"skinwrinkles: warning: {w}", file=sys.stderr)
+        log.warning(w)
     return Body(name=path.stem, V=mesh.V, F=mesh.F, UV=mesh.UV, source=str(path),
                 warnings=list(mesh.warnings))
 

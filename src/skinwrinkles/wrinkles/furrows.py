@@ -223,8 +223,13 @@ def _field_at(x, y, tri, cxy, fc, W, H, wrap):
     b0 /= sb
     b1 /= sb
     b2 /= sb
-    dx = b0 * fc[t, 0, 0] + b1 * fc[t, 1, 0] + b2 * fc[t, 2, 0]
-    dy = b0 * fc[t, 0, 1] + b1 * fc[t, 1, 1] + b2 * fc[t, 2, 1]
+    # a line field's corners may disagree in sign (near a singularity): align corners
+    # 1 and 2 with corner 0 so that opposite vectors of one line do not cancel
+    # (a vector field's corners never disagree, so its result is unchanged)
+    s1 = 1.0 if fc[t, 1, 0] * fc[t, 0, 0] + fc[t, 1, 1] * fc[t, 0, 1] >= 0.0 else -1.0
+    s2 = 1.0 if fc[t, 2, 0] * fc[t, 0, 0] + fc[t, 2, 1] * fc[t, 0, 1] >= 0.0 else -1.0
+    dx = b0 * fc[t, 0, 0] + s1 * b1 * fc[t, 1, 0] + s2 * b2 * fc[t, 2, 0]
+    dy = b0 * fc[t, 0, 1] + s1 * b1 * fc[t, 1, 1] + s2 * b2 * fc[t, 2, 1]
     return dx, dy, True
 
 
