@@ -167,6 +167,10 @@ class Case:
     mapping: str = 'method = "planar"'  # the default scene's [mapping] lines
     fields: str = FIELDS                # ... its [[field]] tables
     extra: str = ""                     # ... and anything after [fine]
+    # hooks for the families in cases_*.py (output folders, error families, scale):
+    argv: Callable[[Path], list] | None = None    # argv(folder) instead of the default line
+    before: Callable[[Path], None] | None = None  # before(folder): e.g. plant files in out/
+    check: Callable[[Path], None] | None = None   # check(folder): more assertions after the run
 
 
 HAND = (Path(__file__).resolve().parents[1] / "src/skinwrinkles/scenes/hand.toml")
@@ -442,16 +446,48 @@ def prepare_case(case: Case, folder: Path) -> tuple[list[str], Path | None, Path
             *args]
     if case.command == "map":
         argv.append("--no-pictures")
+    if case.argv is not None:
+        argv = [str(a) for a in case.argv(folder)]
+    if case.before is not None:
+        case.before(folder)
     return argv, (mesh_path if (case.mesh is not None or case.scene is None) else None), scene
 
 
+def families() -> dict[str, list[Case]]:
+    """Every family of the catalogue: this file's cases, then each ``tests/cases_*.py``
+    module's ``FAMILY`` (its title) and ``CASES``."""
+    import importlib
+    out = {"Mesh files, scenes and command lines": CASES}
+    here = Path(__file__).resolve().parent
+    sys.path.insert(0, str(here))
+    try:
+        for p in sorted(here.glob("cases_*.py")):
+            mod = importlib.import_module(p.stem)
+            out[mod.FAMILY] = list(mod.CASES)
+    finally:
+        sys.path.remove(str(here))
+    return out
+
+
+ALL_CASES = [c for cs in families().values() for c in cs]
+
+
+def _listing(folder: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(folder)): (p.read_bytes() if p.is_file() else b"<dir>")
+            for p in sorted(folder.rglob("*"))} if folder.exists() else {}
+
+
 @pytest.mark.parametrize("case", [pytest.param(c, marks=pytest.mark.xfail(reason=c.xfail))
-                                  if c.xfail else c for c in CASES], ids=[c.id for c in CASES])
+                                  if c.xfail else c for c in ALL_CASES],
+                         ids=[c.id for c in ALL_CASES])
 def test_bad_input(case: Case, tmp_path, monkeypatch):
     if case.setup is not None:
         case.setup(monkeypatch)
     argv, mesh, scene = prepare_case(case, tmp_path)
+    out_before = _listing(tmp_path / "out")
     code, out, err = run_cli(argv)
+    if case.check is not None:
+        case.check(tmp_path)
     assert "Traceback" not in err, err
     assert code == case.code, (code, err)
     lines = [l for l in err.splitlines() if l.strip()]
@@ -475,8 +511,8 @@ def test_bad_input(case: Case, tmp_path, monkeypatch):
         assert str(named) in line, (named, line)
     elif case.names_file == "out":
         assert str(tmp_path / "a-file") in line
-    # nothing was written on failure
-    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
+    # nothing was written on failure (a planted out/ is left as it was)
+    assert _listing(tmp_path / "out") == out_before
 
 
 def test_refused_before_allocating(tmp_path, monkeypatch):
@@ -536,9 +572,17 @@ def test_warnings_name_the_file(tmp_path):
 
 def markdown_table() -> str:
     """The table of docs/bad-inputs.md: each case run now, with what it gave."""
+    rows = []
+    for title, cases in families().items():
+        rows += _family_table(title, cases)
+    return "\n".join(rows).strip()
+
+
+def _family_table(title: str, cases: list[Case]) -> list[str]:
     import tempfile
-    rows = ["| input | command | exit | what it gave |", "| --- | --- | --- | --- |"]
-    for case in CASES:
+    rows = ["", f"### {title} ({len(cases)})", "",
+            "| input | command | exit | what it gave |", "| --- | --- | --- | --- |"]
+    for case in cases:
         mp = pytest.MonkeyPatch()
         try:
             if case.setup is not None:
@@ -552,7 +596,7 @@ def markdown_table() -> str:
         finally:
             mp.undo()
         rows.append(f"| {case.what} | `{case.command}` | {code} | {text} |")
-    return "\n".join(rows)
+    return rows
 
 
 if __name__ == "__main__":
