@@ -134,14 +134,17 @@ def test_signal_during_commit_is_held_until_the_files_are_in_place(tmp_path, mon
     assert not list(root.glob(".staging-*"))
 
 
-def test_rerun_removes_and_lists_the_earlier_runs_extra_files(tmp_path, capsys):
+def test_rerun_removes_and_lists_the_earlier_runs_extra_files(tmp_path, caplog):
+    # the removal is logged as a warning (the command line shows it as 'skinwrinkles: warning:')
+    caplog.set_level("WARNING", logger="skinwrinkles")
     root = tmp_path / "o"
     _fake_run(root, ["a.png", "b.png", "c.png"], 0.5)
     (root / "mine.txt").write_text("the user's own file")
     _fake_run(root, ["x.png"], 0.5, command="map")     # another command's files stay
     out = _fake_run(root, ["a.png"], 0.5)
     assert out.removed == ["b.png", "c.png"]
-    assert "removed 2 file(s)" in capsys.readouterr().err
+    assert any("removed 2 file(s)" in r.getMessage() and r.levelname == "WARNING"
+               for r in caplog.records)
     assert sorted(p.name for p in root.iterdir()) == sorted(
         [MANIFEST, "a.png", "mine.txt", "x.png"])
 
