@@ -8,6 +8,8 @@ and saves a scene that loads back equal.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -457,25 +459,72 @@ assert len(m.scene.field[0].vectors) == n + 1, "a click in the panel adds a vect
 playing = m.playing
 w.on_key_press(pyglet.window.key.SPACE, 0); frame()
 assert m.playing == (not playing) or m.animator is None, "space plays"
-m.wait(); frame()
+m.wait(); frame(); frame()
+if len(sys.argv) > 2:   # a screenshot of the X screen, as a user would take one
+    import subprocess
+    xwd = subprocess.run(["xwd", "-root", "-silent"], capture_output=True, check=True).stdout
+    subprocess.run(["convert", "xwd:-", sys.argv[2]], input=xwd, check=True)
 cfg.release(); w.destroy(); m.close()
 print("window ok")
 """
 
 
-@pytest.mark.skipif(not __import__("os").environ.get("DISPLAY"),
-                    reason="needs a display (e.g. xvfb-run -a pytest tests/test_viewer.py)")
-def test_window_mode_with_a_display(scene_file):
-    """The real window (pyglet): orbit, zoom, a click in the texture-space panel, space.
+@pytest.fixture(scope="module")
+def x_display():
+    """A display for real windows: $DISPLAY, or an Xvfb started here (skip without one)."""
+    import os
+    import shutil
+    import subprocess
+    import time
+    if os.environ.get("DISPLAY"):
+        yield os.environ["DISPLAY"]
+        return
+    if shutil.which("Xvfb") is None:
+        pytest.skip("needs a display or Xvfb (bash tools/setup.sh test installs it)")
+    for n in range(91, 120):   # a free display number
+        if not Path(f"/tmp/.X11-unix/X{n}").exists() and not Path(f"/tmp/.X{n}-lock").exists():
+            break
+    proc = subprocess.Popen(["Xvfb", f":{n}", "-screen", "0", "1024x768x24", "-nolisten", "tcp"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    for _ in range(100):
+        if Path(f"/tmp/.X11-unix/X{n}").exists():
+            break
+        time.sleep(0.05)
+    try:
+        yield f":{n}"
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
+
+
+def test_window_mode_with_a_display(scene_file, x_display, tmp_path):
+    """The real window (pyglet under X): orbit, zoom, a click in the texture-space panel,
+    space; then a screenshot of the screen shows the skin and the panels.
 
     In its own process: a GLX window context in a process that already made
     EGL contexts (the headless tests) reads a zero-sized default framebuffer.
     """
+    import os
+    import shutil
     import subprocess
     import sys
-    r = subprocess.run([sys.executable, "-c", _WINDOW_SCRIPT, str(scene_file)],
-                       capture_output=True, text=True, timeout=120)
+
+    from PIL import Image
+    shot = tmp_path / "window.png"
+    grab = shutil.which("xwd") and shutil.which("convert")
+    env = dict(os.environ, DISPLAY=x_display)
+    r = subprocess.run([sys.executable, "-c", _WINDOW_SCRIPT, str(scene_file),
+                        *([str(shot)] if grab else [])],
+                       capture_output=True, text=True, timeout=180, env=env)
     assert r.returncode == 0 and "window ok" in r.stdout, r.stderr[-2000:]
+    if not grab:
+        pytest.skip("the window ran; no xwd/convert for a screenshot")
+    img = np.asarray(Image.open(shot).convert("RGB"), dtype=np.int32)
+    win = img[:600, :900]                      # the window sits at the screen's corner
+    assert win.std() > 10, "the window shows something, not a flat colour"
+    # skin: reddish pixels (r > g > b) over a good share of the 3D view
+    skin = (win[..., 0] > win[..., 1] + 8) & (win[..., 1] > win[..., 2]) & (win[..., 0] > 60)
+    assert skin.mean() > 0.02, skin.mean()
 
 
 def test_set_value_routes_every_section(viewer_model):

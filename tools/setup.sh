@@ -2,11 +2,15 @@
 # Set up skinwrinkles in ./.venv. `bash tools/setup.sh` for the library and the
 # command line, `bash tools/setup.sh test` adds the test tools.
 # Offscreen rendering needs Mesa's EGL and llvmpipe (Debian: libegl1,
-# libgl1-mesa-dri); they are installed here if missing (needs root and apt).
+# libgl1-mesa-dri); the tests also use Xvfb, xwd and ImageMagick (xvfb, x11-apps,
+# imagemagick). They are installed here if missing (needs root and apt).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+pkgs=(libegl1 libgl1-mesa-dri)
+# the tests open the viewer as a real window on a virtual X screen and take a screenshot
+[ "${1:-}" = "test" ] && pkgs+=(xvfb x11-apps imagemagick)
 need=()
-for pkg in libegl1 libgl1-mesa-dri; do
+for pkg in "${pkgs[@]}"; do
   dpkg -s "$pkg" >/dev/null 2>&1 || need+=("$pkg")
 done
 if [ ${#need[@]} -gt 0 ] && command -v apt-get >/dev/null 2>&1; then
