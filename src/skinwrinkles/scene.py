@@ -44,13 +44,30 @@ __all__ = ["Scene", "SceneInfo", "PartSpec", "load_scene", "save_scene", "scene_
 
 @dataclass
 class SceneInfo:
-    """The ``[scene]`` table."""
+    """The ``[scene]`` table.
+
+    Attributes
+    ----------
+    name : str
+        A short name, used in output file names. Default ``'scene'``.
+    seed : int
+        Seed of every random choice. Range [0, 4294967295]. Default ``0``.
+    description : str
+        Free text.
+    """
 
     name: str = param("scene", doc="a short name, used in output file names")
     seed: int = param(0, lo=0, hi=2**32 - 1, doc="seed of every random choice")
     description: str = param("", doc="free text")
 
     def validate(self) -> None:
+        r"""Check that ``name`` can be part of a file name.
+
+        Raises
+        ------
+        ValueError
+            It is empty, ``.`` or ``..``, or holds ``/``, ``\`` or NUL.
+        """
         # the name becomes part of file and folder names (map-<name>, <name>_0001.png)
         bad = [c for c in ("/", "\\", "\0") if c in self.name]
         if bad or self.name.strip() in ("", ".", ".."):
@@ -60,7 +77,17 @@ class SceneInfo:
 
 @dataclass
 class PartSpec:
-    """The ``[part]`` table: a bundled body part or a mesh file."""
+    """The ``[part]`` table: a bundled body part or a mesh file.
+
+    Attributes
+    ----------
+    bundled : str
+        Name of a bundled body part (skinwrinkles parts).
+    mesh : str
+        Mesh file (OBJ, PLY, glTF, GLB), relative to the scene file.
+    unit : str
+        The unit of the mesh file's coordinates. One of mm, cm, dm, m, in. Default ``'mm'``.
+    """
 
     bundled: str = param("", doc="name of a bundled body part (skinwrinkles parts)")
     mesh: str = param("", doc="mesh file (OBJ, PLY, glTF, GLB), relative to the scene file")
@@ -68,6 +95,13 @@ class PartSpec:
                       doc="the unit of the mesh file's coordinates")
 
     def validate(self) -> None:
+        """Check that exactly one of ``bundled`` and ``mesh`` is given.
+
+        Raises
+        ------
+        ValueError
+            Both or neither is given.
+        """
         if bool(self.bundled) == bool(self.mesh):
             raise ValueError("give exactly one of part.bundled and part.mesh")
 
@@ -151,6 +185,13 @@ class Scene:
         return self.path.parent if self.path is not None else Path.cwd()
 
     def to_dict(self) -> dict:
+        """The scene as plain TOML-ready values (the inverse of :func:`scene_from_dict`).
+
+        Returns
+        -------
+        dict
+            One table per section; values equal to nothing set are left out.
+        """
         out = {}
         for name in SECTIONS:
             v = to_mapping(getattr(self, name))
@@ -160,7 +201,33 @@ class Scene:
 
 
 def scene_from_dict(table: dict, file: str | None = None, path: Path | None = None) -> Scene:
-    """Validate a parsed TOML table into a :class:`Scene`."""
+    """Validate a parsed TOML table into a :class:`Scene`.
+
+    Parameters
+    ----------
+    table : dict
+        Section name -> table, as ``tomllib`` reads a scene file.
+    file : str, optional
+        The file name, for messages.
+    path : Path, optional
+        The scene file; relative mesh paths are resolved against its folder.
+
+    Returns
+    -------
+    Scene
+        Every section checked, missing keys at their defaults.
+
+    Raises
+    ------
+    SceneError
+        An unknown section or key, a wrong type or a value out of range.
+
+    Examples
+    --------
+    >>> from skinwrinkles.scene import scene_from_dict
+    >>> scene_from_dict({"part": {"bundled": "hand"}}).part.bundled
+    'hand'
+    """
     for key in table:
         if key not in SECTIONS:
             import difflib
@@ -196,13 +263,41 @@ def scene_from_dict(table: dict, file: str | None = None, path: Path | None = No
 
 
 def scene_names() -> list[str]:
-    """Names of the bundled scenes."""
+    """Names of the bundled scenes.
+
+    Returns
+    -------
+    list of str
+        Sorted, without the ``.toml`` suffix (give one to :func:`load_scene`).
+
+    Examples
+    --------
+    >>> from skinwrinkles.scene import scene_names
+    >>> "hand" in scene_names()
+    True
+    """
     root = resources.files("skinwrinkles") / "scenes"
     return sorted(p.name[:-5] for p in root.iterdir() if p.name.endswith(".toml"))
 
 
 def resolve_scene_path(name_or_path: str | Path) -> Path:
-    """The scene file that a path or a bundled scene name stands for (SceneError if none)."""
+    """The scene file that a path or a bundled scene name stands for.
+
+    Parameters
+    ----------
+    name_or_path : str or path-like
+        A scene file, or a bundled scene's name (``"hand"``).
+
+    Returns
+    -------
+    Path
+        The existing ``.toml`` file.
+
+    Raises
+    ------
+    SceneError
+        It is neither an existing file nor a bundled scene.
+    """
     p = Path(name_or_path)
     if p.is_file():
         return p
@@ -254,7 +349,20 @@ def load_scene(name_or_path: str | Path) -> Scene:
 
 
 def save_scene(scene: Scene, path: str | Path) -> Path:
-    """Write ``scene`` as TOML, atomically; :func:`load_scene` reads it back equal."""
+    """Write ``scene`` as TOML, atomically; :func:`load_scene` reads it back equal.
+
+    Parameters
+    ----------
+    scene : Scene
+        The scene.
+    path : path-like
+        The ``.toml`` file to write.
+
+    Returns
+    -------
+    Path
+        The file written.
+    """
     import tomli_w
 
     from skinwrinkles.io.output import atomic_path

@@ -213,12 +213,30 @@ def check_number(x: Any, name: str, lo: float | None = None, hi: float | None = 
         Its name, for the message.
     lo, hi : float, optional
         Bounds, inclusive unless ``lo_open`` / ``hi_open``.
+    lo_open, hi_open : bool
+        Exclude the bound itself (``x > lo`` rather than ``x >= lo``).
     integer : bool
         Require a whole number (returned as int).
 
     Returns
     -------
     float or int
+        ``x`` as a Python number.
+
+    Raises
+    ------
+    ArgumentError
+        ``x`` is not a number, not finite, or out of range.
+
+    Examples
+    --------
+    >>> from skinwrinkles.core.checks import check_number
+    >>> check_number(3, "size", lo=1, integer=True)
+    3
+    >>> check_number(0.0, "width", lo=0, lo_open=True)
+    Traceback (most recent call last):
+    ...
+    skinwrinkles.core.errors.ArgumentError: ...
     """
     if isinstance(x, (bool, np.bool_)) or not isinstance(x, (int, float, np.integer, np.floating)):
         if isinstance(x, np.ndarray) and x.ndim == 0:
@@ -251,12 +269,21 @@ def check_values(x: Any, name: str, lo: float | None = None, hi: float | None = 
         Its name, for the message.
     lo, hi : float, optional
         Bounds, inclusive unless ``lo_open`` / ``hi_open``.
+    lo_open, hi_open : bool
+        Exclude the bound itself.
     shape : sequence, optional
         The expected shape, as for :func:`check_array`.
 
     Returns
     -------
     float64 ndarray
+        ``x`` converted.
+
+    Examples
+    --------
+    >>> from skinwrinkles.core.checks import check_values
+    >>> check_values([0.5, 1.0], "magnitude", lo=0, hi=1)
+    array([0.5, 1. ])
     """
     a = check_array(x, name, shape)
     bad = np.zeros(a.shape, bool)

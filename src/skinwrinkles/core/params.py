@@ -28,6 +28,24 @@ def param(default: Any, lo: float | None = None, hi: float | None = None,
     """A dataclass field with a default, an allowed range and a description.
 
     Lists and dicts are given as defaults directly; they are copied per instance.
+
+    Parameters
+    ----------
+    default : object
+        The value a missing key takes.
+    lo, hi : float, optional
+        Allowed range of a number (inclusive unless ``lo_open`` / ``hi_open``).
+    doc : str
+        One line for the schema document (:func:`describe`).
+    choices : tuple, optional
+        The allowed values of a string or number.
+    lo_open, hi_open : bool
+        Exclude the bound itself.
+
+    Returns
+    -------
+    dataclasses.Field
+        The field, its metadata read by :func:`from_mapping` and :func:`describe`.
     """
     meta = {"lo": lo, "hi": hi, "doc": doc, "choices": choices,
             "lo_open": lo_open, "hi_open": hi_open}
@@ -150,6 +168,11 @@ def from_mapping(cls: type, table: Mapping[str, Any] | None, where: str = "",
     file : str, optional
         The file name, for messages.
 
+    Returns
+    -------
+    cls instance
+        With every value checked (and the class's ``validate()`` run, if any).
+
     Raises
     ------
     SceneError
@@ -189,7 +212,18 @@ def from_mapping(cls: type, table: Mapping[str, Any] | None, where: str = "",
 
 
 def to_mapping(obj: Any) -> Any:
-    """The inverse of :func:`from_mapping`: a dataclass as plain TOML-ready values."""
+    """The inverse of :func:`from_mapping`: a dataclass as plain TOML-ready values.
+
+    Parameters
+    ----------
+    obj : dataclass instance, list, dict, ndarray or scalar
+        What to convert (recursively).
+
+    Returns
+    -------
+    dict, list or scalar
+        Dataclasses become dicts, arrays lists; None values are left out.
+    """
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
         out = {}
         for f in dataclasses.fields(obj):
@@ -207,7 +241,18 @@ def to_mapping(obj: Any) -> Any:
 
 
 def describe(cls: type) -> list[tuple[str, str, Any, str]]:
-    """(key, type, default, description with range) for each field of ``cls``: for docs."""
+    """The schema rows of a parameter dataclass, for the documentation.
+
+    Parameters
+    ----------
+    cls : dataclass type
+        Fields made with :func:`param`.
+
+    Returns
+    -------
+    list of (str, str, object, str)
+        (key, type name, default, description with its range or choices) per field.
+    """
     rows = []
     hints = typing.get_type_hints(cls)
     for f in dataclasses.fields(cls):

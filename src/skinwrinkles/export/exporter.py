@@ -63,10 +63,18 @@ UNIT_SCALE = {u: 1.0 / UNIT_TO_MM[u] for u in EXPORT_UNITS}
 class Maps:
     """The texture images of an export, each row 0 at v = 1, values in [0, 1].
 
-    heights : the two families' height images (size, size); height : their
-    superimposition; normal : (size, size, 3) tangent-space normal map;
-    base_color : (size, size, 3) Equation 6 colour; depth_px : the bump depth
-    used for the normal map, in texels.
+    Attributes
+    ----------
+    heights : list of (size, size) ndarray
+        The two families' height images (1 = untouched skin).
+    height : (size, size) ndarray
+        Their superimposition.
+    normal : (size, size, 3) ndarray
+        Tangent-space normal map.
+    base_color : (size, size, 3) ndarray
+        Equation 6 colour.
+    depth_px : float
+        The bump depth used for the normal map, in texels.
     """
 
     heights: list
@@ -91,11 +99,16 @@ def bake_maps(heights: list, combine: str, bump_depth_mm: float, texel_mm: float
     texel_mm : float
         The side of a texel on the skin, mm.
     base_rgb : (3,) ndarray
-        The colour of Equation 6 (``SkinColor.rgb()``).
+        The colour of Equation 6 (``SkinColor.rgb()``), in [0, 1].
     wrap_u : bool
         Texture u is periodic.
     color_size : int, optional
-        Side of the base-colour image (default: the height images' size).
+        Side of the base-colour image in pixels (default: the height images' size).
+
+    Returns
+    -------
+    Maps
+        The height, normal and base-colour images.
     """
     from skinwrinkles.wrinkles.furrows import normal_map, superimpose
     h = np.asarray(heights[0], dtype=np.float64)
@@ -118,10 +131,24 @@ def unweld_seam(V: np.ndarray, F: np.ndarray, UV: np.ndarray, wrap_u: bool,
     triangle's texture coordinates are continuous (an importer's REPEAT
     wrapping shows the right texels). Without ``wrap_u`` nothing changes.
 
+    Parameters
+    ----------
+    V : (n, 3) ndarray
+        Vertices, mm.
+    F : (m, 3) int ndarray
+        Triangles.
+    UV : (n, 2) ndarray
+        Texture coordinates, texture space.
+    wrap_u : bool
+        Texture u is periodic.
+    extra : list of (n, ...) ndarray, optional
+        More per-vertex arrays (normals, ...) to carry to the copies.
+
     Returns
     -------
     V2, F2, UV2, extra2
-        ``extra`` per-vertex arrays (normals, ...) carried to the copies.
+        The mesh with its seam copies: (n2, 3), (m, 3), (n2, 2), and each of
+        ``extra`` with n2 rows.
     """
     extra = [] if extra is None else list(extra)
     if not wrap_u:
@@ -150,12 +177,22 @@ def write_gltf(path: str | Path, V: np.ndarray, F: np.ndarray, UV: np.ndarray, N
     V : (n, 3) ndarray, mm
         Vertices; written in ``unit`` (glTF's own unit is the metre).
     F : (m, 3) ndarray
+        Triangles.
     UV : (n, 2) ndarray
         Texture coordinates, v up.
     N : (n, 3) ndarray
         Unit vertex normals.
     maps : Maps
         ``base_color`` becomes ``baseColorTexture``, ``normal`` ``normalTexture``.
+    unit : {'m', 'cm', 'mm'}
+        Unit of the written coordinates.
+    name : str
+        Name of the mesh and material in the file.
+
+    Returns
+    -------
+    Path
+        The file written.
     """
     import trimesh
     from trimesh.visual import TextureVisuals
@@ -188,8 +225,34 @@ def write_mtl(path: str | Path, name: str = "skin", normal: str = "normal.png",
 
 def write_obj(path: str | Path, V: np.ndarray, F: np.ndarray, UV: np.ndarray, N: np.ndarray,
               mtl: str = "wrinkled.mtl", unit: str = "m", name: str = "skin") -> Path:
-    """Write an OBJ with texture coordinates and normals that uses material ``name`` of ``mtl``
-    (through the one OBJ writer, :func:`skinwrinkles.io.meshes.write_obj`)."""
+    """Write an OBJ with texture coordinates and normals that uses material ``name`` of ``mtl``.
+
+    Written through the one OBJ writer, :func:`skinwrinkles.io.meshes.write_obj`.
+
+    Parameters
+    ----------
+    path : path-like
+        The ``.obj`` to write.
+    V : (n, 3) ndarray
+        Vertices, mm; written in ``unit``.
+    F : (m, 3) int ndarray
+        Triangles.
+    UV : (n, 2) ndarray
+        Texture coordinates, v up.
+    N : (n, 3) ndarray
+        Unit vertex normals.
+    mtl : str
+        The material library file the OBJ names (``mtllib``).
+    unit : {'m', 'cm', 'mm'}
+        Unit of the written coordinates.
+    name : str
+        The material (``usemtl``) and object name.
+
+    Returns
+    -------
+    Path
+        The file written.
+    """
     if unit not in EXPORT_UNITS:
         raise ValueError(f"unit must be one of {', '.join(EXPORT_UNITS)}, got {unit!r}")
     return write_obj_file(path, V, F, UV, N, unit=unit, mtllib=mtl, material=name,
@@ -212,24 +275,29 @@ def export_scene(scene, path: Callable[[str], Path], fmt: str = "gltf", frames: 
     Parameters
     ----------
     scene : Scene
+        The scene to export.
     path : callable
         Gives where to write each file name (``OutputDir.path``).
     fmt : {'gltf', 'obj'}
+        File format.
     frames : int, optional
         Frames of the animation to write (default: the scene's
         ``animation.frames`` when it is animated; 1 = the rest pose only).
     size : int, optional
-        Texture side (default ``fine.size``).
+        Texture side in pixels (default ``fine.size``).
     unit : {'m', 'cm', 'mm'}
         Unit of the written coordinates (glTF importers expect metres).
     animate_maps : bool
         For an animation, give each frame its own height and normal map, the
         fine-scale wrinkles modulated by that frame's shrinkage (Equations 4
         and 5, ``fine.r_fine``); otherwise every frame uses the carved maps.
+    progress : callable, optional
+        Called with a one-line message as each step starts.
 
     Returns
     -------
     ExportReport
+        The files written and their sizes.
     """
     from skinwrinkles.core.errors import UsageError
     from skinwrinkles.wrinkles.furrows import texel_size_mm

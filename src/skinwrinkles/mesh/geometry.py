@@ -117,11 +117,21 @@ def split_seam(F: np.ndarray, UV: np.ndarray, wrap_u: bool = True
     its vertex with u + k (one copy per vertex and k), so ``UV2[F2]`` equals
     ``corner_uv(UV, F, True)``.
 
+    Parameters
+    ----------
+    F : (m, 3) int ndarray
+        Triangles.
+    UV : (n, 2) float ndarray
+        Texture coordinates per vertex, texture space ([0, 1]^2, u periodic).
+    wrap_u : bool
+        Texture u is periodic; without it nothing is split (``vmap`` is the identity).
+
     Returns
     -------
     F2 : (m, 3) ndarray of int64
         Triangles over the vertices and their copies (original ids kept).
     UV2 : (n2, 2) ndarray of float64
+        Texture coordinates of the vertices and their copies.
     vmap : (n2,) ndarray of int64
         The source vertex of each (identity for the first n).
     """
@@ -170,16 +180,56 @@ def vertex_normals(V: np.ndarray, F: np.ndarray) -> np.ndarray:
 
 
 def used_vertices(F: np.ndarray, n: int) -> np.ndarray:
-    """(n,) bool: the vertices some triangle of ``F`` uses."""
+    """The vertices some triangle uses.
+
+    Parameters
+    ----------
+    F : (m, 3) int ndarray
+        Triangles.
+    n : int
+        Number of vertices.
+
+    Returns
+    -------
+    (n,) bool ndarray
+        True where a triangle of ``F`` has the vertex as a corner.
+
+    Examples
+    --------
+    >>> from skinwrinkles.mesh.geometry import used_vertices
+    >>> used_vertices(np.array([[0, 1, 3]]), 4)
+    array([ True,  True, False,  True])
+    """
     used = np.zeros(n, dtype=bool)
     used[np.asarray(F).ravel()] = True
     return used
 
 
 def vertex_components(F: np.ndarray, n: int) -> tuple[int, np.ndarray]:
-    """Connected parts of the mesh through its edges: (count, (n,) label per vertex).
+    """Connected parts of the mesh through its edges.
 
     A vertex in no triangle is a part of its own.
+
+    Parameters
+    ----------
+    F : (m, 3) int ndarray
+        Triangles.
+    n : int
+        Number of vertices.
+
+    Returns
+    -------
+    count : int
+        Number of parts.
+    labels : (n,) int ndarray
+        The part of each vertex, in ``0 .. count - 1``.
+
+    Examples
+    --------
+    >>> from skinwrinkles.mesh.geometry import vertex_components
+    >>> count, labels = vertex_components(np.array([[0, 1, 2]]), 4)
+    >>> count
+    2
     """
     import scipy.sparse as sp
     from scipy.sparse.csgraph import connected_components

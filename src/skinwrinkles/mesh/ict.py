@@ -115,6 +115,13 @@ def forehead_region(V_cm: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.nda
     and a forward-facing normal (n_z >= 0.25); triangles with all three corners
     among them, the largest connected piece.
 
+    Parameters
+    ----------
+    V_cm : (n, 3) float ndarray
+        The kit's neutral vertices, in cm (the kit's own unit).
+    F : (m, 3) int ndarray
+        Its triangles.
+
     Returns
     -------
     ids : (k,) int64 ndarray
@@ -189,9 +196,19 @@ def load_ict(region: str = "forehead") -> tuple[np.ndarray, np.ndarray, dict, di
 
 
 def brow_raise(shapes: dict, weights: dict | None = None) -> np.ndarray:
-    """The brow-raise displacement: the sum of the :data:`BROW_RAISE` deltas, (n, 3) mm.
+    """The brow-raise displacement: the sum of the :data:`BROW_RAISE` deltas.
 
-    ``weights`` (name -> factor, default 1 each) scales each shape.
+    Parameters
+    ----------
+    shapes : dict of str to (n, 3) ndarray
+        Blend-shape deltas by name, mm.
+    weights : dict of str to float, optional
+        Factor of each shape (default 1 each).
+
+    Returns
+    -------
+    (n, 3) float ndarray
+        Displacement of each vertex, mm.
     """
     w = {} if weights is None else weights
     return sum(float(w.get(name, 1.0)) * shapes[name] for name in BROW_RAISE)

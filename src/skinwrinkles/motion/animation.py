@@ -36,7 +36,19 @@ __all__ = ["Keyframe", "AnimationSpec", "PRESETS", "keyframes_of", "sample", "Ri
 
 @dataclass
 class Keyframe:
-    """One keyframe: the pose at ``time`` seconds."""
+    """One keyframe: the pose at ``time`` seconds.
+
+    Attributes
+    ----------
+    time : float
+        Time of the keyframe, seconds (>= 0).
+    rotations : dict of str to [rx, ry, rz]
+        Bone -> rotation in degrees, in the bone's own frame (x = curl).
+    activations : dict of str to float
+        Muscle -> contraction in [0, 1].
+    shapes : dict of str to float
+        Blend shape -> weight (usually in [0, 1]).
+    """
 
     time: float = param(0.0, lo=0.0, doc="time of the keyframe in seconds")
     rotations: dict[str, list[float]] = param(
@@ -45,6 +57,13 @@ class Keyframe:
     shapes: dict[str, float] = param({}, doc="blend shape -> weight (usually in [0, 1])")
 
     def validate(self) -> None:
+        """Check each rotation has three angles and each activation lies in [0, 1].
+
+        Raises
+        ------
+        ValueError
+            Naming the bone or muscle.
+        """
         for bone, rot in self.rotations.items():
             if len(rot) != 3:
                 raise ValueError(f"rotation of bone '{bone}' must be [rx, ry, rz] in degrees")
@@ -62,7 +81,36 @@ PRESETS = {
 
 @dataclass
 class AnimationSpec:
-    """The ``[animation]`` table."""
+    """The ``[animation]`` table.
+
+    Attributes
+    ----------
+    kind : str
+        What moves the part: bones, Waters muscles, or blend shapes. One of none, skeleton,
+        muscles, blendshapes. Default ``'none'``.
+    preset : str
+        A built-in animation (fist, spread, fist_spread, brow_raise, frown, smile,
+        surprise); '' to use the keyframes.
+    keyframes : list of Keyframe
+        Keyframes, in time order (``[[animation.keyframes]]``).
+    frames : int
+        Frames to write by default. Range [1, 100000]. Default ``24``.
+    fps : float
+        Frames per second, in [1, 240]. Default 24.
+    loop : bool
+        Wrap around to the first keyframe at the end. Default ``False``.
+    interpolation : str
+        How values are blended between keyframes. One of smoothstep, linear. Default
+        ``'smoothstep'``.
+    strength : float
+        Scale of a preset's angles, activations or weights. Range [0.0, 2.0]. Default
+        ``1.0``.
+    duration : float
+        Length of a preset, seconds, in [0.05, 600]. Default 2.
+    shape_source : str
+        Blend shapes from the part's targets or ICT-FaceKit. One of part, ict. Default
+        ``'part'``.
+    """
 
     kind: str = param("none", choices=("none", "skeleton", "muscles", "blendshapes"),
                       doc="what moves the part: bones, Waters muscles, or blend shapes")
@@ -81,6 +129,13 @@ class AnimationSpec:
                               doc="blend shapes from the part's targets or ICT-FaceKit")
 
     def validate(self) -> None:
+        """Check the preset exists for ``kind`` and the keyframes are in time order.
+
+        Raises
+        ------
+        ValueError
+            Saying which and what to use instead.
+        """
         if self.preset and self.kind == "none":
             raise ValueError("animation.preset needs animation.kind (skeleton, muscles or "
                              "blendshapes)")
@@ -217,7 +272,17 @@ def check_names(keys: list[Keyframe], bones: list[str] | None = None,
                 muscles: list[str] | None = None, shapes: list[str] | None = None) -> None:
     """Raise SceneError for a bone, muscle or shape the rig does not have.
 
-    A list given as None is not checked.
+    Parameters
+    ----------
+    keys : list of Keyframe
+        The keyframes to check.
+    bones, muscles, shapes : list of str, optional
+        The names the rig knows; a list given as None is not checked.
+
+    Raises
+    ------
+    SceneError
+        Naming the unknown name and the close ones.
     """
     for i, key in enumerate(keys):
         for what, names, table in (("bone", bones, key.rotations),
@@ -295,7 +360,22 @@ def sample(keys: list[Keyframe], t: float, interpolation: str = "smoothstep",
 
 
 def frame_times(spec: AnimationSpec, keys: list[Keyframe], frames: int | None = None) -> np.ndarray:
-    """Times of ``frames`` frames spread over the animation (first and last key included)."""
+    """Times of ``frames`` frames spread over the animation (first and last key included).
+
+    Parameters
+    ----------
+    spec : AnimationSpec
+        The ``[animation]`` table (``frames``, ``fps``, ``loop``).
+    keys : list of Keyframe
+        The keyframes, in time order.
+    frames : int, optional
+        Number of frames (default ``spec.frames``).
+
+    Returns
+    -------
+    (frames,) float ndarray
+        Increasing times, seconds.
+    """
     n = spec.frames if frames is None else frames
     t0, t1 = keys[0].time, keys[-1].time
     if n == 1 or t1 <= t0:
@@ -313,7 +393,13 @@ class Rig:
     Built by :func:`rig_of` for a scene's kind: bones (linear blend skinning
     with the part's weights, interpolated onto a refined mesh), Waters
     muscles placed on the face, or blend shapes. ``names`` are the bones,
-    muscles or shapes it knows (for presets and name checks).
+    muscles or shapes it knows (for presets and name checks). Calling it with
+    a keyframe gives the (n, 3) posed vertices, mm.
+
+    Parameters
+    ----------
+    V_rest : (n, 3) float ndarray
+        Rest positions, mm.
     """
 
     kind = "none"
@@ -326,7 +412,18 @@ class Rig:
         return self.V_rest.copy()
 
     def keyframes(self, spec: AnimationSpec) -> list[Keyframe]:
-        """The keyframes of ``spec`` for this rig (presets generated, names checked)."""
+        """The keyframes of ``spec`` for this rig (presets generated, names checked).
+
+        Parameters
+        ----------
+        spec : AnimationSpec
+            The ``[animation]`` table.
+
+        Returns
+        -------
+        list of Keyframe
+            In time order (seconds).
+        """
         by = {"skeleton": "bones", "muscles": "muscles", "blendshapes": "shapes"}.get(self.kind)
         # the rig's own channel is checked against its names; the other two must be empty
         # (a muscle activation in a skeleton animation would otherwise be ignored silently)
@@ -406,17 +503,23 @@ def rig_of(spec: AnimationSpec, part, V: np.ndarray | None = None,
     Parameters
     ----------
     spec : AnimationSpec
+        The ``[animation]`` table (its ``kind`` picks the rig).
     part : parts.BodyPart or None
         The bundled part (bones, weights, targets, groups); None for a mesh file
         (only ``kind = "none"`` then, or blend shapes given as ``targets``).
     V : (n2, 3) ndarray, optional
-        The mesh to animate (e.g. refined); default the part's own vertices.
+        The mesh to animate (e.g. refined), mm; default the part's own vertices.
     weights : (n2, k) ndarray, optional
         Skin weights of ``V`` (refined meshes carry interpolated ones).
     targets : dict, optional
-        Shape deltas of ``V``; default the part's targets.
+        Shape deltas of ``V``, mm; default the part's targets.
     muscles_on : (n, 3) ndarray, optional
         The mesh the muscles are placed by (default the part's rest mesh).
+
+    Returns
+    -------
+    Rig
+        Call it with a :class:`Keyframe` for the posed (n2, 3) vertices, mm.
     """
     V = (part.V if part is not None else None) if V is None else V
     if spec.kind == "none":

@@ -19,7 +19,17 @@ __all__ = ["apply_shapes", "check_shapes"]
 
 
 def check_shapes(targets: dict, weights: dict, place: str = "animation") -> None:
-    """Raise SceneError for a weight naming a shape that ``targets`` lacks (close names listed)."""
+    """Raise SceneError for a weight naming a shape that ``targets`` lacks (close names listed).
+
+    Parameters
+    ----------
+    targets : dict of str to (n, 3) ndarray
+        The blend shapes there are.
+    weights : dict of str to float
+        Shape -> weight, as a keyframe gives them.
+    place : str
+        Where in the scene the weights are, for the message.
+    """
     for name in weights:
         if name not in targets:
             close = difflib.get_close_matches(name, list(targets), n=3, cutoff=0.5)

@@ -44,16 +44,29 @@ __all__ = ["Muscle", "muscle_displacement", "apply_muscles", "face_landmarks",
 class Muscle:
     """One muscle of Waters' model.
 
-    kind : 'linear' or 'sphincter'.
-    head, tail : (3,) mm; linear: the bony attachment and the skin insertion.
-        Sphincter: ``head`` is the centre, ``tail`` a point giving the
-        direction of the a axis (its distance is ignored).
-    omega : degrees, the half-angle of a linear muscle's zone of influence.
-    fall : Rf / Rs, how far past the insertion a linear muscle still pulls.
-    pull : linear: largest displacement in mm; sphincter: largest fraction of
-        the distance to the centre.
-    a, b : sphincter semi-axes, mm.
-    depth : sphincter: points farther than this from its plane (mm) are not moved.
+    Parameters
+    ----------
+    name : str
+        Its name (``frontalis_inner_L``).
+    kind : {'linear', 'sphincter'}
+        Linear muscles pull toward their head; a sphincter squeezes toward its centre.
+    head, tail : (3,) ndarray
+        mm. Linear: the bony attachment and the skin insertion. Sphincter:
+        ``head`` is the centre, ``tail`` a point giving the direction of the a
+        axis (its distance is ignored).
+    omega : float
+        Degrees, the half-angle of a linear muscle's zone of influence.
+    fall : float
+        Rf / Rs, how far past the insertion a linear muscle still pulls.
+    pull : float
+        Linear: largest displacement in mm; sphincter: largest fraction of the
+        distance to the centre.
+    a, b : float
+        Sphincter semi-axes, mm.
+    normal : (3,) ndarray, optional
+        Sphincter: the normal of its plane (default: from head and tail).
+    depth : float
+        Sphincter: points farther than this from its plane (mm) are not moved.
     """
 
     name: str
@@ -80,7 +93,22 @@ class Muscle:
 
 
 def muscle_displacement(V: np.ndarray, m: Muscle, activation: float) -> np.ndarray:
-    """The displacement (n, 3) mm that muscle ``m`` at ``activation`` gives points ``V``."""
+    """The displacement that muscle ``m`` at ``activation`` gives points ``V``.
+
+    Parameters
+    ----------
+    V : (n, 3) float ndarray
+        Rest positions, mm.
+    m : Muscle
+        The muscle.
+    activation : float
+        Contraction in [0, 1].
+
+    Returns
+    -------
+    (n, 3) float ndarray
+        Displacement, mm (zero outside the muscle's zone).
+    """
     V = np.asarray(V, dtype=np.float64)
     out = np.zeros_like(V)
     k = float(activation)
@@ -122,7 +150,21 @@ def muscle_displacement(V: np.ndarray, m: Muscle, activation: float) -> np.ndarr
 
 
 def apply_muscles(V: np.ndarray, muscles: list[Muscle], activations: dict[str, float]) -> np.ndarray:
-    """Rest positions moved by every active muscle (displacements add), (n, 3).
+    """Rest positions moved by every active muscle (displacements add).
+
+    Parameters
+    ----------
+    V : (n, 3) float ndarray
+        Rest positions, mm.
+    muscles : list of Muscle
+        The face's muscles.
+    activations : dict of str to float
+        Muscle name -> contraction in [0, 1]; muscles not named stay relaxed.
+
+    Returns
+    -------
+    (n, 3) float ndarray
+        Moved positions, mm.
 
     Raises
     ------
@@ -148,6 +190,15 @@ def face_landmarks(V: np.ndarray, groups: dict | None = None, meta: dict | None 
     Uses the part's ``meta`` eye and mouth centres when it has them, else the
     ``eyes`` and ``mouth`` vertex groups (left/right by the sign of x, +x being
     the face's left as in MakeHuman), else fractions of the bounding box.
+
+    Parameters
+    ----------
+    V : (n, 3) float ndarray
+        The face's rest vertices, mm (y up, z forward).
+    groups : dict of str to int ndarray, optional
+        Named vertex groups of the part.
+    meta : dict, optional
+        The part's metadata (``eye_left``, ``eye_right``, ``mouth`` centres).
 
     Returns
     -------
@@ -196,6 +247,15 @@ def default_muscles(V: np.ndarray, groups: dict | None = None, meta: dict | None
                     ) -> list[Muscle]:
     """The paper's facial muscles placed on a face (y up, z forward, +x its left).
 
+    Parameters
+    ----------
+    V : (n, 3) float ndarray
+        The face's rest vertices, mm.
+    groups : dict of str to int ndarray, optional
+        Named vertex groups (see :func:`face_landmarks`).
+    meta : dict, optional
+        The part's metadata (see :func:`face_landmarks`).
+
     Returns
     -------
     list of Muscle
@@ -243,7 +303,17 @@ def default_muscles(V: np.ndarray, groups: dict | None = None, meta: dict | None
 
 
 class MuscleRig:
-    """The muscles of a face with their names, applied to its rest positions."""
+    """The muscles of a face with their names, applied to its rest positions.
+
+    Calling it with a dict of activations gives the (n, 3) moved vertices, mm.
+
+    Parameters
+    ----------
+    V_rest : (n, 3) float ndarray
+        Rest positions, mm.
+    muscles : list of Muscle
+        The face's muscles.
+    """
 
     def __init__(self, V_rest: np.ndarray, muscles: list[Muscle]) -> None:
         self.V_rest = np.asarray(V_rest, dtype=np.float64)
@@ -252,7 +322,18 @@ class MuscleRig:
 
     @classmethod
     def of_part(cls, part) -> "MuscleRig":
-        """The default muscles placed on a bundled face part."""
+        """The default muscles placed on a bundled face part.
+
+        Parameters
+        ----------
+        part : parts.BodyPart
+            A face (its vertices, groups and meta place the muscles).
+
+        Returns
+        -------
+        MuscleRig
+            Over the part's rest vertices.
+        """
         return cls(part.V, default_muscles(part.V, part.groups, getattr(part, "meta", {})))
 
     def __call__(self, activations: dict[str, float]) -> np.ndarray:

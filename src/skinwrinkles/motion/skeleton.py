@@ -125,7 +125,15 @@ class Skeleton:
         return len(self.names)
 
     def check(self, bones, place: str = "animation") -> None:
-        """Raise SceneError naming a bone that is not in the rig, with close names."""
+        """Raise SceneError naming a bone that is not in the rig, with close names.
+
+        Parameters
+        ----------
+        bones : iterable of str
+            Bone names (a keyframe's ``rotations`` keys).
+        place : str
+            Where in the scene they are, for the message.
+        """
         import difflib
         for b in bones:
             if b not in self.index:
@@ -135,12 +143,18 @@ class Skeleton:
                 raise SceneError(f"no bone named '{b}' in this rig", place=place, fix=hint)
 
     def global_matrices(self, rotations: dict[str, list[float]] | None = None) -> np.ndarray:
-        """Posed global frames of the bones, (k, 4, 4).
+        """Posed global frames of the bones.
 
         Parameters
         ----------
-        rotations : dict of str to [rx, ry, rz]
-            Degrees, intrinsic x then y then z, in each bone's own frame.
+        rotations : dict of str to [rx, ry, rz], optional
+            Degrees, intrinsic x then y then z, in each bone's own frame; bones not
+            named stay at rest.
+
+        Returns
+        -------
+        (k, 4, 4) float ndarray
+            Bone-to-world matrices, mm.
         """
         rotations = rotations or {}
         self.check(rotations)
@@ -158,11 +172,33 @@ class Skeleton:
         return G
 
     def skinning_matrices(self, rotations: dict[str, list[float]] | None = None) -> np.ndarray:
-        """Matrices taking rest positions to posed ones, (k, 4, 4); identity at rest."""
+        """Matrices taking rest positions to posed ones; identity at rest.
+
+        Parameters
+        ----------
+        rotations : dict of str to [rx, ry, rz], optional
+            Degrees, as for :meth:`global_matrices`.
+
+        Returns
+        -------
+        (k, 4, 4) float ndarray
+            One per bone, for linear blend skinning.
+        """
         return self.global_matrices(rotations) @ self.rest_inv
 
     def pose_points(self, rotations: dict[str, list[float]] | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Posed heads and tails (k, 3), for drawing the skeleton."""
+        """Posed heads and tails of the bones, for drawing the skeleton.
+
+        Parameters
+        ----------
+        rotations : dict of str to [rx, ry, rz], optional
+            Degrees, as for :meth:`global_matrices`.
+
+        Returns
+        -------
+        heads, tails : (k, 3) float ndarray
+            mm.
+        """
         M = self.skinning_matrices(rotations)
         h = np.einsum("kij,kj->ki", M[:, :3, :3], self.heads) + M[:, :3, 3]
         t = np.einsum("kij,kj->ki", M[:, :3, :3], self.tails) + M[:, :3, 3]
@@ -244,7 +280,18 @@ def skin(V_rest: np.ndarray, weights, matrices: np.ndarray, threads: int = 1) ->
 
 
 def skeleton_of_part(part) -> Skeleton:
-    """The :class:`Skeleton` of a bundled body part (``skinwrinkles.mesh.parts.BodyPart``)."""
+    """The :class:`Skeleton` of a bundled body part.
+
+    Parameters
+    ----------
+    part : skinwrinkles.mesh.parts.BodyPart
+        A part with bones (the hand).
+
+    Returns
+    -------
+    Skeleton
+        Its bones, in the part's frame, mm.
+    """
     if not getattr(part, "bone_names", None):
         raise SceneError(f"the part '{getattr(part, 'name', '?')}' has no skeleton",
                          place="animation.kind",
