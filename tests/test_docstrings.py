@@ -184,7 +184,8 @@ def problems(qual: str, obj) -> list[str]:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         try:
-            doc = ClassDoc(obj) if inspect.isclass(obj) else FunctionDoc(obj)
+            doc = (ClassDoc(obj, config={"show_class_members": False}) if inspect.isclass(obj)
+                   else FunctionDoc(obj))
         except Exception as e:                     # numpydoc refuses a malformed docstring
             return [f"{qual}: numpydoc cannot read it ({e})"]
     out = []

@@ -62,7 +62,23 @@ PAPER_DEPTH_MM = 5.0
 
 @dataclass
 class ForeheadOptions:
-    """Options of the forehead experiment (``skinwrinkles forehead``)."""
+    """Options of the forehead experiment (``skinwrinkles forehead``).
+
+    Attributes
+    ----------
+    cutoff : float
+        Low-pass cut-off wavelength, mm: ripples of this wavelength are halved, shorter ones
+        removed, longer ones kept. Range [2.0, 500.0]. Default ``30.0``.
+    y_min : float
+        The measured forehead: vertices above this height, mm (the brows' top is at 63 mm in
+        ICT-FaceKit). Range [-1000.0, 1000.0]. Default ``66.0``.
+    counts : list of int
+        Numbers of wrinkles N to fit, each in [1, 8]. Default ``[2, 3, 4, 5]``.
+    max_nfev : int
+        Most residual evaluations of one fit. Range [1, 10000]. Default ``60``.
+    refine : bool
+        Refine the generated mesh inside the wrinkle bands. Default ``True``.
+    """
 
     cutoff: float = param(30.0, lo=2.0, hi=500.0,
                           doc="low-pass cut-off wavelength, mm: ripples of this wavelength "
@@ -122,10 +138,26 @@ def low_pass(V: np.ndarray, F: np.ndarray, D: np.ndarray, cutoff: float) -> np.n
 
 
 def ripple_field(V: np.ndarray, F: np.ndarray, D: np.ndarray, Ds: np.ndarray) -> np.ndarray:
-    """The ripples of a motion along the normal: ``(D - Ds) . N`` (n,) mm.
+    """The ripples of a motion along the normal: ``(D - Ds) . N``.
 
     N are the unit vertex normals of the smoothly moved mesh ``V + Ds``;
     negative values are furrows (into the skin).
+
+    Parameters
+    ----------
+    V : (n, 3) float ndarray
+        Neutral vertices, mm.
+    F : (m, 3) int ndarray
+        Triangles.
+    D : (n, 3) float ndarray
+        The motion (target minus neutral), mm.
+    Ds : (n, 3) float ndarray
+        Its smooth (low-passed) part, mm.
+
+    Returns
+    -------
+    (n,) float ndarray
+        Ripple height per vertex, mm.
     """
     from skinwrinkles.mesh.geometry import vertex_normals
     N = vertex_normals(np.asarray(V) + Ds, F)
@@ -133,11 +165,21 @@ def ripple_field(V: np.ndarray, F: np.ndarray, D: np.ndarray, Ds: np.ndarray) ->
 
 
 def ripple_depth(r: np.ndarray, mask: np.ndarray | None = None) -> dict[str, float]:
-    """How deep the ripples ``r`` (n,) are over ``mask``: mm.
+    """How deep the ripples ``r`` are over ``mask``.
 
-    Returns ``p95_p5`` (95th minus 5th percentile: peak to trough, robust),
-    ``max_min`` (the full range), ``rms`` (about the mean) and ``trough``
-    (5th percentile below the median: how deep the furrows go).
+    Parameters
+    ----------
+    r : (n,) float ndarray
+        Ripple field, mm (:func:`ripple_field`).
+    mask : (n,) bool ndarray, optional
+        The vertices measured (default all).
+
+    Returns
+    -------
+    dict of str to float
+        mm: ``p95_p5`` (95th minus 5th percentile: peak to trough, robust),
+        ``max_min`` (the full range), ``rms`` (about the mean) and ``trough``
+        (5th percentile below the median: how deep the furrows go).
     """
     r = np.asarray(r, dtype=np.float64)
     x = r if mask is None else r[mask]
@@ -147,7 +189,22 @@ def ripple_depth(r: np.ndarray, mask: np.ndarray | None = None) -> dict[str, flo
 
 
 def forehead_mask(V: np.ndarray, F: np.ndarray, y_min: float) -> np.ndarray:
-    """Vertices of the forehead proper: above ``y_min`` mm, not on or next to the boundary."""
+    """Vertices of the forehead proper: above ``y_min``, not on or next to the boundary.
+
+    Parameters
+    ----------
+    V : (n, 3) float ndarray
+        Vertices, mm (y up).
+    F : (m, 3) int ndarray
+        Triangles.
+    y_min : float
+        Lowest height measured, mm.
+
+    Returns
+    -------
+    (n,) bool ndarray
+        True on the measured forehead.
+    """
     F = np.asarray(F, dtype=np.int64)
     bnd = np.zeros(len(V), bool)
     bnd[_boundary_vertices(F)] = True
@@ -169,6 +226,18 @@ def forehead_uv(V: np.ndarray, F: np.ndarray) -> np.ndarray:
 
     No distortion minimisation, so that a horizontal line on the face is a
     horizontal line in texture space and v is linear in height.
+
+    Parameters
+    ----------
+    V : (n, 3) float ndarray
+        Vertices, mm.
+    F : (m, 3) int ndarray
+        Triangles.
+
+    Returns
+    -------
+    (n, 2) float ndarray
+        Texture coordinates in [0, 1]^2.
     """
     from skinwrinkles.texture.space import texture_map
     return texture_map(V, F, "planar", axis=[0.0, 0.0, 1.0], up=[0.0, 1.0, 0.0],
@@ -181,10 +250,30 @@ def forehead_uv(V: np.ndarray, F: np.ndarray) -> np.ndarray:
 class Forehead:
     """The experiment's data: neutral forehead, target, smooth motion and ripples.
 
-    V (n,3) neutral mm, F (m,3), UV (n,2) planar texture space, D (n,3) the
-    brow-raise motion, Ds (n,3) its smooth part, target (n,3) = V + D, r (n,)
-    the ripple field, mask (n,) the measured forehead, G (n,2,2) the metric of
-    texture space on the neutral mesh, cutoff mm.
+    The target (n, 3) is ``V + D``.
+
+    Attributes
+    ----------
+    V : (n, 3) ndarray
+        Neutral vertices, mm.
+    F : (m, 3) int ndarray
+        Triangles.
+    UV : (n, 2) ndarray
+        Planar texture space (:func:`forehead_uv`).
+    D : (n, 3) ndarray
+        The brow-raise motion, mm.
+    Ds : (n, 3) ndarray
+        Its smooth part, mm.
+    r : (n,) ndarray
+        The ripple field, mm (:func:`ripple_field`).
+    mask : (n,) bool ndarray
+        The measured forehead (:func:`forehead_mask`).
+    G : (n, 2, 2) ndarray
+        The metric of texture space on the neutral mesh, mm^2 per texture unit^2.
+    cutoff : float
+        Low-pass cut-off wavelength, mm.
+    y_min : float
+        Lowest measured height, mm.
     """
 
     V: np.ndarray
@@ -209,7 +298,18 @@ class Forehead:
 
 
 def load_forehead(options: ForeheadOptions | None = None) -> Forehead:
-    """The bundled ICT forehead, its brow raise, the filtered motion and the ripples."""
+    """The bundled ICT forehead, its brow raise, the filtered motion and the ripples.
+
+    Parameters
+    ----------
+    options : ForeheadOptions, optional
+        Cut-off and measured region (default: the defaults).
+
+    Returns
+    -------
+    Forehead
+        The experiment's data.
+    """
     from skinwrinkles.mesh.ict import brow_raise, load_ict
     from skinwrinkles.wrinkles.large_scale import vertex_metric
     o = ForeheadOptions() if options is None else options
@@ -294,12 +394,27 @@ def generate(fh: Forehead, wrinkles: list, large=None, refine: bool = True
 
 
 def measure(fh: Forehead, Vg: np.ndarray, Fg: np.ndarray, rest: np.ndarray) -> dict:
-    """Compare distances (mm) between a generated forehead and the target.
+    """Compare distances between a generated forehead and the target.
 
-    ``forehead``: the vertices of the measured forehead (above ``y_min`` and
-    off the boundary) of each mesh to the other's surface, pooled both ways
-    (the paper's measure); ``a_to_b`` is generated -> target. ``whole``: every
-    vertex of the extract.
+    Parameters
+    ----------
+    fh : Forehead
+        The experiment's data (its target ``V + D``).
+    Vg : (k, 3) float ndarray
+        The generated mesh, mm.
+    Fg : (l, 3) int ndarray
+        Its triangles.
+    rest : (k, 3) float ndarray
+        The generated mesh before displacement, mm (picks its measured forehead).
+
+    Returns
+    -------
+    dict
+        ``forehead``: distance statistics (mm) of the vertices of the measured
+        forehead (above ``y_min`` and off the boundary) of each mesh to the
+        other's surface, pooled both ways (``both``, the paper's measure),
+        ``a_to_b`` (generated -> target) and ``b_to_a``. ``whole``: every vertex
+        of the extract. ``_d_generated`` / ``_d_target``: the per-vertex distances.
     """
     from skinwrinkles.experiments.compare import distance_stats, vertex_to_surface
     T = fh.target
@@ -334,6 +449,20 @@ def seed_wrinkles(fh: Forehead, n: int, span: float = 0.7) -> list:
     line within 4 mm its bend (the four control heights by least squares),
     the trough's depth its d and a quarter of the distance to the next
     trough its w.
+
+    Parameters
+    ----------
+    fh : Forehead
+        The experiment's data.
+    n : int
+        Number of wrinkles.
+    span : float
+        Fraction of the forehead's width (in u) the wrinkles cover, in (0, 1].
+
+    Returns
+    -------
+    list of Wrinkle
+        At most ``n`` (fewer when the ripples have fewer troughs).
     """
     from scipy.signal import find_peaks
 
@@ -406,9 +535,23 @@ def fit_wrinkles(fh: Forehead, n: int, large=None, max_nfev: int = 40,
     target's ripples along the normal and h the wrinkles' displacement (unit
     amplitude: r = 1, the depth in this animated state) on the unrefined mesh.
 
+    Parameters
+    ----------
+    fh : Forehead
+        The experiment's data.
+    n : int
+        Number of wrinkles.
+    large : LargeOptions, optional
+        Band options of the wrinkles (default: the defaults).
+    max_nfev : int
+        Most residual evaluations.
+    seed : list of Wrinkle, optional
+        Starting wrinkles (default :func:`seed_wrinkles`).
+
     Returns
     -------
     wrinkles : list of Wrinkle
+        The fitted wrinkles.
     info : dict
         ``rms_before`` / ``rms_after`` (mm, area-weighted, of r - h over the
         forehead), ``nfev``, ``seconds``, ``seed`` (the seeded wrinkles).
@@ -497,7 +640,8 @@ def run_experiment(options: ForeheadOptions | None = None, hand: list | None = N
 
     Parameters
     ----------
-    options : ForeheadOptions
+    options : ForeheadOptions, optional
+        Cut-off, region, counts (default: the defaults).
     hand : list of Wrinkle, optional
         Wrinkles placed by hand (default: those of the bundled ``forehead`` scene).
     large : LargeOptions, optional
@@ -506,6 +650,11 @@ def run_experiment(options: ForeheadOptions | None = None, hand: list | None = N
         Fit only N = 3 with fewer evaluations.
     progress : callable(str), optional
         Called with a line per step.
+
+    Returns
+    -------
+    ExperimentResult
+        The ripple depth, the distances (mm) of each variant and the fitted wrinkles.
     """
     o = ForeheadOptions() if options is None else options
     say = progress or (lambda s: None)

@@ -32,7 +32,26 @@ def fine_heights_of(scene, body: stages.Body, ts, fields: list[np.ndarray], size
 
     A scene with ``[multipart]`` is carved after the part it names, starting from
     that part's fields and heights on their shared strip (Section 5.4).
-    ``progress`` is called with the fraction done.
+
+    Parameters
+    ----------
+    scene : Scene
+        The scene (its ``[fine]`` table).
+    body : stages.Body
+        Its body part.
+    ts : TextureSpace
+        The body's texture space.
+    fields : list of (n, 2) ndarray
+        Direction fields per vertex, texture space.
+    size : int, optional
+        Texture side in pixels (default ``fine.size``).
+    progress : callable(float), optional
+        Called with the fraction done, in [0, 1].
+
+    Returns
+    -------
+    list of (size, size) float64 ndarray
+        Height fields, 1 = untouched skin, 0 = the deepest furrow.
     """
     if size is not None and not 16 <= int(size) <= 16384:   # a size past the scene's checks
         raise UsageError(f"a height-field size of {size} is out of range [16, 16384]",
@@ -53,10 +72,22 @@ def fine_heights_of(scene, body: stages.Body, ts, fields: list[np.ndarray], size
 class CarvedScene:
     """A scene's fine-scale carving, with the part it started from (if any).
 
-    part : the carved part; first : the CarvedScene of ``[multipart] from_scene``
-    or None; transfer : the Transfer from it; seam : :func:`seam_difference`
-    (empty when alone); timings : seconds per phase; texel_mm : texel side on
-    the skin; scene : the scene.
+    Attributes
+    ----------
+    scene : Scene
+        The scene.
+    part : CarvedPart
+        The carved part.
+    first : CarvedScene or None
+        The carving of ``[multipart] from_scene``, or None.
+    transfer : Transfer or None
+        The transfer from it.
+    seam : dict
+        :func:`seam_difference` (empty when alone).
+    timings : dict of str to float
+        Seconds per phase.
+    texel_mm : float
+        Texel side on the skin, mm.
     """
 
     scene: object
@@ -111,13 +142,22 @@ def carve_scene(scene, size: int | None = None, seed: int | None = None,
     Parameters
     ----------
     scene : Scene
+        The scene.
     size : int, optional
-        Overrides ``fine.size`` (of both parts).
+        Overrides ``fine.size`` (of both parts), pixels.
     seed : int, optional
         Overrides ``scene.seed`` (of both parts).
     progress : callable(label, fraction), optional
+        Called with the phase's name and the fraction done.
     strip_source : str
         (internal) the strip group this scene shares with the scene carved after it.
+    _depth : int
+        (internal) how many ``from_scene`` links were followed (a cycle is refused).
+
+    Returns
+    -------
+    CarvedScene
+        The carving, its timings and seam difference.
     """
     if _depth > 4:
         raise SceneError("multipart.from_scene chains too deep (a cycle?)",

@@ -13,7 +13,24 @@ def edit_timings(ws, V, N, repeats: int = 20) -> dict:
     """Time single edits (depth, width, a control point) of one wrinkle of ``ws``.
 
     Each edit recomputes that wrinkle and moves only the vertices it touches;
-    the wrinkle is set back afterwards. Returns the median and worst in ms.
+    the wrinkle is set back afterwards.
+
+    Parameters
+    ----------
+    ws : WrinkleSet
+        The large-scale wrinkles (the one touching most vertices is edited).
+    V : (n, 3) float ndarray
+        Rest positions, mm.
+    N : (n, 3) float ndarray
+        Their unit normals.
+    repeats : int
+        Edits timed.
+
+    Returns
+    -------
+    dict
+        ``wrinkle`` (its name), ``touched`` (vertices), ``median_ms``, ``max_ms``
+        and ``repeats``; empty without wrinkles.
     """
     if not ws.wrinkles or repeats <= 0:
         return {}

@@ -47,7 +47,14 @@ class RenderResult:
         self.info: dict[str, Any] = {}
 
     def summary(self) -> dict[str, Any]:
-        """Medians over the frames after the first (which compiles shaders)."""
+        """Medians over the frames after the first (which compiles shaders).
+
+        Returns
+        -------
+        dict of str to float or None
+            ``fps``, ``median_frame_ms``, ``median_update_ms``, ``median_draw_ms``,
+            ``first_frame_ms`` (milliseconds; None when nothing was drawn).
+        """
         up = self.update_s[1:] or self.update_s
         dr = self.draw_s[1:] or self.draw_s
         mu = statistics.median(up) if up else 0.0

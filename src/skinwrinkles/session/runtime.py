@@ -45,8 +45,14 @@ __all__ = ["Session", "FrameInputs", "Animator", "Refined", "fine_job", "r_fine_
 class FrameInputs:
     """What the renderer needs for one frame.
 
-    V (n,3) displaced, deformed positions (mm); N (n,3) their unit normals;
-    s_fine (2, n) per-vertex shrinkage of each fine field (zeros at rest).
+    Attributes
+    ----------
+    V : (n, 3) ndarray
+        Displaced, deformed positions, mm.
+    N : (n, 3) ndarray
+        Their unit normals.
+    s_fine : (2, n) ndarray
+        Per-vertex shrinkage of each fine field (zeros at rest).
     """
 
     V: np.ndarray
@@ -58,9 +64,18 @@ class FrameInputs:
 class Refined:
     """The rest mesh drawn and animated: the body refined around the large wrinkles.
 
-    V (n, 3) mm, F (m, 3), UV (n, 2); P (n, n0) the scipy CSR interpolation from
-    the body's vertices (the identity when nothing was refined); report the
-    :class:`~skinwrinkles.wrinkles.refinement.RefineReport` (None when not refined).
+    Attributes
+    ----------
+    V : (n, 3) ndarray
+        Vertices, mm.
+    F : (m, 3) int ndarray
+        Triangles.
+    UV : (n, 2) ndarray
+        Texture coordinates.
+    P : (n, n0) scipy.sparse.csr_matrix
+        Interpolation from the body's vertices (the identity when nothing was refined).
+    report : RefineReport or None
+        :class:`~skinwrinkles.wrinkles.refinement.RefineReport` (None when not refined).
     """
 
     V: np.ndarray
@@ -71,11 +86,19 @@ class Refined:
 
 
 class Animator:
-    """``V(t)``: the deformed, undisplaced positions (n, 3) at time ``t`` seconds.
+    """``V(t)``: the deformed, undisplaced positions (n, 3), mm, at time ``t`` seconds.
+
+    Parameters
+    ----------
+    rig : callable(Keyframe) -> (n, 3) ndarray
+        The rig (:func:`~skinwrinkles.motion.animation.rig_of`).
+    keys : list of Keyframe
+        The keyframes, in time order.
+    spec : AnimationSpec
+        The scene's ``[animation]`` (interpolation, loop).
 
     Attributes
     ----------
-    rig : Rig; keys : the keyframes; spec : the scene's AnimationSpec.
     duration : float
         Seconds from the first keyframe to the last.
     """
@@ -90,15 +113,42 @@ class Animator:
 
 
 def r_fine_of(scene) -> float:
-    """r of Equation 5 for the scene's fine wrinkles: ``[fine] r_fine`` (paper: 0.5)."""
+    """r of Equation 5 for the scene's fine wrinkles: ``[fine] r_fine`` (paper: 0.5).
+
+    Parameters
+    ----------
+    scene : Scene
+        The scene.
+
+    Returns
+    -------
+    float
+        In [0, 1].
+    """
     return float(getattr(scene.fine, "r_fine", R_FINE_DEFAULT))
 
 
 def with_preset(scene, preset: str | None):
     """``scene`` with its animation set to a named preset (``fist``, ``smile``, ...).
 
-    A scene without animation gets the preset's kind. Raises UsageError for an
-    unknown preset or one of another kind than the scene's animation.
+    A scene without animation gets the preset's kind.
+
+    Parameters
+    ----------
+    scene : Scene
+        The scene.
+    preset : str or None
+        The preset; None or ``""`` leaves the scene as it is.
+
+    Returns
+    -------
+    Scene
+        A copy with the preset (``scene`` itself when none is given).
+
+    Raises
+    ------
+    UsageError
+        An unknown preset or one of another kind than the scene's animation.
     """
     if not preset:
         return scene
@@ -127,7 +177,29 @@ def fine_job(scene, body, ts, size: int, fields: list | None = None,
     fields are the ones that carving used (Section 5.4); otherwise the fields
     are interpolated over ``body`` (or ``fields`` when given) and carved.
     Used by :class:`Session` and by the viewer's background re-carving, so both
-    give identical arrays. Returns lists of (n0, 2) and (size, size) float64.
+    give identical arrays.
+
+    Parameters
+    ----------
+    scene : Scene
+        The scene.
+    body : stages.Body
+        Its body part.
+    ts : TextureSpace
+        The body's texture space.
+    size : int
+        Texture side in pixels.
+    fields : list of (n0, 2) ndarray, optional
+        Direction fields to carve (default: the scene's).
+    progress : callable(float), optional
+        Called with the fraction done, in [0, 1].
+
+    Returns
+    -------
+    fields : list of (n0, 2) float64 ndarray
+        Direction fields, texture space.
+    heights : list of (size, size) float64 ndarray
+        Height fields, 1 = untouched skin.
     """
     mp = getattr(scene, "multipart", None)
     if mp is not None and getattr(mp, "enabled", False):
@@ -185,7 +257,31 @@ class Session:
     @classmethod
     def of(cls, scene_or_name, size: int | None = None, preset: str | None = None,
            carve: bool = True) -> "Session":
-        """A session of a scene, a scene file or a bundled scene name (with a preset)."""
+        """A session of a scene, a scene file or a bundled scene name (with a preset).
+
+        Parameters
+        ----------
+        scene_or_name : Scene, str or path-like
+            The scene, a scene file or a bundled scene's name (``"hand"``).
+        size : int, optional
+            Texture side in pixels (default ``fine.size``).
+        preset : str, optional
+            An animation preset (:func:`with_preset`).
+        carve : bool
+            Carve the fine-scale furrows (False: large wrinkles and motion only).
+
+        Returns
+        -------
+        Session
+            Nothing computed yet; each stage is built when first asked for.
+
+        Examples
+        --------
+        >>> from skinwrinkles.session import Session
+        >>> s = Session.of("hand", size=64)    # doctest: +SKIP
+        >>> s.heights()[0].shape               # doctest: +SKIP
+        (64, 64)
+        """
         scene = load_scene(scene_or_name) if isinstance(scene_or_name, (str, Path)) \
             else scene_or_name
         return cls(with_preset(scene, preset), size=size, carve=carve)
@@ -194,7 +290,13 @@ class Session:
         self.timings[key] = self.timings.get(key, 0.0) + time.perf_counter() - t0
 
     def invalidate(self, *names: str) -> None:
-        """Forget cached stages (``"animation"``, ``"updater"``, ``"heights"``, ``"wrinkles"``)."""
+        """Forget cached stages, which are then rebuilt when next asked for.
+
+        Parameters
+        ----------
+        *names : str
+            ``"animation"``, ``"updater"``, ``"heights"``, ``"wrinkles"``.
+        """
         groups = {"animation": ("rig", "keys", "animator"), "updater": ("updater",),
                   "wrinkles": ("wrinkles", "updater"),
                   "heights": ()}
@@ -258,7 +360,22 @@ class Session:
     # --------------------------------------------------------------- fine heights
     def fine(self, size: int | None = None,
              progress: Callable[[float], None] | None = None) -> tuple[list, list]:
-        """(fields, heights) at texture size ``size``, carved once per size."""
+        """The direction fields and fine height fields at texture size ``size``, carved once per size.
+
+        Parameters
+        ----------
+        size : int, optional
+            Texture side in pixels (default ``fine.size``).
+        progress : callable(float), optional
+            Called with the fraction done, in [0, 1].
+
+        Returns
+        -------
+        fields : list of (n0, 2) float ndarray
+            Direction fields on the body, texture space.
+        heights : list of (size, size) float ndarray
+            Height fields, 1 = untouched skin.
+        """
         size = int(size or self.size)
         if size not in self._fine:
             body, ts = self.body, self.texture_space
@@ -273,13 +390,37 @@ class Session:
 
     def heights(self, size: int | None = None,
                 progress: Callable[[float], None] | None = None) -> list[np.ndarray]:
-        """The fine height fields (size, size), one per direction field; [] when not carved."""
+        """The fine height fields, one per direction field.
+
+        Parameters
+        ----------
+        size : int, optional
+            Texture side in pixels (default ``fine.size``).
+        progress : callable(float), optional
+            Called with the fraction done, in [0, 1].
+
+        Returns
+        -------
+        list of (size, size) float ndarray
+            1 = untouched skin; [] when the session does not carve.
+        """
         if not self.carve or not self.scene.field:
             return []
         return self.fine(size, progress)[1]
 
     def height_modulator(self, size: int | None = None) -> HeightModulator | None:
-        """Per-frame modulated, superimposed heights (Equations 4 and 5) on the CPU, or None."""
+        """Per-frame modulated, superimposed heights (Equations 4 and 5) on the CPU.
+
+        Parameters
+        ----------
+        size : int, optional
+            Texture side in pixels (default ``fine.size``).
+
+        Returns
+        -------
+        HeightModulator or None
+            None when the session does not carve.
+        """
         size = int(size or self.size)
         if size not in self._modulators:
             h = self.heights(size)
@@ -290,7 +431,22 @@ class Session:
 
     def carved(self, size: int | None = None, seed: int | None = None,
                progress: Callable[[str, float], None] | None = None) -> CarvedScene:
-        """The full carving record (timings, seam, the first part of a multi-part scene)."""
+        """The full carving record (timings, seam, the first part of a multi-part scene).
+
+        Parameters
+        ----------
+        size : int, optional
+            Texture side in pixels (default ``fine.size``).
+        seed : int, optional
+            Overrides ``scene.seed``.
+        progress : callable(label, fraction), optional
+            Called with the phase's name and the fraction done.
+
+        Returns
+        -------
+        CarvedScene
+            As :func:`~skinwrinkles.session.carving.carve_scene` gives it.
+        """
         return carve_scene(self.scene, size=size, seed=seed, progress=progress)
 
     # ------------------------------------------------------------ refined mesh
@@ -331,7 +487,18 @@ class Session:
         return self.refined.P
 
     def carry(self, a: np.ndarray) -> np.ndarray:
-        """A per-vertex array of the body mesh carried onto the rest mesh: ``P @ a``."""
+        """A per-vertex array of the body mesh carried onto the rest mesh: ``P @ a``.
+
+        Parameters
+        ----------
+        a : (n0, ...) ndarray
+            Values per body vertex.
+
+        Returns
+        -------
+        (n, ...) ndarray
+            Values per rest-mesh (refined) vertex.
+        """
         return carry(self.P, a)
 
     @cached_property
@@ -382,7 +549,15 @@ class Session:
     def large_result(self, options: LargeOptions | None = None) -> LargeResult:
         """Section 6 in one call on the body (``large`` command): refined, then displaced.
 
-        ``options`` overrides the scene's ``[large]`` (e.g. ``refine = False``).
+        Parameters
+        ----------
+        options : LargeOptions, optional
+            Overrides the scene's ``[large]`` (e.g. ``refine = False``).
+
+        Returns
+        -------
+        LargeResult
+            The refined mesh, its displacement (mm) and the refinement report.
         """
         return apply_large_wrinkles(self.body.V, self.body.F, self.uv0,
                                     self.scene.large if options is None else options,
@@ -424,14 +599,36 @@ class Session:
         return 0.0 if a is None else a.duration
 
     def deformed(self, t: float) -> np.ndarray:
-        """The rest mesh animated to time ``t`` (undisplaced), (n, 3)."""
+        """The rest mesh animated to time ``t`` (undisplaced).
+
+        Parameters
+        ----------
+        t : float
+            Time, seconds.
+
+        Returns
+        -------
+        (n, 3) float ndarray
+            Positions, mm.
+        """
         a = self.animator
         if a is None:
             return self.V
         return a(t)
 
     def times(self, frames: int | None = None) -> np.ndarray:
-        """The animation times of ``frames`` frames (the scene's count by default)."""
+        """The animation times of ``frames`` frames.
+
+        Parameters
+        ----------
+        frames : int, optional
+            Number of frames (default the scene's ``animation.frames``).
+
+        Returns
+        -------
+        (frames,) float ndarray
+            Seconds, increasing.
+        """
         if not self.animated:
             return np.zeros(int(frames or 1))
         return np.asarray(frame_times(self.scene.animation, self.keys, frames), dtype=np.float64)
@@ -443,10 +640,26 @@ class Session:
 
     def make_updater(self, fields: list | None = None, wrinkles=None, r_fine: float | None = None,
                      threads: int = 1) -> FrameUpdater:
-        """A FrameUpdater of the rest mesh for given fields (rest-mesh, (n, 2)) and wrinkles.
+        """A FrameUpdater of the rest mesh for given fields and wrinkles.
 
         Defaults are the session's :attr:`mesh_fields`, :attr:`wrinkles` and ``r_fine``;
         an editor passes snapshots of its edited ones.
+
+        Parameters
+        ----------
+        fields : list of (n, 2) ndarray, optional
+            Direction fields on the rest mesh, texture space.
+        wrinkles : WrinkleSet or snapshot, optional
+            The large-scale wrinkles.
+        r_fine : float, optional
+            r of Equation 5 for the fine wrinkles.
+        threads : int
+            Worker threads of the per-frame update.
+
+        Returns
+        -------
+        FrameUpdater
+            Its ``update(V)`` gives a frame's state.
         """
         V, F, UV = self.V, self.F, self.UV
         return FrameUpdater(V, F, UV, self.wrap_u,
@@ -464,14 +677,34 @@ class Session:
         return u
 
     def state(self, t: float = 0.0) -> FrameState:
-        """The FrameUpdater's full result at time ``t`` (s_large, timings, ...)."""
+        """The FrameUpdater's full result at time ``t``.
+
+        Parameters
+        ----------
+        t : float
+            Time, seconds.
+
+        Returns
+        -------
+        FrameState
+            Positions, normals, shrinkage (``s_large``, ``s_fine``) and timings.
+        """
         return self.updater.update(self.deformed(t))
 
     def rest_frame(self, V: np.ndarray | None = None, wrinkles=None) -> FrameInputs:
         """A frame without shrinkage: every large wrinkle displaced by M(0) S = r S.
 
-        ``V`` defaults to the rest mesh (then its normals are cached); ``wrinkles``
-        to the session's (an editor passes its edited set).
+        Parameters
+        ----------
+        V : (n, 3) ndarray, optional
+            Positions, mm; default the rest mesh (then its normals are cached).
+        wrinkles : WrinkleSet or snapshot, optional
+            Default the session's (an editor passes its edited set).
+
+        Returns
+        -------
+        FrameInputs
+            What the renderer draws.
         """
         ws = self.wrinkles if wrinkles is None else wrinkles
         if V is None:
@@ -486,8 +719,21 @@ class Session:
         return FrameInputs(V, N, np.zeros((2, len(V))))
 
     def frame(self, t: float | None = None) -> FrameInputs:
-        """The renderer's inputs at time ``t``: posed through the updater when animated,
-        else (or with ``t=None`` on a still scene) the rest frame."""
+        """The renderer's inputs at time ``t``.
+
+        Posed through the updater when animated, else (or with ``t=None`` on a
+        still scene) the rest frame.
+
+        Parameters
+        ----------
+        t : float, optional
+            Time, seconds.
+
+        Returns
+        -------
+        FrameInputs
+            What the renderer draws.
+        """
         if not self.animated:
             return self.rest_frame()
         st = self.state(0.0 if t is None else float(t))
@@ -496,7 +742,18 @@ class Session:
     frame_at = frame
 
     def prepare(self, heights: bool = True) -> "Session":
-        """Build every stage now (what ``animate`` times as its preparation)."""
+        """Build every stage now (what ``animate`` times as its preparation).
+
+        Parameters
+        ----------
+        heights : bool
+            Carve the fine height fields too.
+
+        Returns
+        -------
+        Session
+            ``self``, for chaining.
+        """
         if heights:
             self.heights()
         _ = self.mesh_fields, self.attributes, self.wrinkles, self.keys, self.updater
@@ -504,7 +761,18 @@ class Session:
 
 
 def snapshot_wrinkles(ws):
-    """What a FrameUpdater reads of a WrinkleSet, copied (safe to use from another thread)."""
+    """What a FrameUpdater reads of a WrinkleSet, copied (safe to use from another thread).
+
+    Parameters
+    ----------
+    ws : WrinkleSet or None
+        The large-scale wrinkles.
+
+    Returns
+    -------
+    snapshot or None
+        None when ``ws`` is None.
+    """
     if ws is None:
         return None
     return SimpleNamespace(ids=list(ws.ids), profile=list(ws.profile), tangent=list(ws.tangent),
@@ -515,8 +783,26 @@ def build_animation(scene_or_name, preset: str | None = None, size: int | None =
                     carve: bool = True, progress=None, for_bench: bool = False):
     """A scene (or bundled name) with a preset, its Session built for animation.
 
-    With ``for_bench`` it returns what ``benchmarks/bench_frame.py`` times
-    (a namespace with V, F, UV, wrap_u, W, skeleton, fields, wrinkles, rotations).
+    Parameters
+    ----------
+    scene_or_name : Scene, str or path-like
+        The scene, a scene file or a bundled scene's name.
+    preset : str, optional
+        An animation preset (:func:`with_preset`).
+    size : int, optional
+        Texture side in pixels (default ``fine.size``).
+    carve : bool
+        Carve the fine-scale furrows.
+    progress : callable(str), optional
+        Called with a line per step.
+    for_bench : bool
+        Return what ``benchmarks/bench_frame.py`` times instead.
+
+    Returns
+    -------
+    Session or types.SimpleNamespace
+        The prepared session; with ``for_bench`` a namespace with V, F, UV,
+        wrap_u, W, skeleton, fields, wrinkles, rotations.
     """
     scene = load_scene(scene_or_name) if isinstance(scene_or_name, (str, Path)) else scene_or_name
     scene = with_preset(scene, preset)

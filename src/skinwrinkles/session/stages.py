@@ -28,9 +28,23 @@ __all__ = ["Body", "load_body", "texture_space_of", "direction_fields_of",
 class Body:
     """The body part of a scene: its mesh and, when bundled, its rig and shapes.
 
-    V (n,3) mm, F (m,3), UV (n,2) or None (the file's own UVs); ``part`` is the
-    :class:`~skinwrinkles.mesh.parts.BodyPart` for bundled parts (skeleton, weights,
-    targets, groups, base ids), None for a mesh file.
+    Attributes
+    ----------
+    name : str
+        The part's name (bundled) or the mesh file's stem.
+    V : (n, 3) ndarray
+        Vertices, mm.
+    F : (m, 3) int ndarray
+        Triangles.
+    UV : (n, 2) ndarray or None
+        The file's own texture coordinates, or None.
+    source : str
+        Where it came from (bundled name or file path), for messages.
+    part : BodyPart or None
+        :class:`~skinwrinkles.mesh.parts.BodyPart` for bundled parts (skeleton,
+        weights, targets, groups, base ids), None for a mesh file.
+    warnings : list of str
+        What loading the mesh repaired or found doubtful.
     """
 
     name: str
@@ -43,7 +57,18 @@ class Body:
 
 
 def load_body(scene) -> Body:
-    """The scene's body part: a bundled part by name, or a mesh file."""
+    """The scene's body part: a bundled part by name, or a mesh file.
+
+    Parameters
+    ----------
+    scene : Scene
+        The scene (its ``[part]``).
+
+    Returns
+    -------
+    Body
+        Vertices in mm whatever the file's unit.
+    """
     spec = scene.part
     file = str(scene.path) if scene.path else None
     if spec.bundled:
@@ -69,7 +94,20 @@ def load_body(scene) -> Body:
 
 
 def texture_space_of(scene, body: Body):
-    """The scene's texture-space map of ``body`` (a ``texture_space.TextureSpace``)."""
+    """The scene's texture-space map of ``body``.
+
+    Parameters
+    ----------
+    scene : Scene
+        The scene (its ``[texture]``).
+    body : Body
+        Its body part.
+
+    Returns
+    -------
+    TextureSpace
+        The map and its quality report.
+    """
     from skinwrinkles.core.resources import require_memory
     from skinwrinkles.texture.space import map_mesh
     # measured (benchmarks/bench_scale.py): 0.48 GiB at 257k triangles, 1.8 GiB at 1.03M,
@@ -81,7 +119,22 @@ def texture_space_of(scene, body: Body):
 
 
 def direction_fields_of(scene, body: Body, ts) -> list[np.ndarray]:
-    """The scene's direction fields, each (n, 2), interpolated over ``body``."""
+    """The scene's direction fields, interpolated over ``body``.
+
+    Parameters
+    ----------
+    scene : Scene
+        The scene (its ``[[field]]`` tables).
+    body : Body
+        Its body part.
+    ts : TextureSpace
+        The body's texture space.
+
+    Returns
+    -------
+    list of (n, 2) float ndarray
+        One per ``[[field]]``, texture space.
+    """
     from skinwrinkles.fields.direction_field import fields_from_specs
     if len(scene.field) == 0:
         file = str(scene.path) if scene.path else None
@@ -92,7 +145,26 @@ def direction_fields_of(scene, body: Body, ts) -> list[np.ndarray]:
 
 
 def wrinkle_set_of(scene, V: np.ndarray, F: np.ndarray, uv: np.ndarray, wrap_u: bool):
-    """The scene's large-scale wrinkles over the mesh (V, F, uv), or None if it has none."""
+    """The scene's large-scale wrinkles over the mesh (V, F, uv).
+
+    Parameters
+    ----------
+    scene : Scene
+        The scene (its ``[large]`` and ``[[wrinkle]]``).
+    V : (n, 3) float ndarray
+        Vertices, mm.
+    F : (m, 3) int ndarray
+        Triangles.
+    uv : (n, 2) float ndarray
+        Texture coordinates.
+    wrap_u : bool
+        Texture u is periodic.
+
+    Returns
+    -------
+    WrinkleSet or None
+        None if the scene has no large wrinkles.
+    """
     if not scene.large.wrinkles:
         return None
     from skinwrinkles.wrinkles.large_scale import WrinkleSet
@@ -101,7 +173,21 @@ def wrinkle_set_of(scene, V: np.ndarray, F: np.ndarray, uv: np.ndarray, wrap_u: 
 
 @dataclass
 class Prepared:
-    """The results of the static stages of a scene (everything before animation)."""
+    """The results of the static stages of a scene (everything before animation).
+
+    Attributes
+    ----------
+    scene : Scene
+        The scene.
+    body : Body
+        Its body part.
+    ts : TextureSpace
+        The body's texture space.
+    fields : list of (n, 2) ndarray
+        Its direction fields.
+    timings : dict of str to float
+        Seconds per stage (``load``, ``map``, ``fields``).
+    """
 
     scene: Any
     body: Body
@@ -113,8 +199,16 @@ class Prepared:
 def prepare(scene) -> Prepared:
     """Run mesh -> texture space -> direction fields for ``scene``, timing each stage.
 
-    ``timings`` (seconds) has ``load``, ``map`` and ``fields``; a scene with no
-    ``[[field]]`` gets an empty list of fields.
+    Parameters
+    ----------
+    scene : Scene
+        The scene.
+
+    Returns
+    -------
+    Prepared
+        ``timings`` (seconds) has ``load``, ``map`` and ``fields``; a scene with no
+        ``[[field]]`` gets an empty list of fields.
     """
     import time
     t = {}
