@@ -30,6 +30,13 @@ __all__ = ["add_arguments", "run", "shrinkage_colors", "build_animation", "with_
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the options of ``skinwrinkles animate`` to its parser.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The subcommand's parser (the command line builds it).
+    """
     parser.add_argument("scene", help="a scene file (.toml) or a bundled scene name (hand, face, ...)")
     parser.add_argument("--out", default=None, help="output folder (default: animate-<scene name>)")
     parser.add_argument("--frames", type=int, default=None,
@@ -47,7 +54,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def shrinkage_colors(s_img: np.ndarray, limit: float = 0.5) -> np.ndarray:
-    """s in false colour, (size, size, 3) uint8: blue stretched, white 0, red shrunk, grey outside."""
+    """Shrinkage in false colour: blue stretched, white 0, red shrunk, grey outside.
+
+    Parameters
+    ----------
+    s_img : (size, size) float ndarray
+        Shrinkage per texel (NaN outside the mapped mesh); positive = shrunk.
+    limit : float
+        The shrinkage shown at full colour (values beyond are clipped).
+
+    Returns
+    -------
+    (size, size, 3) uint8 ndarray
+        RGB image.
+    """
     x = np.clip(np.nan_to_num(s_img, nan=0.0) / limit, -1.0, 1.0)
     rgb = np.ones(x.shape + (3,))
     pos, neg = np.clip(x, 0, 1), np.clip(-x, 0, 1)
@@ -59,6 +79,22 @@ def shrinkage_colors(s_img: np.ndarray, limit: float = 0.5) -> np.ndarray:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Animate a scene and modulate its wrinkles by skin shrinkage (Section 7).
+
+    The output folder (``--out``) gets per frame the mesh, height and shrinkage images,
+    with their timings, written as one transaction.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments (see :func:`add_arguments`).
+
+    Returns
+    -------
+    int
+        Exit code: 0 on success (a user error raises, and the command line prints it as one
+        line).
+    """
     if args.frames is not None and args.frames < 1:
         raise UsageError(f"--frames must be at least 1, got {args.frames}", place="--frames",
                          fix="give a positive number of frames")

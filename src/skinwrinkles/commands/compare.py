@@ -10,6 +10,13 @@ from skinwrinkles.core.units import UNITS
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the options of ``skinwrinkles compare`` to its parser.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The subcommand's parser (the command line builds it).
+    """
     parser.add_argument("a", metavar="A", help="first mesh (OBJ, PLY, glTF, GLB)")
     parser.add_argument("b", metavar="B", help="second mesh")
     parser.add_argument("--unit-a", default="mm", choices=UNITS, help="unit of A's coordinates")
@@ -22,6 +29,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Compare two meshes by vertex-to-surface distance, both ways.
+
+    The output folder (``--out``) gets the distances and their heat maps, written as one
+    transaction.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments (see :func:`add_arguments`).
+
+    Returns
+    -------
+    int
+        Exit code: 0 on success (a user error raises, and the command line prints it as one
+        line).
+    """
     from skinwrinkles.experiments.compare import compare, heat_map
     from skinwrinkles.io.meshes import load_mesh
     from skinwrinkles.io.output import OutputDir, save_json

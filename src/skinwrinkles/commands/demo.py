@@ -21,6 +21,13 @@ from skinwrinkles.io.output import OutputDir, save_json
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the options of ``skinwrinkles demo`` to its parser.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The subcommand's parser (the command line builds it).
+    """
     parser.add_argument("--out", default="demo", help="output folder (default: ./demo)")
     parser.add_argument("--quick", action="store_true",
                         help="smaller sizes and fewer frames (under a minute; for CI)")
@@ -29,6 +36,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Make every figure of the paper from the bundled body parts.
+
+    The output folder (``--out``) gets the gallery topics' figures and ``index.html``,
+    written as one transaction.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments (see :func:`add_arguments`).
+
+    Returns
+    -------
+    int
+        Exit code: 0 when every topic made its figures, 1 when one failed or a file is
+        missing.
+    """
     from tqdm import tqdm
 
     topics = args.only or TOPICS
@@ -91,7 +114,26 @@ pre { background: #fee; padding: 1em; overflow-x: auto; }
 
 def render_index(figures: list[Figure], timings: list[Timing],
                  failures: list[tuple[str, str]], missing: list[str], quick: bool) -> str:
-    """The demo's index.html: figures with the paper's captions, then the timings."""
+    """The demo's index.html: figures with the paper's captions, then the timings.
+
+    Parameters
+    ----------
+    figures : list of Figure
+        The pictures made.
+    timings : list of Timing
+        This run's figures beside the paper's.
+    failures : list of (str, str)
+        (topic, error message) of the topics that failed.
+    missing : list of str
+        Figure files that were not written.
+    quick : bool
+        The run was ``--quick`` (said in the page).
+
+    Returns
+    -------
+    str
+        The HTML page.
+    """
     e = html.escape
     rows = []
     for f in figures:

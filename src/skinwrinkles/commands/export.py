@@ -13,6 +13,13 @@ import sys
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the options of ``skinwrinkles export`` to its parser.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The subcommand's parser (the command line builds it).
+    """
     parser.add_argument("scene", metavar="SCENE", help="scene file or bundled scene name")
     parser.add_argument("--out", metavar="DIR", required=True, help="output folder")
     parser.add_argument("--format", default="gltf", choices=("gltf", "obj"),
@@ -32,6 +39,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Export a scene's wrinkled mesh and maps (glTF or OBJ) for other tools.
+
+    The output folder (``--out``) gets the meshes, maps and ``export.json``, written as
+    one transaction.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments (see :func:`add_arguments`).
+
+    Returns
+    -------
+    int
+        Exit code: 0 on success (a user error raises, and the command line prints it as one
+        line).
+    """
     from skinwrinkles.core.errors import UsageError
     from skinwrinkles.export.exporter import export_scene
     from skinwrinkles.io.output import OutputDir, save_json

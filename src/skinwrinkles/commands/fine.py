@@ -22,6 +22,13 @@ import time
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the options of ``skinwrinkles fine`` to its parser.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The subcommand's parser (the command line builds it).
+    """
     parser.add_argument("scene", metavar="SCENE", help="scene file or bundled scene name")
     parser.add_argument("--out", metavar="DIR", required=True, help="output folder")
     parser.add_argument("--size", type=int, default=None,
@@ -32,6 +39,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Carve a scene's fine-scale wrinkles (Section 5).
+
+    The output folder (``--out``) gets the height and normal images and their report,
+    written as one transaction.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments (see :func:`add_arguments`).
+
+    Returns
+    -------
+    int
+        Exit code: 0 on success (a user error raises, and the command line prints it as one
+        line).
+    """
     from skinwrinkles.core.errors import UsageError
     from skinwrinkles.wrinkles.furrows import normal_map
     from skinwrinkles.session import Session

@@ -7,6 +7,13 @@ import sys
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the options of ``skinwrinkles forehead`` to its parser.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The subcommand's parser (the command line builds it).
+    """
     parser.add_argument("--out", metavar="DIR", default="forehead_out",
                         help="where to write the figures and forehead.json (default forehead_out)")
     parser.add_argument("--quick", action="store_true",
@@ -23,6 +30,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run the paper's forehead experiment (Figures 11, 12) on ICT-FaceKit.
+
+    The output folder (``--out``) gets its figures and ``forehead.json``, written as one
+    transaction.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments (see :func:`add_arguments`).
+
+    Returns
+    -------
+    int
+        Exit code: 0 on success (a user error raises, and the command line prints it as one
+        line).
+    """
     from skinwrinkles.core.errors import SceneError, UsageError
     from skinwrinkles.experiments.forehead import ForeheadOptions, run_experiment
     from skinwrinkles.gallery.forehead import notes, write_figures

@@ -25,6 +25,13 @@ __all__ = ["add_arguments", "run", "edit_timings"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the options of ``skinwrinkles large`` to its parser.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The subcommand's parser (the command line builds it).
+    """
     parser.add_argument("scene", metavar="SCENE", help="scene file or bundled scene name")
     parser.add_argument("--out", metavar="DIR", required=True, help="output folder")
     parser.add_argument("--no-refine", action="store_true",
@@ -34,6 +41,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Make a scene's large-scale wrinkles: the refined and wrinkled meshes (Section 6).
+
+    The output folder (``--out``) gets ``refined.obj``, ``wrinkled.obj`` and
+    ``large.json``, written as one transaction.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments (see :func:`add_arguments`).
+
+    Returns
+    -------
+    int
+        Exit code: 0 on success (a user error raises, and the command line prints it as one
+        line).
+    """
     if args.edits < 0:
         raise UsageError(f"--edits must be 0 or more, got {args.edits}", place="--edits",
                          fix="give a whole number such as 20")

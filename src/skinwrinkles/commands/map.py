@@ -15,6 +15,13 @@ __all__ = ["add_arguments", "run", "format_report"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the options of ``skinwrinkles map`` to its parser.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The subcommand's parser (the command line builds it).
+    """
     parser.add_argument("scene",
                         help="a scene file (.toml) or a bundled scene name (hand, face, ...)")
     parser.add_argument("--out", default=None,
@@ -24,7 +31,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def format_report(name: str, rep: dict, timings: dict) -> list[str]:
-    """The map's report as the lines the command prints."""
+    """The map's report as the lines the command prints.
+
+    Parameters
+    ----------
+    name : str
+        The part's name.
+    rep : dict
+        The mapping report (:func:`~skinwrinkles.texture.space.mapping_report`).
+    timings : dict of str to float
+        Seconds per stage.
+
+    Returns
+    -------
+    list of str
+        One line each, without newlines.
+    """
     ms = lambda s: f"{1000 * s:.1f} ms"
     st = rep.get("timings_s", {})
     lines = [
@@ -49,6 +71,22 @@ def format_report(name: str, rep: dict, timings: dict) -> list[str]:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Map a scene's body part into texture space and interpolate its direction fields.
+
+    The output folder (``--out``) gets the Figure 3 and 4 pictures, ``uv.npy``, the
+    fields and ``map.json``, written as one transaction.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments (see :func:`add_arguments`).
+
+    Returns
+    -------
+    int
+        Exit code: 0 on success (a user error raises, and the command line prints it as one
+        line).
+    """
     from skinwrinkles.fields.direction_field import resolve_vectors
     from skinwrinkles.session import Session
     from skinwrinkles.io.output import OutputDir, save_json

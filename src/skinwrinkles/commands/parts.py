@@ -8,6 +8,13 @@ __all__ = ["add_arguments", "run"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the options of ``skinwrinkles parts`` to its parser.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The subcommand's parser (the command line builds it).
+    """
     parser.add_argument("--json", action="store_true",
                         help="print the table as JSON instead of text")
 
@@ -42,6 +49,20 @@ def _scenes() -> list[tuple[str, str]]:
 
 
 def run(args: argparse.Namespace) -> int:
+    """List the bundled body parts and the bundled scenes.
+
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments (see :func:`add_arguments`).
+
+    Returns
+    -------
+    int
+        Exit code: 0 on success (a user error raises, and the command line prints it as one
+        line).
+    """
     rows = _rows()
     scenes = _scenes()
     if args.json:

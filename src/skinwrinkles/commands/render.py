@@ -30,6 +30,13 @@ __all__ = ["add_arguments", "run", "render_scene", "RenderResult", "apply_settin
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the options of ``skinwrinkles render`` to its parser.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The subcommand's parser (the command line builds it).
+    """
     parser.add_argument("scene", help="scene file (.toml) or bundled scene name (e.g. hand)")
     parser.add_argument("--out", required=True, help="output folder")
     parser.add_argument("--frames", type=int, default=None,
@@ -50,8 +57,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def apply_settings(scene, settings: list[str]):
     """``scene`` with ``section.key=value`` edits applied and validated as the file is.
 
-    ``large.wrinkles.0.depth=1.5`` indexes arrays of tables. Raises UsageError
-    for a malformed edit and SceneError for a key or value the scene rejects.
+    Parameters
+    ----------
+    scene : Scene
+        The scene.
+    settings : list of str
+        ``--set`` edits; ``large.wrinkles.0.depth=1.5`` indexes arrays of tables.
+
+    Returns
+    -------
+    Scene
+        A new scene (``scene`` itself when there are no edits).
+
+    Raises
+    ------
+    UsageError
+        A malformed edit.
+    SceneError
+        A key or value the scene rejects.
     """
     from skinwrinkles.core.errors import UsageError
     from skinwrinkles.scene import scene_from_dict
@@ -100,6 +123,22 @@ def _check_args(args) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Render a scene's frames offscreen, with an MP4 and their timings.
+
+    The output folder (``--out``) gets the frames, the video and the timings, written as
+    one transaction.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments (see :func:`add_arguments`).
+
+    Returns
+    -------
+    int
+        Exit code: 0 on success (a user error raises, and the command line prints it as one
+        line).
+    """
     from skinwrinkles.io.output import OutputDir, save_json, save_png8
     from skinwrinkles.scene import load_scene
 

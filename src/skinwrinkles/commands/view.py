@@ -21,6 +21,13 @@ from skinwrinkles.core.errors import UsageError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the options of ``skinwrinkles view`` to its parser.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The subcommand's parser (the command line builds it).
+    """
     parser.epilog = (
         "In the window: left drag orbits, right drag pans, the wheel zooms; space plays or "
         "pauses, S takes a screenshot (screenshots/), Ctrl+S saves the edited scene, R resets "
@@ -85,6 +92,22 @@ def _check_display() -> None:
 
 
 def run(args) -> int:
+    """Open the interactive viewer, or run it headless for ``--frames`` frames.
+
+    With ``--headless`` the output folder (``--out``) gets the frames, ``ui.png`` and the
+    timings.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments (see :func:`add_arguments`).
+
+    Returns
+    -------
+    int
+        Exit code: 0 on success (a user error raises, and the command line prints it as one
+        line).
+    """
     from skinwrinkles.scene import load_scene
     from skinwrinkles.viewer.model import ViewerModel, parse_setting
     _check(args)

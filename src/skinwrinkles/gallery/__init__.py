@@ -21,11 +21,18 @@ TOPICS = ["mapping", "fine", "large", "animation", "forehead", "render"]
 class Figure:
     """One picture of the gallery.
 
-    key : the paper's figure number, e.g. ``"3"``, ``"15c"``, or a name for extras.
-    file : path of the picture relative to the demo folder.
-    title : what this picture shows, in this run.
-    paper_caption : the paper's caption of the figure it reproduces ("" for extras).
-    note : measured figures or remarks for this run.
+    Attributes
+    ----------
+    key : str
+        The paper's figure number, e.g. ``"3"``, ``"15c"``, or a name for extras.
+    file : str
+        Path of the picture relative to the demo folder.
+    title : str
+        What this picture shows, in this run.
+    paper_caption : str
+        The paper's caption of the figure it reproduces (``""`` for extras).
+    note : str
+        Measured figures or remarks for this run.
     """
 
     key: str
@@ -37,7 +44,19 @@ class Figure:
 
 @dataclass
 class Timing:
-    """One row of the timing table: this run's figure beside the paper's."""
+    """One row of the timing table: this run's figure beside the paper's.
+
+    Attributes
+    ----------
+    what : str
+        What was timed.
+    value : float
+        This run's figure, in ``unit``.
+    unit : str
+        Its unit (``"ms"``, ``"s"``, ``"fps"``).
+    paper : str
+        The paper's figure, as text (``""`` when it gives none).
+    """
 
     what: str
     value: float

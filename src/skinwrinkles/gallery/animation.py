@@ -30,7 +30,18 @@ def _save(fig, out: Path, name: str) -> str:
 
 
 def figure10(out: Path) -> Figure:
-    """M(s) for r = 0, 0.25, 0.5 and 1, drawn from :func:`skinwrinkles.dynamics.modulation.modulation`."""
+    """M(s) for r = 0, 0.25, 0.5 and 1, drawn from :func:`skinwrinkles.dynamics.modulation.modulation`.
+
+    Parameters
+    ----------
+    out : Path
+        The demo's staging folder.
+
+    Returns
+    -------
+    Figure
+        The paper's Figure 10.
+    """
     import matplotlib.pyplot as plt
 
     from skinwrinkles.dynamics.modulation import modulation
@@ -74,6 +85,22 @@ def _show_s(ax, img, title):
 
 
 def make(out: Path, quick: bool) -> tuple[list[Figure], list[Timing]]:
+    """The animation figures (Figure 10, posed frames and their shrinkage) into ``out``.
+
+    Parameters
+    ----------
+    out : Path
+        The demo's staging folder.
+    quick : bool
+        Fewer, smaller figures (``skinwrinkles demo --quick``).
+
+    Returns
+    -------
+    figures : list of Figure
+        The pictures written.
+    timings : list of Timing
+        This run's timings beside the paper's.
+    """
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

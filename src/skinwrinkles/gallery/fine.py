@@ -31,8 +31,20 @@ def _crop(img: np.ndarray, mask: np.ndarray, pad: int = 4) -> np.ndarray:
 def surface_view(parts, res: int = 700):
     """Draw parts' height images on their surfaces, seen along the parts' least-spread axis.
 
-    parts : list of (V, F, uv, height, wrap_u); later parts are drawn over earlier ones.
-    Returns (image (res, res) with NaN where no part maps, part index image (-1 none)).
+    Parameters
+    ----------
+    parts : list of (V, F, uv, height, wrap_u)
+        Each part's mesh (mm), texture coordinates, (size, size) height image and
+        seam flag; later parts are drawn over earlier ones.
+    res : int
+        Side of the image, pixels.
+
+    Returns
+    -------
+    image : (res, res) float ndarray
+        Heights, NaN where no part maps.
+    which : (res, res) int ndarray
+        The part drawn at each pixel (-1: none).
     """
     from skinwrinkles.texture.raster import corner_uv, rasterize, sample_image
     allV = np.concatenate([p[0] for p in parts])
@@ -58,6 +70,22 @@ def surface_view(parts, res: int = 700):
 
 
 def make(out: Path, quick: bool) -> tuple[list[Figure], list[Timing]]:
+    """The fine-scale figures (height images on the surfaces, the multipart seam) into ``out``.
+
+    Parameters
+    ----------
+    out : Path
+        The demo's staging folder.
+    quick : bool
+        Fewer, smaller figures (``skinwrinkles demo --quick``).
+
+    Returns
+    -------
+    figures : list of Figure
+        The pictures written.
+    timings : list of Timing
+        This run's timings beside the paper's.
+    """
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

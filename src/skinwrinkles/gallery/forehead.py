@@ -28,6 +28,24 @@ def shaded_view(path: Path, V: np.ndarray, F: np.ndarray, title: str = "",
     """A front view (along -z) of a mesh, Gouraud-shaded by a light from above.
 
     The grazing light from above brings out horizontal furrows.
+
+    Parameters
+    ----------
+    path : Path
+        The PNG to write.
+    V : (n, 3) float ndarray
+        Vertices, mm.
+    F : (m, 3) int ndarray
+        Triangles.
+    title : str
+        Caption drawn above.
+    light : (3,) sequence of float
+        Direction toward the light.
+
+    Returns
+    -------
+    Path
+        ``path``.
     """
     import matplotlib
     matplotlib.use("Agg")
@@ -51,7 +69,24 @@ def shaded_view(path: Path, V: np.ndarray, F: np.ndarray, title: str = "",
 
 
 def ripple_view(path: Path, fh, curves: dict, title: str = "") -> Path:
-    """The target's ripple field in texture space (red: furrows) with wrinkle curves."""
+    """The target's ripple field in texture space (red: furrows) with wrinkle curves.
+
+    Parameters
+    ----------
+    path : Path
+        The PNG to write.
+    fh : Forehead
+        The experiment's data (its ripples ``r``, mm).
+    curves : dict of str to list of Wrinkle
+        Label -> wrinkles whose curves are drawn.
+    title : str
+        Caption drawn above.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -93,7 +128,18 @@ def _best_fit(summary: dict) -> str | None:
 
 
 def notes(summary: dict) -> dict[str, str]:
-    """One line per result, mm, beside the paper's 0.5 mm for 5 mm deep wrinkles."""
+    """One line per result, mm, beside the paper's 0.5 mm for 5 mm deep wrinkles.
+
+    Parameters
+    ----------
+    summary : dict
+        The experiment's summary (``ExperimentResult.summary``).
+
+    Returns
+    -------
+    dict of str to str
+        Result name -> its note.
+    """
     d = summary["distances"]
     depth = summary["target"]["ripple_depth_mm"]
 
@@ -123,7 +169,20 @@ def notes(summary: dict) -> dict[str, str]:
 
 
 def write_figures(path: Callable[[str], Path], res) -> list[Figure]:
-    """Write the experiment's pictures through ``path(name)``; return their Figures."""
+    """Write the experiment's pictures through ``path(name)``.
+
+    Parameters
+    ----------
+    path : callable
+        Gives where to write each file name (``OutputDir.path``).
+    res : ExperimentResult
+        The experiment's result.
+
+    Returns
+    -------
+    list of Figure
+        The pictures written.
+    """
     from skinwrinkles.experiments.compare import heat_map, vertex_to_surface
     fh, summary = res.forehead, res.summary
     nt = notes(summary)
@@ -177,7 +236,22 @@ def write_figures(path: Callable[[str], Path], res) -> list[Figure]:
 
 
 def make(out: Path, quick: bool) -> tuple[list[Figure], list[Timing]]:
-    """The forehead figures into ``out`` (the demo's staging folder)."""
+    """The forehead figures (Figures 11, 12) into ``out``.
+
+    Parameters
+    ----------
+    out : Path
+        The demo's staging folder.
+    quick : bool
+        Fewer, smaller figures (``skinwrinkles demo --quick``).
+
+    Returns
+    -------
+    figures : list of Figure
+        The pictures written.
+    timings : list of Timing
+        This run's timings beside the paper's.
+    """
     from skinwrinkles.experiments.forehead import run_experiment
     from skinwrinkles.io.output import save_json
     t0 = time.perf_counter()

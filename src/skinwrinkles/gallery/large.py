@@ -43,7 +43,22 @@ def figure7(path: Path, V: np.ndarray, F: np.ndarray, uv: np.ndarray, wrinkles, 
             zoom: tuple | None = None) -> None:
     """The wrinkle curves over the mapped mesh (shaded by its 3D geometry, wireframe).
 
-    ``zoom`` (u0, u1, v0, v1) adds a second panel with a close-up.
+    Parameters
+    ----------
+    path : Path
+        The PNG to write.
+    V : (n, 3) float ndarray
+        Vertices, mm.
+    F : (m, 3) int ndarray
+        Triangles.
+    uv : (n, 2) float ndarray
+        Texture coordinates.
+    wrinkles : list of Wrinkle
+        The large wrinkles (their curves are drawn).
+    wrap_u : bool
+        Texture u is periodic.
+    zoom : (u0, u1, v0, v1), optional
+        Adds a second panel with this close-up of texture space.
     """
     from skinwrinkles.gallery.mapping import plot_mapping, plot_shaded
     plt = _plt()
@@ -69,8 +84,19 @@ def figure7(path: Path, V: np.ndarray, F: np.ndarray, uv: np.ndarray, wrinkles, 
 
 
 def figure8b(path: Path, depth: float = 1.0, width: float = 1.0) -> None:
-    """S(l) of Equation 2 from :func:`shape_function`, both sides of the furrow,
-    with the furrow (-d at 0), the zero at w and the bulge peak at 2w marked."""
+    """S(l) of Equation 2 from :func:`shape_function`, both sides of the furrow.
+
+    The furrow (-d at 0), the zero at w and the bulge peak at 2w are marked.
+
+    Parameters
+    ----------
+    path : Path
+        The PNG to write.
+    depth : float
+        d, mm.
+    width : float
+        w, mm.
+    """
     from skinwrinkles.wrinkles.large_scale import shape_function
     plt = _plt()
     l = np.linspace(-7 * width, 7 * width, 1401)
@@ -142,7 +168,27 @@ def before_after(path: Path, res, focus: np.ndarray, direction: np.ndarray, size
     """The refined mesh without and with the wrinkles, side by side, shaded.
 
     Rendered with :mod:`skinwrinkles.render.renderer` offscreen (EGL); where no OpenGL
-    context can be made, with matplotlib. Returns which renderer drew it.
+    context can be made, with matplotlib.
+
+    Parameters
+    ----------
+    path : Path
+        The PNG to write.
+    res : LargeResult
+        The refined and displaced mesh.
+    focus : (k, 3) float ndarray
+        The points the camera frames, mm.
+    direction : (3,) float ndarray
+        From the focus toward the camera.
+    size : int
+        Side of each panel, pixels.
+    margin : float
+        The framing margin (:meth:`~skinwrinkles.render.camera.OrbitCamera.fit`).
+
+    Returns
+    -------
+    str
+        Which renderer drew it (``"OpenGL"`` or ``"matplotlib"``).
     """
     from PIL import Image
 
@@ -204,7 +250,20 @@ def refined_wireframe(path: Path, res, zoom: tuple, wrap_u: bool = False) -> Non
 # ----------------------------------------------------------------------------- scenes
 
 def run_scene(name: str, edits: int = 20):
-    """Load a bundled scene, refine and displace it; returns (scene, body, ts, result, edit)."""
+    """Load a bundled scene, refine and displace it, and time single edits.
+
+    Parameters
+    ----------
+    name : str
+        A bundled scene.
+    edits : int
+        Edits timed (:func:`~skinwrinkles.session.edits.edit_timings`).
+
+    Returns
+    -------
+    scene, body, ts, result, edit
+        The scene, its body, texture space, LargeResult and edit timings.
+    """
     from skinwrinkles.scene import load_scene
     from skinwrinkles.session import Session, edit_timings
     scene = load_scene(name)
@@ -228,7 +287,22 @@ def _facing(res, ids: np.ndarray) -> np.ndarray:
 
 
 def make(out: Path, quick: bool) -> tuple[list[Figure], list[Timing]]:
-    """Figures 7 and 8 and the before/after views of the hand and the face."""
+    """Figures 7 and 8 and the before/after views of the hand and the face.
+
+    Parameters
+    ----------
+    out : Path
+        The demo's staging folder.
+    quick : bool
+        Fewer, smaller figures (``skinwrinkles demo --quick``).
+
+    Returns
+    -------
+    figures : list of Figure
+        The pictures written.
+    timings : list of Timing
+        This run's timings beside the paper's.
+    """
     from skinwrinkles.core.errors import SkinwrinklesError
     out = Path(out)
     figures: list[Figure] = []

@@ -66,9 +66,21 @@ def plot_mapping(ax, uv: np.ndarray, F: np.ndarray, wrap_u: bool = False, color:
     Parameters
     ----------
     ax : matplotlib Axes
-    uv : (n, 2), F : (m, 3)
-    wrap_u : bool, u periodic (seam triangles drawn unwrapped, on both sides)
-    highlight : (k,) int face ids to fill in red (e.g. flipped triangles), optional
+        Where to draw.
+    uv : (n, 2) float ndarray
+        Texture coordinates.
+    F : (m, 3) int ndarray
+        Triangles.
+    wrap_u : bool
+        u periodic (seam triangles drawn unwrapped, on both sides).
+    color : str
+        Line colour.
+    lw : float
+        Line width, points.
+    title : str, optional
+        Axes title.
+    highlight : (k,) int ndarray, optional
+        Face ids to fill in red (e.g. flipped triangles).
     """
     from matplotlib.collections import LineCollection, PolyCollection
     C, fid = _soup(np.asarray(uv, float), np.asarray(F, np.int64), wrap_u)
@@ -103,7 +115,25 @@ def vertex_shading(V: np.ndarray, F: np.ndarray, light=None) -> np.ndarray:
 
 def plot_shaded(ax, uv: np.ndarray, F: np.ndarray, V: np.ndarray, wrap_u: bool = False,
                 title: str | None = None, shade: np.ndarray | None = None) -> None:
-    """The mapped mesh filled in texture space, shaded by its 3D geometry."""
+    """The mapped mesh filled in texture space, shaded by its 3D geometry.
+
+    Parameters
+    ----------
+    ax : matplotlib Axes
+        Where to draw.
+    uv : (n, 2) float ndarray
+        Texture coordinates.
+    F : (m, 3) int ndarray
+        Triangles.
+    V : (n, 3) float ndarray
+        Vertices, mm (their normals give the shade).
+    wrap_u : bool
+        u periodic.
+    title : str, optional
+        Axes title.
+    shade : (n,) float ndarray, optional
+        Grey level of each vertex in [0, 1] (default ``vertex_shading(V, F)``).
+    """
     import matplotlib.tri as mtri
     from matplotlib.colors import LinearSegmentedColormap
     F = np.asarray(F, np.int64)
@@ -136,6 +166,27 @@ def plot_field(ax, uv: np.ndarray, F: np.ndarray, field: np.ndarray, color: str 
     Each stroke runs along the field's texture-space direction; its length is
     ``length`` times the magnitude (a stroke of a magnitude-1 vector is
     ``length`` long in texture units).
+
+    Parameters
+    ----------
+    ax : matplotlib Axes
+        Where to draw.
+    uv : (n, 2) float ndarray
+        Texture coordinates.
+    F : (m, 3) int ndarray
+        Triangles.
+    field : (n, 2) float ndarray
+        The direction field, texture space.
+    color : str
+        Stroke colour.
+    count : int
+        About how many strokes.
+    length : float
+        Stroke length of a magnitude-1 vector, texture units.
+    lw : float
+        Line width, points.
+    wrap_u : bool
+        u periodic.
     """
     from matplotlib.collections import LineCollection
     ids = _even_vertices(np.asarray(uv, float), F, count)
@@ -150,8 +201,23 @@ def plot_field(ax, uv: np.ndarray, F: np.ndarray, field: np.ndarray, color: str 
 
 def plot_vectors(ax, uv: np.ndarray, ids: np.ndarray, vectors: np.ndarray, color: str = "k",
                  length: float = 0.11) -> None:
-    """The user's direction vectors as arrows (length ``length`` x magnitude) with a dot at
-    their vertex."""
+    """The user's direction vectors as arrows with a dot at their vertex.
+
+    Parameters
+    ----------
+    ax : matplotlib Axes
+        Where to draw.
+    uv : (n, 2) float ndarray
+        Texture coordinates.
+    ids : (k,) int ndarray
+        The constrained vertices.
+    vectors : (k, 2) float ndarray
+        Their vectors, texture space.
+    color : str
+        Arrow colour.
+    length : float
+        Arrow length per unit of magnitude, texture units.
+    """
     p = np.asarray(uv, float)[np.asarray(ids, np.int64)]
     v = np.asarray(vectors, float) * length
     ax.quiver(p[:, 0], p[:, 1], v[:, 0], v[:, 1], angles="xy", scale_units="xy", scale=1.0,
@@ -160,7 +226,26 @@ def plot_vectors(ax, uv: np.ndarray, ids: np.ndarray, vectors: np.ndarray, color
 
 
 def figure3(path: Path, ts, V: np.ndarray, F: np.ndarray, name: str = "") -> Path:
-    """The mapping stages side by side (the paper's Figure 3 a/b/c)."""
+    """The mapping stages side by side (the paper's Figure 3 a/b/c).
+
+    Parameters
+    ----------
+    path : Path
+        The PNG to write.
+    ts : TextureSpace
+        The part's texture space (its stages).
+    V : (n, 3) float ndarray
+        Vertices, mm.
+    F : (m, 3) int ndarray
+        Triangles.
+    name : str
+        The part's name, for the title.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
     from skinwrinkles.texture.space import mapping_report
     plt = _plt()
     n = len(ts.stages)
@@ -183,7 +268,29 @@ def figure4(path_a: Path, path_b: Path, V: np.ndarray, F: np.ndarray, ts, fields
             given: list, names: list[str] | None = None, name: str = "") -> tuple[Path, Path]:
     """Figure 4: (a) the given vectors on the shaded mapped mesh, (b) the interpolated fields.
 
-    ``given`` is a list of (ids, vectors) per field; ``fields`` the (n, 2) fields.
+    Parameters
+    ----------
+    path_a, path_b : Path
+        The two PNGs to write.
+    V : (n, 3) float ndarray
+        Vertices, mm.
+    F : (m, 3) int ndarray
+        Triangles.
+    ts : TextureSpace
+        The part's texture space.
+    fields : list of (n, 2) ndarray
+        The interpolated direction fields.
+    given : list of (ids, vectors)
+        The constraints of each field.
+    names : list of str, optional
+        Legend label of each field.
+    name : str
+        The part's name, for the titles.
+
+    Returns
+    -------
+    (Path, Path)
+        ``path_a``, ``path_b``.
     """
     plt = _plt()
     names = names or [f"field {i + 1}" for i in range(len(fields))]
@@ -255,7 +362,22 @@ CAPTION4B = "Figure 4: (b) The direction field formed after interpolation."
 
 def make(out: Path, quick: bool) -> tuple[list, list]:
     """The gallery's mapping topic: Figures 3 and 4 for the hand and the foot
-    (and, unless ``quick``, the face and the finger as extras)."""
+    (and, unless ``quick``, the face and the finger as extras).
+
+    Parameters
+    ----------
+    out : Path
+        The demo's staging folder.
+    quick : bool
+        Fewer, smaller figures (``skinwrinkles demo --quick``).
+
+    Returns
+    -------
+    figures : list of Figure
+        The pictures written.
+    timings : list of Timing
+        This run's timings beside the paper's.
+    """
     from skinwrinkles.gallery import Figure, Timing
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

@@ -120,7 +120,22 @@ def _hand_arm_from_hand(rend, folder: Path, size: int, aa: int, tex, why: str) -
 
 
 def make(out: Path, quick: bool) -> tuple[list[Figure], list[Timing]]:
-    """Write the rendered figures into ``out/render/`` and measure the frame rates."""
+    """Write the rendered figures into ``out/render/`` and measure the frame rates.
+
+    Parameters
+    ----------
+    out : Path
+        The demo's staging folder.
+    quick : bool
+        Fewer, smaller figures (``skinwrinkles demo --quick``).
+
+    Returns
+    -------
+    figures : list of Figure
+        The pictures written.
+    timings : list of Timing
+        This run's timings beside the paper's.
+    """
     from skinwrinkles.core.errors import SkinwrinklesError
     from skinwrinkles.io.output import save_png8
     from skinwrinkles.render.renderer import Renderer, render_offscreen
