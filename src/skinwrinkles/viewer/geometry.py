@@ -34,28 +34,77 @@ class PanelRect:
         self.x0, self.y0, self.size = float(x0), float(y0), float(size)
 
     def to_screen(self, uv: np.ndarray) -> np.ndarray:
-        """(..., 2) texture-space points -> (..., 2) screen pixels."""
+        """Texture-space points to screen pixels.
+
+        Parameters
+        ----------
+        uv : (..., 2) array_like
+            Texture-space points.
+
+        Returns
+        -------
+        (..., 2) float ndarray
+            Screen pixels (y down).
+        """
         uv = np.asarray(uv, dtype=np.float64)
         x = self.x0 + uv[..., 0] * self.size
         y = self.y0 + (1.0 - uv[..., 1]) * self.size  # v up, screen y down
         return np.stack([x, y], axis=-1)
 
     def to_uv(self, xy: np.ndarray) -> np.ndarray:
-        """(..., 2) screen pixels -> (..., 2) texture-space points (not clamped)."""
+        """Screen pixels to texture-space points (not clamped).
+
+        Parameters
+        ----------
+        xy : (..., 2) array_like
+            Screen pixels.
+
+        Returns
+        -------
+        (..., 2) float ndarray
+            Texture-space points.
+        """
         xy = np.asarray(xy, dtype=np.float64)
         u = (xy[..., 0] - self.x0) / self.size
         v = 1.0 - (xy[..., 1] - self.y0) / self.size
         return np.stack([u, v], axis=-1)
 
     def contains(self, xy) -> bool:
-        """Whether the screen point is inside the panel's square."""
+        """Whether the screen point is inside the panel's square.
+
+        Parameters
+        ----------
+        xy : (2,) sequence of float
+            Screen pixels.
+
+        Returns
+        -------
+        bool
+        """
         u, v = self.to_uv(xy)
         eps = 1e-9  # the panel's own edges count as inside despite rounding
         return bool(-eps <= u <= 1.0 + eps and -eps <= v <= 1.0 + eps)
 
 
 def clamp_uv(uv) -> list[float]:
-    """A texture-space point clamped into [0,1]^2, as a plain list (TOML-ready)."""
+    """A texture-space point clamped into [0,1]^2, as a plain list (TOML-ready).
+
+    Parameters
+    ----------
+    uv : (2,) array_like
+        Texture space.
+
+    Returns
+    -------
+    list of float
+        ``[u, v]``.
+
+    Examples
+    --------
+    >>> from skinwrinkles.viewer.geometry import clamp_uv
+    >>> clamp_uv([1.5, -0.25])
+    [1.0, 0.0]
+    """
     uv = np.clip(np.asarray(uv, dtype=np.float64).reshape(2), 0.0, 1.0)
     return [float(uv[0]), float(uv[1])]
 
@@ -71,6 +120,19 @@ def nearest_within(points: np.ndarray, query, radius: float) -> int:
         The clicked point.
     radius : float
         Pick radius, same units.
+
+    Returns
+    -------
+    int
+        Index into ``points``, or -1.
+
+    Examples
+    --------
+    >>> from skinwrinkles.viewer.geometry import nearest_within
+    >>> nearest_within(np.array([[0.0, 0.0], [10.0, 0.0]]), [9.0, 1.0], 3.0)
+    1
+    >>> nearest_within(np.array([[0.0, 0.0]]), [9.0, 1.0], 3.0)
+    -1
     """
     pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
     if len(pts) == 0:
@@ -86,6 +148,28 @@ def arrow_tip(anchor, direction, magnitude: float, scale: float = ARROW_SCALE) -
     The direction is normalised; the arrow's length is ``magnitude * scale``,
     so dragging the tip sets both direction and magnitude
     (:func:`direction_from_tip` is the inverse).
+
+    Parameters
+    ----------
+    anchor : (2,) array_like
+        The vector's vertex, texture space.
+    direction : (2,) array_like
+        Its direction, texture space (any length).
+    magnitude : float
+        Its magnitude, in [0, 1].
+    scale : float
+        Arrow length of magnitude 1, texture units.
+
+    Returns
+    -------
+    (2,) float ndarray
+        The tip, texture space.
+
+    Examples
+    --------
+    >>> from skinwrinkles.viewer.geometry import arrow_tip
+    >>> arrow_tip([0.5, 0.5], [2.0, 0.0], 0.5, scale=0.1)
+    array([0.55, 0.5 ])
     """
     d = np.asarray(direction, dtype=np.float64).reshape(2)
     n = np.linalg.norm(d)
@@ -94,9 +178,23 @@ def arrow_tip(anchor, direction, magnitude: float, scale: float = ARROW_SCALE) -
 
 
 def direction_from_tip(anchor, tip, scale: float = ARROW_SCALE) -> tuple[list[float], float]:
-    """(unit direction, magnitude in [0,1]) of an arrow from ``anchor`` to ``tip``.
+    """The direction and magnitude of an arrow from ``anchor`` to ``tip``.
 
     A tip on the anchor keeps the direction +u with magnitude 0.
+
+    Parameters
+    ----------
+    anchor, tip : (2,) array_like
+        Texture space.
+    scale : float
+        Arrow length of magnitude 1, texture units (as for :func:`arrow_tip`).
+
+    Returns
+    -------
+    direction : list of float
+        Unit [du, dv].
+    magnitude : float
+        In [0, 1] (longer arrows are clamped).
     """
     d = np.asarray(tip, dtype=np.float64).reshape(2) - np.asarray(anchor, dtype=np.float64).reshape(2)
     n = float(np.linalg.norm(d))
@@ -107,7 +205,20 @@ def direction_from_tip(anchor, tip, scale: float = ARROW_SCALE) -> tuple[list[fl
 
 
 def bezier_points(control, n: int = 32) -> np.ndarray:
-    """(n, 2) points of the cubic Bezier curve with four control points."""
+    """Points along the cubic Bezier curve with four control points.
+
+    Parameters
+    ----------
+    control : (4, 2) array_like
+        Control points, texture space.
+    n : int
+        Number of points.
+
+    Returns
+    -------
+    (n, 2) float ndarray
+        From the first control point to the last.
+    """
     c = np.asarray(control, dtype=np.float64).reshape(4, 2)
     t = np.linspace(0.0, 1.0, n)[:, None]
     s = 1.0 - t
@@ -115,7 +226,24 @@ def bezier_points(control, n: int = 32) -> np.ndarray:
 
 
 def unique_edges(F: np.ndarray) -> np.ndarray:
-    """(e, 2) undirected edges of the triangles F (m, 3), each once, sorted."""
+    """Undirected edges of the triangles, each once, sorted.
+
+    Parameters
+    ----------
+    F : (m, 3) int ndarray
+        Triangles.
+
+    Returns
+    -------
+    (e, 2) int ndarray
+        Vertex pairs, smaller id first, rows sorted.
+
+    Examples
+    --------
+    >>> from skinwrinkles.viewer.geometry import unique_edges
+    >>> unique_edges(np.array([[0, 1, 2], [2, 1, 3]])).tolist()
+    [[0, 1], [0, 2], [1, 2], [1, 3], [2, 3]]
+    """
     F = np.asarray(F, dtype=np.int64).reshape(-1, 3)
     e = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
     e.sort(axis=1)
@@ -125,8 +253,14 @@ def unique_edges(F: np.ndarray) -> np.ndarray:
 class Pick:
     """What a click in the panel hit: ``kind`` and indices.
 
-    kind is "control" (wrinkle ``i``, control point ``j``), "tip" or "anchor"
-    (field ``i``, vector ``j``), or "none".
+    Parameters
+    ----------
+    kind : {'none', 'control', 'tip', 'anchor'}
+        A wrinkle's control point, a direction vector's tip or anchor, or nothing.
+    i : int
+        Wrinkle (``control``) or field (``tip``, ``anchor``) index; -1 for none.
+    j : int
+        Control point or vector index; -1 for none.
     """
 
     def __init__(self, kind: str = "none", i: int = -1, j: int = -1) -> None:

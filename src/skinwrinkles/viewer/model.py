@@ -62,8 +62,27 @@ __all__ = ["ViewerModel", "FrameInputs", "parse_setting", "numeric_fields"]
 def parse_setting(text: str) -> tuple[str, Any]:
     """Split ``key=value`` from the command line; the value is read as TOML.
 
-    ``skin.melanin=0.4`` gives ``("skin.melanin", 0.4)``; a value that is not
-    valid TOML (``render.brdf=lafortune``) is taken as a string.
+    A value that is not valid TOML (``render.brdf=lafortune``) is taken as a string.
+
+    Parameters
+    ----------
+    text : str
+        ``key=value``.
+
+    Returns
+    -------
+    key : str
+        The dotted key.
+    value : object
+        The value.
+
+    Examples
+    --------
+    >>> from skinwrinkles.viewer.model import parse_setting
+    >>> parse_setting("skin.melanin=0.4")
+    ('skin.melanin', 0.4)
+    >>> parse_setting("render.brdf=lafortune")
+    ('render.brdf', 'lafortune')
     """
     if "=" not in text:
         raise UsageError(f"'--set {text}' is not key=value", place="--set",
@@ -81,10 +100,20 @@ def parse_setting(text: str) -> tuple[str, Any]:
 
 
 def numeric_fields(obj: Any) -> list[tuple[str, type, float, float, str]]:
-    """(name, int or float, lo, hi, doc) of each numeric field of a params dataclass.
+    """The numeric fields of a params dataclass, with their slider ranges.
 
     The slider range is the field's declared range; an open end is replaced
     by a range around the current value (a slider needs two ends).
+
+    Parameters
+    ----------
+    obj : dataclass instance
+        Fields made with :func:`~skinwrinkles.core.params.param`.
+
+    Returns
+    -------
+    list of (str, type, float, float, str)
+        (name, int or float, lo, hi, doc) per numeric field.
     """
     import typing
     out = []
@@ -350,6 +379,11 @@ class ViewerModel:
         rest normals without building the shrinkage operator, which keeps
         on-the-fly edits cheap. An animated frame goes through
         :class:`skinwrinkles.dynamics.frame.FrameUpdater`.
+
+        Returns
+        -------
+        FrameInputs
+            Positions (mm), normals and fine shrinkage.
         """
         key = (self.time if self.animator is not None else 0.0, self.versions["geometry"])
         if self._frame_cache is not None and self._frame_cache[0] == key:
@@ -368,15 +402,31 @@ class ViewerModel:
         return out
 
     def frame_state(self):
-        """The FrameUpdater's full result (s_large, m_fine, ...) at the current time, or
-        None for a still scene or while the updater is rebuilt after an edit."""
+        """The FrameUpdater's full result (s_large, m_fine, ...) at the current time.
+
+        Returns
+        -------
+        FrameState or None
+            None for a still scene or while the updater is rebuilt after an edit.
+        """
         updater = self._get_updater() if self.animator is not None else None
         if updater is None:
             return None
         return updater.update(np.asarray(self.animator(self.time), dtype=np.float64))
 
     def frame_at(self, t: float) -> FrameInputs:
-        """Move the clock to ``t`` (seconds) and return that frame (as :meth:`frame`)."""
+        """Move the clock to ``t`` and return that frame (as :meth:`frame`).
+
+        Parameters
+        ----------
+        t : float
+            Time, seconds.
+
+        Returns
+        -------
+        FrameInputs
+            Positions (mm), normals and fine shrinkage.
+        """
         self.time = float(t)
         return self.frame()
 
@@ -386,7 +436,18 @@ class ViewerModel:
         return self.animator is not None
 
     def times(self, frames: int | None = None) -> np.ndarray:
-        """Animation times of ``frames`` frames (zeros for a still scene)."""
+        """Animation times of ``frames`` frames.
+
+        Parameters
+        ----------
+        frames : int, optional
+            Number of frames (default the scene's ``animation.frames``).
+
+        Returns
+        -------
+        (frames,) float ndarray
+            Seconds (zeros for a still scene).
+        """
         if self.animator is None:
             return np.zeros(int(frames or 1))
         return self.session.times(frames)
@@ -399,17 +460,31 @@ class ViewerModel:
         self.playing = self.animator is not None
 
     def pause(self) -> None:
+        """Stop the clock where it is."""
         self.playing = False
 
     def toggle_play(self) -> None:
+        """Start the clock, or stop it when it runs."""
         self.pause() if self.playing else self.play()
 
     def scrub(self, t: float) -> None:
-        """Jump to time ``t`` (seconds), clamped into the animation."""
+        """Jump to time ``t``, clamped into the animation.
+
+        Parameters
+        ----------
+        t : float
+            Time, seconds.
+        """
         self.time = float(min(max(t, 0.0), self.duration))
 
     def step(self, dt: float) -> None:
-        """Advance the clock by ``dt`` seconds when playing (loops if the scene says so)."""
+        """Advance the clock by ``dt`` when playing (loops if the scene says so).
+
+        Parameters
+        ----------
+        dt : float
+            Seconds.
+        """
         if not self.playing or self.duration <= 0:
             return
         t = self.time + dt * self.speed
@@ -427,8 +502,17 @@ class ViewerModel:
 
         The rig and its keyframes are rebuilt (cheap: the shrinkage operator
         does not depend on the animation); the clock is clamped into the new
-        animation. An animation the part cannot do raises SceneError and
-        leaves the old one in place.
+        animation.
+
+        Parameters
+        ----------
+        **values
+            Keys of that section and their new values.
+
+        Raises
+        ------
+        SceneError
+            An animation the part cannot do (the old one stays in place).
         """
         old = self.scene.animation
         self.scene.animation = _revalidate(old, values, "animation", self.file)
@@ -442,17 +526,37 @@ class ViewerModel:
         self._touch_geometry()
 
     def set_skin(self, **values) -> None:
-        """Change the skin colour (Equation 6): melanin, hemoglobin, base, a_m, a_h."""
+        """Change the skin colour (Equation 6): melanin, hemoglobin, base, a_m, a_h.
+
+        Parameters
+        ----------
+        **values
+            Keys of that section and their new values.
+        """
         self.scene.skin = _revalidate(self.scene.skin, values, "skin", self.file)
         self.versions["look"] += 1
 
     def set_render(self, **values) -> None:
-        """Change rendering options: bump strength, bump_enabled, light, camera defaults."""
+        """Change rendering options: bump strength, bump_enabled, light, camera defaults.
+
+        Parameters
+        ----------
+        **values
+            Keys of that section and their new values.
+        """
         self.scene.render = _revalidate(self.scene.render, values, "render", self.file)
         self.versions["look"] += 1
 
     def set_wrinkle(self, i: int, **values) -> None:
-        """Change large wrinkle ``i`` (depth, width, r, taper, control); applies at once."""
+        """Change large wrinkle ``i`` (depth, width, r, taper, control); applies at once.
+
+        Parameters
+        ----------
+        i : int
+            The wrinkle's index in ``large.wrinkles``.
+        **values
+            Its keys and new values (depth and width in mm, control in texture space).
+        """
         ws = self.scene.large.wrinkles
         if not 0 <= i < len(ws):
             raise UsageError(f"there is no large wrinkle {i}", place="large.wrinkles",
@@ -466,7 +570,17 @@ class ViewerModel:
         self._build_updater()  # its displacement matrix holds the old profile
 
     def move_control_point(self, i: int, j: int, uv) -> None:
-        """Move control point ``j`` (0..3) of large wrinkle ``i`` to texture point ``uv``."""
+        """Move control point ``j`` (0..3) of large wrinkle ``i`` to texture point ``uv``.
+
+        Parameters
+        ----------
+        i : int
+            The wrinkle's index.
+        j : int
+            The control point, 0..3.
+        uv : (2,) array_like
+            Texture space (clamped into [0, 1]^2).
+        """
         control = [list(map(float, p)) for p in self.scene.large.wrinkles[i].control]
         control[j] = clamp_uv(uv)
         self.set_wrinkle(i, control=control)
@@ -477,6 +591,13 @@ class ViewerModel:
 
         ``r_fine`` (Equation 5's r of the fine wrinkles) and ``bump_depth_mm``
         change how the heights are shown, not the furrows: no re-carve.
+
+        Parameters
+        ----------
+        name : str
+            The ``[fine]`` key.
+        value : float or int
+            Its new value (checked against the key's range).
         """
         self.scene.fine = _revalidate(self.scene.fine, {name: value}, "fine", self.file)
         if name in ("r_fine", "bump_depth_mm"):
@@ -486,16 +607,33 @@ class ViewerModel:
         self._recarve()
 
     def seed_value(self) -> int:
-        """The scene's seed."""
+        """The scene's seed.
+
+        Returns
+        -------
+        int
+        """
         return int(self.scene.scene.seed)
 
     def set_seed(self, seed: int) -> None:
-        """Change the scene's seed; re-carves."""
+        """Change the scene's seed; re-carves.
+
+        Parameters
+        ----------
+        seed : int
+            In [0, 2**32 - 1].
+        """
         self.scene.scene = _revalidate(self.scene.scene, {"seed": int(seed)}, "scene", self.file)
         self._recarve()
 
     def direction_vectors(self) -> list[list[tuple[np.ndarray, np.ndarray]]]:
-        """Per field, each direction vector's (anchor, arrow tip) in texture space."""
+        """Each direction vector's anchor and arrow tip, per field.
+
+        Returns
+        -------
+        list of list of (anchor, tip)
+            (2,) ndarrays, texture space.
+        """
         out = []
         for spec in self.scene.field:
             vs = []
@@ -517,7 +655,21 @@ class ViewerModel:
     def add_direction_vector(self, field: int, uv, direction, magnitude: float) -> int:
         """Add a direction vector at texture point ``uv`` to field ``field``; re-carves.
 
-        Returns the new vector's index in that field.
+        Parameters
+        ----------
+        field : int
+            The field's index.
+        uv : (2,) array_like
+            Where, texture space (the nearest vertex takes it).
+        direction : (2,) array_like
+            Direction, texture space.
+        magnitude : float
+            In [0, 1].
+
+        Returns
+        -------
+        int
+            The new vector's index in that field.
         """
         from skinwrinkles.fields.direction_field import DirectionVector
         spec = self._field(field)
@@ -529,7 +681,21 @@ class ViewerModel:
 
     def drag_direction_vector(self, field: int, j: int, uv=None, direction=None,
                               magnitude: float | None = None) -> None:
-        """Move vector ``j`` of field ``field`` to ``uv`` and/or turn or scale it; re-carves."""
+        """Move vector ``j`` of field ``field`` to ``uv`` and/or turn or scale it; re-carves.
+
+        Parameters
+        ----------
+        field : int
+            The field's index.
+        j : int
+            The vector's index.
+        uv : (2,) array_like, optional
+            New place, texture space.
+        direction : (2,) array_like, optional
+            New direction, texture space.
+        magnitude : float, optional
+            New magnitude, in [0, 1].
+        """
         spec = self._field(field)
         if not 0 <= j < len(spec.vectors):
             raise UsageError(f"field {field} has no vector {j}", place=f"field[{field}]",
@@ -546,7 +712,15 @@ class ViewerModel:
         self._recarve()
 
     def remove_direction_vector(self, field: int, j: int) -> None:
-        """Remove vector ``j`` of field ``field`` (a field keeps at least one); re-carves."""
+        """Remove vector ``j`` of field ``field`` (a field keeps at least one); re-carves.
+
+        Parameters
+        ----------
+        field : int
+            The field's index.
+        j : int
+            The vector's index.
+        """
         spec = self._field(field)
         if len(spec.vectors) <= 1:
             raise UsageError("a direction field needs at least one vector",
@@ -656,7 +830,13 @@ class ViewerModel:
         return self.carving or self._updater_future is not None
 
     def poll(self) -> bool:
-        """Swap in a finished re-carve (call once per frame); True when heights changed."""
+        """Swap in a finished re-carve (call once per frame).
+
+        Returns
+        -------
+        bool
+            True when the heights changed.
+        """
         self._poll_updater()
         with self._lock:
             fut = self._future
@@ -683,7 +863,17 @@ class ViewerModel:
         """Block until no re-carve or updater rebuild is pending, swapping results in.
 
         Used by the headless mode and the tests, so that a frame after ``wait``
-        shows every edit exactly. Returns whether the heights changed.
+        shows every edit exactly.
+
+        Parameters
+        ----------
+        timeout : float
+            Longest wait, seconds.
+
+        Returns
+        -------
+        bool
+            Whether the heights changed.
         """
         end = time.monotonic() + timeout
         changed = False
@@ -710,10 +900,19 @@ class ViewerModel:
     def set_value(self, key: str, value) -> None:
         """Apply one ``section.key = value`` edit through the matching method.
 
-        Keys: ``skin.*``, ``render.*``, ``fine.*``, ``animation.*``, ``scene.seed``,
-        ``large.wrinkles.I.*`` (or ``large.wrinkles[I].*``),
-        ``field.K.vectors.J.*``. Raises UsageError for keys the viewer cannot
-        change while it runs (the part, the mapping).
+        Parameters
+        ----------
+        key : str
+            ``skin.*``, ``render.*``, ``fine.*``, ``animation.*``, ``scene.seed``,
+            ``large.wrinkles.I.*`` (or ``large.wrinkles[I].*``),
+            ``field.K.vectors.J.*``.
+        value : object
+            The new value (as :func:`parse_setting` reads it).
+
+        Raises
+        ------
+        UsageError
+            A key the viewer cannot change while it runs (the part, the mapping).
         """
         parts = key.replace("[", ".").replace("]", "").split(".")
         head = parts[0]
@@ -752,6 +951,16 @@ class ViewerModel:
         mesh file, ``multipart.from_scene``) are rewritten relative to the new
         file's folder, and the scene's path becomes the new one, so the saved
         scene opens from wherever it was written.
+
+        Parameters
+        ----------
+        path : path-like
+            The ``.toml`` to write.
+
+        Returns
+        -------
+        Path
+            The file written.
         """
         import os
 

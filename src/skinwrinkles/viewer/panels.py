@@ -28,7 +28,18 @@ __all__ = ["TextureSpaceTool", "draw_panels", "rgba"]
 
 
 def rgba(r: float, g: float, b: float, a: float = 1.0) -> int:
-    """An imgui colour (packed ABGR, as ImU32)."""
+    """An imgui colour (packed ABGR, as ImU32).
+
+    Parameters
+    ----------
+    r, g, b, a : float
+        Components in [0, 1].
+
+    Returns
+    -------
+    int
+        The packed colour.
+    """
     c = [int(round(255 * min(max(x, 0.0), 1.0))) for x in (r, g, b, a)]
     return (c[3] << 24) | (c[2] << 16) | (c[1] << 8) | c[0]
 
@@ -64,17 +75,43 @@ class TextureSpaceTool:
         self.preview: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
 
     def controls(self) -> list[np.ndarray]:
+        """The large wrinkles' control points.
+
+        Returns
+        -------
+        list of (4, 2) float ndarray
+            One per wrinkle, texture space.
+        """
         return [np.asarray(w.control, dtype=np.float64) for w in self.model.scene.large.wrinkles]
 
     def vectors(self) -> list[list[tuple[np.ndarray, np.ndarray]]]:
-        """The model's vectors with any drag preview in place."""
+        """The model's vectors with any drag preview in place.
+
+        Returns
+        -------
+        list of list of (anchor, tip)
+            Per field, (2,) ndarrays in texture space.
+        """
         vs = self.model.direction_vectors()
         for (k, j), at in self.preview.items():
             vs[k][j] = at
         return vs
 
     def press(self, rect: PanelRect, xy) -> Pick:
-        """Mouse pressed at screen ``xy``: pick what is there, or add a vector."""
+        """Mouse pressed at screen ``xy``: pick what is there, or add a vector.
+
+        Parameters
+        ----------
+        rect : PanelRect
+            The texture-space panel's place on the screen.
+        xy : (2,) sequence of float
+            The mouse, screen pixels.
+
+        Returns
+        -------
+        Pick
+            What was hit.
+        """
         hit = pick(rect, xy, self.controls(), self.vectors(), self.radius)
         if hit.kind == "none" and self.add_to_field >= 0 and rect.contains(xy):
             uv = rect.to_uv(xy)
@@ -84,7 +121,15 @@ class TextureSpaceTool:
         return hit
 
     def move(self, rect: PanelRect, xy) -> None:
-        """Mouse dragged to screen ``xy``."""
+        """Mouse dragged to screen ``xy``.
+
+        Parameters
+        ----------
+        rect : PanelRect
+            The texture-space panel's place on the screen.
+        xy : (2,) sequence of float
+            The mouse, screen pixels.
+        """
         d = self.drag
         if d.kind == "none":
             return
@@ -99,14 +144,35 @@ class TextureSpaceTool:
             self.preview[(d.i, d.j)] = (uv, uv + (tip - anchor))
 
     def remove(self, rect: PanelRect, xy) -> Pick:
-        """Right click: remove the direction vector under ``xy`` (a field keeps one)."""
+        """Right click: remove the direction vector under ``xy`` (a field keeps one).
+
+        Parameters
+        ----------
+        rect : PanelRect
+            The texture-space panel's place on the screen.
+        xy : (2,) sequence of float
+            The mouse, screen pixels.
+
+        Returns
+        -------
+        Pick
+            What was hit (``kind = "none"`` when nothing was removed).
+        """
         hit = pick(rect, xy, [], self.vectors(), self.radius)
         if hit.kind in ("tip", "anchor"):
             self.model.remove_direction_vector(hit.i, hit.j)
         return hit
 
     def release(self, rect: PanelRect, xy) -> None:
-        """Mouse released: commit a dragged direction vector (one re-carve)."""
+        """Mouse released: commit a dragged direction vector (one re-carve).
+
+        Parameters
+        ----------
+        rect : PanelRect
+            The texture-space panel's place on the screen.
+        xy : (2,) sequence of float
+            The mouse, screen pixels.
+        """
         d = self.drag
         if d.kind in ("tip", "anchor") and (d.i, d.j) in self.preview:
             self.move(rect, xy)
@@ -153,7 +219,13 @@ _guarded.last_error = ""  # type: ignore[attr-defined]
 
 
 def draw_panels(app: Any) -> None:
-    """All the viewer's imgui windows; ``app`` is a :class:`skinwrinkles.viewer.window.ViewerApp`."""
+    """All the viewer's imgui windows.
+
+    Parameters
+    ----------
+    app : ViewerApp
+        The :class:`skinwrinkles.viewer.window.ViewerApp` whose model the panels edit.
+    """
     from imgui_bundle import imgui
     m = app.model
     cond = imgui.Cond_.first_use_ever

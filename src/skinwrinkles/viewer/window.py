@@ -270,7 +270,13 @@ class ViewerApp:
             seen["frame"] = key
 
     def texture_space_texture(self):
-        """The texture-space picture (redrawn only when the mesh or heights changed)."""
+        """The texture-space picture (redrawn only when the mesh or heights changed).
+
+        Returns
+        -------
+        moderngl.Texture or None
+            None before the first picture is drawn.
+        """
         if self.picture is None:
             return None
         if "picture" not in self._seen:
@@ -283,7 +289,15 @@ class ViewerApp:
 
     # ------------------------------------------------------------ drawing
     def render(self, dt: float, framebuffer) -> None:
-        """One frame: advance the clock, upload, draw the skin, then the panels."""
+        """One frame: advance the clock, upload, draw the skin, then the panels.
+
+        Parameters
+        ----------
+        dt : float
+            Seconds since the last frame.
+        framebuffer : moderngl.Framebuffer
+            Where to draw (the window's).
+        """
         t0 = time.perf_counter()
         self.model.step(dt)
         self.sync()
@@ -316,7 +330,18 @@ class ViewerApp:
             self.fps = len(self._times) / max(sum(self._times), 1e-9)
 
     def screenshot(self, image: np.ndarray | None = None) -> Path:
-        """Save the last frame's skin image as PNG in :attr:`screenshot_dir`."""
+        """Save the last frame's skin image as PNG in :attr:`screenshot_dir`.
+
+        Parameters
+        ----------
+        image : (h, w, 3) uint8 ndarray, optional
+            The image to save (default the last frame's).
+
+        Returns
+        -------
+        Path
+            The file written.
+        """
         image = self.scene_image if image is None else image
         self.screenshot_dir.mkdir(parents=True, exist_ok=True)
         k = len(list(self.screenshot_dir.glob(f"{self.model.scene.name}_*.png")))
@@ -326,7 +351,18 @@ class ViewerApp:
         return path
 
     def save(self, path: str | Path | None = None) -> Path | None:
-        """Save the edited scene (to :attr:`save_path` unless given); the status says where."""
+        """Save the edited scene (to :attr:`save_path` unless given); the status says where.
+
+        Parameters
+        ----------
+        path : path-like, optional
+            The ``.toml`` to write.
+
+        Returns
+        -------
+        Path or None
+            The file written, or None when it could not be saved.
+        """
         from skinwrinkles.core.errors import SkinwrinklesError
         try:
             out = self.model.save_scene(path or self.save_path)
@@ -353,6 +389,7 @@ class ViewerApp:
         self.camera.elevation = float(np.clip(np.degrees(np.arcsin(n[1])), -89.0, 89.0))
 
     def release(self) -> None:
+        """Free the GL objects (renderer, textures)."""
         self.renderer.release()
         if self.picture is not None:
             self.picture.release()
@@ -368,8 +405,16 @@ def read_framebuffer(fbo) -> np.ndarray:
 class SkinViewerWindow(mglw.WindowConfig):
     """The viewer's moderngl-window ``WindowConfig`` (the window or the headless one).
 
-    Construct it with ``model=`` (a :class:`ViewerModel`) and ``ui=``; see
-    :func:`run_window` and :class:`HeadlessViewer`.
+    See :func:`run_window` and :class:`HeadlessViewer`.
+
+    Parameters
+    ----------
+    model : ViewerModel, optional
+        The scene's runtime to show and edit.
+    ui : bool
+        Draw the imgui panels.
+    **kwargs
+        Passed to ``moderngl_window.WindowConfig``.
     """
 
     title = "skinwrinkles"
@@ -397,10 +442,26 @@ class SkinViewerWindow(mglw.WindowConfig):
             self.imgui = None
 
     def on_render(self, time_: float, frametime: float) -> None:
+        """moderngl-window's frame callback: one :meth:`ViewerApp.render`.
+
+        Parameters
+        ----------
+        time_ : float
+            Seconds since the window opened.
+        frametime : float
+            Seconds since the last frame.
+        """
         self.app.window_size = tuple(self.wnd.size)
         self.app.render(frametime, self.wnd.fbo)
 
     def on_resize(self, width: int, height: int) -> None:
+        """The window was resized.
+
+        Parameters
+        ----------
+        width, height : int
+            New size, pixels.
+        """
         if self.imgui is not None:
             self.imgui.resize(width, height)
 
@@ -411,10 +472,28 @@ class SkinViewerWindow(mglw.WindowConfig):
         return bool(imgui.get_io().want_capture_mouse)
 
     def on_mouse_position_event(self, x, y, dx, dy) -> None:
+        """The mouse moved (no button held).
+
+        Parameters
+        ----------
+        x, y : int
+            Position, pixels.
+        dx, dy : int
+            Motion, pixels.
+        """
         if self.imgui is not None:
             self.imgui.mouse_position_event(x, y, dx, dy)
 
     def on_mouse_drag_event(self, x, y, dx, dy) -> None:
+        """The mouse moved with a button held: orbit the camera or drag in the texture-space tool.
+
+        Parameters
+        ----------
+        x, y : int
+            Position, pixels.
+        dx, dy : int
+            Motion, pixels.
+        """
         if self.imgui is not None:
             self.imgui.mouse_drag_event(x, y, dx, dy)
         if self._ui_wants_mouse():
@@ -427,24 +506,67 @@ class SkinViewerWindow(mglw.WindowConfig):
             self.app.camera.pan(-dx / h, dy / h)
 
     def on_mouse_scroll_event(self, x_offset, y_offset) -> None:
+        """The wheel turned: zoom the camera.
+
+        Parameters
+        ----------
+        x_offset, y_offset : float
+            Wheel steps.
+        """
         if self.imgui is not None:
             self.imgui.mouse_scroll_event(x_offset, y_offset)
         if not self._ui_wants_mouse():
             self.app.camera.zoom(0.9 ** float(y_offset))
 
     def on_mouse_press_event(self, x, y, button) -> None:
+        """A mouse button went down.
+
+        Parameters
+        ----------
+        x, y : int
+            Position, pixels.
+        button : int
+            Which button (1 left, 2 right).
+        """
         if self.imgui is not None:
             self.imgui.mouse_press_event(x, y, button)
 
     def on_mouse_release_event(self, x, y, button) -> None:
+        """A mouse button went up.
+
+        Parameters
+        ----------
+        x, y : int
+            Position, pixels.
+        button : int
+            Which button (1 left, 2 right).
+        """
         if self.imgui is not None:
             self.imgui.mouse_release_event(x, y, button)
 
     def on_unicode_char_entered(self, char) -> None:
+        """A character was typed (for the imgui text fields).
+
+        Parameters
+        ----------
+        char : str
+            The character.
+        """
         if self.imgui is not None:
             self.imgui.unicode_char_entered(char)
 
     def on_key_event(self, key, action, modifiers) -> None:
+        """A key went down or up (shortcuts: play, save, screenshot).
+
+        Parameters
+        ----------
+        key : int
+            moderngl-window's key code.
+        action : int
+            Press or release.
+        modifiers : KeyModifiers
+            Shift, Ctrl, Alt held.
+        """
         if self.imgui is not None:
             self.imgui.key_event(key, action, modifiers)
             from imgui_bundle import imgui
@@ -465,6 +587,7 @@ class SkinViewerWindow(mglw.WindowConfig):
             self.app.face_the_skin()
 
     def on_close(self) -> None:
+        """The window is closing: free the GL objects."""
         self.app.model.close()
 
     def release(self) -> None:
@@ -522,7 +645,18 @@ class HeadlessViewer:
             self.render(0.0)
 
     def render(self, dt: float = 0.0) -> np.ndarray:
-        """Run one frame (advancing the clock by ``dt``); the skin image (h, w, 3) uint8."""
+        """Run one frame, advancing the clock by ``dt``.
+
+        Parameters
+        ----------
+        dt : float
+            Seconds.
+
+        Returns
+        -------
+        (h, w, 3) uint8 ndarray
+            The skin image.
+        """
         self.time += dt
         self.window.use()
         self.window.render(self.time, dt)
@@ -530,10 +664,17 @@ class HeadlessViewer:
         return self.app.scene_image
 
     def window_image(self) -> np.ndarray:
-        """The whole window as last drawn, panels included."""
+        """The whole window as last drawn, panels included.
+
+        Returns
+        -------
+        (h, w, 3) uint8 ndarray
+            RGB image, row 0 at the top.
+        """
         return read_framebuffer(self.window.fbo)
 
     def close(self) -> None:
+        """Close the offscreen window and free its GL objects."""
         self.model.close()
         self.config.release()
         self.window.destroy() if hasattr(self.window, "destroy") else None
@@ -549,9 +690,17 @@ def run_window(model: ViewerModel, size: tuple[int, int] = (1280, 800),
                save_path: str | None = None, face: bool = False) -> None:
     """Open the interactive window on ``model`` and run until it is closed.
 
-    ``save_path`` is where Ctrl+S and the save button write the edited scene
-    (default ``<scene name>_edited.toml`` in the current folder); ``face``
-    turns the camera to face the skin.
+    Parameters
+    ----------
+    model : ViewerModel
+        The scene's runtime.
+    size : (int, int)
+        Window width and height, pixels.
+    save_path : str, optional
+        Where Ctrl+S and the save button write the edited scene
+        (default ``<scene name>_edited.toml`` in the current folder).
+    face : bool
+        Turn the camera to face the skin.
     """
     from moderngl_window.timers.clock import Timer
     model.start_worker()  # a worker process (if chosen) starts while the window opens

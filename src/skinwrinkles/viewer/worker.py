@@ -95,6 +95,22 @@ class CarveWorker:
 
     def submit(self, payload: dict, progress: Callable[[float], None] | None = None
                ) -> concurrent.futures.Future:
+        """Send a carving job to the worker process.
+
+        Parameters
+        ----------
+        payload : dict
+            ``scene``, ``body``, ``ts``, ``size`` and ``fields``, the arguments of
+            :func:`~skinwrinkles.session.runtime.fine_job`.
+        progress : callable(float), optional
+            Called (from the reader thread) with the fraction done.
+
+        Returns
+        -------
+        concurrent.futures.Future
+            Resolves to (fields, heights) as ``fine_job`` returns them, or fails
+            with the worker's error.
+        """
         fut: concurrent.futures.Future = concurrent.futures.Future()
         with self._lock:
             jid = self._next
