@@ -11,6 +11,8 @@ import numpy as np
 
 from skinwrinkles.gallery import Figure, Timing
 
+__all__ = ["make", "figure10"]
+
 FIG10_CAPTION = "Figure 10: The amplitude modulation function."
 FIG15_CAPTION = ("Figure 15: (a) The hand without wrinkles. (b) With wrinkles. (c)(d) Animated "
                  "fine-scale wrinkles.")

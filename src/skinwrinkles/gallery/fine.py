@@ -9,6 +9,8 @@ import numpy as np
 
 from skinwrinkles.gallery import Figure, Timing
 
+__all__ = ["make", "surface_view"]
+
 FIG6_CAPTION = ("Figure 6: Two height fields over the hand. Each represents the undulation of "
                 "the skin surface due to the wrinkle furrows generated along two different "
                 "direction fields.")

@@ -18,6 +18,8 @@ import numpy as np
 
 from skinwrinkles.gallery import Figure, Timing
 
+__all__ = ["make", "shaded_view", "ripple_view", "notes", "write_figures"]
+
 CAPTION_11 = "Figure 11: A digitized forehead with no wrinkles."
 CAPTION_12A = "Figure 12: (a) A digitized forehead with wrinkles."
 CAPTION_12B = "Figure 12: (b) Generated wrinkles over the mesh shown in Figure 11."

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["plot_mapping", "plot_shaded", "plot_field", "plot_vectors", "figure3", "figure4",
-           "make", "FIELD_COLOURS"]
+           "write_pictures", "make", "FIELD_COLOURS"]
 
 FIELD_COLOURS = ("#d62728", "#1f77b4", "#2ca02c", "#9467bd")
 
@@ -341,7 +341,32 @@ def map_scene(scene_name: str):
 
 def write_pictures(out: Path, prefix: str, body, ts, fields, given, names, title: str
                    ) -> list[str]:
-    """Write fig3, fig4a, fig4b for one mapped part into folder ``out``; returns the names."""
+    """Write fig3, fig4a, fig4b for one mapped part into folder ``out``.
+
+    Parameters
+    ----------
+    out : path-like
+        The folder.
+    prefix : str
+        Put before each file name (``"hand_"``).
+    body : Body
+        The part's mesh (V in mm, F).
+    ts : TextureSpace
+        Its texture space.
+    fields : list of (n, 2) ndarray
+        Its direction fields (none: no Figure 4).
+    given : list of (ids, vectors)
+        The constraints of each field.
+    names : list of str
+        Legend label of each field.
+    title : str
+        The part's name, for the titles.
+
+    Returns
+    -------
+    list of str
+        The file names written, relative to ``out``.
+    """
     out = Path(out)
     f3 = f"{prefix}fig3.png"
     figure3(out / f3, ts, body.V, body.F, title)

@@ -13,7 +13,8 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["PanelRect", "nearest_within", "arrow_tip", "direction_from_tip",
-           "bezier_points", "unique_edges", "clamp_uv", "Pick", "pick"]
+           "bezier_points", "unique_edges", "clamp_uv", "Pick", "pick",
+           "ARROW_SCALE"]
 
 # an arrow of magnitude 1 is this long in texture space
 ARROW_SCALE = 0.12

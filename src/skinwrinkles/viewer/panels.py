@@ -24,7 +24,7 @@ import numpy as np
 from skinwrinkles.viewer.geometry import (ARROW_SCALE, PanelRect, Pick, bezier_points,
                               direction_from_tip, pick)
 
-__all__ = ["TextureSpaceTool", "draw_panels", "rgba"]
+__all__ = ["TextureSpaceTool", "draw_panels", "rgba", "FIELD_COLOURS"]
 
 
 def rgba(r: float, g: float, b: float, a: float = 1.0) -> int:
