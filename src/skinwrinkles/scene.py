@@ -35,26 +35,17 @@ from pathlib import Path
 from typing import Any
 
 from skinwrinkles.core.errors import SceneError
-from skinwrinkles.core.params import from_mapping, param, to_mapping
+from skinwrinkles.core.params import document_fields, from_mapping, param, to_mapping
 from skinwrinkles.core.units import UNITS
 
 __all__ = ["Scene", "SceneInfo", "PartSpec", "load_scene", "save_scene", "scene_names",
            "scene_from_dict", "resolve_scene_path", "SECTIONS"]
 
 
+@document_fields
 @dataclass
 class SceneInfo:
-    """The ``[scene]`` table.
-
-    Attributes
-    ----------
-    name : str
-        A short name, used in output file names. Default ``'scene'``.
-    seed : int
-        Seed of every random choice. Range [0, 4294967295]. Default ``0``.
-    description : str
-        Free text.
-    """
+    """The ``[scene]`` table."""
 
     name: str = param("scene", doc="a short name, used in output file names")
     seed: int = param(0, lo=0, hi=2**32 - 1, doc="seed of every random choice")
@@ -75,19 +66,10 @@ class SceneInfo:
                              "use letters, digits, '-' and '_' (no '/' or '\\')")
 
 
+@document_fields
 @dataclass
 class PartSpec:
-    """The ``[part]`` table: a bundled body part or a mesh file.
-
-    Attributes
-    ----------
-    bundled : str
-        Name of a bundled body part (skinwrinkles parts).
-    mesh : str
-        Mesh file (OBJ, PLY, glTF, GLB), relative to the scene file.
-    unit : str
-        The unit of the mesh file's coordinates. One of mm, cm, dm, m, in. Default ``'mm'``.
-    """
+    """The ``[part]`` table: a bundled body part or a mesh file."""
 
     bundled: str = param("", doc="name of a bundled body part (skinwrinkles parts)")
     mesh: str = param("", doc="mesh file (OBJ, PLY, glTF, GLB), relative to the scene file")

@@ -48,7 +48,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from skinwrinkles.core.params import param
+from skinwrinkles.core.params import document_fields, param
 
 __all__ = ["ForeheadOptions", "low_pass", "ripple_field", "ripple_depth", "forehead_mask",
            "forehead_uv", "Forehead", "load_forehead", "generate", "seed_wrinkles",
@@ -60,25 +60,10 @@ PAPER_DEPTH_MM = 5.0
 """The depth of the paper's forehead wrinkles, mm ("about 5 mm")."""
 
 
+@document_fields
 @dataclass
 class ForeheadOptions:
-    """Options of the forehead experiment (``skinwrinkles forehead``).
-
-    Attributes
-    ----------
-    cutoff : float
-        Low-pass cut-off wavelength, mm: ripples of this wavelength are halved, shorter ones
-        removed, longer ones kept. Range [2.0, 500.0]. Default ``30.0``.
-    y_min : float
-        The measured forehead: vertices above this height, mm (the brows' top is at 63 mm in
-        ICT-FaceKit). Range [-1000.0, 1000.0]. Default ``66.0``.
-    counts : list of int
-        Numbers of wrinkles N to fit, each in [1, 8]. Default ``[2, 3, 4, 5]``.
-    max_nfev : int
-        Most residual evaluations of one fit. Range [1, 10000]. Default ``60``.
-    refine : bool
-        Refine the generated mesh inside the wrinkle bands. Default ``True``.
-    """
+    """Options of the forehead experiment (``skinwrinkles forehead``)."""
 
     cutoff: float = param(30.0, lo=2.0, hi=500.0,
                           doc="low-pass cut-off wavelength, mm: ripples of this wavelength "

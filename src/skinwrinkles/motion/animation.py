@@ -28,27 +28,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from skinwrinkles.core.errors import SceneError
-from skinwrinkles.core.params import param
+from skinwrinkles.core.params import document_fields, param
 
 __all__ = ["Keyframe", "AnimationSpec", "PRESETS", "keyframes_of", "sample", "Rig", "rig_of",
            "check_names", "frame_times", "FINGER_CURL_DEG", "SPREAD_DEG"]
 
 
+@document_fields
 @dataclass
 class Keyframe:
-    """One keyframe: the pose at ``time`` seconds.
-
-    Attributes
-    ----------
-    time : float
-        Time of the keyframe, seconds (>= 0).
-    rotations : dict of str to [rx, ry, rz]
-        Bone -> rotation in degrees, in the bone's own frame (x = curl).
-    activations : dict of str to float
-        Muscle -> contraction in [0, 1].
-    shapes : dict of str to float
-        Blend shape -> weight (usually in [0, 1]).
-    """
+    """One keyframe: the pose at ``time`` seconds."""
 
     time: float = param(0.0, lo=0.0, doc="time of the keyframe in seconds")
     rotations: dict[str, list[float]] = param(
@@ -79,38 +68,10 @@ PRESETS = {
 }
 
 
+@document_fields
 @dataclass
 class AnimationSpec:
-    """The ``[animation]`` table.
-
-    Attributes
-    ----------
-    kind : str
-        What moves the part: bones, Waters muscles, or blend shapes. One of none, skeleton,
-        muscles, blendshapes. Default ``'none'``.
-    preset : str
-        A built-in animation (fist, spread, fist_spread, brow_raise, frown, smile,
-        surprise); '' to use the keyframes.
-    keyframes : list of Keyframe
-        Keyframes, in time order (``[[animation.keyframes]]``).
-    frames : int
-        Frames to write by default. Range [1, 100000]. Default ``24``.
-    fps : float
-        Frames per second, in [1, 240]. Default 24.
-    loop : bool
-        Wrap around to the first keyframe at the end. Default ``False``.
-    interpolation : str
-        How values are blended between keyframes. One of smoothstep, linear. Default
-        ``'smoothstep'``.
-    strength : float
-        Scale of a preset's angles, activations or weights. Range [0.0, 2.0]. Default
-        ``1.0``.
-    duration : float
-        Length of a preset, seconds, in [0.05, 600]. Default 2.
-    shape_source : str
-        Blend shapes from the part's targets or ICT-FaceKit. One of part, ict. Default
-        ``'part'``.
-    """
+    """The ``[animation]`` table."""
 
     kind: str = param("none", choices=("none", "skeleton", "muscles", "blendshapes"),
                       doc="what moves the part: bones, Waters muscles, or blend shapes")
