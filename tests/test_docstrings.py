@@ -13,7 +13,9 @@ Each is read with :class:`numpydoc.docscrape.FunctionDoc` / ``ClassDoc`` and mus
 - if it takes arguments (besides ``self``/``cls``), have a ``Parameters`` section
   naming each of them (``*args``/``**kwargs`` with or without their stars; a
   dataclass's fields may be in ``Parameters`` or ``Attributes``; a class's
-  ``__init__`` arguments in the class docstring or in ``__init__``'s own);
+  ``__init__`` arguments in the class docstring or in ``__init__``'s own, and
+  only where ``__init__`` is defined: a subclass that inherits it, as the
+  error classes do, is documented at its base);
 - if it returns a value (a return annotation other than ``None``, or a
   ``return <value>`` in its own body), have ``Returns`` (or ``Yields``).
 
@@ -23,8 +25,9 @@ Modules whose docstrings another engineer is writing this round are listed in
 ``python tests/test_docstrings.py`` prints how many callables pass, overall and per
 subpackage (``PENDING`` counted too). Measured with it on this branch:
 
-- before (commit 7148cee): 120 of 438 pass;
-- after: see the report of issue 11 (the table this script prints).
+- before (commit 7148cee): 127 of 438 pass;
+- after (this branch, PENDING modules as their owners left them): 338 of 439;
+  every module outside PENDING passes.
 
 (The issue's "59 of 220" counted the functions only, before the subpackages.)
 """
@@ -54,7 +57,7 @@ PENDING = {
         "skinwrinkles.wrinkles.furrows", "skinwrinkles.wrinkles.multipart",
         "skinwrinkles.wrinkles.large_scale", "skinwrinkles.wrinkles.refinement",
         "skinwrinkles.wrinkles.generation", "skinwrinkles.wrinkles.placement",
-        "skinwrinkles.dynamics.shrinkage", "skinwrinkles.dynamics.modulation",
+        "skinwrinkles.dynamics.shrinkage",
         "skinwrinkles.dynamics.frame",
         "skinwrinkles.render.renderer", "skinwrinkles.render.camera",
         "skinwrinkles.render.skin_color",
@@ -198,8 +201,8 @@ def problems(qual: str, obj) -> list[str]:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 have |= documented_names(FunctionDoc(init)["Parameters"])
-        init = obj.__init__
-        needed = arguments(init) if inspect.isfunction(init) else []
+        init = obj.__dict__.get("__init__")              # an inherited one is documented
+        needed = arguments(init) if inspect.isfunction(init) else []   # at its class
     else:
         have = documented_names(doc["Parameters"])
         needed = arguments(obj)
@@ -207,7 +210,7 @@ def problems(qual: str, obj) -> list[str]:
             out.append(f"{qual}: returns a value but has no Returns section")
     missing = [n for n in needed if n not in have and n.lstrip("*") not in have]
     if missing:
-        what = "Parameters" if not doc["Parameters"] else "Parameters lacks"
+        what = "Parameters lacks" if have else "no Parameters section for"
         out.append(f"{qual}: {what} {', '.join(missing)}")
     return out
 
@@ -285,6 +288,24 @@ def test_the_checker_catches_what_it_should():
     assert problems("no_returns", no_returns) == ["no_returns: returns a value but has no Returns section"]
     assert problems("half", half) == ["half: Parameters lacks **kwargs"]
     assert problems("nothing", nothing) == []
+
+    @dataclasses.dataclass
+    class Half:
+        """A table.
+
+        Attributes
+        ----------
+        a : float
+            Documented.
+        """
+        a: float = 0.0
+        b: float = 0.0
+
+    class Sub(Half):
+        """The same table, its fields documented at the base."""
+
+    assert problems("Half", Half) == ["Half: Parameters lacks b"]
+    assert problems("Sub", Sub) == []
 
 
 # ----------------------------------------------------------------------------- the count
