@@ -32,7 +32,7 @@ def _save(fig, out: Path, name: str) -> str:
 
 
 def figure10(out: Path) -> Figure:
-    """M(s) for r = 0, 0.25, 0.5 and 1, drawn from :func:`skinwrinkles.dynamics.modulation.modulation`.
+    """M(s) for r = 0, 0.25, 0.5 and 1, from :func:`~skinwrinkles.dynamics.modulation.modulation`.
 
     Parameters
     ----------

@@ -360,7 +360,7 @@ class Session:
     # --------------------------------------------------------------- fine heights
     def fine(self, size: int | None = None,
              progress: Callable[[float], None] | None = None) -> tuple[list, list]:
-        """The direction fields and fine height fields at texture size ``size``, carved once per size.
+        """Direction fields and fine height fields at texture size ``size``, carved once per size.
 
         Parameters
         ----------
