@@ -172,7 +172,8 @@ class Scene:
         Returns
         -------
         dict
-            One table per section; values equal to nothing set are left out.
+            One table (or array of tables) per section; None values and empty sections
+            are left out.
         """
         out = {}
         for name in SECTIONS:

@@ -660,7 +660,7 @@ class ViewerModel:
         field : int
             The field's index.
         uv : (2,) array_like
-            Where, texture space (the nearest vertex takes it).
+            Where, texture space (clamped into [0, 1]^2).
         direction : (2,) array_like
             Direction, texture space.
         magnitude : float

@@ -275,7 +275,7 @@ class ViewerApp:
         Returns
         -------
         moderngl.Texture or None
-            None before the first picture is drawn.
+            None when the window has no panels (``ui=False``).
         """
         if self.picture is None:
             return None
