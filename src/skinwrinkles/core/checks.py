@@ -78,6 +78,12 @@ def check_array(x: Any, name: str, shape: Sequence[int | str | None] = (), *,
     ArgumentError
         A value that is not numeric, has the wrong shape, too few rows, NaN or
         infinity, or (for indices) non-whole numbers.
+
+    Examples
+    --------
+    >>> from skinwrinkles.core.checks import check_array
+    >>> check_array([[0, 1, 2]], "F", (None, 3), dtype=np.int64)
+    array([[0, 1, 2]])
     """
     try:
         a = np.asarray(x)
@@ -337,6 +343,12 @@ def check_choice(x: Any, name: str, choices: Sequence[Any]) -> Any:
     -------
     object
         ``x``.
+
+    Examples
+    --------
+    >>> from skinwrinkles.core.checks import check_choice
+    >>> check_choice("sum", "combine", ("sum", "min"))
+    'sum'
     """
     if x not in choices:
         raise _fail(name, f"{x!r} is not one of {', '.join(map(repr, choices))}",

@@ -177,6 +177,13 @@ def from_mapping(cls: type, table: Mapping[str, Any] | None, where: str = "",
     ------
     SceneError
         On an unknown key, a wrong type or a value out of range.
+
+    Examples
+    --------
+    >>> from skinwrinkles.core.params import from_mapping
+    >>> from skinwrinkles.scene import SceneInfo
+    >>> from_mapping(SceneInfo, {"name": "hand", "seed": 3})
+    SceneInfo(name='hand', seed=3, description='')
     """
     table = {} if table is None else table
     hints = typing.get_type_hints(cls)
@@ -223,6 +230,13 @@ def to_mapping(obj: Any) -> Any:
     -------
     dict, list or scalar
         Dataclasses become dicts, arrays lists; None values are left out.
+
+    Examples
+    --------
+    >>> from skinwrinkles.core.params import to_mapping
+    >>> from skinwrinkles.scene import SceneInfo
+    >>> to_mapping(SceneInfo(name="hand"))
+    {'name': 'hand', 'seed': 0, 'description': ''}
     """
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
         out = {}
@@ -252,6 +266,13 @@ def describe(cls: type) -> list[tuple[str, str, Any, str]]:
     -------
     list of (str, str, object, str)
         (key, type name, default, description with its range or choices) per field.
+
+    Examples
+    --------
+    >>> from skinwrinkles.core.params import describe
+    >>> from skinwrinkles.scene import SceneInfo
+    >>> describe(SceneInfo)[1]
+    ('seed', 'int', 0, 'seed of every random choice. Range [0, 4294967295].')
     """
     rows = []
     hints = typing.get_type_hints(cls)

@@ -100,6 +100,17 @@ def corner_uv(UV: np.ndarray, F: np.ndarray, wrap_u: bool = False) -> np.ndarray
     -------
     (m, 3, 2) ndarray of float64
         Without ``wrap_u`` plainly ``UV[F]``.
+
+    Examples
+    --------
+    A triangle across the seam: its corner at u = 0.05 is moved one turn, to 1.05.
+
+    >>> from skinwrinkles.mesh.geometry import corner_uv
+    >>> UV = np.array([[0.95, 0.5], [0.05, 0.5], [0.95, 0.6]])
+    >>> corner_uv(UV, np.array([[0, 1, 2]]), True)
+    array([[[0.95, 0.5 ],
+            [1.05, 0.5 ],
+            [0.95, 0.6 ]]])
     """
     C = np.asarray(UV, dtype=np.float64)[np.asarray(F, dtype=np.int64)].copy()
     if wrap_u and len(C):
@@ -134,6 +145,16 @@ def split_seam(F: np.ndarray, UV: np.ndarray, wrap_u: bool = True
         Texture coordinates of the vertices and their copies.
     vmap : (n2,) ndarray of int64
         The source vertex of each (identity for the first n).
+
+    Examples
+    --------
+    >>> from skinwrinkles.mesh.geometry import split_seam
+    >>> UV = np.array([[0.95, 0.5], [0.05, 0.5], [0.95, 0.6]])
+    >>> F2, UV2, vmap = split_seam(np.array([[0, 1, 2]]), UV, True)
+    >>> F2, vmap
+    (array([[0, 3, 2]]), array([0, 1, 2, 1]))
+    >>> UV2[3]
+    array([1.05, 0.5 ])
     """
     F = np.asarray(F, dtype=np.int64)
     UV = np.asarray(UV, dtype=np.float64)
@@ -169,6 +190,15 @@ def vertex_normals(V: np.ndarray, F: np.ndarray) -> np.ndarray:
     (n, 3) ndarray
         Unit normals; a vertex in no triangle (or only in degenerate ones) gets
         zeros.
+
+    Examples
+    --------
+    >>> from skinwrinkles.mesh.geometry import vertex_normals
+    >>> V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]])
+    >>> vertex_normals(V, np.array([[0, 1, 2]]))
+    array([[0., 0., 1.],
+           [0., 0., 1.],
+           [0., 0., 1.]])
     """
     import igl      # here, not at the top: `import skinwrinkles` stays cheap (numpy only)
     V = np.ascontiguousarray(V, dtype=np.float64)

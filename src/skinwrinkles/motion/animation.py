@@ -286,6 +286,14 @@ def sample(keys: list[Keyframe], t: float, interpolation: str = "smoothstep",
     -------
     Keyframe
         With ``time = t``.
+
+    Examples
+    --------
+    >>> from skinwrinkles.motion.animation import Keyframe, sample
+    >>> keys = [Keyframe(time=0.0, activations={"frontalis_inner_L": 0.0}),
+    ...         Keyframe(time=1.0, activations={"frontalis_inner_L": 1.0})]
+    >>> sample(keys, 0.25, interpolation="linear").activations
+    {'frontalis_inner_L': 0.25}
     """
     if not keys:
         return Keyframe(t)

@@ -58,6 +58,14 @@ def apply_shapes(V_rest: np.ndarray, targets: dict[str, np.ndarray],
     ------
     SceneError
         A weight names a shape that is not in ``targets``.
+
+    Examples
+    --------
+    >>> from skinwrinkles.motion.blendshapes import apply_shapes
+    >>> V = np.zeros((2, 3))
+    >>> apply_shapes(V, {"up": np.array([[0, 0, 1.0], [0, 0, 2.0]])}, {"up": 0.5})
+    array([[0. , 0. , 0.5],
+           [0. , 0. , 1. ]])
     """
     check_shapes(targets, weights)
     out = np.asarray(V_rest, dtype=np.float64).copy()

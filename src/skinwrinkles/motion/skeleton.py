@@ -45,6 +45,16 @@ def bone_frame(head: np.ndarray, tail: np.ndarray, roll: float = 0.0) -> np.ndar
     -------
     (3, 3) ndarray
         Orthonormal, determinant +1.
+
+    Examples
+    --------
+    A bone along +y at rest: its frame is the identity rotation.
+
+    >>> from skinwrinkles.motion.skeleton import bone_frame
+    >>> bone_frame(np.zeros(3), np.array([0, 10.0, 0]))
+    array([[1., 0., 0.],
+           [0., 1., 0.],
+           [0., 0., 1.]])
     """
     v = np.asarray(tail, dtype=np.float64) - np.asarray(head, dtype=np.float64)
     n = np.linalg.norm(v)

@@ -46,6 +46,13 @@ class PanelRect:
         -------
         (..., 2) float ndarray
             Screen pixels (y down).
+
+        Examples
+        --------
+        >>> from skinwrinkles.viewer.geometry import PanelRect
+        >>> PanelRect(10, 20, 100).to_screen([[0, 0], [1, 1]])
+        array([[ 10., 120.],
+               [110.,  20.]])
         """
         uv = np.asarray(uv, dtype=np.float64)
         x = self.x0 + uv[..., 0] * self.size
@@ -64,6 +71,12 @@ class PanelRect:
         -------
         (..., 2) float ndarray
             Texture-space points.
+
+        Examples
+        --------
+        >>> from skinwrinkles.viewer.geometry import PanelRect
+        >>> PanelRect(10, 20, 100).to_uv([60, 70])
+        array([0.5, 0.5])
         """
         xy = np.asarray(xy, dtype=np.float64)
         u = (xy[..., 0] - self.x0) / self.size
@@ -196,6 +209,13 @@ def direction_from_tip(anchor, tip, scale: float = ARROW_SCALE) -> tuple[list[fl
         Unit [du, dv].
     magnitude : float
         In [0, 1] (longer arrows are clamped).
+
+    Examples
+    --------
+    >>> from skinwrinkles.viewer.geometry import direction_from_tip
+    >>> d, m = direction_from_tip([0.5, 0.5], [0.5, 0.56])
+    >>> d, round(m, 6)
+    ([0.0, 1.0], 0.5)
     """
     d = np.asarray(tip, dtype=np.float64).reshape(2) - np.asarray(anchor, dtype=np.float64).reshape(2)
     n = float(np.linalg.norm(d))
@@ -219,6 +239,15 @@ def bezier_points(control, n: int = 32) -> np.ndarray:
     -------
     (n, 2) float ndarray
         From the first control point to the last.
+
+    Examples
+    --------
+    >>> from skinwrinkles.viewer.geometry import bezier_points
+    >>> bezier_points([[0, 0], [1, 0], [2, 0], [3, 0]], n=4)
+    array([[0., 0.],
+           [1., 0.],
+           [2., 0.],
+           [3., 0.]])
     """
     c = np.asarray(control, dtype=np.float64).reshape(4, 2)
     t = np.linspace(0.0, 1.0, n)[:, None]
