@@ -35,13 +35,14 @@ from pathlib import Path
 from typing import Any
 
 from skinwrinkles.core.errors import SceneError
-from skinwrinkles.core.params import from_mapping, param, to_mapping
+from skinwrinkles.core.params import document_fields, from_mapping, param, to_mapping
 from skinwrinkles.core.units import UNITS
 
 __all__ = ["Scene", "SceneInfo", "PartSpec", "load_scene", "save_scene", "scene_names",
            "scene_from_dict", "resolve_scene_path", "SECTIONS"]
 
 
+@document_fields
 @dataclass
 class SceneInfo:
     """The ``[scene]`` table."""
@@ -51,6 +52,13 @@ class SceneInfo:
     description: str = param("", doc="free text")
 
     def validate(self) -> None:
+        r"""Check that ``name`` can be part of a file name.
+
+        Raises
+        ------
+        ValueError
+            It is empty, ``.`` or ``..``, or holds ``/``, ``\`` or NUL.
+        """
         # the name becomes part of file and folder names (map-<name>, <name>_0001.png)
         bad = [c for c in ("/", "\\", "\0") if c in self.name]
         if bad or self.name.strip() in ("", ".", ".."):
@@ -58,6 +66,7 @@ class SceneInfo:
                              "use letters, digits, '-' and '_' (no '/' or '\\')")
 
 
+@document_fields
 @dataclass
 class PartSpec:
     """The ``[part]`` table: a bundled body part or a mesh file."""
@@ -68,6 +77,13 @@ class PartSpec:
                       doc="the unit of the mesh file's coordinates")
 
     def validate(self) -> None:
+        """Check that exactly one of ``bundled`` and ``mesh`` is given.
+
+        Raises
+        ------
+        ValueError
+            Both or neither is given.
+        """
         if bool(self.bundled) == bool(self.mesh):
             raise ValueError("give exactly one of part.bundled and part.mesh")
 
@@ -151,6 +167,14 @@ class Scene:
         return self.path.parent if self.path is not None else Path.cwd()
 
     def to_dict(self) -> dict:
+        """The scene as plain TOML-ready values (the inverse of :func:`scene_from_dict`).
+
+        Returns
+        -------
+        dict
+            One table (or array of tables) per section; None values and empty sections
+            are left out.
+        """
         out = {}
         for name in SECTIONS:
             v = to_mapping(getattr(self, name))
@@ -160,7 +184,33 @@ class Scene:
 
 
 def scene_from_dict(table: dict, file: str | None = None, path: Path | None = None) -> Scene:
-    """Validate a parsed TOML table into a :class:`Scene`."""
+    """Validate a parsed TOML table into a :class:`Scene`.
+
+    Parameters
+    ----------
+    table : dict
+        Section name -> table, as ``tomllib`` reads a scene file.
+    file : str, optional
+        The file name, for messages.
+    path : Path, optional
+        The scene file; relative mesh paths are resolved against its folder.
+
+    Returns
+    -------
+    Scene
+        Every section checked, missing keys at their defaults.
+
+    Raises
+    ------
+    SceneError
+        An unknown section or key, a wrong type or a value out of range.
+
+    Examples
+    --------
+    >>> from skinwrinkles.scene import scene_from_dict
+    >>> scene_from_dict({"part": {"bundled": "hand"}}).part.bundled
+    'hand'
+    """
     for key in table:
         if key not in SECTIONS:
             import difflib
@@ -196,13 +246,41 @@ def scene_from_dict(table: dict, file: str | None = None, path: Path | None = No
 
 
 def scene_names() -> list[str]:
-    """Names of the bundled scenes."""
+    """Names of the bundled scenes.
+
+    Returns
+    -------
+    list of str
+        Sorted, without the ``.toml`` suffix (give one to :func:`load_scene`).
+
+    Examples
+    --------
+    >>> from skinwrinkles.scene import scene_names
+    >>> "hand" in scene_names()
+    True
+    """
     root = resources.files("skinwrinkles") / "scenes"
     return sorted(p.name[:-5] for p in root.iterdir() if p.name.endswith(".toml"))
 
 
 def resolve_scene_path(name_or_path: str | Path) -> Path:
-    """The scene file that a path or a bundled scene name stands for (SceneError if none)."""
+    """The scene file that a path or a bundled scene name stands for.
+
+    Parameters
+    ----------
+    name_or_path : str or path-like
+        A scene file, or a bundled scene's name (``"hand"``).
+
+    Returns
+    -------
+    Path
+        The existing ``.toml`` file.
+
+    Raises
+    ------
+    SceneError
+        It is neither an existing file nor a bundled scene.
+    """
     p = Path(name_or_path)
     if p.is_file():
         return p
@@ -254,7 +332,20 @@ def load_scene(name_or_path: str | Path) -> Scene:
 
 
 def save_scene(scene: Scene, path: str | Path) -> Path:
-    """Write ``scene`` as TOML, atomically; :func:`load_scene` reads it back equal."""
+    """Write ``scene`` as TOML, atomically; :func:`load_scene` reads it back equal.
+
+    Parameters
+    ----------
+    scene : Scene
+        The scene.
+    path : path-like
+        The ``.toml`` file to write.
+
+    Returns
+    -------
+    Path
+        The file written.
+    """
     import tomli_w
 
     from skinwrinkles.io.output import atomic_path
