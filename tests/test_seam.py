@@ -9,6 +9,7 @@ from skinwrinkles.mesh import geometry
 from skinwrinkles.mesh.geometry import corner_uv, split_seam, unwrap_corners, wrap_du
 from skinwrinkles.render.renderer import _split_seam
 from skinwrinkles.texture import raster, space
+from skinwrinkles.texture.space import TextureSpace
 from skinwrinkles.wrinkles.refinement import _corner_uv
 
 turn = st.floats(0.0, 1.0, exclude_max=True, allow_nan=False)
@@ -25,7 +26,7 @@ def every_unwrapping(UV, F):
     F2r, UV2r, _ = _split_seam(F, UV)
     _, F2e, UV2e, _ = unweld_seam(np.zeros((len(UV), 3)), F, UV, True)
     return [space.corner_uv(UV, F, True), raster.corner_uv(UV, F, True),
-            _corner_uv(UV, F, True), UV2r.astype(np.float64)[F2r], UV2e[F2e]]
+            _corner_uv(TextureSpace(UV, wrap_u=True), F), UV2r.astype(np.float64)[F2r], UV2e[F2e]]
 
 
 @settings(max_examples=300, deadline=None)
@@ -37,7 +38,7 @@ def test_every_stage_unwraps_every_triangle_alike(u):
         tol = 1e-7 if k == 3 else 0.0                     # the renderer's float32
         np.testing.assert_allclose(C, ref, rtol=0, atol=tol, err_msg=f"stage {k}")
     # the shrinkage operator's texture edges are this triangle's edges
-    _, _, _, e2, e3 = _corner_edges(UV, F, True)
+    _, _, _, e2, e3 = _corner_edges(TextureSpace(UV, wrap_u=True), F)
     np.testing.assert_array_equal(e2, (np.roll(ref, -1, axis=1) - ref)[0])
     np.testing.assert_array_equal(e3, (np.roll(ref, -2, axis=1) - ref)[0])
     cu = ref[0, :, 0]

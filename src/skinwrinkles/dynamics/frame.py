@@ -34,6 +34,7 @@ from numba import njit, prange
 from skinwrinkles.mesh.geometry import vertex_normals
 from skinwrinkles.dynamics.modulation import R_FINE_DEFAULT, modulate_height, modulation
 from skinwrinkles.dynamics.shrinkage import ShrinkageOperator
+from skinwrinkles.texture.space import texture_space_of
 
 __all__ = ["FrameUpdater", "FrameState", "vertex_normals", "NormalOperator",
            "HeightModulator"]
@@ -214,9 +215,10 @@ class FrameUpdater:
     V_rest : (n, 3) ndarray
         Rest positions (undisplaced), mm.
     F : (m, 3) ndarray of int
-    UV : (n, 2) ndarray
-    wrap_u : bool
-        Texture u is periodic.
+    UV : (n, 2) ndarray or TextureSpace
+        Texture coordinates, texture space [0, 1]^2 (a TextureSpace brings its ``wrap_u``).
+    wrap_u : bool, optional
+        Texture u is periodic (default False, or the TextureSpace's).
     fields : sequence of (n, 2) ndarray
         The fine-scale direction fields (usually two); may be empty.
     r_fine : float
@@ -238,14 +240,17 @@ class FrameUpdater:
     >>> state.V, state.N, state.s_fine                                # doctest: +SKIP
     """
 
-    def __init__(self, V_rest: np.ndarray, F: np.ndarray, UV: np.ndarray, wrap_u: bool = False,
+    def __init__(self, V_rest: np.ndarray, F: np.ndarray, UV: np.ndarray,
+                 wrap_u: bool | None = None,
                  fields=(), r_fine: float = R_FINE_DEFAULT, wrinkles=None,
                  r_large=None, threads: int = 1) -> None:
         import numba
         self.threads = max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS))
         self.V_rest = np.ascontiguousarray(V_rest, dtype=np.float64)
         self.F = np.ascontiguousarray(F, dtype=np.int64)
-        self.UV = np.asarray(UV, dtype=np.float64)
+        ts = texture_space_of(UV, wrap_u)
+        self.UV = np.asarray(ts.uv, dtype=np.float64)
+        self.texture_space = ts.with_UV(self.UV)
         n = len(self.V_rest)
         self.n = n
         if not 0.0 <= r_fine <= 1.0:
@@ -272,7 +277,7 @@ class FrameUpdater:
             raise ValueError("every wrinkle's r must lie in [0, 1]")
         q_v = np.concatenate(verts) if verts else np.zeros(0, np.int64)
         q_d = np.concatenate(dirs) if dirs else np.zeros((0, 2))
-        self.op = ShrinkageOperator(self.UV, self.F, q_d, vertices=q_v, wrap_u=wrap_u,
+        self.op = ShrinkageOperator(self.texture_space, self.F, q_d, vertices=q_v,
                                     rest=self.V_rest)
         self._k = self.op.kernel_arrays()
         nl = [len(i) for i in self.large_ids]
@@ -362,14 +367,19 @@ class HeightModulator:
 
     Parameters
     ----------
-    UV : (n, 2), F : (m, 3), size : int, wrap_u : bool
+    UV : (n, 2) float ndarray or TextureSpace
+        Texture coordinates, texture space [0, 1]^2.
+    F : (m, 3) int ndarray
+        Triangles.
     heights : sequence of (size, size) ndarray
         The fine height images (1 = skin level).
     combine : {'sum', 'min'}
         As :func:`skinwrinkles.wrinkles.furrows.superimpose`.
+    wrap_u : bool, optional
+        u is periodic (default False, or the TextureSpace's).
     """
 
-    def __init__(self, UV: np.ndarray, F: np.ndarray, heights, wrap_u: bool = False,
+    def __init__(self, UV: np.ndarray, F: np.ndarray, heights, wrap_u: bool | None = None,
                  combine: str = "sum") -> None:
         from skinwrinkles.texture.raster import rasterize
         self.heights = [np.asarray(h, dtype=np.float64) for h in heights]
@@ -382,7 +392,18 @@ class HeightModulator:
         self.combine = combine
 
     def interpolate(self, values: np.ndarray) -> np.ndarray:
-        """Per-vertex values (n,) over the texture, (size, size); NaN outside."""
+        """Per-vertex values over the texture (barycentric per texel).
+
+        Parameters
+        ----------
+        values : (n,) float ndarray
+            One value per vertex.
+
+        Returns
+        -------
+        (size, size) float64 ndarray
+            The interpolated image, pixels; NaN outside the mesh.
+        """
         img = np.full((self.size, self.size), np.nan)
         img[self.inside] = np.einsum("kc,kc->k", self._bary, values[self._corners])
         return img

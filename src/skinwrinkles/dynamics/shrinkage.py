@@ -41,6 +41,7 @@ import numpy as np
 
 from skinwrinkles.core.checks import check_array, check_F, check_UV, old_keywords
 from skinwrinkles.mesh.geometry import corner_uv
+from skinwrinkles.texture.space import TextureSpace, texture_space_of, uv_and_wrap
 
 __all__ = ["shrinkage", "ShrinkageOperator", "shrinkage_map", "texture_direction"]
 
@@ -48,16 +49,16 @@ _EPS_CONE = 1e-9     # how far outside a triangle's cone a ray may be (edge rays
 _EPS_DIR = 1e-12     # directions shorter than this mean "no wrinkle here"
 
 
-def _corner_edges(uv: np.ndarray, F: np.ndarray, wrap_u: bool) -> tuple[np.ndarray, ...]:
+def _corner_edges(ts: TextureSpace, F: np.ndarray) -> tuple[np.ndarray, ...]:
     """Per corner (3m of them): ids v1, v2, v3 and texture edges e2, e3 (3m, 2).
 
-    With ``wrap_u`` the edges are those of the triangle unwrapped by the one
+    When ``ts.wrap_u`` the edges are those of the triangle unwrapped by the one
     seam rule (:func:`skinwrinkles.mesh.geometry.corner_uv`).
     """
     v1 = F.reshape(-1)
     v2 = np.roll(F, -1, axis=1).reshape(-1)
     v3 = np.roll(F, -2, axis=1).reshape(-1)
-    C = corner_uv(uv, F, wrap_u)                                 # (m, 3, 2)
+    C = corner_uv(np.asarray(ts.uv, dtype=np.float64), F, ts.wrap_u)   # (m, 3, 2)
     e2 = (np.roll(C, -1, axis=1) - C).reshape(-1, 2)
     e3 = (np.roll(C, -2, axis=1) - C).reshape(-1, 2)
     return v1, v2, v3, e2, e3
@@ -92,9 +93,10 @@ class ShrinkageOperator:
     """
 
     def __init__(self, uv: np.ndarray, F: np.ndarray, directions: np.ndarray,
-                 vertices: np.ndarray | None = None, wrap_u: bool = False,
+                 vertices: np.ndarray | None = None, wrap_u: bool | None = None,
                  rest: np.ndarray | None = None) -> None:
-        uv = np.asarray(uv, dtype=np.float64)
+        ts = texture_space_of(uv, wrap_u)
+        uv = np.asarray(ts.uv, dtype=np.float64)
         F = np.asarray(F, dtype=np.int64)
         d = np.asarray(directions, dtype=np.float64)
         n = uv.shape[0]
@@ -116,7 +118,7 @@ class ShrinkageOperator:
         dp[has, 0] = -d[has, 1] / norm[has]
         dp[has, 1] = d[has, 0] / norm[has]
 
-        v1, v2, v3, e2, e3 = _corner_edges(uv, F, wrap_u)
+        v1, v2, v3, e2, e3 = _corner_edges(ts, F)
         # corners of each vertex, grouped (CSR over vertices)
         order = np.argsort(v1, kind="stable")
         starts = np.searchsorted(v1[order], np.arange(n + 1))
@@ -248,7 +250,7 @@ class ShrinkageOperator:
 
 @old_keywords(uv="UV", faces="F")
 def shrinkage(UV: np.ndarray, F: np.ndarray, rest: np.ndarray, deformed: np.ndarray,
-              directions: np.ndarray, wrap_u: bool = False) -> np.ndarray:
+              directions: np.ndarray, wrap_u: bool | None = None) -> np.ndarray:
     """Shrinkage of the skin perpendicular to a wrinkle at each vertex (Equation 4).
 
     Parameters
@@ -288,18 +290,20 @@ def shrinkage(UV: np.ndarray, F: np.ndarray, rest: np.ndarray, deformed: np.ndar
     >>> np.round(shrinkage(uv, F, V, squeezed, d), 12)
     array([0.2, 0.2, 0.2, 0.2])
     """
+    ts = texture_space_of(UV, wrap_u)
+    UV = ts.uv
     UV = check_UV(UV)
     n = len(UV)
     F = check_F(F, n, vertices="UV")
     rest = check_array(rest, "rest", (n, 3))
     deformed = check_array(deformed, "deformed", (n, 3))
     directions = check_array(directions, "directions", (n, 2))
-    op = ShrinkageOperator(UV, F, directions, wrap_u=wrap_u)
+    op = ShrinkageOperator(ts.with_UV(UV), F, directions)
     return op(deformed, rest)
 
 
 def texture_direction(V: np.ndarray, F: np.ndarray, uv: np.ndarray, direction: np.ndarray,
-                      wrap_u: bool = False) -> np.ndarray:
+                      wrap_u: bool | None = None) -> np.ndarray:
     """A 3D direction pushed into texture space at every vertex (unit, (n, 2)).
 
     Each triangle maps the tangent part of ``direction`` through its linear
@@ -318,10 +322,11 @@ def texture_direction(V: np.ndarray, F: np.ndarray, uv: np.ndarray, direction: n
     (n, 2) ndarray
         Unit texture-space directions (zero where undefined).
     """
+    ts = texture_space_of(uv, wrap_u)
     V = np.asarray(V, dtype=np.float64)
     F = np.asarray(F, dtype=np.int64)
     d = np.broadcast_to(np.asarray(direction, dtype=np.float64), V.shape)
-    _, _, _, T1, T2 = _corner_edges(np.asarray(uv, dtype=np.float64), F[:, [0, 1, 2]], wrap_u)
+    _, _, _, T1, T2 = _corner_edges(ts, F[:, [0, 1, 2]])
     T1, T2 = T1[0::3], T2[0::3]                          # corner 0 of each face
     E1 = V[F[:, 1]] - V[F[:, 0]]
     E2 = V[F[:, 2]] - V[F[:, 0]]
@@ -349,7 +354,7 @@ def texture_direction(V: np.ndarray, F: np.ndarray, uv: np.ndarray, direction: n
 
 
 def shrinkage_map(uv: np.ndarray, F: np.ndarray, s: np.ndarray, size: int,
-                  wrap_u: bool = False) -> np.ndarray:
+                  wrap_u: bool | None = None) -> np.ndarray:
     """Per-vertex shrinkage interpolated inside the triangles into an image.
 
     Parameters
@@ -367,6 +372,7 @@ def shrinkage_map(uv: np.ndarray, F: np.ndarray, s: np.ndarray, size: int,
     (size, size) ndarray
         Row 0 at v = 1; NaN where no triangle maps.
     """
+    uv, wrap_u = uv_and_wrap(uv, wrap_u)
     # here, not at the top: the rasteriser compiles with numba, and `import skinwrinkles`
     # (which binds `shrinkage`) stays cheap
     from skinwrinkles.texture.raster import rasterize_attribute

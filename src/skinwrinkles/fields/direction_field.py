@@ -48,7 +48,7 @@ from scipy.sparse.csgraph import breadth_first_order, connected_components, mini
 from skinwrinkles.core.errors import SceneError
 from skinwrinkles.core.params import param
 from skinwrinkles.mesh.geometry import used_vertices, vertex_components
-from skinwrinkles.texture.space import cotangent_matrix
+from skinwrinkles.texture.space import cotangent_matrix, texture_space_of, uv_and_wrap
 
 __all__ = ["DirectionVector", "FieldSpec", "DirectionFieldError", "FIELD_KINDS",
            "interpolate_direction_field", "resolve_vectors", "fields_from_specs",
@@ -425,7 +425,7 @@ class DirectionFieldError(SceneError, ValueError):
 
 def resolve_vectors(spec: FieldSpec, V: np.ndarray, uv: np.ndarray | None,
                     F: np.ndarray | None = None, source: str | None = None,
-                    place: str | None = None, wrap_u: bool = False
+                    place: str | None = None, wrap_u: bool | None = None
                     ) -> tuple[np.ndarray, np.ndarray]:
     """The vertex ids and texture-space vectors of a field's entries.
 
@@ -439,14 +439,15 @@ def resolve_vectors(spec: FieldSpec, V: np.ndarray, uv: np.ndarray | None,
         One ``[[field]]`` table.
     V : (n, 3) array_like of float
         Vertex positions, mm.
-    uv : (n, 2) array_like of float or None
-        The texture-space map (needed only by ``near_uv`` entries).
+    uv : (n, 2) array_like of float, TextureSpace or None
+        The texture-space map, [0, 1]^2 (needed only by ``near_uv`` entries); a
+        TextureSpace brings its ``wrap_u``.
     F : (m, 3) array_like of int, optional
         Triangles; when given only their vertices are candidates.
     source, place : str, optional
         The scene file and the place in it, for error messages.
-    wrap_u : bool, default False
-        u is periodic (a cylindrical map).
+    wrap_u : bool, optional
+        u is periodic (a cylindrical map); default False, or the TextureSpace's.
 
     Returns
     -------
@@ -460,6 +461,7 @@ def resolve_vectors(spec: FieldSpec, V: np.ndarray, uv: np.ndarray | None,
     DirectionFieldError
         An entry that is invalid, out of range or (``near_point``) off the part.
     """
+    uv, wrap_u = uv_and_wrap(uv, wrap_u)
     V = np.asarray(V, dtype=np.float64)
     n = len(V)
     cand = np.arange(n) if F is None else np.unique(np.asarray(F, np.int64))
@@ -503,7 +505,7 @@ def resolve_vectors(spec: FieldSpec, V: np.ndarray, uv: np.ndarray | None,
 
 def fields_from_specs(specs: list[FieldSpec], V: np.ndarray, F: np.ndarray,
                       uv: np.ndarray | None, source: str | None = None,
-                      wrap_u: bool = False) -> list[np.ndarray]:
+                      wrap_u: bool | None = None) -> list[np.ndarray]:
     """Interpolate every ``[[field]]`` of a scene, each as its ``kind`` says.
 
     When two entries of one field pick the same vertex (near points that are
@@ -517,22 +519,24 @@ def fields_from_specs(specs: list[FieldSpec], V: np.ndarray, F: np.ndarray,
         Vertex positions, mm.
     F : (m, 3) array_like of int
         Triangles.
-    uv : (n, 2) array_like of float or None
-        The texture-space map (for ``near_uv`` entries).
+    uv : (n, 2) array_like of float, TextureSpace or None
+        The texture-space map, [0, 1]^2 (for ``near_uv`` entries); a
+        TextureSpace brings its ``wrap_u``.
     source : str, optional
         The scene file, for error messages.
-    wrap_u : bool, default False
-        u is periodic (a cylindrical map).
+    wrap_u : bool, optional
+        u is periodic (a cylindrical map); default False, or the TextureSpace's.
 
     Returns
     -------
     list of (n, 2) ndarray of float64
         One field per spec (see :func:`interpolate_direction_field`).
     """
+    ts = texture_space_of(uv, wrap_u)
     out = []
     for i, spec in enumerate(specs):
         place = f"field[{i}]" + (f" ('{spec.name}')" if spec.name else "")
-        ids, vecs = resolve_vectors(spec, V, uv, F, source=source, place=place, wrap_u=wrap_u)
+        ids, vecs = resolve_vectors(spec, V, ts, F, source=source, place=place)
         _, last = np.unique(ids[::-1], return_index=True)
         keep = len(ids) - 1 - last
         out.append(interpolate_direction_field(V, F, ids[keep], vecs[keep],

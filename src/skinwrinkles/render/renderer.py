@@ -52,6 +52,7 @@ from skinwrinkles.render.camera import OrbitCamera, look_at, orthographic
 from skinwrinkles.core.params import param
 from skinwrinkles.render.skin_color import SkinColor
 from skinwrinkles.mesh.geometry import split_seam, vertex_normals
+from skinwrinkles.texture.space import texture_space_of, uv_and_wrap
 
 __all__ = ["RenderParams", "Renderer", "render_offscreen", "vertex_normals",
            "standalone_context", "SKIN_LOBES", "load_shader"]
@@ -297,18 +298,20 @@ class Renderer:
         self._shadow_tex = tex
         self._shadow_fbo = self.ctx.framebuffer(depth_attachment=tex)
 
-    def set_mesh(self, F: np.ndarray, UV: np.ndarray | None, wrap_u: bool = False) -> None:
+    def set_mesh(self, F: np.ndarray, UV: np.ndarray | None, wrap_u: bool | None = None) -> None:
         """Set the triangles and texture coordinates (static for an animation).
 
         Parameters
         ----------
         F : (m, 3) int
             Triangles, indices into the vertices given to :meth:`update`.
-        UV : (n, 2) float or None
+        UV : (n, 2) float, TextureSpace or None
             Texture coordinates in [0, 1]^2, v up. None: no bump mapping (zeros).
-        wrap_u : bool
-            The map is cylindrical: u wraps (GL_REPEAT) and seam triangles are split.
+        wrap_u : bool, optional
+            The map is cylindrical: u wraps (GL_REPEAT) and seam triangles are
+            split (default False, or the TextureSpace's).
         """
+        UV, wrap_u = uv_and_wrap(UV, wrap_u)
         F = np.asarray(F, dtype=np.int64)
         n = int(F.max()) + 1 if len(F) else 0
         if UV is None:
@@ -632,23 +635,32 @@ def render_offscreen(V: np.ndarray, F: np.ndarray, UV: np.ndarray | None = None,
                      h1: np.ndarray | None = None, h2: np.ndarray | None = None,
                      s_fine: np.ndarray | None = None, N: np.ndarray | None = None,
                      params: RenderParams | None = None, skin: SkinColor | Any = None,
-                     camera: OrbitCamera | None = None, wrap_u: bool = False,
+                     camera: OrbitCamera | None = None, wrap_u: bool | None = None,
                      r: float = 0.5, renderer: Renderer | None = None) -> np.ndarray:
     """Render one image offscreen.
 
     Parameters
     ----------
-    V : (n, 3) float, F : (m, 3) int, UV : (n, 2) float or None
+    V : (n, 3) float ndarray
+        Vertex positions, mm.
+    F : (m, 3) int ndarray
+        Triangles.
+    UV : (n, 2) float ndarray, TextureSpace or None
+        Texture coordinates, texture space [0, 1]^2 (None: no fine wrinkles drawn).
     h1, h2 : (S, S) float or None
         Fine-scale height fields (None: no fine wrinkles).
     s_fine : (n, 2) float or None
         Per-vertex shrinkage of the two fine fields.
     N : (n, 3) float or None
+        Unit vertex normals (None: computed from V).
     params : RenderParams, optional
+        The ``[render]`` table (image size in pixels, light, camera).
     skin : SkinColor or (3,) RGB, optional
+        Skin colour (default SkinColor()); RGB in [0, 1].
     camera : OrbitCamera, optional
         Default: from ``params`` (auto-fit to ``V``).
-    wrap_u : bool
+    wrap_u : bool, optional
+        u is periodic (default False, or the TextureSpace's).
     r : float
         Fine-scale r of M(s).
     renderer : Renderer, optional
@@ -656,14 +668,16 @@ def render_offscreen(V: np.ndarray, F: np.ndarray, UV: np.ndarray | None = None,
 
     Returns
     -------
-    (size, size, 3) uint8, row 0 at the top.
+    (size, size, 3) uint8 ndarray
+        The image, pixels, row 0 at the top.
     """
+    ts = texture_space_of(UV, wrap_u)
     params = RenderParams() if params is None else params
     skin = SkinColor() if skin is None else skin
     own = renderer is None
     rend = Renderer(size=params.size) if own else renderer
     try:
-        rend.set_mesh(F, UV, wrap_u=wrap_u)
+        rend.set_mesh(F, ts)
         if h1 is not None:
             rend.set_heights(h1, h2, r=r)
         else:

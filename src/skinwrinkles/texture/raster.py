@@ -21,6 +21,7 @@ import numpy as np
 from numba import njit
 
 from skinwrinkles.mesh.geometry import corner_uv
+from skinwrinkles.texture.space import uv_and_wrap
 
 __all__ = ["corner_uv", "rasterize", "triangle_index_image", "rasterize_attribute",
            "sample_image", "uv_to_pixel", "pixel_to_uv"]
@@ -85,7 +86,7 @@ def _rasterize_kernel(cxy, size, wrap, want_bary):
 
 
 def rasterize(uv: np.ndarray, F: np.ndarray, size: int,
-              wrap_u: bool = False) -> tuple[np.ndarray, np.ndarray]:
+              wrap_u: bool | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The triangle under each texel centre and the centre's barycentric coordinates.
 
     Parameters
@@ -106,24 +107,26 @@ def rasterize(uv: np.ndarray, F: np.ndarray, size: int,
     bary : (size, size, 3) float64
         Barycentric coordinates of the texel centre in ``tri`` (0 outside).
     """
+    uv, wrap_u = uv_and_wrap(uv, wrap_u)
     size = int(size)
     cxy = uv_to_pixel(corner_uv(uv, F, wrap_u), size)
     return _rasterize_kernel(np.ascontiguousarray(cxy), size, bool(wrap_u), True)
 
 
 def triangle_index_image(uv: np.ndarray, F: np.ndarray, size: int,
-                         wrap_u: bool = False) -> np.ndarray:
+                         wrap_u: bool | None = None) -> np.ndarray:
     """(size, size) int32 image of the triangle under each texel centre (-1 outside).
 
     See :func:`rasterize` for the parameters (this one allocates no barycentric image).
     """
+    uv, wrap_u = uv_and_wrap(uv, wrap_u)
     size = int(size)
     cxy = uv_to_pixel(corner_uv(uv, F, wrap_u), size)
     return _rasterize_kernel(np.ascontiguousarray(cxy), size, bool(wrap_u), False)[0]
 
 
 def rasterize_attribute(uv: np.ndarray, F: np.ndarray, values: np.ndarray, size: int,
-                        wrap_u: bool = False) -> np.ndarray:
+                        wrap_u: bool | None = None) -> np.ndarray:
     """Per-vertex values interpolated over the texture (barycentric; NaN outside the mesh).
 
     Parameters
@@ -138,9 +141,10 @@ def rasterize_attribute(uv: np.ndarray, F: np.ndarray, values: np.ndarray, size:
     -------
     (size, size) or (size, size, c) float64
     """
+    uv, wrap_u = uv_and_wrap(uv, wrap_u)
     values = np.asarray(values, dtype=np.float64)
     F = np.asarray(F, dtype=np.int64)
-    tri, bary = rasterize(uv, F, size, wrap_u)
+    tri, bary = rasterize(uv, F, size, wrap_u)   # (uv, wrap_u) unpacked above
     inside = tri >= 0
     vals = values.reshape(len(values), -1)
     out = np.full((size, size, vals.shape[1]), np.nan)

@@ -52,7 +52,7 @@ from skinwrinkles.core.checks import (check_choice, check_F, check_fields, check
 from skinwrinkles.core.errors import ArgumentError, MappingError
 from skinwrinkles.core.params import param
 
-__all__ = ["MappingOptions", "TextureSpace", "map_mesh", "texture_map", "mapping_report",
+__all__ = ["MappingOptions", "TextureSpace", "texture_space_of", "uv_and_wrap", "map_mesh", "texture_map", "mapping_report",
            "corner_uv", "jacobian_scale", "convexify_boundary", "boundary_edges",
            "project_planar", "project_cylindrical", "harmonic_map", "lscm_map",
            "split_loops", "fit_unit_square", "dirichlet_solve", "cotangent_matrix"]
@@ -111,24 +111,126 @@ class MappingOptions:
 
 @dataclass
 class TextureSpace:
-    """A mesh's texture-space map.
+    """A mesh's texture-space map: its UV and whether u wraps, travelling together.
 
-    Attributes
+    Every function of skinwrinkles that takes ``UV, ..., wrap_u=...`` also
+    takes a TextureSpace in the UV position and then reads its ``wrap_u``
+    (see :func:`texture_space_of`).
+
+    Parameters
     ----------
-    uv : (n, 2) float64
-        Texture coordinates in [0, 1]^2, v up.
+    uv : (n, 2) float64 ndarray
+        Texture coordinates in texture space [0, 1]^2, v up (also :attr:`UV`).
     wrap_u : bool
         True when u is periodic (cylindrical map): u = 0 and u = 1 are the same line.
     stages : list of (str, (n, 2) ndarray)
         The map after each stage, all in the unit square (the paper's Figure 3 a/b/c).
     report : dict
         :func:`mapping_report` of the final map plus ``timings_s`` of each stage.
+
+    Examples
+    --------
+    >>> ts = TextureSpace(np.array([[0.1, 0.2], [0.9, 0.2], [0.5, 0.8]]), wrap_u=True)
+    >>> ts.UV is ts.uv, len(ts)
+    (True, 3)
+    >>> ts.with_UV(np.zeros((5, 2))).wrap_u
+    True
     """
 
     uv: np.ndarray
     wrap_u: bool = False
     stages: list = field(default_factory=list)
     report: dict = field(default_factory=dict)
+
+    @property
+    def UV(self) -> np.ndarray:
+        """(n, 2) float64 ndarray: the texture coordinates (the API spelling of ``uv``)."""
+        return self.uv
+
+    @UV.setter
+    def UV(self, value: np.ndarray) -> None:
+        self.uv = value
+
+    def __len__(self) -> int:
+        return len(self.uv)
+
+    def with_UV(self, UV: np.ndarray) -> "TextureSpace":
+        """The same texture space over other texture coordinates (e.g. a refined mesh's).
+
+        Parameters
+        ----------
+        UV : (k, 2) float ndarray
+            Texture coordinates, texture space [0, 1]^2.
+
+        Returns
+        -------
+        TextureSpace
+            ``UV`` with this space's ``wrap_u`` (no stages, no report: those
+            describe the map that was made, not the new coordinates).
+        """
+        return TextureSpace(uv=UV, wrap_u=bool(self.wrap_u))
+
+
+def texture_space_of(UV, wrap_u: bool | None = None, name: str = "UV") -> TextureSpace:
+    """A :class:`TextureSpace` from either a TextureSpace or an (n, 2) array and ``wrap_u``.
+
+    What every function taking ``UV, ..., wrap_u=None`` calls first.
+
+    Parameters
+    ----------
+    UV : TextureSpace or (n, 2) float array_like
+        A texture space, or texture coordinates in [0, 1]^2 (returned as given,
+        not copied).
+    wrap_u : bool or None
+        With an array: whether u wraps (None = False). With a TextureSpace:
+        None, or the space's own value.
+    name : str
+        The argument's name, for the error message.
+
+    Returns
+    -------
+    TextureSpace
+
+    Raises
+    ------
+    ArgumentError
+        (a ValueError) if an explicit ``wrap_u`` contradicts the TextureSpace's.
+
+    Examples
+    --------
+    >>> ts = texture_space_of(np.zeros((3, 2)), wrap_u=True)
+    >>> ts.wrap_u, texture_space_of(ts) is ts
+    (True, True)
+    >>> texture_space_of(ts, wrap_u=False)
+    Traceback (most recent call last):
+    ...
+    skinwrinkles.core.errors.ArgumentError: wrap_u: wrap_u=False contradicts the TextureSpace's wrap_u=True (fix: leave wrap_u out: the TextureSpace carries it)
+    """
+    if isinstance(UV, TextureSpace):
+        if wrap_u is not None and bool(wrap_u) != bool(UV.wrap_u):
+            raise ArgumentError(f"wrap_u={bool(wrap_u)} contradicts the TextureSpace's "
+                                f"wrap_u={bool(UV.wrap_u)}", place="wrap_u",
+                                fix="leave wrap_u out: the TextureSpace carries it")
+        return UV
+    return TextureSpace(uv=UV, wrap_u=bool(wrap_u) if wrap_u is not None else False)
+
+
+def uv_and_wrap(UV, wrap_u: bool | None = None) -> tuple[np.ndarray, bool]:
+    """``(UV array, wrap_u)`` of a TextureSpace or an array (see :func:`texture_space_of`).
+
+    Parameters
+    ----------
+    UV : TextureSpace or (n, 2) float array_like
+    wrap_u : bool or None
+
+    Returns
+    -------
+    UV : (n, 2) array_like
+        The texture coordinates, as given.
+    wrap_u : bool
+    """
+    ts = texture_space_of(UV, wrap_u)
+    return ts.uv, bool(ts.wrap_u)
 
 
 # ---------------------------------------------------------------- geometry helpers
@@ -267,7 +369,7 @@ def _areas3(V: np.ndarray, F: np.ndarray) -> np.ndarray:
                                 np.ascontiguousarray(F, dtype=np.int64))
 
 
-def jacobian_scale(V: np.ndarray, F: np.ndarray, uv: np.ndarray, wrap_u: bool = False
+def jacobian_scale(V: np.ndarray, F: np.ndarray, uv: np.ndarray, wrap_u: bool | None = None
                    ) -> np.ndarray:
     """Millimetres per texture unit of each triangle: sqrt(3D area / texture area).
 
@@ -275,6 +377,7 @@ def jacobian_scale(V: np.ndarray, F: np.ndarray, uv: np.ndarray, wrap_u: bool = 
     -------
     (m,) float64; inf for a triangle of zero texture area.
     """
+    uv, wrap_u = uv_and_wrap(uv, wrap_u)
     a3 = _areas3(np.asarray(V, float), np.asarray(F, np.int64))
     auv = np.abs(_signed_areas(corner_uv(uv, F, wrap_u)))
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -434,7 +537,7 @@ def mapping_report(V: np.ndarray, F: np.ndarray, UV: np.ndarray, wrap_u: bool = 
 # ---------------------------------------------------------------- stages
 
 def fit_unit_square(uv: np.ndarray, F: np.ndarray, margin: float = 0.02,
-                    fit: str = "uniform", wrap_u: bool = False) -> np.ndarray:
+                    fit: str = "uniform", wrap_u: bool | None = None) -> np.ndarray:
     """Scale and translate ``uv`` into [margin, 1 - margin]^2.
 
     ``uniform`` keeps the aspect ratio (centred), ``stretch`` fills both
@@ -442,6 +545,7 @@ def fit_unit_square(uv: np.ndarray, F: np.ndarray, margin: float = 0.02,
     and only v is placed: uniform keeps v's scale (that of u) when it fits,
     otherwise, and with stretch, v is scaled to fill [margin, 1 - margin].
     """
+    uv, wrap_u = uv_and_wrap(uv, wrap_u)
     uv = np.array(uv, dtype=np.float64)
     used = used_vertices(F, len(uv))
     inner = 1.0 - 2.0 * margin
@@ -596,7 +700,7 @@ def dirichlet_solve(L: sp.spmatrix, fixed: np.ndarray, values: np.ndarray,
     return x
 
 
-def split_loops(V: np.ndarray, F: np.ndarray, uv: np.ndarray, wrap_u: bool = False
+def split_loops(V: np.ndarray, F: np.ndarray, uv: np.ndarray, wrap_u: bool | None = None
                 ) -> tuple[list[np.ndarray], list[np.ndarray]]:
     """The boundary loops a harmonic map fixes, and the holes it may fill.
 
@@ -610,6 +714,7 @@ def split_loops(V: np.ndarray, F: np.ndarray, uv: np.ndarray, wrap_u: bool = Fal
     outer : list of (k,) int64 loops, in order
     holes : list of (k,) int64 loops
     """
+    uv, wrap_u = uv_and_wrap(uv, wrap_u)
     loops = [np.asarray(L, dtype=np.int64) for L in igl.boundary_loop_all(F) if len(L) >= 3]
     if not loops:
         return [], []
@@ -651,7 +756,7 @@ def _hole_fan(edges: list, c: int) -> np.ndarray:
     return cap
 
 
-def harmonic_map(V: np.ndarray, F: np.ndarray, uv: np.ndarray, wrap_u: bool = False,
+def harmonic_map(V: np.ndarray, F: np.ndarray, uv: np.ndarray, wrap_u: bool | None = None,
                  source: str = "", fill_holes: bool = True, weights: str = "cotangent"
                  ) -> np.ndarray:
     """The harmonic map: boundary vertices keep ``uv``, interior ones minimise the
@@ -676,6 +781,7 @@ def harmonic_map(V: np.ndarray, F: np.ndarray, uv: np.ndarray, wrap_u: bool = Fa
     -------
     (n, 2) float64 (u modulo 1 when it wraps)
     """
+    uv, wrap_u = uv_and_wrap(uv, wrap_u)
     V = np.asarray(V, dtype=np.float64)
     F = np.asarray(F, dtype=np.int64)
     uv = np.asarray(uv, dtype=np.float64)

@@ -74,6 +74,7 @@ from skinwrinkles.core.checks import (check_array, check_choice, check_F, check_
 from skinwrinkles.core.errors import ArgumentError, MeshError
 from skinwrinkles.core.params import document_fields, param
 from skinwrinkles.texture.raster import corner_uv, triangle_index_image, uv_to_pixel
+from skinwrinkles.texture.space import texture_space_of, uv_and_wrap
 
 __all__ = ["FurrowParams", "CarveResult", "InitialState", "equation1", "carve_furrows",
            "carve", "carve_fields", "carve_all", "superimpose", "normal_map",
@@ -579,7 +580,7 @@ def _seed_state(seed: int, k: int = 0) -> np.ndarray:
 
 
 def carve(uv: np.ndarray, faces: np.ndarray, field: np.ndarray, size: int, seed: int = 0,
-          params: FurrowParams | None = None, wrap_u: bool = False,
+          params: FurrowParams | None = None, wrap_u: bool | None = None,
           init: InitialState | None = None, progress: Callable[[float], None] | None = None,
           stream: int = 0, raster=None) -> CarveResult:
     """Carve the furrows of one direction field (Section 5.2); all the details.
@@ -612,6 +613,7 @@ def carve(uv: np.ndarray, faces: np.ndarray, field: np.ndarray, size: int, seed:
     -------
     CarveResult
     """
+    uv, wrap_u = uv_and_wrap(uv, wrap_u)
     p = FurrowParams() if params is None else params
     size = int(size)
     uv = np.asarray(uv, dtype=np.float64)
@@ -673,7 +675,7 @@ def carve(uv: np.ndarray, faces: np.ndarray, field: np.ndarray, size: int, seed:
 @old_keywords(uv="UV", faces="F")
 def carve_furrows(UV: np.ndarray, F: np.ndarray, field: np.ndarray, size: int,
                   seed: int = 0, params: FurrowParams | None = None,
-                  wrap_u: bool = False) -> tuple[np.ndarray, np.ndarray]:
+                  wrap_u: bool | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Carve one direction field's furrows into a height image (Section 5.2).
 
     Parameters
@@ -718,8 +720,9 @@ def carve_furrows(UV: np.ndarray, F: np.ndarray, field: np.ndarray, size: int,
     >>> h.shape, occ.dtype, bool(h.min() < 1.0)
     ((64, 64), dtype('bool'), True)
     """
-    UV, F, field, size, seed, p = _check_carve_args(UV, F, field, size, seed, params)
-    r = carve(UV, F, field, size, seed=seed, params=p, wrap_u=bool(wrap_u))
+    ts = texture_space_of(UV, wrap_u)
+    UV, F, field, size, seed, p = _check_carve_args(ts.uv, F, field, size, seed, params)
+    r = carve(ts.with_UV(UV), F, field, size, seed=seed, params=p)
     return r.height, r.occupancy
 
 
@@ -743,7 +746,7 @@ def _check_carve_args(UV, F, field, size, seed, params):
 
 
 def carve_all(uv: np.ndarray, F: np.ndarray, fields: Sequence[np.ndarray], size: int,
-              seed: int = 0, params: FurrowParams | None = None, wrap_u: bool = False,
+              seed: int = 0, params: FurrowParams | None = None, wrap_u: bool | None = None,
               progress: Callable[[float], None] | None = None,
               inits: Sequence[InitialState | None] | None = None,
               workers: int | None = None) -> list[CarveResult]:
@@ -781,7 +784,8 @@ def carve_all(uv: np.ndarray, F: np.ndarray, fields: Sequence[np.ndarray], size:
     list of CarveResult
         One per field, in order.
     """
-    raster = triangle_index_image(uv, F, int(size), wrap_u)
+    ts = texture_space_of(uv, wrap_u)
+    raster = triangle_index_image(ts, F, int(size))
     k_all = len(fields)
     if k_all == 0:
         return []
@@ -796,7 +800,7 @@ def carve_all(uv: np.ndarray, F: np.ndarray, fields: Sequence[np.ndarray], size:
                     done[k] = f
                     progress(sum(done) / k_all)
         init = None if inits is None else inits[k]
-        return carve(uv, F, fields[k], size, seed=seed, params=params, wrap_u=wrap_u,
+        return carve(ts, F, fields[k], size, seed=seed, params=params,
                      init=init, progress=cb, stream=k, raster=raster)
 
     n = workers if workers is not None else min(k_all, os.cpu_count() or 1)
@@ -807,7 +811,7 @@ def carve_all(uv: np.ndarray, F: np.ndarray, fields: Sequence[np.ndarray], size:
 
 
 def carve_fields(uv: np.ndarray, F: np.ndarray, fields: Sequence[np.ndarray], size: int,
-                 seed: int = 0, params: FurrowParams | None = None, wrap_u: bool = False,
+                 seed: int = 0, params: FurrowParams | None = None, wrap_u: bool | None = None,
                  progress: Callable[[float], None] | None = None) -> list[np.ndarray]:
     """One height image per direction field (see :func:`carve_all`).
 
@@ -821,7 +825,8 @@ def carve_fields(uv: np.ndarray, F: np.ndarray, fields: Sequence[np.ndarray], si
     list of (size, size) float64 ndarray
         Height images, 1 = untouched skin.
     """
-    return [r.height for r in carve_all(uv, F, fields, size, seed, params, wrap_u, progress)]
+    ts = texture_space_of(uv, wrap_u)
+    return [r.height for r in carve_all(ts, F, fields, size, seed, params, progress=progress)]
 
 
 def superimpose(h1: np.ndarray, h2: np.ndarray, combine: str = "sum") -> np.ndarray:
@@ -895,7 +900,7 @@ def normal_map(height: np.ndarray, depth_px: float = 1.0, wrap_u: bool = False) 
 
 
 def texel_size_mm(V: np.ndarray, F: np.ndarray, uv: np.ndarray, size: int,
-                  wrap_u: bool = False) -> float:
+                  wrap_u: bool | None = None) -> float:
     """The mean side of a texel on the surface: sqrt(3D area / texture area) / size.
 
     Parameters
@@ -922,6 +927,7 @@ def texel_size_mm(V: np.ndarray, F: np.ndarray, uv: np.ndarray, size: int,
     >>> texel_size_mm(V, np.array([[0, 1, 2]]), V[:, :2] / 10, 100)
     0.1
     """
+    uv, wrap_u = uv_and_wrap(uv, wrap_u)
     V = np.asarray(V, dtype=np.float64)
     F = np.asarray(F, dtype=np.int64)
     a3 = 0.5 * np.linalg.norm(np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]), axis=1)

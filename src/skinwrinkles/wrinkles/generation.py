@@ -14,6 +14,7 @@ import numpy as np
 
 from skinwrinkles.mesh.geometry import vertex_normals
 from skinwrinkles.wrinkles.large_scale import LargeOptions, WrinkleSet
+from skinwrinkles.texture.space import texture_space_of
 from skinwrinkles.wrinkles.refinement import RefineReport, refine_mesh
 
 __all__ = ["LargeResult", "apply_large_wrinkles"]
@@ -45,14 +46,31 @@ class LargeResult:
 
 
 def apply_large_wrinkles(V: np.ndarray, F: np.ndarray, UV: np.ndarray, options: LargeOptions,
-                         wrap_u: bool = False, attributes: dict | None = None) -> LargeResult:
+                         wrap_u: bool | None = None, attributes: dict | None = None) -> LargeResult:
     """Refine a body part around its wrinkles and displace it (Section 6, whole).
 
     Parameters
     ----------
-    V : (n, 3) mm. F : (m, 3). UV : (n, 2) texture space. options : LargeOptions.
-    wrap_u : bool, u periodic. attributes : per-vertex arrays to carry through the
-        refinement (skin weights, blend-shape deltas, ...).
+    V : (n, 3) float ndarray
+        Vertex positions, mm.
+    F : (m, 3) int ndarray
+        Triangles.
+    UV : (n, 2) float ndarray or TextureSpace
+        Texture coordinates, texture space [0, 1]^2 (a TextureSpace brings its ``wrap_u``).
+    options : LargeOptions
+        The ``[large]`` table: the wrinkles and how to refine around them.
+    wrap_u : bool, optional
+        u is periodic (default False, or the TextureSpace's).
+    attributes : dict of str -> (n, ...) ndarray, optional
+        Per-vertex arrays to carry through the refinement (skin weights,
+        blend-shape deltas, ...).
+
+    Returns
+    -------
+    LargeResult
+        The refined mesh (V (n2, 3) mm, F, UV (n2, 2)), its carried
+        attributes, unit normals (n2, 3), the WrinkleSet, the displaced
+        vertices ``wrinkled`` (n2, 3) mm, the refinement report and timings (s).
 
     Raises
     ------
@@ -61,20 +79,21 @@ def apply_large_wrinkles(V: np.ndarray, F: np.ndarray, UV: np.ndarray, options: 
     """
     import time
 
+    ts = texture_space_of(UV, wrap_u)
     attrs = dict(attributes or {})
     if "_normal" in attrs:
         raise ValueError("the attribute name '_normal' is reserved")
     attrs["_normal"] = vertex_normals(V, F)
     rep = RefineReport()
     t0 = time.perf_counter()
-    V2, F2, UV2, at2 = refine_mesh(V, F, UV, options.wrinkles, options, attributes=attrs,
-                                   wrap_u=wrap_u, report=rep)
+    V2, F2, UV2, at2 = refine_mesh(V, F, ts, options.wrinkles, options, attributes=attrs,
+                                   report=rep)
     t_ref = time.perf_counter() - t0
     N = at2.pop("_normal")
     ln = np.linalg.norm(N, axis=1)
     N = np.where(ln[:, None] > 0, N / np.where(ln > 0, ln, 1.0)[:, None], 0.0)
     t0 = time.perf_counter()
-    ws = WrinkleSet(V2, F2, UV2, options.wrinkles, options, wrap_u=wrap_u)
+    ws = WrinkleSet(V2, F2, ts.with_UV(UV2), options.wrinkles, options)
     Vw = ws.displace(V2, N)
     t_gen = time.perf_counter() - t0
     return LargeResult(V=V2, F=F2, UV=UV2, attributes=at2, normals=N, wrinkles=ws,

@@ -45,6 +45,7 @@ from numba import njit
 from skinwrinkles.core.checks import check_array, check_number
 from skinwrinkles.core.params import document_fields, param
 from skinwrinkles.mesh.geometry import vertex_normals, wrap_du  # noqa: F401 (vertex_normals: re-exported)
+from skinwrinkles.texture.space import texture_space_of, uv_and_wrap
 
 __all__ = ["shape_function", "Wrinkle", "LargeOptions", "WrinkleSet", "WrinkleField",
            "vertex_metric", "vertex_normals", "displaced_normals", "wrinkle_field", "bezier_points",
@@ -192,7 +193,7 @@ def bezier_points(C: np.ndarray, t: np.ndarray, order: int = 0) -> np.ndarray:
     return 6 * (s * (C[2] - 2 * C[1] + C[0]) + t * (C[3] - 2 * C[2] + C[1]))
 
 
-def vertex_metric(V: np.ndarray, F: np.ndarray, UV: np.ndarray, wrap_u: bool = False) -> np.ndarray:
+def vertex_metric(V: np.ndarray, F: np.ndarray, UV: np.ndarray, wrap_u: bool | None = None) -> np.ndarray:
     """The metric of the map texture space -> mesh at each vertex, (n, 2, 2), mm^2 per uv^2.
 
     Per triangle ``G = J^T J`` with J the 3x2 Jacobian of the linear map from
@@ -200,6 +201,7 @@ def vertex_metric(V: np.ndarray, F: np.ndarray, UV: np.ndarray, wrap_u: bool = F
     3D-area-weighted mean over the incident triangles. A uv offset ``du`` at a
     vertex is ``sqrt(du^T G du)`` millimetres long.
     """
+    UV, wrap_u = uv_and_wrap(UV, wrap_u)
     V = np.asarray(V, dtype=np.float64)
     F = np.asarray(F, dtype=np.int64)
     UV = np.asarray(UV, dtype=np.float64)
@@ -456,12 +458,13 @@ def _candidates(UV: np.ndarray, G: np.ndarray, C: np.ndarray, reach: float,
 
 
 def wrinkle_field(UV: np.ndarray, G: np.ndarray, wrinkle: Wrinkle, band: float,
-                  wrap_u: bool = False, reach: float | None = None,
+                  wrap_u: bool | None = None, reach: float | None = None,
                   ids: np.ndarray | None = None) -> WrinkleField:
     """The touched vertices of one wrinkle and its profile there (compiled).
 
     Parameters as :func:`wrinkle_field_numpy`, which computes the same in numpy.
     """
+    UV, wrap_u = uv_and_wrap(UV, wrap_u)
     UV = np.ascontiguousarray(UV, dtype=np.float64)
     G = np.ascontiguousarray(G, dtype=np.float64)
     C = np.ascontiguousarray(control_points(wrinkle, wrap_u))
@@ -539,7 +542,7 @@ def _field_kernel(UV, G, cand, C, wrap_u, w, depth, limit, reach, taper, samples
 
 
 def wrinkle_field_numpy(UV: np.ndarray, G: np.ndarray, wrinkle: Wrinkle, band: float,
-                        wrap_u: bool = False, reach: float | None = None,
+                        wrap_u: bool | None = None, reach: float | None = None,
                         ids: np.ndarray | None = None) -> WrinkleField:
     """The touched vertices of one wrinkle and its profile there.
 
@@ -553,6 +556,7 @@ def wrinkle_field_numpy(UV: np.ndarray, G: np.ndarray, wrinkle: Wrinkle, band: f
     ids : (k,) int, optional
         Consider only these vertices.
     """
+    UV, wrap_u = uv_and_wrap(UV, wrap_u)
     UV = np.asarray(UV, dtype=np.float64)
     C = control_points(wrinkle, wrap_u)
     w = float(wrinkle.width)
@@ -611,13 +615,15 @@ class WrinkleSet:
     """
 
     def __init__(self, V: np.ndarray, F: np.ndarray, UV: np.ndarray, wrinkles: list[Wrinkle],
-                 options: LargeOptions | None = None, wrap_u: bool = False,
+                 options: LargeOptions | None = None, wrap_u: bool | None = None,
                  metric: np.ndarray | None = None) -> None:
         self.options = LargeOptions() if options is None else options
-        self.UV = np.asarray(UV, dtype=np.float64)
+        ts = texture_space_of(UV, wrap_u)
+        self.UV = np.asarray(ts.uv, dtype=np.float64)
         self.n = len(self.UV)
-        self.wrap_u = bool(wrap_u)
-        self.G = vertex_metric(V, F, self.UV, wrap_u) if metric is None else metric
+        self.wrap_u = bool(ts.wrap_u)
+        self.texture_space = ts.with_UV(self.UV)
+        self.G = vertex_metric(V, F, self.texture_space) if metric is None else metric
         self.wrinkles: list[Wrinkle] = []
         self.fields: list[WrinkleField] = []
         self._total = np.zeros(self.n)
@@ -628,7 +634,7 @@ class WrinkleSet:
             self._total[f.ids] += f.profile        # ids are unique within a field
 
     def _field(self, wrinkle: Wrinkle) -> WrinkleField:
-        return wrinkle_field(self.UV, self.G, wrinkle, self.options.band, self.wrap_u)
+        return wrinkle_field(self.texture_space, self.G, wrinkle, self.options.band)
 
     @property
     def ids(self) -> list[np.ndarray]:

@@ -32,6 +32,7 @@ import numpy as np
 
 from skinwrinkles.wrinkles.furrows import FurrowParams, InitialState, carve_all, superimpose, texel_size_mm
 from skinwrinkles.core.params import param
+from skinwrinkles.texture.space import TextureSpace, texture_space_of
 
 __all__ = ["MultiPartSpec", "CarvedPart", "Transfer", "shared_triangles", "transfer",
            "constrained_fields", "carve_after", "seam_difference", "strip_triangles"]
@@ -78,13 +79,38 @@ class CarvedPart:
     name: str = ""
 
     @property
+    def texture_space(self) -> TextureSpace:
+        """TextureSpace: the part's ``uv`` with its ``wrap_u``, as one object."""
+        return TextureSpace(uv=self.uv, wrap_u=bool(self.wrap_u))
+
+    @property
+    def UV(self) -> np.ndarray:
+        """(n, 2) float ndarray: the part's texture coordinates (``uv``), texture space."""
+        return self.uv
+
+    @property
     def size(self) -> int:
+        """int: the side of the part's images, texels."""
         return int(self.results[0].height.shape[0])
 
     def heights(self) -> list[np.ndarray]:
+        """The part's height images, one per field.
+
+        Returns
+        -------
+        list of (size, size) float64 ndarray
+            1 = untouched skin, lower = deeper; row 0 is v = 1.
+        """
         return [r.height for r in self.results]
 
     def combined(self) -> np.ndarray:
+        """The part's height images superimposed (``params.combine``).
+
+        Returns
+        -------
+        (size, size) float64 ndarray
+            In [0, 1], 1 = untouched skin.
+        """
         h = self.results[0].height
         for r in self.results[1:]:
             h = superimpose(h, r.height, self.params.combine)
@@ -163,7 +189,7 @@ def _edge_matrix(c: np.ndarray) -> np.ndarray:
 
 
 def transfer(a: CarvedPart, uv_b: np.ndarray, F_b: np.ndarray, base_b: np.ndarray,
-             size_b: int, wrap_b: bool = False, strip_b: np.ndarray | None = None,
+             size_b: int, wrap_b: bool | None = None, strip_b: np.ndarray | None = None,
              V_b: np.ndarray | None = None, continue_furrows: bool = True) -> Transfer:
     """Copy part A's direction vectors and images on the shared strip into part B's space.
 
@@ -171,11 +197,16 @@ def transfer(a: CarvedPart, uv_b: np.ndarray, F_b: np.ndarray, base_b: np.ndarra
     ----------
     a : CarvedPart
         The part carved first (``a.strip`` restricts the strip on A's side).
-    uv_b : (n_b, 2), F_b : (m_b, 3), base_b : (n_b,)
-        Part B's texture space, triangles and base-mesh ids.
+    uv_b : (n_b, 2) float ndarray or TextureSpace
+        Part B's texture coordinates, texture space [0, 1]^2.
+    F_b : (m_b, 3) int ndarray
+        Part B's triangles.
+    base_b : (n_b,) int ndarray
+        Part B's base-mesh vertex ids.
     size_b : int
-        Side of B's images.
-    wrap_b : bool
+        Side of B's images, texels.
+    wrap_b : bool, optional
+        B's u wraps (default False, or the TextureSpace's).
     strip_b : (k,) int, optional
         The strip's vertices in B.
     V_b : (n_b, 3), optional
@@ -192,6 +223,8 @@ def transfer(a: CarvedPart, uv_b: np.ndarray, F_b: np.ndarray, base_b: np.ndarra
     Transfer
     """
     from skinwrinkles.texture.raster import corner_uv, rasterize, sample_image
+    ts_b = texture_space_of(uv_b, wrap_b, "uv_b")
+    uv_b, wrap_b = ts_b.uv, bool(ts_b.wrap_u)
     F_b = np.asarray(F_b, np.int64)
     ta, tb, perm = shared_triangles(a.F, a.base_ids, F_b, base_b,
                                     strip_triangles(a.F, a.strip), strip_triangles(F_b, strip_b))
@@ -199,7 +232,7 @@ def transfer(a: CarvedPart, uv_b: np.ndarray, F_b: np.ndarray, base_b: np.ndarra
     cuv_a = np.take_along_axis(cuv_a, perm[:, :, None], axis=1)           # B's corner order
     cuv_b = corner_uv(uv_b, F_b, wrap_b)[tb]
     # texels of B inside a shared triangle -> the same surface point in A's texture space
-    tri, bary = rasterize(uv_b, F_b, size_b, wrap_b)
+    tri, bary = rasterize(ts_b, F_b, size_b)
     lookup = np.full(len(F_b), -1, np.int64)
     lookup[tb] = np.arange(len(tb))
     k_img = np.where(tri >= 0, lookup[np.maximum(tri, 0)], -1)
@@ -241,8 +274,8 @@ def transfer(a: CarvedPart, uv_b: np.ndarray, F_b: np.ndarray, base_b: np.ndarra
         vectors.append(db)
     scale = 0.0
     if V_b is not None and len(tb):
-        mm_a = texel_size_mm(a.V, a.F, a.uv, a.size, a.wrap_u)
-        mm_b = texel_size_mm(V_b, F_b, uv_b, size_b, wrap_b)
+        mm_a = texel_size_mm(a.V, a.F, a.texture_space, a.size)
+        mm_b = texel_size_mm(V_b, F_b, ts_b, size_b)
         scale = a.params.scale(a.size) * mm_a / mm_b
     if continue_furrows and len(tb):
         s_b = scale if scale > 0 else a.params.scale(size_b)
@@ -266,7 +299,7 @@ def _continuation_seeds(a: CarvedPart, r, ta: np.ndarray, cuv_a: np.ndarray, cuv
     seg, d, length = seg[ok], d[ok], length[ok]
     u = d / length[:, None]
     q = seg[:, 2:4]
-    tri_a = triangle_index_image(a.uv, a.F, a.size, a.wrap_u)
+    tri_a = triangle_index_image(a.texture_space, a.F, a.size)
     H, W = tri_a.shape
 
     def tri_at(p):
@@ -344,7 +377,7 @@ def constrained_fields(V: np.ndarray, F: np.ndarray, own: Sequence[tuple[np.ndar
 
 def carve_after(a: CarvedPart, V_b: np.ndarray, F_b: np.ndarray, uv_b: np.ndarray,
                 base_b: np.ndarray, size_b: int, seed: int = 0,
-                params: FurrowParams | None = None, wrap_b: bool = False,
+                params: FurrowParams | None = None, wrap_b: bool | None = None,
                 strip_b: np.ndarray | None = None,
                 own: Sequence[tuple[np.ndarray, np.ndarray]] = (),
                 match_scale: bool = True, continue_furrows: bool = True,
@@ -354,9 +387,10 @@ def carve_after(a: CarvedPart, V_b: np.ndarray, F_b: np.ndarray, uv_b: np.ndarra
 
     Returns the carved part B and the transfer it started from.
     """
+    ts_b = texture_space_of(uv_b, wrap_b, "uv_b")
     p = FurrowParams(size=size_b) if params is None else dataclasses.replace(params, size=size_b)
-    tr = transfer(a, uv_b, F_b, base_b, size_b, wrap_b, strip_b, V_b if match_scale else None,
-                  continue_furrows=continue_furrows)
+    tr = transfer(a, ts_b, F_b, base_b, size_b, strip_b=strip_b,
+                  V_b=V_b if match_scale else None, continue_furrows=continue_furrows)
     if len(tr.tb) == 0:
         from skinwrinkles.core.errors import MeshError
         raise MeshError("the two parts share no triangle", place="multipart",
@@ -364,10 +398,10 @@ def carve_after(a: CarvedPart, V_b: np.ndarray, F_b: np.ndarray, uv_b: np.ndarra
     if match_scale and tr.pixel_scale > 0:
         p = dataclasses.replace(p, pixel_scale=tr.pixel_scale)
     fields = constrained_fields(V_b, F_b, own, tr, lines)
-    results = carve_all(uv_b, F_b, fields, size_b, seed=seed, params=p, wrap_u=wrap_b,
+    results = carve_all(ts_b, F_b, fields, size_b, seed=seed, params=p,
                         progress=progress, inits=tr.inits)
     b = CarvedPart(V=np.asarray(V_b, float), F=np.asarray(F_b, np.int64),
-                   uv=np.asarray(uv_b, float), wrap_u=wrap_b, base_ids=np.asarray(base_b),
+                   uv=np.asarray(ts_b.uv, float), wrap_u=bool(ts_b.wrap_u), base_ids=np.asarray(base_b),
                    fields=fields, results=results, params=p, strip=strip_b)
     return b, tr
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from skinwrinkles.mesh.geometry import wrap_du
+from skinwrinkles.texture.space import texture_space_of, uv_and_wrap
 from skinwrinkles.wrinkles.large_scale import Wrinkle
 
 __all__ = ["fit_bezier", "plane_cut_wrinkle", "finger_joint_wrinkles"]
@@ -32,7 +33,7 @@ def fit_bezier(points: np.ndarray, s: np.ndarray | None = None) -> np.ndarray:
 
 def plane_cut_wrinkle(V: np.ndarray, F: np.ndarray, UV: np.ndarray, origin: np.ndarray,
                       normal: np.ndarray, mask: np.ndarray | None = None,
-                      radius: float = np.inf, trim: float = 0.1, wrap_u: bool = False,
+                      radius: float = np.inf, trim: float = 0.1, wrap_u: bool | None = None,
                       **fields) -> Wrinkle | None:
     """A wrinkle along the line where the plane (origin, normal) cuts the surface.
 
@@ -47,6 +48,8 @@ def plane_cut_wrinkle(V: np.ndarray, F: np.ndarray, UV: np.ndarray, origin: np.n
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 
+    UV, wrap_u = uv_and_wrap(UV, wrap_u)
+    UV = np.asarray(UV, dtype=np.float64)
     V = np.asarray(V, dtype=np.float64)
     F = np.asarray(F, dtype=np.int64)
     o = np.asarray(origin, dtype=np.float64)
@@ -115,7 +118,7 @@ _FINGER_JOINTS = [(f"finger{k}-{j}", f"finger{k}-{j - 1}" if j > 1 else None)
 
 
 def finger_joint_wrinkles(part, UV: np.ndarray, layout: dict | None = None,
-                          side: str = "L", wrap_u: bool = False, trim: float = 0.06) -> list[Wrinkle]:
+                          side: str = "L", wrap_u: bool | None = None, trim: float = 0.06) -> list[Wrinkle]:
     """Wrinkles across the dorsal fingers at their joints, from a part's skeleton.
 
     For each joint (the head of a finger bone) a few parallel wrinkles are cut
@@ -138,6 +141,7 @@ def finger_joint_wrinkles(part, UV: np.ndarray, layout: dict | None = None,
            "thumb_ip": {"offsets": [-1.2, 1.2], "depth": 0.7, "width": 0.6}}
     if layout:
         lay.update(layout)
+    ts = texture_space_of(UV, wrap_u)
     names = list(part.bone_names)
     out = []
     for child, parent in _FINGER_JOINTS:
@@ -163,8 +167,8 @@ def finger_joint_wrinkles(part, UV: np.ndarray, layout: dict | None = None,
         mask = (part.weights[:, ci] + part.weights[:, pi]) >= 0.5
         length = float(np.linalg.norm(np.asarray(part.bone_tails[ci]) - head))
         for k, off in enumerate(spec["offsets"]):
-            wr = plane_cut_wrinkle(part.V, part.F, UV, head + off * axis, axis, mask=mask,
-                                   radius=max(15.0, length), trim=trim, wrap_u=wrap_u,
+            wr = plane_cut_wrinkle(part.V, part.F, ts, head + off * axis, axis, mask=mask,
+                                   radius=max(15.0, length), trim=trim,
                                    name=f"{child}-{kind}-{k}", depth=spec["depth"],
                                    width=spec["width"], r=1.0)
             if wr is not None:

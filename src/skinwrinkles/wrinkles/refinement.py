@@ -47,6 +47,7 @@ from skinwrinkles.core.checks import check_F, check_UV, check_V
 from skinwrinkles.core.errors import ResourceError
 from skinwrinkles.mesh.geometry import corner_uv, wrap_du
 from skinwrinkles.wrinkles.large_scale import LargeOptions, Wrinkle, vertex_metric, wrinkle_field
+from skinwrinkles.texture.space import TextureSpace, texture_space_of, uv_and_wrap
 
 __all__ = ["refine_mesh", "RefineReport", "carry", "split_edges", "triangles_near_wrinkles",
            "t_junctions", "snap_to_furrows", "curve_new_vertices"]
@@ -166,7 +167,7 @@ def _close(marked: np.ndarray, FE: np.ndarray, lengths: np.ndarray) -> np.ndarra
 
 def triangles_near_wrinkles(V: np.ndarray, F: np.ndarray, UV: np.ndarray,
                             wrinkles: list[Wrinkle], options: LargeOptions,
-                            wrap_u: bool = False,
+                            wrap_u: bool | None = None,
                             lengths: np.ndarray | None = None) -> np.ndarray:
     """The target edge length (m,) mm of each triangle: the smallest
     ``refine_fraction * w`` of the wrinkles whose band it may reach, inf elsewhere;
@@ -176,6 +177,7 @@ def triangles_near_wrinkles(V: np.ndarray, F: np.ndarray, UV: np.ndarray,
     triangle's longest edge of the furrow (the distance changes by at most the
     edge length across the triangle), and within the taper past the ends.
     """
+    ts = texture_space_of(UV, wrap_u)
     m = len(F)
     target = np.full(m, np.inf)
     if not wrinkles:
@@ -185,13 +187,13 @@ def triangles_near_wrinkles(V: np.ndarray, F: np.ndarray, UV: np.ndarray,
         lengths = _lengths(V, E)[FE]
     hmax_t = lengths.max(axis=1)
     hmax = float(hmax_t.max())
-    G = vertex_metric(V, F, UV, wrap_u)
+    G = vertex_metric(V, F, ts)
     dist = np.full(len(V), np.inf)
     past = np.full(len(V), np.inf)
     hit = np.zeros(len(V), bool)
     for wr in wrinkles:
         limit = options.band * wr.width
-        f = wrinkle_field(UV, G, wr, options.band, wrap_u, reach=limit + hmax)
+        f = wrinkle_field(ts, G, wr, options.band, reach=limit + hmax)
         if len(f.ids) == 0:
             continue
         dist[f.ids] = f.distance
@@ -221,7 +223,7 @@ def triangles_near_wrinkles(V: np.ndarray, F: np.ndarray, UV: np.ndarray,
 
 def refine_mesh(V: np.ndarray, F: np.ndarray, UV: np.ndarray, wrinkles: list[Wrinkle],
                 options: LargeOptions | None = None,
-                attributes: dict[str, np.ndarray] | None = None, wrap_u: bool = False,
+                attributes: dict[str, np.ndarray] | None = None, wrap_u: bool | None = None,
                 max_levels: int = 40, report: RefineReport | None = None,
                 return_interpolation: bool = False) -> tuple:
     """Refine the triangles inside the wrinkles' bands until their edges are short enough.
@@ -263,9 +265,11 @@ def refine_mesh(V: np.ndarray, F: np.ndarray, UV: np.ndarray, wrinkles: list[Wri
 
     t0 = time.perf_counter()
     options = LargeOptions() if options is None else options
+    ts0 = texture_space_of(UV, wrap_u)
+    wrap_u = bool(ts0.wrap_u)
     V = check_V(V)
     F = check_F(F, len(V))
-    UV = check_UV(UV, len(V))
+    UV = check_UV(ts0.uv, len(V))
     attrs = {k: np.asarray(a) for k, a in (attributes or {}).items()}
     for k, a in attrs.items():
         if len(a) != len(V):
@@ -282,7 +286,7 @@ def refine_mesh(V: np.ndarray, F: np.ndarray, UV: np.ndarray, wrinkles: list[Wri
             E, FE = _edges(F)
             elen = _lengths(V, E)
             tl = elen[FE]
-            target = triangles_near_wrinkles(V, F, UV, wrinkles, options, wrap_u, lengths=tl)
+            target = triangles_near_wrinkles(V, F, ts0.with_UV(UV), wrinkles, options, lengths=tl)
             coarse = tl.max(axis=1) > target
             if not coarse.any():
                 break
@@ -315,9 +319,9 @@ def refine_mesh(V: np.ndarray, F: np.ndarray, UV: np.ndarray, wrinkles: list[Wri
             rep.levels.append(len(F))
         if options.snap and len(V) > len(V0):
             V, UV, P, rep.snapped = snap_to_furrows(
-                V, F, UV, P, origin, V0, F0, UV0, wrinkles, options, wrap_u)
+                V, F, ts0.with_UV(UV), P, origin, V0, F0, UV0, wrinkles, options)
         if options.curved > 0.0 and len(V) > len(V0):
-            V = curve_new_vertices(V, F, UV, origin, V0, F0, UV0, options.curved, wrap_u)
+            V = curve_new_vertices(V, F, ts0.with_UV(UV), origin, V0, F0, UV0, options.curved)
     P.sum_duplicates()
     P.eliminate_zeros()
     attrs = {k: carry(P, a) for k, a in attrs0.items()}
@@ -337,9 +341,9 @@ def carry(P, a: np.ndarray) -> np.ndarray:
     return out.astype(a.dtype, copy=False)
 
 
-def _corner_uv(UV: np.ndarray, F: np.ndarray, wrap_u: bool) -> np.ndarray:
+def _corner_uv(ts: TextureSpace, F: np.ndarray) -> np.ndarray:
     """(m, 3, 2) corner texture coordinates, u unwrapped by the one seam rule."""
-    return corner_uv(UV, F, wrap_u)
+    return corner_uv(ts.uv, F, ts.wrap_u)
 
 
 def _barycentric(C: np.ndarray, P: np.ndarray) -> np.ndarray:
@@ -354,8 +358,8 @@ def _barycentric(C: np.ndarray, P: np.ndarray) -> np.ndarray:
     return np.stack([1.0 - b1 - b2, b1, b2], axis=1)
 
 
-def _signed_uv_areas(UV: np.ndarray, F: np.ndarray, wrap_u: bool) -> np.ndarray:
-    C = _corner_uv(UV, F, wrap_u)
+def _signed_uv_areas(ts: TextureSpace, F: np.ndarray) -> np.ndarray:
+    C = _corner_uv(ts, F)
     e1, e2 = C[:, 1] - C[:, 0], C[:, 2] - C[:, 0]
     return 0.5 * (e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
 
@@ -373,22 +377,22 @@ def _min_angles(V: np.ndarray, F: np.ndarray) -> np.ndarray:
     return out
 
 
-def _bary_in(P: np.ndarray, tris: np.ndarray, F0: np.ndarray, UV0: np.ndarray,
-             wrap_u: bool) -> tuple[np.ndarray, np.ndarray]:
+def _bary_in(P: np.ndarray, tris: np.ndarray, F0: np.ndarray,
+             ts0: TextureSpace) -> tuple[np.ndarray, np.ndarray]:
     """Barycentric coordinates of texture points P (k, 2) in input triangles ``tris``."""
-    Ct = _corner_uv(UV0, F0[tris], wrap_u)
+    Ct = _corner_uv(ts0, F0[tris])
     p = np.array(P, dtype=np.float64)
-    if wrap_u:
+    if ts0.wrap_u:
         p[:, 0] = Ct[:, 0, 0] + wrap_du(p[:, 0] - Ct[:, 0, 0])
     return _barycentric(Ct, p), F0[tris]
 
 
-def _position(P, tris, V0, F0, UV0, wrap_u):
-    bc, corners = _bary_in(P, tris, F0, UV0, wrap_u)
+def _position(P, tris, V0, F0, ts0):
+    bc, corners = _bary_in(P, tris, F0, ts0)
     return np.einsum("kc,kcj->kj", bc, V0[corners])
 
 
-def snap_to_furrows(V, F, UV, P, origin, V0, F0, UV0, wrinkles, options, wrap_u=False):
+def snap_to_furrows(V, F, UV, P, origin, V0, F0, UV0, wrinkles, options, wrap_u=None):
     """Move new vertices lying close to a furrow onto it, within their input triangle.
 
     The furrow of S(l) is a crease (|l| has a kink at 0): a mesh whose vertices
@@ -406,6 +410,8 @@ def snap_to_furrows(V, F, UV, P, origin, V0, F0, UV0, wrinkles, options, wrap_u=
     its input triangle. Returns V, UV, the new P and the number of vertices moved.
     """
     from skinwrinkles.wrinkles.large_scale import control_points, nearest_on_curve, vertex_metric, wrinkle_field
+    UV, wrap_u = uv_and_wrap(UV, wrap_u)
+    ts0 = texture_space_of(UV0, wrap_u)
     n0, n = len(V0), len(V)
     # the input triangle of each new vertex, when all its triangles agree
     tri_of = np.full(n, -1)
@@ -425,15 +431,16 @@ def snap_to_furrows(V, F, UV, P, origin, V0, F0, UV0, wrinkles, options, wrap_u=
             np.add.at(esum, F[:, c], el[:, k])
             np.add.at(ecnt, F[:, c], 1.0)
     h = esum / np.maximum(ecnt, 1.0)
-    G = vertex_metric(V, F, UV, wrap_u)
+    G = vertex_metric(V, F, UV, wrap_u)   # (UV, wrap_u) unpacked above
     # angle limits against the mesh before any snapping (the triangles never change here)
     ang_limit = np.maximum(0.5 * _min_angles(V, F), ANGLE_FLOOR * _min_angles(V0, F0).min())
     UV = UV.copy()
+    ts = ts0.with_UV(UV)            # shares UV: sees every move below
     V = V.copy()
     locked = ~inside
     moved_any = np.zeros(n, bool)
     for wr in wrinkles:
-        f = wrinkle_field(UV, G, wr, options.band, wrap_u, reach=options.band * wr.width)
+        f = wrinkle_field(ts, G, wr, options.band, reach=options.band * wr.width)
         sel = (~locked[f.ids]) & (f.past_end <= 0.0) & (f.distance < options.snap * h[f.ids])
         ids = f.ids[sel]
         if len(ids) == 0:
@@ -442,7 +449,7 @@ def snap_to_furrows(V, F, UV, P, origin, V0, F0, UV0, wrinkles, options, wrap_u=
         _, delta = nearest_on_curve(UV[ids], G[ids], C, wrap_u)
         target = UV[ids] - delta
         # stay inside the input triangle (a little margin off its edges)
-        Ct = _corner_uv(UV0, F0[tri_of[ids]], wrap_u)
+        Ct = _corner_uv(ts0, F0[tri_of[ids]])
         tu = target.copy()
         if wrap_u:
             tu[:, 0] = Ct[:, 0, 0] + wrap_du(tu[:, 0] - Ct[:, 0, 0])
@@ -455,17 +462,17 @@ def snap_to_furrows(V, F, UV, P, origin, V0, F0, UV0, wrinkles, options, wrap_u=
         touched = np.zeros(n, bool)
         touched[ids] = True
         tri0 = np.flatnonzero(touched[F].any(axis=1))
-        before = _signed_uv_areas(UV, F[tri0], wrap_u)
+        before = _signed_uv_areas(ts, F[tri0])
         old = UV[ids].copy()
         oldV = V[ids].copy()
         UV[ids] = target
-        V[ids] = _position(UV[ids], tri_of[ids], V0, F0, UV0, wrap_u)
+        V[ids] = _position(UV[ids], tri_of[ids], V0, F0, ts0)
         while len(ids):   # each pass undoes at least one move, so this ends
             touched[:] = False
             touched[ids] = True
             sel = touched[F[tri0]].any(axis=1)
             tri = tri0[sel]
-            after = _signed_uv_areas(UV, F[tri], wrap_u)
+            after = _signed_uv_areas(ts, F[tri])
             # no fold, and no triangle much thinner than it was
             bad = tri[(np.sign(after) != np.sign(before[sel])) |
                       (_min_angles(V, F[tri]) < ang_limit[tri])]
@@ -481,7 +488,7 @@ def snap_to_furrows(V, F, UV, P, origin, V0, F0, UV0, wrinkles, options, wrap_u=
         moved_any[ids] = True
     mv = np.flatnonzero(moved_any)
     if len(mv):
-        bc, corners = _bary_in(UV[mv], tri_of[mv], F0, UV0, wrap_u)
+        bc, corners = _bary_in(UV[mv], tri_of[mv], F0, ts0)
         keep = np.ones(n)
         keep[mv] = 0.0
         rows = np.repeat(mv, 3)
@@ -492,7 +499,7 @@ def snap_to_furrows(V, F, UV, P, origin, V0, F0, UV0, wrinkles, options, wrap_u=
 
 def curve_new_vertices(V: np.ndarray, F: np.ndarray, UV: np.ndarray, origin: np.ndarray,
                        V0: np.ndarray, F0: np.ndarray, UV0: np.ndarray, alpha: float = 0.75,
-                       wrap_u: bool = False) -> np.ndarray:
+                       wrap_u: bool | None = None) -> np.ndarray:
     """Move new vertices onto the Phong-tessellation surface of their input triangle.
 
     A new vertex at barycentric coordinates b in input triangle (x1, x2, x3) with
@@ -504,6 +511,8 @@ def curve_new_vertices(V: np.ndarray, F: np.ndarray, UV: np.ndarray, origin: np.
     exact. Returns the new V (the first len(V0) rows unchanged).
     """
     from skinwrinkles.wrinkles.large_scale import vertex_normals
+    UV, wrap_u = uv_and_wrap(UV, wrap_u)
+    ts0 = texture_space_of(UV0, wrap_u)
     n0, n = len(V0), len(V)
     if n == n0:
         return V
@@ -512,7 +521,7 @@ def curve_new_vertices(V: np.ndarray, F: np.ndarray, UV: np.ndarray, origin: np.
     for k in range(3):
         tri[F[:, k]] = origin
     new = np.arange(n0, n)
-    bc, corners = _bary_in(UV[new], tri[new], F0, UV0, wrap_u)
+    bc, corners = _bary_in(UV[new], tri[new], F0, ts0)
     bc = np.clip(bc, 0.0, 1.0)
     bc /= bc.sum(axis=1, keepdims=True)
     N0 = vertex_normals(V0, F0)
