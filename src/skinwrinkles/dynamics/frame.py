@@ -34,7 +34,7 @@ from numba import njit, prange
 from skinwrinkles.mesh.geometry import vertex_normals
 from skinwrinkles.dynamics.modulation import R_FINE_DEFAULT, modulate_height, modulation
 from skinwrinkles.dynamics.shrinkage import ShrinkageOperator
-from skinwrinkles.texture.space import texture_space_of
+from skinwrinkles.texture.space import as_texture_space
 
 __all__ = ["FrameUpdater", "FrameState", "vertex_normals", "NormalOperator",
            "HeightModulator"]
@@ -248,7 +248,7 @@ class FrameUpdater:
         self.threads = max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS))
         self.V_rest = np.ascontiguousarray(V_rest, dtype=np.float64)
         self.F = np.ascontiguousarray(F, dtype=np.int64)
-        ts = texture_space_of(UV, wrap_u)
+        ts = as_texture_space(UV, wrap_u)
         self.UV = np.asarray(ts.uv, dtype=np.float64)
         self.texture_space = ts.with_UV(self.UV)
         n = len(self.V_rest)

@@ -41,7 +41,7 @@ import numpy as np
 
 from skinwrinkles.core.checks import check_array, check_F, check_UV, old_keywords
 from skinwrinkles.mesh.geometry import corner_uv
-from skinwrinkles.texture.space import TextureSpace, texture_space_of, uv_and_wrap
+from skinwrinkles.texture.space import TextureSpace, as_texture_space, uv_and_wrap
 
 __all__ = ["shrinkage", "ShrinkageOperator", "shrinkage_map", "texture_direction"]
 
@@ -95,7 +95,7 @@ class ShrinkageOperator:
     def __init__(self, uv: np.ndarray, F: np.ndarray, directions: np.ndarray,
                  vertices: np.ndarray | None = None, wrap_u: bool | None = None,
                  rest: np.ndarray | None = None) -> None:
-        ts = texture_space_of(uv, wrap_u)
+        ts = as_texture_space(uv, wrap_u)
         uv = np.asarray(ts.uv, dtype=np.float64)
         F = np.asarray(F, dtype=np.int64)
         d = np.asarray(directions, dtype=np.float64)
@@ -290,7 +290,7 @@ def shrinkage(UV: np.ndarray, F: np.ndarray, rest: np.ndarray, deformed: np.ndar
     >>> np.round(shrinkage(uv, F, V, squeezed, d), 12)
     array([0.2, 0.2, 0.2, 0.2])
     """
-    ts = texture_space_of(UV, wrap_u)
+    ts = as_texture_space(UV, wrap_u)
     UV = ts.uv
     UV = check_UV(UV)
     n = len(UV)
@@ -322,7 +322,7 @@ def texture_direction(V: np.ndarray, F: np.ndarray, uv: np.ndarray, direction: n
     (n, 2) ndarray
         Unit texture-space directions (zero where undefined).
     """
-    ts = texture_space_of(uv, wrap_u)
+    ts = as_texture_space(uv, wrap_u)
     V = np.asarray(V, dtype=np.float64)
     F = np.asarray(F, dtype=np.int64)
     d = np.broadcast_to(np.asarray(direction, dtype=np.float64), V.shape)

@@ -48,6 +48,7 @@ from skinwrinkles.core.units import EXPORT_UNITS, UNIT_TO_MM
 from skinwrinkles.io.meshes import write_obj as write_obj_file
 from skinwrinkles.io.output import atomic_path
 from skinwrinkles.mesh.geometry import split_seam, vertex_normals
+from skinwrinkles.texture.space import uv_and_wrap
 from skinwrinkles.session import Session
 
 __all__ = ["Maps", "bake_maps", "unweld_seam", "write_gltf", "write_obj", "export_scene",
@@ -109,7 +110,7 @@ def bake_maps(heights: list, combine: str, bump_depth_mm: float, texel_mm: float
                 base_color=base, depth_px=depth_px)
 
 
-def unweld_seam(V: np.ndarray, F: np.ndarray, UV: np.ndarray, wrap_u: bool,
+def unweld_seam(V: np.ndarray, F: np.ndarray, UV: np.ndarray, wrap_u: bool | None = None,
                 extra: list | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, list]:
     """Duplicate the vertices of triangles that straddle a cylindrical seam.
 
@@ -123,6 +124,7 @@ def unweld_seam(V: np.ndarray, F: np.ndarray, UV: np.ndarray, wrap_u: bool,
     V2, F2, UV2, extra2
         ``extra`` per-vertex arrays (normals, ...) carried to the copies.
     """
+    UV, wrap_u = uv_and_wrap(UV, wrap_u)
     extra = [] if extra is None else list(extra)
     if not wrap_u:
         return V, F, UV, extra
@@ -248,12 +250,12 @@ def export_scene(scene, path: Callable[[str], Path], fmt: str = "gltf", frames: 
         blank = np.ones((model.size, model.size))
         heights = [blank, blank.copy()]
     t_build = time.perf_counter() - t0
-    F, UV, wrap_u = model.F, model.UV, model.wrap_u
-    texel = texel_size_mm(model.V_rest, F, UV, model.size, wrap_u)
+    F, space = model.F, model.rest_space
+    texel = texel_size_mm(model.V_rest, F, space, model.size)
     fine = scene.fine
     maps = bake_maps(heights, getattr(fine, "combine", "sum"),
                      float(getattr(fine, "bump_depth_mm", 0.08)), texel, scene.skin.rgb(),
-                     wrap_u=wrap_u)
+                     wrap_u=space.wrap_u)
     rep = ExportReport()
 
     def put(name):
@@ -286,7 +288,7 @@ def export_scene(scene, path: Callable[[str], Path], fmt: str = "gltf", frames: 
         fr = model.frame(float(t))
         V = np.asarray(fr.V, float)
         N = vertex_normals(V, F)
-        V2, F2, UV2, (N2,) = unweld_seam(V, F, UV, wrap_u, [N])
+        V2, F2, UV2, (N2,) = unweld_seam(V, F, space, None, [N])
         n_out = len(V2)
         stem = f"frame_{i:04d}" if n_frames > 1 else "wrinkled"
         fmaps = maps
@@ -294,7 +296,7 @@ def export_scene(scene, path: Callable[[str], Path], fmt: str = "gltf", frames: 
             # the fine wrinkles of this frame: heights modulated by the shrinkage (Eq. 4, 5)
             from skinwrinkles.wrinkles.furrows import normal_map
             h = hm(np.asarray(fr.s_fine), r_fine)
-            fmaps = replace(maps, height=h, normal=normal_map(h, maps.depth_px, wrap_u))
+            fmaps = replace(maps, height=h, normal=normal_map(h, maps.depth_px, space.wrap_u))
             save_png16(put(f"{stem}_height.png"), h)
             if fmt == "obj":
                 save_png8(put(f"{stem}_normal.png"), fmaps.normal)

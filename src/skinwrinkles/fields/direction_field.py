@@ -48,7 +48,7 @@ from scipy.sparse.csgraph import breadth_first_order, connected_components, mini
 from skinwrinkles.core.errors import SceneError
 from skinwrinkles.core.params import param
 from skinwrinkles.mesh.geometry import used_vertices, vertex_components
-from skinwrinkles.texture.space import cotangent_matrix, texture_space_of, uv_and_wrap
+from skinwrinkles.texture.space import cotangent_matrix, as_texture_space, uv_and_wrap
 
 __all__ = ["DirectionVector", "FieldSpec", "DirectionFieldError", "FIELD_KINDS",
            "interpolate_direction_field", "resolve_vectors", "fields_from_specs",
@@ -532,7 +532,7 @@ def fields_from_specs(specs: list[FieldSpec], V: np.ndarray, F: np.ndarray,
     list of (n, 2) ndarray of float64
         One field per spec (see :func:`interpolate_direction_field`).
     """
-    ts = texture_space_of(uv, wrap_u)
+    ts = as_texture_space(uv, wrap_u)
     out = []
     for i, spec in enumerate(specs):
         place = f"field[{i}]" + (f" ('{spec.name}')" if spec.name else "")

@@ -52,7 +52,7 @@ from skinwrinkles.render.camera import OrbitCamera, look_at, orthographic
 from skinwrinkles.core.params import param
 from skinwrinkles.render.skin_color import SkinColor
 from skinwrinkles.mesh.geometry import split_seam, vertex_normals
-from skinwrinkles.texture.space import texture_space_of, uv_and_wrap
+from skinwrinkles.texture.space import as_texture_space, uv_and_wrap
 
 __all__ = ["RenderParams", "Renderer", "render_offscreen", "vertex_normals",
            "standalone_context", "SKIN_LOBES", "load_shader"]
@@ -671,7 +671,7 @@ def render_offscreen(V: np.ndarray, F: np.ndarray, UV: np.ndarray | None = None,
     (size, size, 3) uint8 ndarray
         The image, pixels, row 0 at the top.
     """
-    ts = texture_space_of(UV, wrap_u)
+    ts = as_texture_space(UV, wrap_u)
     params = RenderParams() if params is None else params
     skin = SkinColor() if skin is None else skin
     own = renderer is None

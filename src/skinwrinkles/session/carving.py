@@ -45,8 +45,8 @@ def fine_heights_of(scene, body: stages.Body, ts, fields: list[np.ndarray], size
                    f"carving {len(fields)} height fields of {params.size} x {params.size}",
                    file=str(scene.path) if scene.path else None, place="fine.size",
                    fix="use a smaller fine.size (or --size)")
-    return carve_fields(ts.uv, body.F, fields, params.size, seed=scene.seed, params=params,
-                        wrap_u=ts.wrap_u, progress=progress)
+    return carve_fields(ts, body.F, fields, params.size, seed=scene.seed, params=params,
+                        progress=progress)
 
 
 @dataclass
@@ -151,9 +151,9 @@ def carve_scene(scene, size: int | None = None, seed: int | None = None,
         t0 = time.perf_counter()
         own = []
         for i, spec in enumerate(scene.field):
-            own.append(resolve_vectors(spec, body.V, ts.uv, body.F, source=file, place=f"field[{i}]"))
-        b, tr = carve_after(first.part, body.V, body.F, ts.uv, _base_ids(body, scene),
-                            params.size, seed=seed, params=params, wrap_b=ts.wrap_u,
+            own.append(resolve_vectors(spec, body.V, ts, body.F, source=file, place=f"field[{i}]"))
+        b, tr = carve_after(first.part, body.V, body.F, ts, _base_ids(body, scene),
+                            params.size, seed=seed, params=params,
                             strip_b=strip_b, own=own, match_scale=mp.match_scale,
                             continue_furrows=mp.continue_furrows, progress=cb,
                             lines=[spec.kind == "line" for spec in scene.field])
@@ -168,8 +168,8 @@ def carve_scene(scene, size: int | None = None, seed: int | None = None,
         fields = stages.direction_fields_of(scene, body, ts)
         t["direction_fields_s"] = time.perf_counter() - t0
         t0 = time.perf_counter()
-        results = carve_all(ts.uv, body.F, fields, params.size, seed=seed, params=params,
-                            wrap_u=ts.wrap_u, progress=cb)
+        results = carve_all(ts, body.F, fields, params.size, seed=seed, params=params,
+                            progress=cb)
         t["carve_s"] = time.perf_counter() - t0
         strip = _group(body, strip_source, scene, "strip_source") if strip_source else None
         base = getattr(body.part, "base_ids", None)
@@ -180,4 +180,4 @@ def carve_scene(scene, size: int | None = None, seed: int | None = None,
     for k, r in enumerate(part.results):
         t[f"carve_field_{k + 1}_s"] = r.seconds
     return CarvedScene(scene=scene, part=part, first=first, transfer=tr, seam=seam, timings=t,
-                       texel_mm=texel_size_mm(part.V, part.F, part.uv, params.size, part.wrap_u))
+                       texel_mm=texel_size_mm(part.V, part.F, part.texture_space, params.size))

@@ -20,6 +20,7 @@ from tqdm import tqdm
 
 from skinwrinkles.render.camera import OrbitCamera
 from skinwrinkles.render.renderer import Renderer
+from skinwrinkles.texture.space import as_texture_space
 from skinwrinkles.session.runtime import Session
 
 __all__ = ["render_scene", "RenderResult"]
@@ -116,7 +117,8 @@ def render_scene(scene, frames: int | None = None, size: int | None = None,
     own = renderer is None
     rend = Renderer(size=params.size) if own else renderer
     try:
-        rend.set_mesh(model.F, model.UV, wrap_u=model.wrap_u)
+        space = getattr(model, "rest_space", None)   # a Session's or a ViewerModel's
+        rend.set_mesh(model.F, as_texture_space(model.UV, model.wrap_u) if space is None else space)
         # r of the fine wrinkles: [fine] r_fine (as the frame updater uses), else [animation]
         r_fine = float(getattr(model.scene.fine, "r_fine",
                                getattr(model.scene.animation, "r_fine", 0.5)))

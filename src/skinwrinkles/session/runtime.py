@@ -36,6 +36,7 @@ from skinwrinkles.session.carving import CarvedScene, carve_scene, fine_heights_
 from skinwrinkles.wrinkles.generation import LargeResult, apply_large_wrinkles
 from skinwrinkles.wrinkles.large_scale import LargeOptions
 from skinwrinkles.wrinkles.refinement import RefineReport, carry, refine_mesh
+from skinwrinkles.texture.space import TextureSpace
 
 __all__ = ["Session", "FrameInputs", "Animator", "Refined", "fine_job", "r_fine_of",
            "with_preset", "build_animation", "FrameState", "snapshot_wrinkles"]
@@ -236,6 +237,11 @@ class Session:
         return bool(getattr(self.texture_space, "wrap_u", False))
 
     @property
+    def rest_space(self) -> TextureSpace:
+        """The TextureSpace of the rest (refined) mesh: :attr:`UV` with the body's ``wrap_u``."""
+        return self.texture_space.with_UV(self.UV)
+
+    @property
     def part(self):
         return self.body.part
 
@@ -284,7 +290,7 @@ class Session:
         if size not in self._modulators:
             h = self.heights(size)
             self._modulators[size] = HeightModulator(
-                self.UV, self.F, h, self.wrap_u,
+                self.rest_space, self.F, h,
                 combine=getattr(self.scene.fine, "combine", "sum")) if h else None
         return self._modulators[size]
 
@@ -304,8 +310,8 @@ class Session:
             return Refined(V, F, uv, sp.identity(len(V), dtype=np.float64, format="csr"))
         rep = RefineReport()
         t0 = time.perf_counter()
-        V2, F2, UV2, _, P = refine_mesh(V, F, uv, large.wrinkles, large, wrap_u=self.wrap_u,
-                                        report=rep, return_interpolation=True)
+        V2, F2, UV2, _, P = refine_mesh(V, F, self.texture_space.with_UV(uv), large.wrinkles,
+                                        large, report=rep, return_interpolation=True)
         self._timed("refinement", t0)
         return Refined(np.asarray(V2, dtype=np.float64), np.asarray(F2, dtype=np.int64),
                        np.asarray(UV2, dtype=np.float64), P, rep)
@@ -373,9 +379,9 @@ class Session:
     @cached_property
     def wrinkles(self):
         """The large wrinkles' WrinkleSet over the rest mesh, or None."""
-        V, F, UV = self.V, self.F, self.UV
+        V, F = self.V, self.F
         t0 = time.perf_counter()
-        ws = stages.wrinkle_set_of(self.scene, V, F, UV, self.wrap_u)
+        ws = stages.wrinkle_set_of(self.scene, V, F, self.rest_space)
         self._timed("wrinkles", t0)
         return ws
 
@@ -384,9 +390,9 @@ class Session:
 
         ``options`` overrides the scene's ``[large]`` (e.g. ``refine = False``).
         """
-        return apply_large_wrinkles(self.body.V, self.body.F, self.uv0,
+        return apply_large_wrinkles(self.body.V, self.body.F, self.texture_space.with_UV(self.uv0),
                                     self.scene.large if options is None else options,
-                                    wrap_u=self.wrap_u, attributes=self.body_attributes)
+                                    attributes=self.body_attributes)
 
     # ---------------------------------------------------------------- animation
     @property
@@ -448,11 +454,11 @@ class Session:
         Defaults are the session's :attr:`mesh_fields`, :attr:`wrinkles` and ``r_fine``;
         an editor passes snapshots of its edited ones.
         """
-        V, F, UV = self.V, self.F, self.UV
-        return FrameUpdater(V, F, UV, self.wrap_u,
-                            self.mesh_fields if fields is None else fields,
-                            self.r_fine if r_fine is None else r_fine,
-                            self.wrinkles if wrinkles is None else wrinkles, threads=threads)
+        return FrameUpdater(self.V, self.F, self.rest_space,
+                            fields=self.mesh_fields if fields is None else fields,
+                            r_fine=self.r_fine if r_fine is None else r_fine,
+                            wrinkles=self.wrinkles if wrinkles is None else wrinkles,
+                            threads=threads)
 
     @cached_property
     def updater(self) -> FrameUpdater:

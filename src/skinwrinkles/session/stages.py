@@ -87,16 +87,17 @@ def direction_fields_of(scene, body: Body, ts) -> list[np.ndarray]:
         file = str(scene.path) if scene.path else None
         raise SceneError("the scene has no direction field", file=file, place="field",
                          fix="add two [[field]] tables with [[field.vectors]] entries")
-    return fields_from_specs(scene.field, body.V, body.F, ts.uv,
-                             source=str(scene.path) if scene.path else None, wrap_u=ts.wrap_u)
+    return fields_from_specs(scene.field, body.V, body.F, ts,
+                             source=str(scene.path) if scene.path else None)
 
 
-def wrinkle_set_of(scene, V: np.ndarray, F: np.ndarray, uv: np.ndarray, wrap_u: bool):
-    """The scene's large-scale wrinkles over the mesh (V, F, uv), or None if it has none."""
+def wrinkle_set_of(scene, V: np.ndarray, F: np.ndarray, space):
+    """The scene's large-scale wrinkles over the mesh (V, F) and its TextureSpace ``space``,
+    or None if it has none."""
     if not scene.large.wrinkles:
         return None
     from skinwrinkles.wrinkles.large_scale import WrinkleSet
-    return WrinkleSet(V, F, uv, scene.large.wrinkles, scene.large, wrap_u=wrap_u)
+    return WrinkleSet(V, F, space, scene.large.wrinkles, scene.large)
 
 
 @dataclass

@@ -52,7 +52,8 @@ from skinwrinkles.core.checks import (check_choice, check_F, check_fields, check
 from skinwrinkles.core.errors import ArgumentError, MappingError
 from skinwrinkles.core.params import param
 
-__all__ = ["MappingOptions", "TextureSpace", "texture_space_of", "uv_and_wrap", "map_mesh", "texture_map", "mapping_report",
+__all__ = ["MappingOptions", "TextureSpace", "as_texture_space", "uv_and_wrap", "map_mesh",
+           "texture_map", "mapping_report",
            "corner_uv", "jacobian_scale", "convexify_boundary", "boundary_edges",
            "project_planar", "project_cylindrical", "harmonic_map", "lscm_map",
            "split_loops", "fit_unit_square", "dirichlet_solve", "cotangent_matrix"]
@@ -115,7 +116,7 @@ class TextureSpace:
 
     Every function of skinwrinkles that takes ``UV, ..., wrap_u=...`` also
     takes a TextureSpace in the UV position and then reads its ``wrap_u``
-    (see :func:`texture_space_of`).
+    (see :func:`as_texture_space`).
 
     Parameters
     ----------
@@ -131,8 +132,8 @@ class TextureSpace:
     Examples
     --------
     >>> ts = TextureSpace(np.array([[0.1, 0.2], [0.9, 0.2], [0.5, 0.8]]), wrap_u=True)
-    >>> ts.UV is ts.uv, len(ts)
-    (True, 3)
+    >>> ts.UV is ts.uv, ts.UV.shape
+    (True, (3, 2))
     >>> ts.with_UV(np.zeros((5, 2))).wrap_u
     True
     """
@@ -151,9 +152,6 @@ class TextureSpace:
     def UV(self, value: np.ndarray) -> None:
         self.uv = value
 
-    def __len__(self) -> int:
-        return len(self.uv)
-
     def with_UV(self, UV: np.ndarray) -> "TextureSpace":
         """The same texture space over other texture coordinates (e.g. a refined mesh's).
 
@@ -171,7 +169,7 @@ class TextureSpace:
         return TextureSpace(uv=UV, wrap_u=bool(self.wrap_u))
 
 
-def texture_space_of(UV, wrap_u: bool | None = None, name: str = "UV") -> TextureSpace:
+def as_texture_space(UV, wrap_u: bool | None = None, name: str = "UV") -> TextureSpace:
     """A :class:`TextureSpace` from either a TextureSpace or an (n, 2) array and ``wrap_u``.
 
     What every function taking ``UV, ..., wrap_u=None`` calls first.
@@ -198,25 +196,25 @@ def texture_space_of(UV, wrap_u: bool | None = None, name: str = "UV") -> Textur
 
     Examples
     --------
-    >>> ts = texture_space_of(np.zeros((3, 2)), wrap_u=True)
-    >>> ts.wrap_u, texture_space_of(ts) is ts
+    >>> ts = as_texture_space(np.zeros((3, 2)), wrap_u=True)
+    >>> ts.wrap_u, as_texture_space(ts) is ts
     (True, True)
-    >>> texture_space_of(ts, wrap_u=False)
+    >>> as_texture_space(ts, wrap_u=False)
     Traceback (most recent call last):
     ...
-    skinwrinkles.core.errors.ArgumentError: wrap_u: wrap_u=False contradicts the TextureSpace's wrap_u=True (fix: leave wrap_u out: the TextureSpace carries it)
+    skinwrinkles.core.errors.ArgumentError: wrap_u: wrap_u=False contradicts the wrap_u=True of the TextureSpace given as UV (fix: leave wrap_u out: the TextureSpace carries it)
     """
     if isinstance(UV, TextureSpace):
         if wrap_u is not None and bool(wrap_u) != bool(UV.wrap_u):
-            raise ArgumentError(f"wrap_u={bool(wrap_u)} contradicts the TextureSpace's "
-                                f"wrap_u={bool(UV.wrap_u)}", place="wrap_u",
+            raise ArgumentError(f"wrap_u={bool(wrap_u)} contradicts the wrap_u={bool(UV.wrap_u)} "
+                                f"of the TextureSpace given as {name}", place="wrap_u",
                                 fix="leave wrap_u out: the TextureSpace carries it")
         return UV
     return TextureSpace(uv=UV, wrap_u=bool(wrap_u) if wrap_u is not None else False)
 
 
 def uv_and_wrap(UV, wrap_u: bool | None = None) -> tuple[np.ndarray, bool]:
-    """``(UV array, wrap_u)`` of a TextureSpace or an array (see :func:`texture_space_of`).
+    """``(UV array, wrap_u)`` of a TextureSpace or an array (see :func:`as_texture_space`).
 
     Parameters
     ----------
@@ -229,7 +227,7 @@ def uv_and_wrap(UV, wrap_u: bool | None = None) -> tuple[np.ndarray, bool]:
         The texture coordinates, as given.
     wrap_u : bool
     """
-    ts = texture_space_of(UV, wrap_u)
+    ts = as_texture_space(UV, wrap_u)
     return ts.uv, bool(ts.wrap_u)
 
 

@@ -253,6 +253,7 @@ class ViewerModel:
         self.V_rest = s.V
         self.F = s.F
         self.UV = s.UV
+        self.rest_space = s.rest_space      # UV with wrap_u, as one TextureSpace
         self.versions["mesh"] += 1
         self._touch_geometry()
 

@@ -74,7 +74,7 @@ from skinwrinkles.core.checks import (check_array, check_choice, check_F, check_
 from skinwrinkles.core.errors import ArgumentError, MeshError
 from skinwrinkles.core.params import document_fields, param
 from skinwrinkles.texture.raster import corner_uv, triangle_index_image, uv_to_pixel
-from skinwrinkles.texture.space import texture_space_of, uv_and_wrap
+from skinwrinkles.texture.space import as_texture_space, uv_and_wrap
 
 __all__ = ["FurrowParams", "CarveResult", "InitialState", "equation1", "carve_furrows",
            "carve", "carve_fields", "carve_all", "superimpose", "normal_map",
@@ -720,7 +720,7 @@ def carve_furrows(UV: np.ndarray, F: np.ndarray, field: np.ndarray, size: int,
     >>> h.shape, occ.dtype, bool(h.min() < 1.0)
     ((64, 64), dtype('bool'), True)
     """
-    ts = texture_space_of(UV, wrap_u)
+    ts = as_texture_space(UV, wrap_u)
     UV, F, field, size, seed, p = _check_carve_args(ts.uv, F, field, size, seed, params)
     r = carve(ts.with_UV(UV), F, field, size, seed=seed, params=p)
     return r.height, r.occupancy
@@ -784,7 +784,7 @@ def carve_all(uv: np.ndarray, F: np.ndarray, fields: Sequence[np.ndarray], size:
     list of CarveResult
         One per field, in order.
     """
-    ts = texture_space_of(uv, wrap_u)
+    ts = as_texture_space(uv, wrap_u)
     raster = triangle_index_image(ts, F, int(size))
     k_all = len(fields)
     if k_all == 0:
@@ -825,7 +825,7 @@ def carve_fields(uv: np.ndarray, F: np.ndarray, fields: Sequence[np.ndarray], si
     list of (size, size) float64 ndarray
         Height images, 1 = untouched skin.
     """
-    ts = texture_space_of(uv, wrap_u)
+    ts = as_texture_space(uv, wrap_u)
     return [r.height for r in carve_all(ts, F, fields, size, seed, params, progress=progress)]
 
 

@@ -14,7 +14,7 @@ import numpy as np
 
 from skinwrinkles.mesh.geometry import vertex_normals
 from skinwrinkles.wrinkles.large_scale import LargeOptions, WrinkleSet
-from skinwrinkles.texture.space import texture_space_of
+from skinwrinkles.texture.space import as_texture_space
 from skinwrinkles.wrinkles.refinement import RefineReport, refine_mesh
 
 __all__ = ["LargeResult", "apply_large_wrinkles"]
@@ -79,7 +79,7 @@ def apply_large_wrinkles(V: np.ndarray, F: np.ndarray, UV: np.ndarray, options: 
     """
     import time
 
-    ts = texture_space_of(UV, wrap_u)
+    ts = as_texture_space(UV, wrap_u)
     attrs = dict(attributes or {})
     if "_normal" in attrs:
         raise ValueError("the attribute name '_normal' is reserved")

@@ -45,7 +45,7 @@ from numba import njit
 from skinwrinkles.core.checks import check_array, check_number
 from skinwrinkles.core.params import document_fields, param
 from skinwrinkles.mesh.geometry import vertex_normals, wrap_du  # noqa: F401 (vertex_normals: re-exported)
-from skinwrinkles.texture.space import texture_space_of, uv_and_wrap
+from skinwrinkles.texture.space import as_texture_space, uv_and_wrap
 
 __all__ = ["shape_function", "Wrinkle", "LargeOptions", "WrinkleSet", "WrinkleField",
            "vertex_metric", "vertex_normals", "displaced_normals", "wrinkle_field", "bezier_points",
@@ -618,7 +618,7 @@ class WrinkleSet:
                  options: LargeOptions | None = None, wrap_u: bool | None = None,
                  metric: np.ndarray | None = None) -> None:
         self.options = LargeOptions() if options is None else options
-        ts = texture_space_of(UV, wrap_u)
+        ts = as_texture_space(UV, wrap_u)
         self.UV = np.asarray(ts.uv, dtype=np.float64)
         self.n = len(self.UV)
         self.wrap_u = bool(ts.wrap_u)

@@ -32,7 +32,7 @@ import numpy as np
 
 from skinwrinkles.wrinkles.furrows import FurrowParams, InitialState, carve_all, superimpose, texel_size_mm
 from skinwrinkles.core.params import param
-from skinwrinkles.texture.space import TextureSpace, texture_space_of
+from skinwrinkles.texture.space import TextureSpace, as_texture_space
 
 __all__ = ["MultiPartSpec", "CarvedPart", "Transfer", "shared_triangles", "transfer",
            "constrained_fields", "carve_after", "seam_difference", "strip_triangles"]
@@ -223,7 +223,7 @@ def transfer(a: CarvedPart, uv_b: np.ndarray, F_b: np.ndarray, base_b: np.ndarra
     Transfer
     """
     from skinwrinkles.texture.raster import corner_uv, rasterize, sample_image
-    ts_b = texture_space_of(uv_b, wrap_b, "uv_b")
+    ts_b = as_texture_space(uv_b, wrap_b, "uv_b")
     uv_b, wrap_b = ts_b.uv, bool(ts_b.wrap_u)
     F_b = np.asarray(F_b, np.int64)
     ta, tb, perm = shared_triangles(a.F, a.base_ids, F_b, base_b,
@@ -387,7 +387,7 @@ def carve_after(a: CarvedPart, V_b: np.ndarray, F_b: np.ndarray, uv_b: np.ndarra
 
     Returns the carved part B and the transfer it started from.
     """
-    ts_b = texture_space_of(uv_b, wrap_b, "uv_b")
+    ts_b = as_texture_space(uv_b, wrap_b, "uv_b")
     p = FurrowParams(size=size_b) if params is None else dataclasses.replace(params, size=size_b)
     tr = transfer(a, ts_b, F_b, base_b, size_b, strip_b=strip_b,
                   V_b=V_b if match_scale else None, continue_furrows=continue_furrows)

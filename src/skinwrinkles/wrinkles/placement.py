@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from skinwrinkles.mesh.geometry import wrap_du
-from skinwrinkles.texture.space import texture_space_of, uv_and_wrap
+from skinwrinkles.texture.space import as_texture_space, uv_and_wrap
 from skinwrinkles.wrinkles.large_scale import Wrinkle
 
 __all__ = ["fit_bezier", "plane_cut_wrinkle", "finger_joint_wrinkles"]
@@ -141,7 +141,7 @@ def finger_joint_wrinkles(part, UV: np.ndarray, layout: dict | None = None,
            "thumb_ip": {"offsets": [-1.2, 1.2], "depth": 0.7, "width": 0.6}}
     if layout:
         lay.update(layout)
-    ts = texture_space_of(UV, wrap_u)
+    ts = as_texture_space(UV, wrap_u)
     names = list(part.bone_names)
     out = []
     for child, parent in _FINGER_JOINTS:

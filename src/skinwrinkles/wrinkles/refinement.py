@@ -47,7 +47,7 @@ from skinwrinkles.core.checks import check_F, check_UV, check_V
 from skinwrinkles.core.errors import ResourceError
 from skinwrinkles.mesh.geometry import corner_uv, wrap_du
 from skinwrinkles.wrinkles.large_scale import LargeOptions, Wrinkle, vertex_metric, wrinkle_field
-from skinwrinkles.texture.space import TextureSpace, texture_space_of, uv_and_wrap
+from skinwrinkles.texture.space import TextureSpace, as_texture_space, uv_and_wrap
 
 __all__ = ["refine_mesh", "RefineReport", "carry", "split_edges", "triangles_near_wrinkles",
            "t_junctions", "snap_to_furrows", "curve_new_vertices"]
@@ -177,7 +177,7 @@ def triangles_near_wrinkles(V: np.ndarray, F: np.ndarray, UV: np.ndarray,
     triangle's longest edge of the furrow (the distance changes by at most the
     edge length across the triangle), and within the taper past the ends.
     """
-    ts = texture_space_of(UV, wrap_u)
+    ts = as_texture_space(UV, wrap_u)
     m = len(F)
     target = np.full(m, np.inf)
     if not wrinkles:
@@ -265,7 +265,7 @@ def refine_mesh(V: np.ndarray, F: np.ndarray, UV: np.ndarray, wrinkles: list[Wri
 
     t0 = time.perf_counter()
     options = LargeOptions() if options is None else options
-    ts0 = texture_space_of(UV, wrap_u)
+    ts0 = as_texture_space(UV, wrap_u)
     wrap_u = bool(ts0.wrap_u)
     V = check_V(V)
     F = check_F(F, len(V))
@@ -411,7 +411,7 @@ def snap_to_furrows(V, F, UV, P, origin, V0, F0, UV0, wrinkles, options, wrap_u=
     """
     from skinwrinkles.wrinkles.large_scale import control_points, nearest_on_curve, vertex_metric, wrinkle_field
     UV, wrap_u = uv_and_wrap(UV, wrap_u)
-    ts0 = texture_space_of(UV0, wrap_u)
+    ts0 = as_texture_space(UV0, wrap_u)
     n0, n = len(V0), len(V)
     # the input triangle of each new vertex, when all its triangles agree
     tri_of = np.full(n, -1)
@@ -512,7 +512,7 @@ def curve_new_vertices(V: np.ndarray, F: np.ndarray, UV: np.ndarray, origin: np.
     """
     from skinwrinkles.wrinkles.large_scale import vertex_normals
     UV, wrap_u = uv_and_wrap(UV, wrap_u)
-    ts0 = texture_space_of(UV0, wrap_u)
+    ts0 = as_texture_space(UV0, wrap_u)
     n0, n = len(V0), len(V)
     if n == n0:
         return V
