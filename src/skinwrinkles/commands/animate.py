@@ -144,4 +144,4 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _interp(anim, values: np.ndarray, size: int) -> np.ndarray:
-    return rasterize_attribute(anim.UV, anim.F, values, size, anim.wrap_u)
+    return rasterize_attribute(anim.rest_space, anim.F, values, size)

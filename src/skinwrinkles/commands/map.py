@@ -59,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
     p = Session(scene)
     body, ts, fields = p.body, p.texture_space, p.fields
     t = {k: p.timings[k] for k in ("load", "map", "fields") if k in p.timings}
-    given = [resolve_vectors(s, body.V, ts.uv, body.F, wrap_u=ts.wrap_u) for s in scene.field]
+    given = [resolve_vectors(s, body.V, ts, body.F) for s in scene.field]
     if scene.field:
         used = np.unique(body.F)
         t["n_fields"] = len(fields)

@@ -34,7 +34,7 @@ from numba import njit, prange
 from skinwrinkles.mesh.geometry import vertex_normals
 from skinwrinkles.dynamics.modulation import R_FINE_DEFAULT, modulate_height, modulation
 from skinwrinkles.dynamics.shrinkage import ShrinkageOperator
-from skinwrinkles.texture.space import as_texture_space
+from skinwrinkles.texture.uv import as_texture_space
 
 __all__ = ["FrameUpdater", "FrameState", "vertex_normals", "NormalOperator",
            "HeightModulator"]

@@ -41,7 +41,7 @@ import numpy as np
 
 from skinwrinkles.core.checks import check_array, check_F, check_UV, old_keywords
 from skinwrinkles.mesh.geometry import corner_uv
-from skinwrinkles.texture.space import TextureSpace, as_texture_space, uv_and_wrap
+from skinwrinkles.texture.uv import TextureSpace, as_texture_space, uv_and_wrap
 
 __all__ = ["shrinkage", "ShrinkageOperator", "shrinkage_map", "texture_direction"]
 

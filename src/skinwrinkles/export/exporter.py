@@ -48,7 +48,7 @@ from skinwrinkles.core.units import EXPORT_UNITS, UNIT_TO_MM
 from skinwrinkles.io.meshes import write_obj as write_obj_file
 from skinwrinkles.io.output import atomic_path
 from skinwrinkles.mesh.geometry import split_seam, vertex_normals
-from skinwrinkles.texture.space import uv_and_wrap
+from skinwrinkles.texture.uv import uv_and_wrap
 from skinwrinkles.session import Session
 
 __all__ = ["Maps", "bake_maps", "unweld_seam", "write_gltf", "write_obj", "export_scene",

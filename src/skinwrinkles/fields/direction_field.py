@@ -48,7 +48,8 @@ from scipy.sparse.csgraph import breadth_first_order, connected_components, mini
 from skinwrinkles.core.errors import SceneError
 from skinwrinkles.core.params import param
 from skinwrinkles.mesh.geometry import used_vertices, vertex_components
-from skinwrinkles.texture.space import cotangent_matrix, as_texture_space, uv_and_wrap
+from skinwrinkles.texture.space import cotangent_matrix
+from skinwrinkles.texture.uv import as_texture_space, uv_and_wrap
 
 __all__ = ["DirectionVector", "FieldSpec", "DirectionFieldError", "FIELD_KINDS",
            "interpolate_direction_field", "resolve_vectors", "fields_from_specs",

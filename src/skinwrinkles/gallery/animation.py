@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from skinwrinkles.gallery import Figure, Timing
+from skinwrinkles.texture.uv import TextureSpace
 
 FIG10_CAPTION = "Figure 10: The amplitude modulation function."
 FIG15_CAPTION = ("Figure 15: (a) The hand without wrinkles. (b) With wrinkles. (c)(d) Animated "
@@ -61,9 +62,9 @@ def _crop(img: np.ndarray, pad: int = 4) -> np.ndarray:
     return img[max(rows[0] - pad, 0):rows[-1] + pad + 1, max(cols[0] - pad, 0):cols[-1] + pad + 1]
 
 
-def _s_image(uv, F, s, size, wrap_u):
+def _s_image(space, F, s, size):
     from skinwrinkles.dynamics.shrinkage import shrinkage_map
-    return shrinkage_map(uv, F, s, size, wrap_u)
+    return shrinkage_map(space, F, s, size)
 
 
 def _show_s(ax, img, title):
@@ -108,7 +109,7 @@ def make(out: Path, quick: bool) -> tuple[list[Figure], list[Timing]]:
         fig, axs = plt.subplots(1, len(anim.fields), figsize=(5.2 * len(anim.fields), 5.4))
         axs = np.atleast_1d(axs)
         for k, ax in enumerate(axs):
-            img = _s_image(anim.UV, anim.F, st.s_fine[k], size, anim.wrap_u)
+            img = _s_image(anim.rest_space, anim.F, st.s_fine[k], size)
             im = _show_s(ax, img, f"field {k + 1}: s across its wrinkles")
         fig.colorbar(im, ax=list(axs), shrink=0.7, label="s (blue: stretched, red: shrunk)")
         fig.suptitle("The hand in a fist: shrinkage per wrinkle direction")
@@ -156,26 +157,26 @@ def make(out: Path, quick: bool) -> tuple[list[Figure], list[Timing]]:
     face = with_preset(load_scene("face"), "brow_raise")
     try:
         fa = Session(face, carve=False).prepare(heights=False)
-        uv, F, V, wrap = fa.UV, fa.F, fa.V, fa.wrap_u
+        space, F, V = fa.rest_space, fa.F, fa.V
         Vd = fa.rig(sample(fa.keys, 0.5 * (fa.keys[0].time + fa.keys[-1].time)))
         note_map = "the scene's texture space"
     except Exception as e:  # the face's map may not be set up: use a front projection
         from skinwrinkles.motion.animation import rig_of
         from skinwrinkles.mesh.parts import load_part
         p = load_part("face")
-        V, F, wrap = p.V, p.F, False
+        V, F = p.V, p.F
         xy = V[:, :2]
-        uv = (xy - xy.min(0)) / (xy.max(0) - xy.min(0)).max()
+        space = TextureSpace((xy - xy.min(0)) / (xy.max(0) - xy.min(0)).max())
         rig = rig_of(face.animation, p)
         keys = rig.keyframes(face.animation)
         Vd = rig(sample(keys, 0.5 * (keys[0].time + keys[-1].time)))
         note_map = f"a front projection ({type(e).__name__} with the scene's map)"
     from skinwrinkles.dynamics.shrinkage import shrinkage, texture_direction
-    s_h = shrinkage(uv, F, V, Vd, texture_direction(V, F, uv, [1.0, 0.0, 0.0], wrap), wrap)
-    s_v = shrinkage(uv, F, V, Vd, texture_direction(V, F, uv, [0.0, 1.0, 0.0], wrap), wrap)
+    s_h = shrinkage(space, F, V, Vd, texture_direction(V, F, space, [1.0, 0.0, 0.0]))
+    s_v = shrinkage(space, F, V, Vd, texture_direction(V, F, space, [0.0, 1.0, 0.0]))
     fig, axs = plt.subplots(1, 2, figsize=(10.4, 5.4))
-    im = _show_s(axs[0], _s_image(uv, F, s_h, size, wrap), "horizontal wrinkles")
-    _show_s(axs[1], _s_image(uv, F, s_v, size, wrap), "vertical wrinkles")
+    im = _show_s(axs[0], _s_image(space, F, s_h, size), "horizontal wrinkles")
+    _show_s(axs[1], _s_image(space, F, s_v, size), "vertical wrinkles")
     fig.colorbar(im, ax=list(axs), shrink=0.7, label="s")
     fig.suptitle("Raising the brows (frontalis, Waters' model): shrinkage")
     name = _save(fig, out, "animation_brow_raise.png")

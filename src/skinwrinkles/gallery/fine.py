@@ -119,7 +119,7 @@ def make(out: Path, quick: bool) -> tuple[list[Figure], list[Timing]]:
     A, B = cf.first.part, cf.part
     s = cf.seam
     # the same forearm carved from scratch (no transfer): what a seam looks like
-    alone = carve_all(B.uv, B.F, B.fields, size, seed=fore.seed, params=B.params, wrap_u=B.wrap_u)
+    alone = carve_all(B.texture_space, B.F, B.fields, size, seed=fore.seed, params=B.params)
     B0 = CarvedPart(V=B.V, F=B.F, uv=B.uv, wrap_u=B.wrap_u, base_ids=B.base_ids, fields=B.fields,
                     results=alone, params=B.params, strip=B.strip)
     s0 = seam_difference(A, B0, seed=fore.seed)

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from skinwrinkles.gallery import Figure, Timing
+from skinwrinkles.texture.uv import as_texture_space
 
 __all__ = ["make", "figure7", "figure8b", "before_after", "run_scene"]
 
@@ -39,20 +40,23 @@ def _curve(wr, wrap_u: bool, n: int = 80) -> np.ndarray:
     return bezier_points(control_points(wr, wrap_u), np.linspace(0.0, 1.0, n))
 
 
-def figure7(path: Path, V: np.ndarray, F: np.ndarray, uv: np.ndarray, wrinkles, wrap_u=False,
+def figure7(path: Path, V: np.ndarray, F: np.ndarray, uv: np.ndarray, wrinkles, wrap_u=None,
             zoom: tuple | None = None) -> None:
     """The wrinkle curves over the mapped mesh (shaded by its 3D geometry, wireframe).
 
+    ``uv`` is the (n, 2) map or its TextureSpace (which brings ``wrap_u``);
     ``zoom`` (u0, u1, v0, v1) adds a second panel with a close-up.
     """
     from skinwrinkles.gallery.mapping import plot_mapping, plot_shaded
+    ts = as_texture_space(uv, wrap_u)
+    wrap_u = ts.wrap_u
     plt = _plt()
     panels = 2 if zoom else 1
     fig, axes = plt.subplots(1, panels, figsize=(5.2 * panels, 5.4))
     axes = np.atleast_1d(axes)
     for k, ax in enumerate(axes):
-        plot_shaded(ax, uv, F, V, wrap_u=wrap_u)
-        plot_mapping(ax, uv, F, wrap_u=wrap_u, color="0.25", lw=0.15 if k == 0 else 0.3)
+        plot_shaded(ax, ts, F, V)
+        plot_mapping(ax, ts, F, color="0.25", lw=0.15 if k == 0 else 0.3)
         for wr in wrinkles:
             B = _curve(wr, wrap_u)
             for shift in ((0.0, -1.0, 1.0) if wrap_u else (0.0,)):
@@ -183,12 +187,17 @@ def before_after(path: Path, res, focus: np.ndarray, direction: np.ndarray, size
         return "matplotlib"
 
 
-def refined_wireframe(path: Path, res, zoom: tuple, wrap_u: bool = False) -> None:
-    """The refined mesh in texture space around one joint, with the furrows."""
+def refined_wireframe(path: Path, res, zoom: tuple, wrap_u: bool | None = None) -> None:
+    """The refined mesh in texture space around one joint, with the furrows.
+
+    ``wrap_u`` defaults to that of the result's WrinkleSet (its TextureSpace).
+    """
     from skinwrinkles.gallery.mapping import plot_mapping
+    ts = as_texture_space(res.UV, res.wrinkles.wrap_u if wrap_u is None else wrap_u)
+    wrap_u = ts.wrap_u
     plt = _plt()
     fig, ax = plt.subplots(figsize=(5.4, 5.4))
-    plot_mapping(ax, res.UV, res.F, wrap_u=wrap_u, color="0.2", lw=0.2)
+    plot_mapping(ax, ts, res.F, color="0.2", lw=0.2)
     for wr in res.wrinkles.wrinkles:
         B = _curve(wr, wrap_u)
         ax.plot(B[:, 0], B[:, 1], color="#d62728", lw=1.2)
@@ -260,20 +269,20 @@ def make(out: Path, quick: bool) -> tuple[list[Figure], list[Timing]]:
                   f"{len(touched):,} vertices")
         zoom = _zoom(res.UV[touched])
         if name == "hand":
-            figure7(out / "fig7_wrinkle_locations.png", body.V, body.F, ts.uv,
-                    scene.large.wrinkles, ts.wrap_u, zoom=zoom)
+            figure7(out / "fig7_wrinkle_locations.png", body.V, body.F, ts,
+                    scene.large.wrinkles, zoom=zoom)
             figures.append(Figure("7", "fig7_wrinkle_locations.png",
                                   "the hand's Bezier furrows over its texture space "
                                   "(mesh shaded by its 3D geometry)", PAPER_7, counts))
         else:
-            figure7(out / f"large_{name}_locations.png", body.V, body.F, ts.uv,
-                    scene.large.wrinkles, ts.wrap_u)
+            figure7(out / f"large_{name}_locations.png", body.V, body.F, ts,
+                    scene.large.wrinkles)
             figures.append(Figure(f"large-{name}-curves", f"large_{name}_locations.png",
                                   f"the {name}'s Bezier furrows in texture space", "", counts))
         # a close-up of the refinement around the first wrinkle
         f0 = res.wrinkles.fields[0]
         z = _zoom(res.UV[f0.ids], pad=0.04)
-        refined_wireframe(out / f"large_{name}_refined.png", res, z, ts.wrap_u)
+        refined_wireframe(out / f"large_{name}_refined.png", res, z)
         figures.append(Figure(f"large-{name}-refined", f"large_{name}_refined.png",
                               f"{name}: the mesh refined around the wrinkle "
                               f"'{scene.large.wrinkles[0].name}' (texture space)", "", counts))

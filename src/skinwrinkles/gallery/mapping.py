@@ -18,6 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
+from skinwrinkles.texture.uv import uv_and_wrap
+
 __all__ = ["plot_mapping", "plot_shaded", "plot_field", "plot_vectors", "figure3", "figure4",
            "make", "FIELD_COLOURS"]
 
@@ -59,7 +61,7 @@ def _soup(uv: np.ndarray, F: np.ndarray, wrap_u: bool) -> tuple[np.ndarray, np.n
     return C, fid
 
 
-def plot_mapping(ax, uv: np.ndarray, F: np.ndarray, wrap_u: bool = False, color: str = "k",
+def plot_mapping(ax, uv: np.ndarray, F: np.ndarray, wrap_u: bool | None = None, color: str = "k",
                  lw: float = 0.3, title: str | None = None, highlight=None) -> None:
     """The mapped mesh as a wireframe in the unit square.
 
@@ -70,6 +72,7 @@ def plot_mapping(ax, uv: np.ndarray, F: np.ndarray, wrap_u: bool = False, color:
     wrap_u : bool, u periodic (seam triangles drawn unwrapped, on both sides)
     highlight : (k,) int face ids to fill in red (e.g. flipped triangles), optional
     """
+    uv, wrap_u = uv_and_wrap(uv, wrap_u)
     from matplotlib.collections import LineCollection, PolyCollection
     C, fid = _soup(np.asarray(uv, float), np.asarray(F, np.int64), wrap_u)
     segs = np.concatenate([C[:, [0, 1]], C[:, [1, 2]], C[:, [2, 0]]])
@@ -101,9 +104,10 @@ def vertex_shading(V: np.ndarray, F: np.ndarray, light=None) -> np.ndarray:
     return 0.15 + 0.85 * np.clip(N @ light, 0.0, 1.0)
 
 
-def plot_shaded(ax, uv: np.ndarray, F: np.ndarray, V: np.ndarray, wrap_u: bool = False,
+def plot_shaded(ax, uv: np.ndarray, F: np.ndarray, V: np.ndarray, wrap_u: bool | None = None,
                 title: str | None = None, shade: np.ndarray | None = None) -> None:
     """The mapped mesh filled in texture space, shaded by its 3D geometry."""
+    uv, wrap_u = uv_and_wrap(uv, wrap_u)
     import matplotlib.tri as mtri
     from matplotlib.colors import LinearSegmentedColormap
     F = np.asarray(F, np.int64)
@@ -130,13 +134,14 @@ def _even_vertices(uv: np.ndarray, F: np.ndarray, count: int) -> np.ndarray:
 
 def plot_field(ax, uv: np.ndarray, F: np.ndarray, field: np.ndarray, color: str = "k",
                count: int = 1600, length: float = 0.035, lw: float = 0.8,
-               wrap_u: bool = False) -> None:
+               wrap_u: bool | None = None) -> None:
     """A direction field as short strokes centred on (an even subset of) the vertices.
 
     Each stroke runs along the field's texture-space direction; its length is
     ``length`` times the magnitude (a stroke of a magnitude-1 vector is
     ``length`` long in texture units).
     """
+    uv, wrap_u = uv_and_wrap(uv, wrap_u)
     from matplotlib.collections import LineCollection
     ids = _even_vertices(np.asarray(uv, float), F, count)
     d = np.asarray(field, float)[ids]
@@ -170,7 +175,7 @@ def figure3(path: Path, ts, V: np.ndarray, F: np.ndarray, name: str = "") -> Pat
         rep = mapping_report(V, F, uv, ts.wrap_u)
         note = (f"\nflipped {rep['flipped']}, mean angle error "
                 f"{rep['angle_distortion_mean']:.1f} deg")
-        plot_mapping(ax, uv, F, ts.wrap_u, title=f"({'abc'[k]}) {stage}{note}")
+        plot_mapping(ax, ts.with_UV(uv), F, title=f"({'abc'[k]}) {stage}{note}")
     if name:
         fig.suptitle(f"{name}: texture space", fontsize=10)
     fig.tight_layout()
@@ -189,7 +194,7 @@ def figure4(path_a: Path, path_b: Path, V: np.ndarray, F: np.ndarray, ts, fields
     names = names or [f"field {i + 1}" for i in range(len(fields))]
     shade = vertex_shading(V, F)
     fig, ax = plt.subplots(figsize=(5.2, 5.4), dpi=110)
-    plot_shaded(ax, ts.uv, F, V, ts.wrap_u, shade=shade,
+    plot_shaded(ax, ts, F, V, shade=shade,
                 title=f"(a) {name}: direction vectors given at {sum(len(g[0]) for g in given)} "
                       "vertices")
     for i, (ids, vecs) in enumerate(given):
@@ -205,8 +210,8 @@ def figure4(path_a: Path, path_b: Path, V: np.ndarray, F: np.ndarray, ts, fields
     fig, axes = plt.subplots(1, k, figsize=(4.8 * k, 5.0), dpi=110)
     axes = np.atleast_1d(axes)
     for i, (ax, X) in enumerate(zip(axes, fields)):
-        plot_shaded(ax, ts.uv, F, V, ts.wrap_u, shade=shade)
-        plot_field(ax, ts.uv, F, X, color=FIELD_COLOURS[i % 4], wrap_u=ts.wrap_u)
+        plot_shaded(ax, ts, F, V, shade=shade)
+        plot_field(ax, ts, F, X, color=FIELD_COLOURS[i % 4])
         m = np.linalg.norm(X[np.unique(F)], axis=1)
         _square(ax, f"(b) {names[i]}: interpolated, mean m = {m.mean():.2f}")
     fig.tight_layout()
@@ -227,7 +232,7 @@ def map_scene(scene_name: str):
     from skinwrinkles.session import Session
     p = Session(load_scene(scene_name))
     body, ts, fields = p.body, p.texture_space, p.fields
-    given = [resolve_vectors(s, body.V, ts.uv, body.F, wrap_u=ts.wrap_u) for s in p.scene.field]
+    given = [resolve_vectors(s, body.V, ts, body.F) for s in p.scene.field]
     t = {k: p.timings[k] for k in ("load", "map", "fields") if k in p.timings}
     return p.scene, body, ts, fields, given, t
 

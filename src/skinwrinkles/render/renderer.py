@@ -52,7 +52,7 @@ from skinwrinkles.render.camera import OrbitCamera, look_at, orthographic
 from skinwrinkles.core.params import param
 from skinwrinkles.render.skin_color import SkinColor
 from skinwrinkles.mesh.geometry import split_seam, vertex_normals
-from skinwrinkles.texture.space import as_texture_space, uv_and_wrap
+from skinwrinkles.texture.uv import as_texture_space, uv_and_wrap
 
 __all__ = ["RenderParams", "Renderer", "render_offscreen", "vertex_normals",
            "standalone_context", "SKIN_LOBES", "load_shader"]

@@ -20,7 +20,7 @@ from tqdm import tqdm
 
 from skinwrinkles.render.camera import OrbitCamera
 from skinwrinkles.render.renderer import Renderer
-from skinwrinkles.texture.space import as_texture_space
+from skinwrinkles.texture.uv import as_texture_space
 from skinwrinkles.session.runtime import Session
 
 __all__ = ["render_scene", "RenderResult"]

@@ -36,7 +36,7 @@ from skinwrinkles.session.carving import CarvedScene, carve_scene, fine_heights_
 from skinwrinkles.wrinkles.generation import LargeResult, apply_large_wrinkles
 from skinwrinkles.wrinkles.large_scale import LargeOptions
 from skinwrinkles.wrinkles.refinement import RefineReport, carry, refine_mesh
-from skinwrinkles.texture.space import TextureSpace
+from skinwrinkles.texture.uv import TextureSpace
 
 __all__ = ["Session", "FrameInputs", "Animator", "Refined", "fine_job", "r_fine_of",
            "with_preset", "build_animation", "FrameState", "snapshot_wrinkles"]

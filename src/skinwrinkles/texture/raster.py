@@ -21,7 +21,7 @@ import numpy as np
 from numba import njit
 
 from skinwrinkles.mesh.geometry import corner_uv
-from skinwrinkles.texture.space import uv_and_wrap
+from skinwrinkles.texture.uv import uv_and_wrap
 
 __all__ = ["corner_uv", "rasterize", "triangle_index_image", "rasterize_attribute",
            "sample_image", "uv_to_pixel", "pixel_to_uv"]

@@ -39,6 +39,7 @@ import numpy as np
 import moderngl_window as mglw
 
 from skinwrinkles.io.output import save_png8
+from skinwrinkles.texture.uv import uv_and_wrap
 from skinwrinkles.viewer.model import ViewerModel
 from skinwrinkles.viewer.panels import TextureSpaceTool, draw_panels
 
@@ -92,11 +93,13 @@ class TextureSpacePicture:
         self._buffers: list = []
         self.key: tuple | None = None
 
-    def set_mesh(self, V, F, uv, wrap_u: bool, wire_F=None, wire_uv=None) -> None:
+    def set_mesh(self, V, F, uv, wrap_u: bool | None = None, wire_F=None, wire_uv=None) -> None:
         """The mesh to shade (V, F, uv) and the one to draw as wireframe (default the same;
-        the viewer passes the unrefined body mesh, the paper's mapped mesh)."""
+        the viewer passes the unrefined body mesh, the paper's mapped mesh). ``uv`` may be
+        a TextureSpace, which brings ``wrap_u``."""
         from skinwrinkles.mesh.geometry import vertex_normals
         from skinwrinkles.viewer.geometry import unique_edges
+        uv, wrap_u = uv_and_wrap(uv, wrap_u)
         for b in self._buffers:
             b.release()
         self._buffers = []
@@ -244,11 +247,11 @@ class ViewerApp:
         m, r, seen = self.model, self.renderer, self._seen
         m.poll()
         if seen.get("mesh") != m.versions["mesh"]:
-            r.set_mesh(m.F, m.UV, wrap_u=m.wrap_u)
+            r.set_mesh(m.F, m.rest_space)
             seen["mesh"] = m.versions["mesh"]
             seen.pop("frame", None)
             if self.picture is not None:
-                self.picture.set_mesh(m.V_rest, m.F, m.UV, m.wrap_u,
+                self.picture.set_mesh(m.V_rest, m.F, m.rest_space,
                                       wire_F=m.body.F, wire_uv=m.uv0)
                 seen.pop("picture", None)
         if seen.get("heights") != m.versions["heights"]:

@@ -74,7 +74,7 @@ from skinwrinkles.core.checks import (check_array, check_choice, check_F, check_
 from skinwrinkles.core.errors import ArgumentError, MeshError
 from skinwrinkles.core.params import document_fields, param
 from skinwrinkles.texture.raster import corner_uv, triangle_index_image, uv_to_pixel
-from skinwrinkles.texture.space import as_texture_space, uv_and_wrap
+from skinwrinkles.texture.uv import as_texture_space, uv_and_wrap
 
 __all__ = ["FurrowParams", "CarveResult", "InitialState", "equation1", "carve_furrows",
            "carve", "carve_fields", "carve_all", "superimpose", "normal_map",

@@ -14,7 +14,7 @@ import numpy as np
 
 from skinwrinkles.mesh.geometry import vertex_normals
 from skinwrinkles.wrinkles.large_scale import LargeOptions, WrinkleSet
-from skinwrinkles.texture.space import as_texture_space
+from skinwrinkles.texture.uv import as_texture_space
 from skinwrinkles.wrinkles.refinement import RefineReport, refine_mesh
 
 __all__ = ["LargeResult", "apply_large_wrinkles"]

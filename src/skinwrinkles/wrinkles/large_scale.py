@@ -45,7 +45,7 @@ from numba import njit
 from skinwrinkles.core.checks import check_array, check_number
 from skinwrinkles.core.params import document_fields, param
 from skinwrinkles.mesh.geometry import vertex_normals, wrap_du  # noqa: F401 (vertex_normals: re-exported)
-from skinwrinkles.texture.space import as_texture_space, uv_and_wrap
+from skinwrinkles.texture.uv import as_texture_space, uv_and_wrap
 
 __all__ = ["shape_function", "Wrinkle", "LargeOptions", "WrinkleSet", "WrinkleField",
            "vertex_metric", "vertex_normals", "displaced_normals", "wrinkle_field", "bezier_points",

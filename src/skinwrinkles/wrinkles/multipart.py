@@ -32,7 +32,7 @@ import numpy as np
 
 from skinwrinkles.wrinkles.furrows import FurrowParams, InitialState, carve_all, superimpose, texel_size_mm
 from skinwrinkles.core.params import param
-from skinwrinkles.texture.space import TextureSpace, as_texture_space
+from skinwrinkles.texture.uv import TextureSpace, as_texture_space
 
 __all__ = ["MultiPartSpec", "CarvedPart", "Transfer", "shared_triangles", "transfer",
            "constrained_fields", "carve_after", "seam_difference", "strip_triangles"]

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from skinwrinkles.mesh.geometry import wrap_du
-from skinwrinkles.texture.space import as_texture_space, uv_and_wrap
+from skinwrinkles.texture.uv import as_texture_space, uv_and_wrap
 from skinwrinkles.wrinkles.large_scale import Wrinkle
 
 __all__ = ["fit_bezier", "plane_cut_wrinkle", "finger_joint_wrinkles"]

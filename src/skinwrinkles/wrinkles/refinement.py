@@ -47,7 +47,7 @@ from skinwrinkles.core.checks import check_F, check_UV, check_V
 from skinwrinkles.core.errors import ResourceError
 from skinwrinkles.mesh.geometry import corner_uv, wrap_du
 from skinwrinkles.wrinkles.large_scale import LargeOptions, Wrinkle, vertex_metric, wrinkle_field
-from skinwrinkles.texture.space import TextureSpace, as_texture_space, uv_and_wrap
+from skinwrinkles.texture.uv import TextureSpace, as_texture_space, uv_and_wrap
 
 __all__ = ["refine_mesh", "RefineReport", "carry", "split_edges", "triangles_near_wrinkles",
            "t_junctions", "snap_to_furrows", "curve_new_vertices"]
