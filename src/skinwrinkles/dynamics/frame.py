@@ -189,13 +189,20 @@ class NormalOperator:
 class FrameState:
     """The result of one frame.
 
-    V : (n, 3) displaced positions (large wrinkles applied), mm.
-    N : (n, 3) unit normals of the deformed, displaced mesh.
-    s_fine : (2, n) shrinkage of each fine field at each vertex.
-    m_fine : (2, n) M(s_fine) with r_fine.
-    s_large, large_amplitude : lists, one (j_i,) array per wrinkle (shrinkage
-        and M(s) at its touched vertices).
-    timings : seconds per stage of this frame.
+    Attributes
+    ----------
+    V : (n, 3) float64 ndarray
+        Displaced positions (large wrinkles applied), mm.
+    N : (n, 3) float64 ndarray
+        Unit normals of the deformed, displaced mesh.
+    s_fine : (k, n) float64 ndarray
+        Shrinkage s (Equation 4, dimensionless) of each fine field at each vertex.
+    m_fine : (k, n) float64 ndarray
+        M(s_fine) with r_fine (Equation 5), in [0, 1].
+    s_large, large_amplitude : list of (j_i,) float64 ndarray
+        One per wrinkle: shrinkage and M(s) at its touched vertices.
+    timings : dict of str -> float
+        Seconds per stage of this frame.
     """
 
     V: np.ndarray

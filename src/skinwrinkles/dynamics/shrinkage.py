@@ -181,7 +181,13 @@ class ShrinkageOperator:
         return np.sqrt(np.einsum("ij,ij->i", d, d))
 
     def set_rest(self, rest: np.ndarray) -> None:
-        """Store the rest positions' edge lengths (n, 3)."""
+        """Store the rest positions' edge lengths (n, 3).
+
+        Parameters
+        ----------
+        rest : (n, 3) float ndarray
+            Rest vertex positions, mm.
+        """
         rest = np.asarray(rest, dtype=np.float64)
         if rest.shape != (self.n, 3):
             raise ValueError(f"rest must be ({self.n}, 3), got {rest.shape}")
@@ -198,6 +204,19 @@ class ShrinkageOperator:
         rest length (0 for a zero-length edge, read as "unchanged"), ``e2``,
         ``e3`` (2, j) the edge v1v2 and v1v3 of each query side, ``w`` (2, j, 2)
         the weights w2, w3 and ``valid`` (2, j).
+
+        Returns
+        -------
+        edges : (e, 2) int64 ndarray
+            The edges measured.
+        rest_inv : (e,) float64 ndarray
+            1 / their rest length, 1/mm (0 for a zero-length edge, read as "unchanged").
+        e2, e3 : (2, j) int64 ndarray
+            The edges v1v2 and v1v3 of each query side.
+        w : (2, j, 2) float64 ndarray
+            The weights w2, w3.
+        valid : (2, j) bool ndarray
+            Which sides have a triangle across the wrinkle.
         """
         if self._rest_len is None:
             raise ValueError("no rest positions: call set_rest first")
@@ -233,7 +252,18 @@ class ShrinkageOperator:
         return self.from_edge_scale(t)
 
     def from_edge_scale(self, t: np.ndarray) -> np.ndarray:
-        """Shrinkage from the scale factor of each edge in :attr:`edges`."""
+        """Shrinkage from the scale factor of each edge in :attr:`edges`.
+
+        Parameters
+        ----------
+        t : (e,) float ndarray
+            Deformed / rest length of each edge in :attr:`edges` (dimensionless).
+
+        Returns
+        -------
+        (j,) float64 ndarray
+            Shrinkage s per query (Equation 4), <= 1.
+        """
         t2, t3 = t[self._e2], t[self._e3]
         # L'/L = 1 / (w2 / t2 + w3 / t3) = t2 t3 / (w2 t3 + w3 t2); a collapsed
         # edge (den = 0) means full shrinkage, L' = 0
@@ -312,10 +342,16 @@ def texture_direction(V: np.ndarray, F: np.ndarray, uv: np.ndarray, direction: n
 
     Parameters
     ----------
-    V : (n, 3), F : (m, 3), uv : (n, 2)
+    V : (n, 3) float ndarray
+        Vertex positions, mm.
+    F : (m, 3) int ndarray
+        Triangles.
+    uv : (n, 2) float ndarray or TextureSpace
+        Texture coordinates, texture space [0, 1]^2 (a TextureSpace brings its ``wrap_u``).
     direction : (3,) or (n, 3) ndarray
         The 3D direction, one for all vertices or one per vertex.
-    wrap_u : bool
+    wrap_u : bool, optional
+        u is periodic (default False, or the TextureSpace's).
 
     Returns
     -------

@@ -46,7 +46,7 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import breadth_first_order, connected_components, minimum_spanning_tree
 
 from skinwrinkles.core.errors import SceneError
-from skinwrinkles.core.params import param
+from skinwrinkles.core.params import document_fields, param
 from skinwrinkles.mesh.geometry import used_vertices, vertex_components
 from skinwrinkles.texture.space import cotangent_matrix
 from skinwrinkles.texture.uv import as_texture_space, uv_and_wrap
@@ -59,6 +59,7 @@ __all__ = ["DirectionVector", "FieldSpec", "DirectionFieldError", "FIELD_KINDS",
 FIELD_KINDS = ("line", "vector")
 
 
+@document_fields
 @dataclass
 class DirectionVector:
     """One ``[[field.vectors]]`` entry: a direction and magnitude at one vertex.
@@ -82,6 +83,13 @@ class DirectionVector:
                                  "furrows as it grows.")
 
     def validate(self) -> None:
+        """Check the values together (what a range per field cannot say).
+
+        Raises
+        ------
+        ValueError
+            Naming the first bad field and what it must be.
+        """
         where = (self.vertex >= 0) + bool(self.near_point) + bool(self.near_uv)
         if where != 1:
             raise ValueError("give exactly one of vertex, near_point and near_uv")
@@ -100,7 +108,13 @@ class DirectionVector:
             raise ValueError(f"magnitude {self.magnitude} is outside [0, 1]")
 
     def vector(self) -> np.ndarray:
-        """The texture-space vector: unit direction times magnitude, (2,)."""
+        """The texture-space vector: unit direction times magnitude, (2,).
+
+        Returns
+        -------
+        (2,) float64 ndarray
+            Unit texture-space direction times the magnitude m in [0, 1].
+        """
         if self.direction:
             d = np.asarray(self.direction, dtype=np.float64)
             d = d / np.linalg.norm(d)
@@ -110,6 +124,7 @@ class DirectionVector:
         return self.magnitude * d
 
 
+@document_fields
 @dataclass
 class FieldSpec:
     """One ``[[field]]`` table: a furrow family's direction vectors."""
@@ -122,6 +137,13 @@ class FieldSpec:
     vectors: list[DirectionVector] = param([], doc="the [[field.vectors]] entries.")
 
     def validate(self) -> None:
+        """Check the values together (what a range per field cannot say).
+
+        Raises
+        ------
+        ValueError
+            Naming the first bad field and what it must be.
+        """
         if not self.vectors:
             raise ValueError(f"field '{self.name}' has no [[field.vectors]] entries")
 

@@ -20,7 +20,20 @@ __all__ = ["OrbitCamera", "look_at", "perspective", "orthographic", "bounding_sp
 
 
 def look_at(eye, target, up=(0.0, 1.0, 0.0)) -> np.ndarray:
-    """View matrix (4, 4) from world to camera space (camera looks down -z)."""
+    """View matrix (4, 4) from world to camera space (camera looks down -z).
+
+    Parameters
+    ----------
+    eye, target : (3,) float
+        Camera position and the point it looks at, mm.
+    up : (3,) float
+        The world direction that appears up.
+
+    Returns
+    -------
+    (4, 4) float64 ndarray
+        World to camera.
+    """
     eye = np.asarray(eye, dtype=np.float64)
     target = np.asarray(target, dtype=np.float64)
     f = target - eye
@@ -38,7 +51,22 @@ def look_at(eye, target, up=(0.0, 1.0, 0.0)) -> np.ndarray:
 
 
 def perspective(fov_deg: float, aspect: float, near: float, far: float) -> np.ndarray:
-    """OpenGL perspective projection (4, 4); ``fov_deg`` is the vertical field of view."""
+    """OpenGL perspective projection (4, 4); ``fov_deg`` is the vertical field of view.
+
+    Parameters
+    ----------
+    fov_deg : float
+        Vertical field of view, degrees.
+    aspect : float
+        Viewport width / height.
+    near, far : float
+        Clip plane distances, mm.
+
+    Returns
+    -------
+    (4, 4) float64 ndarray
+        Camera to clip space.
+    """
     f = 1.0 / math.tan(math.radians(fov_deg) / 2.0)
     m = np.zeros((4, 4))
     m[0, 0] = f / aspect
@@ -50,7 +78,20 @@ def perspective(fov_deg: float, aspect: float, near: float, far: float) -> np.nd
 
 
 def orthographic(half_w: float, half_h: float, near: float, far: float) -> np.ndarray:
-    """OpenGL orthographic projection (4, 4) of the box |x| < half_w, |y| < half_h."""
+    """OpenGL orthographic projection (4, 4) of the box |x| < half_w, |y| < half_h.
+
+    Parameters
+    ----------
+    half_w, half_h : float
+        Half the box's width and height, mm.
+    near, far : float
+        Clip plane distances, mm.
+
+    Returns
+    -------
+    (4, 4) float64 ndarray
+        Camera to clip space.
+    """
     m = np.eye(4)
     m[0, 0] = 1.0 / half_w
     m[1, 1] = 1.0 / half_h
@@ -60,7 +101,20 @@ def orthographic(half_w: float, half_h: float, near: float, far: float) -> np.nd
 
 
 def bounding_sphere(V: np.ndarray) -> tuple[np.ndarray, float]:
-    """Centre (the bounding-box centre) and radius of a sphere holding ``V`` (n, 3)."""
+    """Centre (the bounding-box centre) and radius of a sphere holding ``V`` (n, 3).
+
+    Parameters
+    ----------
+    V : (n, 3) float ndarray
+        Points, mm.
+
+    Returns
+    -------
+    centre : (3,) float64 ndarray
+        The bounding-box centre, mm.
+    radius : float
+        mm.
+    """
     V = np.asarray(V, dtype=np.float64)
     c = 0.5 * (V.min(axis=0) + V.max(axis=0))
     r = float(np.sqrt(((V - c) ** 2).sum(axis=1).max())) if len(V) else 1.0
@@ -102,6 +156,17 @@ class OrbitCamera:
 
         ``params.distance == 0`` and an empty ``params.target`` are resolved
         from ``V`` (n, 3): the bounding sphere's centre and a distance that fits it.
+
+        Parameters
+        ----------
+        params : RenderParams
+            The ``[render]`` table (azimuth, elevation, roll in degrees; distance in mm; fov).
+        V : (n, 3) float ndarray, optional
+            The mesh to fit when the distance or target is automatic.
+
+        Returns
+        -------
+        OrbitCamera
         """
         cam = cls(azimuth=params.azimuth, elevation=params.elevation,
                   distance=params.distance, fov=params.fov, roll=getattr(params, "roll", 0.0))
@@ -114,7 +179,24 @@ class OrbitCamera:
 
     def fit(self, V: np.ndarray, keep_target: bool = False, keep_distance: bool = False,
             margin: float = 1.05) -> "OrbitCamera":
-        """Aim at the bounding sphere of ``V`` (n, 3) and back off until it fits."""
+        """Aim at the bounding sphere of ``V`` (n, 3) and back off until it fits.
+
+        Parameters
+        ----------
+        V : (n, 3) float ndarray
+            The points to frame, mm.
+        keep_target : bool
+            Keep the current target.
+        keep_distance : bool
+            Keep the current distance.
+        margin : float
+            Factor on the distance at which the sphere just fits (1.05: 5 % of room).
+
+        Returns
+        -------
+        OrbitCamera
+            ``self``, fitted.
+        """
         c, r = bounding_sphere(V)
         if not keep_target:
             self.target = c
@@ -126,7 +208,13 @@ class OrbitCamera:
         return self
 
     def eye(self) -> np.ndarray:
-        """The eye position (3,) in mm."""
+        """The eye position (3,) in mm.
+
+        Returns
+        -------
+        (3,) float64 ndarray
+            mm.
+        """
         az, el = math.radians(self.azimuth), math.radians(self.elevation)
         d = np.array([math.cos(el) * math.sin(az), math.sin(el), math.cos(el) * math.cos(az)])
         return np.asarray(self.target, dtype=np.float64) + self._dist() * d
@@ -135,7 +223,12 @@ class OrbitCamera:
         return self.distance if self.distance > 0 else 3.0 * self.radius
 
     def view_matrix(self) -> np.ndarray:
-        """World to camera (4, 4)."""
+        """World to camera (4, 4).
+
+        Returns
+        -------
+        (4, 4) float64 ndarray
+        """
         m = look_at(self.eye(), self.target)
         if self.roll:
             c, s = math.cos(math.radians(self.roll)), math.sin(math.radians(self.roll))
@@ -145,14 +238,30 @@ class OrbitCamera:
         return m
 
     def near_far(self) -> tuple[float, float]:
-        """Near and far planes that hold the bounding sphere."""
+        """Near and far planes that hold the bounding sphere.
+
+        Returns
+        -------
+        near, far : float
+            mm.
+        """
         d = self._dist()
         far = d + 1.5 * self.radius
         near = max(d - 1.5 * self.radius, far * 1e-3)
         return near, far
 
     def projection_matrix(self, aspect: float = 1.0) -> np.ndarray:
-        """Camera to clip (4, 4) for a viewport of width / height ``aspect``."""
+        """Camera to clip (4, 4) for a viewport of width / height ``aspect``.
+
+        Parameters
+        ----------
+        aspect : float
+            Viewport width / height.
+
+        Returns
+        -------
+        (4, 4) float64 ndarray
+        """
         near, far = self.near_far()
         return perspective(self.fov, aspect, near, far)
 
@@ -162,6 +271,16 @@ class OrbitCamera:
         """(azimuth, elevation) in degrees of an eye looking back along ``direction`` (3,).
 
         ``direction`` points from the target towards the eye, e.g. a surface normal.
+
+        Parameters
+        ----------
+        direction : (3,) float
+            From the target towards the eye.
+
+        Returns
+        -------
+        azimuth, elevation : float
+            Degrees.
         """
         d = np.asarray(direction, dtype=np.float64)
         d = d / np.linalg.norm(d)
@@ -169,16 +288,34 @@ class OrbitCamera:
                 math.degrees(math.asin(float(np.clip(d[1], -1.0, 1.0)))))
 
     def orbit(self, d_azimuth: float, d_elevation: float) -> None:
-        """Turn the eye by the given degrees."""
+        """Turn the eye by the given degrees.
+
+        Parameters
+        ----------
+        d_azimuth, d_elevation : float
+            Degrees.
+        """
         self.azimuth = (self.azimuth + d_azimuth) % 360.0
         self.elevation = float(np.clip(self.elevation + d_elevation, -89.9, 89.9))
 
     def zoom(self, factor: float) -> None:
-        """Multiply the distance by ``factor`` (< 1 comes closer)."""
+        """Multiply the distance by ``factor`` (< 1 comes closer).
+
+        Parameters
+        ----------
+        factor : float
+            The distance's factor.
+        """
         self.distance = max(self._dist() * factor, 1e-3)
 
     def pan(self, dx: float, dy: float) -> None:
-        """Move the target by ``dx``, ``dy`` in units of the distance, in the view plane."""
+        """Move the target by ``dx``, ``dy`` in units of the distance, in the view plane.
+
+        Parameters
+        ----------
+        dx, dy : float
+            In units of the distance.
+        """
         v = self.view_matrix()
         right, up = v[0, :3], v[1, :3]
         self.target = np.asarray(self.target, dtype=np.float64) + self._dist() * (

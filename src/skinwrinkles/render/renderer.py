@@ -49,7 +49,7 @@ from typing import Any
 import numpy as np
 
 from skinwrinkles.render.camera import OrbitCamera, look_at, orthographic
-from skinwrinkles.core.params import param
+from skinwrinkles.core.params import document_fields, param
 from skinwrinkles.render.skin_color import SkinColor
 from skinwrinkles.mesh.geometry import split_seam, vertex_normals
 from skinwrinkles.texture.uv import as_texture_space, uv_and_wrap
@@ -81,6 +81,7 @@ SKIN_LOBES: list[list[float]] = [
 MAX_LOBES = 4
 
 
+@document_fields
 @dataclass
 class RenderParams:
     """The ``[render]`` table: image size, bump mapping, BRDF, light and camera."""
@@ -126,6 +127,13 @@ class RenderParams:
                           doc="auto-fit margin: >1 leaves room around the bounding sphere")
 
     def validate(self) -> None:
+        """Check the values together (what a range per field cannot say).
+
+        Raises
+        ------
+        ValueError
+            Naming the first bad field and what it must be.
+        """
         if len(self.light_dir) != 3 or not any(abs(x) > 1e-9 for x in self.light_dir):
             raise ValueError("render.light_dir must be 3 numbers, not all zero")
         if len(self.background) != 3:
@@ -148,7 +156,13 @@ _CTX = None
 
 
 def standalone_context():
-    """The process's headless moderngl context (EGL), created on first use."""
+    """The process's headless moderngl context (EGL), created on first use.
+
+    Returns
+    -------
+    moderngl.Context
+        Shared by every Renderer of the process.
+    """
     global _CTX
     if _CTX is None:
         import moderngl
@@ -166,7 +180,18 @@ def standalone_context():
 
 
 def load_shader(name: str) -> str:
-    """The text of ``skinwrinkles/shaders/<name>``."""
+    """The text of ``skinwrinkles/shaders/<name>``.
+
+    Parameters
+    ----------
+    name : str
+        File name in the shaders folder (e.g. ``"skin.glsl"``).
+
+    Returns
+    -------
+    str
+        The GLSL source.
+    """
     return (resources.files("skinwrinkles.render") / "shaders" / name).read_text()
 
 
@@ -446,7 +471,15 @@ class Renderer:
 
     def bounds(self) -> tuple[np.ndarray, float]:
         """Centre (3,) and radius of a sphere holding the last vertices (the box's
-        half diagonal), for the shadow map and the backdrop."""
+        half diagonal), for the shadow map and the backdrop.
+
+        Returns
+        -------
+        centre : (3,) float64 ndarray
+            mm.
+        radius : float
+            mm.
+        """
         if self._bounds is None:
             if self._data is None or not len(self._data):
                 self._bounds = (np.zeros(3), 1.0)
@@ -606,13 +639,24 @@ class Renderer:
         self._bd_vaos[id(p)].render(self._mgl.TRIANGLES)
 
     def read(self) -> np.ndarray:
-        """The offscreen image, (size, size, 3) uint8, row 0 at the top."""
+        """The offscreen image, (size, size, 3) uint8, row 0 at the top.
+
+        Returns
+        -------
+        (size, size, 3) uint8 ndarray
+            The image, pixels, row 0 at the top.
+        """
         raw = self.fbo.read(components=3, alignment=1)
         img = np.frombuffer(raw, dtype=np.uint8).reshape(self.size, self.size, 3)
         return np.ascontiguousarray(img[::-1])
 
     def gl_renderer(self) -> str:
-        """The GL_RENDERER string (e.g. ``llvmpipe (LLVM 15.0.7, 256 bits)``)."""
+        """The GL_RENDERER string (e.g. ``llvmpipe (LLVM 15.0.7, 256 bits)``).
+
+        Returns
+        -------
+        str
+        """
         return str(self.ctx.info.get("GL_RENDERER", "unknown"))
 
     def release(self) -> None:

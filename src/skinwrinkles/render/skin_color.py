@@ -106,6 +106,13 @@ class SkinColor:
                              doc="light absorption ratio of hemoglobin a_h (RGB)")
 
     def validate(self) -> None:
+        """Check the values together (what a range per field cannot say).
+
+        Raises
+        ------
+        ValueError
+            Naming the first bad field and what it must be.
+        """
         for name in ("base", "a_m", "a_h"):
             if len(getattr(self, name)) != 3:
                 raise ValueError(f"skin.{name} must have 3 values (red, green, blue)")

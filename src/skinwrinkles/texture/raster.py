@@ -31,13 +31,38 @@ def uv_to_pixel(uv: np.ndarray, size: int) -> np.ndarray:
     """Texture coordinates to continuous pixel coordinates (x = column, y = row).
 
     Texel (i, j) covers x in [j, j+1), y in [i, i+1); y grows downwards (v = 1 is y = 0).
+
+    Parameters
+    ----------
+    uv : (..., 2) float array_like
+        Points in texture space [0, 1]^2, v up.
+    size : int
+        Image side, pixels.
+
+    Returns
+    -------
+    (..., 2) float64 ndarray
+        Pixel coordinates (x = column, y = row), continuous.
     """
     uv = np.asarray(uv, dtype=np.float64)
     return np.stack([uv[..., 0] * size, (1.0 - uv[..., 1]) * size], axis=-1)
 
 
 def pixel_to_uv(xy: np.ndarray, size: int) -> np.ndarray:
-    """The inverse of :func:`uv_to_pixel`."""
+    """The inverse of :func:`uv_to_pixel`.
+
+    Parameters
+    ----------
+    xy : (..., 2) float array_like
+        Pixel coordinates (x = column, y = row).
+    size : int
+        Image side, pixels.
+
+    Returns
+    -------
+    (..., 2) float64 ndarray
+        Points in texture space, v up.
+    """
     xy = np.asarray(xy, dtype=np.float64)
     return np.stack([xy[..., 0] / size, 1.0 - xy[..., 1] / size], axis=-1)
 
@@ -118,6 +143,22 @@ def triangle_index_image(uv: np.ndarray, F: np.ndarray, size: int,
     """(size, size) int32 image of the triangle under each texel centre (-1 outside).
 
     See :func:`rasterize` for the parameters (this one allocates no barycentric image).
+
+    Parameters
+    ----------
+    uv : (n, 2) float ndarray or TextureSpace
+        Texture coordinates, texture space [0, 1]^2, v up (a TextureSpace brings its ``wrap_u``).
+    F : (m, 3) int ndarray
+        Triangles.
+    size : int
+        Image side, pixels.
+    wrap_u : bool, optional
+        u is periodic (a cylindrical map); default False, or the TextureSpace's.
+
+    Returns
+    -------
+    (size, size) int32 ndarray
+        Triangle index under each texel centre, -1 where no triangle maps.
     """
     uv, wrap_u = uv_and_wrap(uv, wrap_u)
     size = int(size)

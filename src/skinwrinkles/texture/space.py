@@ -50,7 +50,7 @@ from skinwrinkles.mesh.geometry import corner_uv, used_vertices, vertex_componen
 from skinwrinkles.core.checks import (check_choice, check_F, check_fields, check_UV, check_V,
                                       old_keywords)
 from skinwrinkles.core.errors import ArgumentError, MappingError
-from skinwrinkles.core.params import param
+from skinwrinkles.core.params import document_fields, param
 from skinwrinkles.texture.uv import TextureSpace, as_texture_space, uv_and_wrap
 
 __all__ = ["MappingOptions", "TextureSpace", "as_texture_space", "uv_and_wrap", "map_mesh",
@@ -60,6 +60,7 @@ __all__ = ["MappingOptions", "TextureSpace", "as_texture_space", "uv_and_wrap", 
            "split_loops", "fit_unit_square", "dirichlet_solve", "cotangent_matrix"]
 
 
+@document_fields
 @dataclass
 class MappingOptions:
     """The ``[mapping]`` table: how the mesh is mapped into texture space."""
@@ -93,6 +94,13 @@ class MappingOptions:
                            "with the interior, or fixed as projected.")
 
     def validate(self) -> None:
+        """Check the values together (what a range per field cannot say).
+
+        Raises
+        ------
+        ValueError
+            Naming the first bad field and what it must be.
+        """
         for name, ok in (("method", ("uv", "planar", "cylindrical")),
                          ("minimize", ("none", "harmonic", "lscm")),
                          ("fit", ("uniform", "stretch")), ("holes", ("fill", "fixed")),
@@ -183,6 +191,19 @@ def project_cylindrical(V: np.ndarray, F: np.ndarray, axis=None, axis_point=None
     or z) most perpendicular to it, plus ``seam_angle`` degrees. v is in units
     of the circumference at the median radius (so u and v have the same scale).
 
+    Parameters
+    ----------
+    V : (n, 3) float ndarray
+        Vertex positions, mm.
+    F : (m, 3) int ndarray
+        Triangles.
+    axis : (3,) float or None
+        The cylinder's axis; None: the vertices' principal direction.
+    axis_point : (3,) float or None
+        A point on the axis, mm; None: the used vertices' centroid.
+    seam_angle : float
+        Angle of the seam u = 0 around the axis, degrees.
+
     Returns
     -------
     uv : (n, 2) float64; u in [0, 1), v in circumferences
@@ -251,6 +272,17 @@ def jacobian_scale(V: np.ndarray, F: np.ndarray, uv: np.ndarray, wrap_u: bool | 
                    ) -> np.ndarray:
     """Millimetres per texture unit of each triangle: sqrt(3D area / texture area).
 
+    Parameters
+    ----------
+    V : (n, 3) float ndarray
+        Vertex positions, mm.
+    F : (m, 3) int ndarray
+        Triangles.
+    uv : (n, 2) float ndarray or TextureSpace
+        Texture coordinates, texture space [0, 1]^2, v up (a TextureSpace brings its ``wrap_u``).
+    wrap_u : bool, optional
+        u is periodic (a cylindrical map); default False, or the TextureSpace's.
+
     Returns
     -------
     (m,) float64; inf for a triangle of zero texture area.
@@ -264,6 +296,11 @@ def jacobian_scale(V: np.ndarray, F: np.ndarray, uv: np.ndarray, wrap_u: bool | 
 
 def boundary_edges(F: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The edges that belong to one triangle only (libigl's boundary_facets).
+
+    Parameters
+    ----------
+    F : (m, 3) int ndarray
+        Triangles.
 
     Returns
     -------
@@ -422,6 +459,24 @@ def fit_unit_square(uv: np.ndarray, F: np.ndarray, margin: float = 0.02,
     directions. With ``wrap_u`` u is left as it is (it already spans [0, 1))
     and only v is placed: uniform keeps v's scale (that of u) when it fits,
     otherwise, and with stretch, v is scaled to fill [margin, 1 - margin].
+
+    Parameters
+    ----------
+    uv : (n, 2) float ndarray or TextureSpace
+        Texture coordinates, texture space [0, 1]^2, v up (a TextureSpace brings its ``wrap_u``).
+    F : (m, 3) int ndarray
+        Triangles (only their vertices are fitted).
+    margin : float
+        Fraction of the unit square left free at each side, in [0, 0.2).
+    fit : {'uniform', 'stretch'}
+        Keep the aspect ratio, or fill both directions.
+    wrap_u : bool, optional
+        u is periodic (a cylindrical map); default False, or the TextureSpace's.
+
+    Returns
+    -------
+    (n, 2) float64 ndarray
+        The fitted coordinates, texture space (a copy).
     """
     uv, wrap_u = uv_and_wrap(uv, wrap_u)
     uv = np.array(uv, dtype=np.float64)
@@ -462,9 +517,14 @@ def convexify_boundary(uv: np.ndarray, loop: np.ndarray, amount: float,
 
     Parameters
     ----------
-    uv : (n, 2) float
-    loop : (k,) int, the boundary loop in order
-    amount : float in [0, 1]
+    uv : (n, 2) float ndarray
+        Texture coordinates, texture space.
+    loop : (k,) int ndarray
+        The boundary loop, in order.
+    amount : float
+        How far to move, in [0, 1].
+    bulge : float
+        Height of the outward arc over each hull edge, times t (1 - t) times its length.
 
     Returns
     -------
@@ -511,7 +571,20 @@ def convexify_boundary(uv: np.ndarray, loop: np.ndarray, amount: float,
 
 
 def cotangent_matrix(V: np.ndarray, F: np.ndarray) -> sp.csr_matrix:
-    """The cotangent matrix (Eck et al.'s harmonic weights), negative semi-definite."""
+    """The cotangent matrix (Eck et al.'s harmonic weights), negative semi-definite.
+
+    Parameters
+    ----------
+    V : (n, 3) float ndarray
+        Vertex positions, mm.
+    F : (m, 3) int ndarray
+        Triangles.
+
+    Returns
+    -------
+    (n, n) scipy.sparse.csr_matrix
+        The cotangent Laplacian (libigl's cotmatrix), negative semi-definite.
+    """
     L = igl.cotmatrix(np.ascontiguousarray(V, dtype=np.float64),
                       np.ascontiguousarray(F, dtype=np.int64))
     L = sp.csr_matrix(L)
@@ -587,6 +660,17 @@ def split_loops(V: np.ndarray, F: np.ndarray, uv: np.ndarray, wrap_u: bool | Non
     ``wrap_u`` the loops that wind once round the u axis (a tube's two ends)
     are fixed and the others are holes.
 
+    Parameters
+    ----------
+    V : (n, 3) float ndarray
+        Vertex positions, mm.
+    F : (m, 3) int ndarray
+        Triangles.
+    uv : (n, 2) float ndarray or TextureSpace
+        Texture coordinates, texture space [0, 1]^2, v up (a TextureSpace brings its ``wrap_u``).
+    wrap_u : bool, optional
+        u is periodic (a cylindrical map); default False, or the TextureSpace's.
+
     Returns
     -------
     outer : list of (k,) int64 loops, in order
@@ -655,6 +739,24 @@ def harmonic_map(V: np.ndarray, F: np.ndarray, uv: np.ndarray, wrap_u: bool | No
     cotangent ones: always positive, so with a convex outer boundary the map is
     one-to-one (Floater 2003), where cotangent weights of obtuse triangles can fold.
 
+    Parameters
+    ----------
+    V : (n, 3) float ndarray
+        Vertex positions, mm.
+    F : (m, 3) int ndarray
+        Triangles.
+    uv : (n, 2) float ndarray or TextureSpace
+        Texture coordinates, texture space [0, 1]^2, v up (a TextureSpace brings its ``wrap_u``).
+        The boundary vertices keep theirs.
+    wrap_u : bool, optional
+        u is periodic (a cylindrical map); default False, or the TextureSpace's.
+    source : str
+        The mesh file, for error messages.
+    fill_holes : bool
+        Fix only the outer boundary; holes are filled for the solve.
+    weights : {'cotangent', 'mean_value'}
+        Spring weights.
+
     Returns
     -------
     (n, 2) float64 (u modulo 1 when it wraps)
@@ -714,6 +816,15 @@ def lscm_map(V: np.ndarray, F: np.ndarray, uv: np.ndarray) -> np.ndarray:
     """Least-squares conformal map (libigl), two vertices of each connected part pinned
     where ``uv`` has them (the two extremes along the part's longest direction in ``uv``),
     so the result keeps the projection's orientation and rough placement.
+
+    Parameters
+    ----------
+    V : (n, 3) float ndarray
+        Vertex positions, mm.
+    F : (m, 3) int ndarray
+        Triangles.
+    uv : (n, 2) float ndarray
+        A first map (a projection), texture space: where the pinned vertices are.
 
     Returns
     -------

@@ -119,6 +119,13 @@ class FurrowParams:
                                  doc="physical depth of a full furrow (height 0), for normal maps")
 
     def validate(self) -> None:
+        """Check the values together (what a range per field cannot say).
+
+        Raises
+        ------
+        ValueError
+            Naming the first bad field and what it must be.
+        """
         for a in ("n", "d", "i", "wh", "wo"):
             if getattr(self, f"{a}_min") > getattr(self, f"{a}_max"):
                 raise ValueError(f"fine.{a}_min is larger than fine.{a}_max")
@@ -572,6 +579,7 @@ class CarveResult:
 
     @property
     def n_furrows(self) -> int:
+        """int: the number of furrows carved."""
         return int(len(self.starts))
 
 

@@ -24,14 +24,28 @@ __all__ = ["LargeResult", "apply_large_wrinkles"]
 class LargeResult:
     """The large-scale wrinkles applied to a body part (:func:`apply_large_wrinkles`).
 
-    V, F, UV : the refined mesh before displacement (the first rows are the
-        input's vertices). attributes : the carried per-vertex data, refined.
-    normals : (n, 3) unit normals the wrinkles displace along (the input mesh's
-        vertex normals interpolated over the refinement, so the displacement
-        follows the smooth surface, not the facets of the coarse triangles).
-    wrinkles : the WrinkleSet over the refined mesh. wrinkled : (n, 3) the
-        displaced vertices. refine : the refinement's RefineReport.
-    timings : seconds of "refinement" and "generation" (a full regeneration).
+    Attributes
+    ----------
+    V : (n, 3) float64 ndarray
+        The refined mesh before displacement, mm (the first rows are the input's vertices).
+    F : (m, 3) int64 ndarray
+        Its triangles.
+    UV : (n, 2) float64 ndarray
+        Its texture coordinates, texture space [0, 1]^2.
+    attributes : dict of str -> (n, ...) ndarray
+        The carried per-vertex data, refined.
+    normals : (n, 3) float64 ndarray
+        Unit normals the wrinkles displace along (the input mesh's vertex
+        normals interpolated over the refinement, so the displacement follows
+        the smooth surface, not the facets of the coarse triangles).
+    wrinkles : WrinkleSet
+        The wrinkles over the refined mesh.
+    wrinkled : (n, 3) float64 ndarray
+        The displaced vertices, mm.
+    refine : RefineReport
+        What the refinement did.
+    timings : dict of str -> float
+        Seconds of "refinement" and "generation" (a full regeneration).
     """
 
     V: np.ndarray

@@ -132,6 +132,7 @@ class Wrinkle:
         return 2.0 * self.width if self.taper is None else float(self.taper)
 
 
+@document_fields
 @dataclass
 class LargeOptions:
     """The ``[large]`` table: options of the large-scale wrinkles and the wrinkles themselves."""
@@ -163,6 +164,13 @@ class LargeOptions:
     wrinkles: list[Wrinkle] = param([], doc="the wrinkles, each a [[large.wrinkles]] table")
 
     def validate(self) -> None:
+        """Check the values together (what a range per field cannot say).
+
+        Raises
+        ------
+        ValueError
+            Naming the first bad field and what it must be.
+        """
         names = [w.name for w in self.wrinkles]
         dup = sorted({n for n in names if names.count(n) > 1})
         if dup:
@@ -174,7 +182,20 @@ class LargeOptions:
 
 def control_points(wrinkle: Wrinkle, wrap_u: bool = False) -> np.ndarray:
     """The (4, 2) control points; with ``wrap_u`` each u is moved by whole turns to
-    lie within half a turn of the one before, so a curve may cross the seam."""
+    lie within half a turn of the one before, so a curve may cross the seam.
+
+    Parameters
+    ----------
+    wrinkle : Wrinkle
+        The wrinkle (its ``control``, texture space).
+    wrap_u : bool
+        u is periodic.
+
+    Returns
+    -------
+    (4, 2) float64 ndarray
+        Control points, texture space (u may leave [0, 1) by whole turns).
+    """
     C = np.asarray(wrinkle.control, dtype=np.float64).reshape(4, 2).copy()
     if wrap_u:
         for k in range(1, 4):
@@ -183,7 +204,22 @@ def control_points(wrinkle: Wrinkle, wrap_u: bool = False) -> np.ndarray:
 
 
 def bezier_points(C: np.ndarray, t: np.ndarray, order: int = 0) -> np.ndarray:
-    """Points (order 0), first or second derivatives of the cubic Bezier ``C`` (4, 2) at ``t`` (k,)."""
+    """Points (order 0), first or second derivatives of the cubic Bezier ``C`` (4, 2) at ``t`` (k,).
+
+    Parameters
+    ----------
+    C : (4, 2) float ndarray
+        Control points, texture space.
+    t : (k,) float ndarray
+        Curve parameters in [0, 1].
+    order : {0, 1, 2}
+        Points, first or second derivatives.
+
+    Returns
+    -------
+    (k, 2) float64 ndarray
+        Texture space (per unit t for derivatives).
+    """
     t = np.asarray(t, dtype=np.float64)[:, None]
     s = 1.0 - t
     if order == 0:
@@ -200,6 +236,22 @@ def vertex_metric(V: np.ndarray, F: np.ndarray, UV: np.ndarray, wrap_u: bool | N
     the triangle's texture coordinates to its corners; vertex values are the
     3D-area-weighted mean over the incident triangles. A uv offset ``du`` at a
     vertex is ``sqrt(du^T G du)`` millimetres long.
+
+    Parameters
+    ----------
+    V : (n, 3) float ndarray
+        Vertex positions, mm.
+    F : (m, 3) int ndarray
+        Triangles.
+    UV : (n, 2) float ndarray or TextureSpace
+        Texture coordinates, texture space [0, 1]^2 (a TextureSpace brings its ``wrap_u``).
+    wrap_u : bool, optional
+        u is periodic (a cylindrical map); default False, or the TextureSpace's.
+
+    Returns
+    -------
+    (n, 2, 2) float64 ndarray
+        G per vertex, mm^2 per texture unit^2.
     """
     UV, wrap_u = uv_and_wrap(UV, wrap_u)
     V = np.asarray(V, dtype=np.float64)
@@ -254,6 +306,22 @@ def displaced_normals(V: np.ndarray, Vd: np.ndarray, F: np.ndarray, N: np.ndarra
     the facets. So the change that the displacement makes to the mesh's own
     normals, ``normals(Vd) - normals(V)``, is added to the smooth normals ``N``
     (e.g. :attr:`LargeResult.normals`).
+
+    Parameters
+    ----------
+    V : (n, 3) float ndarray
+        The undisplaced vertices, mm.
+    Vd : (n, 3) float ndarray
+        The displaced vertices, mm.
+    F : (m, 3) int ndarray
+        Triangles.
+    N : (n, 3) float ndarray
+        The smooth unit normals of V.
+
+    Returns
+    -------
+    (n, 3) float64 ndarray
+        Unit normals of Vd.
     """
     out = np.asarray(N, dtype=np.float64) + vertex_normals(Vd, F) - vertex_normals(V, F)
     ln = np.linalg.norm(out, axis=1)
@@ -277,11 +345,25 @@ def nearest_on_curve(P: np.ndarray, G: np.ndarray, C: np.ndarray, wrap_u: bool =
 
     Parameters
     ----------
-    P : (k, 2) texture-space points. G : (k, 2, 2) their metrics. C : (4, 2) control points.
+    P : (k, 2) float ndarray
+        Texture-space points.
+    G : (k, 2, 2) float ndarray
+        Their metrics, mm^2 per texture unit^2 (:func:`vertex_metric`).
+    C : (4, 2) float ndarray
+        The curve's control points, texture space.
+    wrap_u : bool
+        u is periodic (offsets taken the short way round).
+    samples : int
+        Curve samples of the coarse search.
+    iterations : int
+        Newton steps.
 
     Returns
     -------
-    t : (k,) parameters in [0, 1]; delta : (k, 2) the offsets P - B(t) (u wrapped).
+    t : (k,) float64 ndarray
+        Curve parameters in [0, 1].
+    delta : (k, 2) float64 ndarray
+        The offsets P - B(t), texture space (u wrapped).
     """
     P = np.ascontiguousarray(P, dtype=np.float64)
     G = np.ascontiguousarray(G, dtype=np.float64)
@@ -369,7 +451,30 @@ def _nearest_kernel(P, G, C, wrap_u, samples, iterations):
 
 def nearest_on_curve_numpy(P: np.ndarray, G: np.ndarray, C: np.ndarray, wrap_u: bool = False,
                            samples: int = 33, iterations: int = 6) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`nearest_on_curve` in plain numpy (the reference the tests compare with)."""
+    """:func:`nearest_on_curve` in plain numpy (the reference the tests compare with).
+
+    Parameters
+    ----------
+    P : (k, 2) float ndarray
+        Texture-space points.
+    G : (k, 2, 2) float ndarray
+        Their metrics, mm^2 per texture unit^2 (:func:`vertex_metric`).
+    C : (4, 2) float ndarray
+        The curve's control points, texture space.
+    wrap_u : bool
+        u is periodic (offsets taken the short way round).
+    samples : int
+        Curve samples of the coarse search.
+    iterations : int
+        Newton steps.
+
+    Returns
+    -------
+    t : (k,) float64 ndarray
+        Curve parameters in [0, 1].
+    delta : (k, 2) float64 ndarray
+        The offsets P - B(t) (u wrapped).
+    """
     k = len(P)
     if k == 0:
         return np.zeros(0), np.zeros((0, 2))
@@ -424,11 +529,22 @@ def _smoothstep(x: np.ndarray) -> np.ndarray:
 class WrinkleField:
     """What one wrinkle does to the vertices it touches.
 
-    ids : (j,) touched vertex ids. distance : (j,) l in mm. past_end : (j,) mm of
-    along-curve distance past the nearest end (0 beside the curve). t : (j,) the
-    curve parameter of the nearest point. tangent : (j, 2) unit texture-space
-    tangent of the curve there. fade : (j,) the end taper times the band-edge
-    window, in [0, 1]. profile : (j,) S(l) * fade, mm (unit amplitude).
+    Attributes
+    ----------
+    ids : (j,) int64 ndarray
+        Touched vertex ids.
+    distance : (j,) float64 ndarray
+        l, the distance to the furrow on the surface, mm.
+    past_end : (j,) float64 ndarray
+        Along-curve distance past the nearest end, mm (0 beside the curve).
+    t : (j,) float64 ndarray
+        The curve parameter of the nearest point, in [0, 1].
+    tangent : (j, 2) float64 ndarray
+        Unit texture-space tangent of the curve there.
+    fade : (j,) float64 ndarray
+        The end taper times the band-edge window, in [0, 1].
+    profile : (j,) float64 ndarray
+        S(l) * fade, mm (at unit amplitude).
     """
 
     ids: np.ndarray
@@ -463,6 +579,16 @@ def wrinkle_field(UV: np.ndarray, G: np.ndarray, wrinkle: Wrinkle, band: float,
     """The touched vertices of one wrinkle and its profile there (compiled).
 
     Parameters as :func:`wrinkle_field_numpy`, which computes the same in numpy.
+
+    Parameters
+    ----------
+    UV, G, wrinkle, band, wrap_u, reach, ids
+        As for :func:`wrinkle_field_numpy`.
+
+    Returns
+    -------
+    WrinkleField
+        As :func:`wrinkle_field_numpy` returns it.
     """
     UV, wrap_u = uv_and_wrap(UV, wrap_u)
     UV = np.ascontiguousarray(UV, dtype=np.float64)
@@ -548,13 +674,26 @@ def wrinkle_field_numpy(UV: np.ndarray, G: np.ndarray, wrinkle: Wrinkle, band: f
 
     Parameters
     ----------
-    UV : (n, 2) texture coordinates. G : (n, 2, 2) the metric (:func:`vertex_metric`).
-    wrinkle : Wrinkle. band : float, the band half-width in units of w.
+    UV : (n, 2) float ndarray or TextureSpace
+        Texture coordinates, texture space [0, 1]^2 (a TextureSpace brings its ``wrap_u``).
+    G : (n, 2, 2) float ndarray
+        The metric, mm^2 per texture unit^2 (:func:`vertex_metric`).
+    wrinkle : Wrinkle
+        The wrinkle.
+    band : float
+        The band half-width in units of its width w.
+    wrap_u : bool, optional
+        u is periodic (default False, or the TextureSpace's).
     reach : float, optional
         Return every vertex within this many mm (default ``band * w``), also
         those the wrinkle leaves still (used by the refinement).
     ids : (k,) int, optional
         Consider only these vertices.
+
+    Returns
+    -------
+    WrinkleField
+        The touched vertices, their distance l (mm), curve parameter and profile S(l) (mm).
     """
     UV, wrap_u = uv_and_wrap(UV, wrap_u)
     UV = np.asarray(UV, dtype=np.float64)
@@ -601,9 +740,20 @@ class WrinkleSet:
 
     Parameters
     ----------
-    V : (n, 3) mm, F : (m, 3), UV : (n, 2) the (refined) mesh and its texture space.
-    wrinkles : list of Wrinkle. options : LargeOptions, optional (its ``band`` is used).
-    wrap_u : bool, u is periodic (cylindrical map).
+    V : (n, 3) float ndarray
+        The (refined) mesh's vertices, mm.
+    F : (m, 3) int ndarray
+        Its triangles.
+    UV : (n, 2) float ndarray or TextureSpace
+        Its texture coordinates, texture space [0, 1]^2 (a TextureSpace brings its ``wrap_u``).
+    wrinkles : list of Wrinkle
+        The wrinkles.
+    options : LargeOptions, optional
+        Its ``band`` is used.
+    wrap_u : bool, optional
+        u is periodic (default False, or the TextureSpace's).
+    metric : (n, 2, 2) float ndarray, optional
+        A precomputed :func:`vertex_metric`.
 
     Attributes
     ----------
@@ -638,18 +788,27 @@ class WrinkleSet:
 
     @property
     def ids(self) -> list[np.ndarray]:
+        """list of (j,) int64 ndarray: the touched vertex ids, one array per wrinkle."""
         return [f.ids for f in self.fields]
 
     @property
     def profile(self) -> list[np.ndarray]:
+        """list of (j,) float64 ndarray: S(l) at the touched vertices, mm (unit amplitude)."""
         return [f.profile for f in self.fields]
 
     @property
     def tangent(self) -> list[np.ndarray]:
+        """list of (j, 2) float64 ndarray: the unit texture-space tangent of each curve there."""
         return [f.tangent for f in self.fields]
 
     def touched(self) -> np.ndarray:
-        """Every vertex some wrinkle moves, sorted."""
+        """Every vertex some wrinkle moves, sorted.
+
+        Returns
+        -------
+        (k,) int64 ndarray
+            Vertex ids.
+        """
         if not self.fields:
             return np.zeros(0, np.int64)
         return np.unique(np.concatenate([f.ids for f in self.fields]))
@@ -662,6 +821,11 @@ class WrinkleSet:
         amplitude : None or sequence, one entry per wrinkle
             Each a scalar or a (len(ids[i]),) array (the modulation M(s) at the
             touched vertices). None: unit amplitude (the cached sum, no work).
+
+        Returns
+        -------
+        (n,) float64 ndarray
+            Offsets along the normal, mm.
         """
         if amplitude is None:
             return self._total.copy()
@@ -674,11 +838,37 @@ class WrinkleSet:
         return out
 
     def displacement_at(self, ids: np.ndarray) -> np.ndarray:
-        """The unit-amplitude displacement (k,) at vertices ``ids`` (after :meth:`update`)."""
+        """The unit-amplitude displacement (k,) at vertices ``ids`` (after :meth:`update`).
+
+        Parameters
+        ----------
+        ids : (k,) int array_like
+            Vertex ids.
+
+        Returns
+        -------
+        (k,) float64 ndarray
+            mm.
+        """
         return self._total[np.asarray(ids, dtype=np.int64)]
 
     def displace(self, V: np.ndarray, N: np.ndarray, amplitude=None) -> np.ndarray:
-        """The displaced vertices ``V + N * displacement(amplitude)`` (n, 3)."""
+        """The displaced vertices ``V + N * displacement(amplitude)`` (n, 3).
+
+        Parameters
+        ----------
+        V : (n, 3) float ndarray
+            Vertices, mm.
+        N : (n, 3) float ndarray
+            Unit normals to displace along.
+        amplitude : None or sequence
+            As for :meth:`displacement`.
+
+        Returns
+        -------
+        (n, 3) float64 ndarray
+            The displaced vertices, mm.
+        """
         return np.asarray(V, dtype=np.float64) + np.asarray(N) * self.displacement(amplitude)[:, None]
 
     def update(self, i: int, wrinkle: Wrinkle | None = None, **changes) -> np.ndarray:
@@ -687,6 +877,20 @@ class WrinkleSet:
         ``update(2, depth=0.8)`` or ``update(2, new_wrinkle)``. Returns the ids of
         the vertices whose displacement changed (its old and new touched sets):
         only those need moving, ``V[ids] = V0[ids] + N[ids] * displacement()[ids]``.
+
+        Parameters
+        ----------
+        i : int
+            Which wrinkle.
+        wrinkle : Wrinkle, optional
+            Its replacement.
+        **changes
+            Fields of the wrinkle to change (``depth=0.8``).
+
+        Returns
+        -------
+        (k,) int64 ndarray
+            The vertices whose displacement changed.
         """
         old = self.wrinkles[i]
         new = replace(old if wrinkle is None else wrinkle, **changes)

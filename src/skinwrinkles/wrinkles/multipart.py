@@ -31,13 +31,14 @@ from typing import Callable, Sequence
 import numpy as np
 
 from skinwrinkles.wrinkles.furrows import FurrowParams, InitialState, carve_all, superimpose, texel_size_mm
-from skinwrinkles.core.params import param
+from skinwrinkles.core.params import document_fields, param
 from skinwrinkles.texture.uv import TextureSpace, as_texture_space
 
 __all__ = ["MultiPartSpec", "CarvedPart", "Transfer", "shared_triangles", "transfer",
            "constrained_fields", "carve_after", "seam_difference", "strip_triangles"]
 
 
+@document_fields
 @dataclass
 class MultiPartSpec:
     """The ``[multipart]`` section: carve after another part, from the shared strip."""
@@ -54,6 +55,7 @@ class MultiPartSpec:
 
     @property
     def enabled(self) -> bool:
+        """bool: the scene is carved after another one (``from_scene`` is set)."""
         return bool(self.from_scene)
 
 
@@ -61,10 +63,29 @@ class MultiPartSpec:
 class CarvedPart:
     """A carved body part: what the next part needs from it.
 
-    V (n,3) mm, F (m,3), uv (n,2), wrap_u, base_ids (n,) int, fields list of
-    (n,2), results: one :class:`~skinwrinkles.wrinkles.furrows.CarveResult` per field,
-    params: the FurrowParams used, strip: (k,) vertex ids of the shared strip
-    or None.
+    Attributes
+    ----------
+    V : (n, 3) float ndarray
+        Vertex positions, mm.
+    F : (m, 3) int ndarray
+        Triangles.
+    uv : (n, 2) float ndarray
+        Texture coordinates, texture space [0, 1]^2 (also :attr:`UV`;
+        :attr:`texture_space` gives them with ``wrap_u`` as one object).
+    wrap_u : bool
+        u is periodic (a cylindrical map).
+    base_ids : (n,) int ndarray
+        Each vertex's id in the base mesh the parts share.
+    fields : list of (n, 2) float ndarray
+        The direction fields carved, texture space.
+    results : list of CarveResult
+        One :class:`~skinwrinkles.wrinkles.furrows.CarveResult` per field.
+    params : FurrowParams
+        The carving parameters used.
+    strip : (k,) int ndarray or None
+        Vertex ids of the strip shared with the next part.
+    name : str
+        The part's scene name.
     """
 
     V: np.ndarray
@@ -118,7 +139,20 @@ class CarvedPart:
 
 
 def strip_triangles(F: np.ndarray, strip: np.ndarray | None) -> np.ndarray:
-    """Indices of the triangles whose three vertices are all in ``strip`` (all if None)."""
+    """Indices of the triangles whose three vertices are all in ``strip`` (all if None).
+
+    Parameters
+    ----------
+    F : (m, 3) int ndarray
+        Triangles.
+    strip : (k,) int ndarray or None
+        Vertex ids of the strip.
+
+    Returns
+    -------
+    (s,) int64 ndarray
+        Triangle ids.
+    """
     F = np.asarray(F, dtype=np.int64)
     if strip is None:
         return np.arange(len(F))
@@ -170,7 +204,27 @@ def shared_triangles(F_a: np.ndarray, base_a: np.ndarray, F_b: np.ndarray, base_
 
 @dataclass
 class Transfer:
-    """What part B starts from: one initial state and one set of field constraints per field."""
+    """What part B starts from: one initial state and one set of field constraints per field.
+
+    Attributes
+    ----------
+    inits : list of InitialState
+        Per field, B's images to start carving from (A's heights copied onto the strip).
+    field_ids : (k,) int64 ndarray
+        Vertices of B with a copied direction vector.
+    field_vectors : list of (k, 2) float64 ndarray
+        Per field, the copied vectors in B's texture space.
+    ta, tb : (s,) int64 ndarray
+        The shared triangles in A and in B.
+    perm : (s, 3) int64 ndarray
+        For each shared triangle, A's corner matching each of B's.
+    texels : int
+        Texels of B that received A's heights.
+    pixel_scale : float
+        B's carving scale when matching A's furrow size in mm (0: not matched).
+    extras : dict
+        Anything else a caller records.
+    """
 
     inits: list
     field_ids: np.ndarray                 # (k,) vertices of B with a copied vector
@@ -386,6 +440,46 @@ def carve_after(a: CarvedPart, V_b: np.ndarray, F_b: np.ndarray, uv_b: np.ndarra
     """Carve part B starting from part A's strip (Section 5.4).
 
     Returns the carved part B and the transfer it started from.
+
+    Parameters
+    ----------
+    a : CarvedPart
+        The part carved first.
+    V_b : (n_b, 3) float ndarray
+        Part B's vertices, mm.
+    F_b : (m_b, 3) int ndarray
+        Part B's triangles.
+    uv_b : (n_b, 2) float ndarray or TextureSpace
+        Part B's texture coordinates, texture space [0, 1]^2.
+    base_b : (n_b,) int ndarray
+        Part B's base-mesh vertex ids.
+    size_b : int
+        Side of B's images, texels.
+    seed : int
+        Random seed.
+    params : FurrowParams, optional
+        Equation 1's coefficients (its size is ``size_b``).
+    wrap_b : bool, optional
+        B's u wraps (default False, or the TextureSpace's).
+    strip_b : (k,) int ndarray, optional
+        The strip's vertices in B.
+    own : sequence of (ids, vectors)
+        B's own direction constraints per field.
+    match_scale : bool
+        Carve B's furrows at A's size in mm.
+    continue_furrows : bool
+        Grow A's cut furrows on into B.
+    progress : callable, optional
+        Called with the fraction done.
+    lines : sequence of bool
+        Per field, whether it is a line field.
+
+    Returns
+    -------
+    b : CarvedPart
+        Part B, carved.
+    transfer : Transfer
+        What it started from.
     """
     ts_b = as_texture_space(uv_b, wrap_b, "uv_b")
     p = FurrowParams(size=size_b) if params is None else dataclasses.replace(params, size=size_b)
@@ -414,6 +508,17 @@ def seam_difference(a: CarvedPart, b: CarvedPart, n_points: int = 20000, seed: i
     Random points (uniform by 3D area) in the shared triangles are located in
     both texture spaces; each field's heights and their superimposition are
     sampled there (bilinear) in both parts.
+
+    Parameters
+    ----------
+    a, b : CarvedPart
+        The two parts, in carving order.
+    n_points : int
+        Random surface points to compare.
+    seed : int
+        Random seed of the points.
+    heights_a, heights_b : sequence of (size, size) ndarray, optional
+        Heights to compare instead of the parts' own.
 
     Returns
     -------

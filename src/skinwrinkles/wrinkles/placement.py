@@ -17,7 +17,20 @@ __all__ = ["fit_bezier", "plane_cut_wrinkle", "finger_joint_wrinkles"]
 
 def fit_bezier(points: np.ndarray, s: np.ndarray | None = None) -> np.ndarray:
     """Least-squares cubic Bezier (4, 2) through ordered points (k, 2), k >= 4, with
-    chord-length parameters (or ``s`` in [0, 1]); the end points are kept exactly."""
+    chord-length parameters (or ``s`` in [0, 1]); the end points are kept exactly.
+
+    Parameters
+    ----------
+    points : (k, 2) float ndarray
+        Ordered points, texture space, k >= 4.
+    s : (k,) float ndarray, optional
+        Their parameters in [0, 1] (default: by chord length).
+
+    Returns
+    -------
+    (4, 2) float64 ndarray
+        Control points.
+    """
     P = np.asarray(points, dtype=np.float64)
     if s is None:
         seg = np.linalg.norm(np.diff(P, axis=0), axis=1)
@@ -44,6 +57,34 @@ def plane_cut_wrinkle(V: np.ndarray, F: np.ndarray, UV: np.ndarray, origin: np.n
     ``origin``; ``trim`` (a fraction of its length) is cut off each end, and a
     cubic Bezier is fitted to the rest in texture space. ``fields`` are passed to
     :class:`Wrinkle` (name, depth, width, r, taper). None if the plane misses.
+
+    Parameters
+    ----------
+    V : (n, 3) float ndarray
+        Vertex positions, mm.
+    F : (m, 3) int ndarray
+        Triangles.
+    UV : (n, 2) float ndarray or TextureSpace
+        Texture coordinates, texture space [0, 1]^2 (a TextureSpace brings its ``wrap_u``).
+    origin : (3,) float
+        A point of the plane, mm.
+    normal : (3,) float
+        The plane's normal.
+    mask : (n,) bool ndarray, optional
+        The vertices the cut may use.
+    radius : float
+        Only edges within this many mm of ``origin``.
+    trim : float
+        Fraction of the cut's length cut off each end.
+    wrap_u : bool, optional
+        u is periodic (default False, or the TextureSpace's).
+    **fields
+        :class:`Wrinkle` fields (name, depth, width, r, taper).
+
+    Returns
+    -------
+    Wrinkle or None
+        None when the plane misses.
     """
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
@@ -127,12 +168,25 @@ def finger_joint_wrinkles(part, UV: np.ndarray, layout: dict | None = None,
 
     Parameters
     ----------
-    part : BodyPart (``bone_names``, ``bone_heads``, ``bone_tails``, ``weights``, V, F).
-    UV : (n, 2) the part's texture space.
+    part : BodyPart
+        With ``bone_names``, ``bone_heads``, ``bone_tails``, ``weights``, V, F.
+    UV : (n, 2) float ndarray or TextureSpace
+        The part's texture coordinates, texture space [0, 1]^2.
     layout : dict, optional
         joint kind ("mcp", "pip", "dip", "thumb_mcp", "thumb_ip") -> dict with
         ``offsets`` (mm along the bone), ``depth``, ``width``. Defaults: the
         paper's d and w of 0.5 to 1 mm.
+    side : {'L', 'R'}
+        Which hand's bones.
+    wrap_u : bool, optional
+        u is periodic (default False, or the TextureSpace's).
+    trim : float
+        Fraction of each cut's length cut off its ends.
+
+    Returns
+    -------
+    list of Wrinkle
+        The wrinkles, in joint order.
     """
     lay = {"mcp": {"offsets": [-1.5, 1.5], "depth": 0.6, "width": 0.8},
            "pip": {"offsets": [-2.4, 0.0, 2.4], "depth": 0.9, "width": 0.6},

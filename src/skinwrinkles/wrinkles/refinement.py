@@ -59,7 +59,21 @@ ANGLE_FLOOR = 0.45
 
 @dataclass
 class RefineReport:
-    """What a refinement did: counts per level and the time it took."""
+    """What a refinement did: counts per level and the time it took.
+
+    Attributes
+    ----------
+    vertices_before, triangles_before, vertices_after, triangles_after : int
+        Mesh sizes before and after.
+    levels : list of int
+        Triangles after each level.
+    snapped : int
+        New vertices moved onto furrows.
+    seconds : float
+        Time taken, s.
+    interpolation : scipy.sparse.csr_matrix or None
+        P (n_after, n_before) from the input's vertices to the refined mesh's.
+    """
 
     vertices_before: int = 0
     triangles_before: int = 0
@@ -105,12 +119,30 @@ def split_edges(F: np.ndarray, FE: np.ndarray, marked: np.ndarray, lengths: np.n
     edge marked (:func:`_close`). Midpoint vertices are numbered from
     ``n_vertices`` in the order of the marked edges' ids.
 
+    Parameters
+    ----------
+    F : (m, 3) int ndarray
+        Triangles.
+    FE : (m, 3) int ndarray
+        The edge opposite each corner.
+    marked : (e,) bool ndarray
+        The edges to split.
+    lengths : (e,) float ndarray
+        Edge lengths, mm.
+    n_vertices : int
+        The mesh's vertex count (the first midpoint's id).
+    return_parent : bool
+        Also return each new triangle's input triangle.
+
     Returns
     -------
-    F2 : (m2, 3) the new triangles (unsplit ones first, in their order).
-    mid_edges : (k,) ids of the split edges (the new vertex ``n_vertices + j``
-        is the midpoint of edge ``mid_edges[j]``).
-    parent : (m2,) the input triangle each new one lies in (with ``return_parent``).
+    F2 : (m2, 3) int64 ndarray
+        The new triangles (unsplit ones first, in their order).
+    mid_edges : (k,) int64 ndarray
+        Ids of the split edges (the new vertex ``n_vertices + j`` is the
+        midpoint of edge ``mid_edges[j]``).
+    parent : (m2,) int64 ndarray
+        The input triangle each new one lies in (with ``return_parent``).
     """
     mid_edges = np.flatnonzero(marked)
     mid = np.full(len(marked), -1, np.int64)
@@ -176,6 +208,28 @@ def triangles_near_wrinkles(V: np.ndarray, F: np.ndarray, UV: np.ndarray,
     A triangle may reach a band when a corner lies within ``band * w`` plus the
     triangle's longest edge of the furrow (the distance changes by at most the
     edge length across the triangle), and within the taper past the ends.
+
+    Parameters
+    ----------
+    V : (n, 3) float ndarray
+        Vertex positions, mm.
+    F : (m, 3) int ndarray
+        Triangles.
+    UV : (n, 2) float ndarray or TextureSpace
+        Texture coordinates, texture space [0, 1]^2 (a TextureSpace brings its ``wrap_u``).
+    wrinkles : list of Wrinkle
+        The wrinkles.
+    options : LargeOptions
+        ``band``, ``refine_fraction``, ``refine_grading``, ``refine_core``.
+    wrap_u : bool, optional
+        u is periodic (a cylindrical map); default False, or the TextureSpace's.
+    lengths : (m, 3) float ndarray, optional
+        The triangles' edge lengths, mm (computed when None).
+
+    Returns
+    -------
+    (m,) float64 ndarray
+        Target edge length per triangle, mm (inf away from every band).
     """
     ts = as_texture_space(UV, wrap_u)
     m = len(F)
@@ -230,14 +284,25 @@ def refine_mesh(V: np.ndarray, F: np.ndarray, UV: np.ndarray, wrinkles: list[Wri
 
     Parameters
     ----------
-    V : (n, 3) mm. F : (m, 3) int. UV : (n, 2) texture coordinates.
-    wrinkles : list of Wrinkle. options : LargeOptions (band, refine_fraction,
-        max_triangles); ``options.refine = False`` returns the mesh unchanged.
+    V : (n, 3) float ndarray
+        Vertex positions, mm.
+    F : (m, 3) int ndarray
+        Triangles.
+    UV : (n, 2) float ndarray or TextureSpace
+        Texture coordinates, texture space [0, 1]^2 (a TextureSpace brings its ``wrap_u``).
+    wrinkles : list of Wrinkle
+        The wrinkles whose bands are refined.
+    options : LargeOptions, optional
+        ``band``, ``refine_fraction``, ``max_triangles``, ...;
+        ``options.refine = False`` returns the mesh unchanged.
     attributes : dict of name -> (n, ...) arrays, optional
         Per-vertex data to carry (skin weights (n, k), blend-shape deltas (n, 3),
         normals, ...): new vertices get the mean of their edge's two ends.
-    wrap_u : bool
-        u is periodic: new texture coordinates are taken the shorter way round.
+    wrap_u : bool, optional
+        u is periodic: new texture coordinates are taken the shorter way round
+        (default False, or the TextureSpace's).
+    max_levels : int
+        At most this many levels of splitting.
     report : RefineReport, optional
         Filled with counts per level, the time taken and the interpolation
         matrix ``report.interpolation``.
@@ -334,7 +399,20 @@ def refine_mesh(V: np.ndarray, F: np.ndarray, UV: np.ndarray, wrinkles: list[Wri
 
 
 def carry(P, a: np.ndarray) -> np.ndarray:
-    """``P @ a`` for a per-vertex array ``a`` of any trailing shape, in ``a``'s dtype."""
+    """``P @ a`` for a per-vertex array ``a`` of any trailing shape, in ``a``'s dtype.
+
+    Parameters
+    ----------
+    P : (n2, n) scipy.sparse matrix
+        The interpolation (:func:`refine_mesh`).
+    a : (n, ...) ndarray
+        A per-vertex array.
+
+    Returns
+    -------
+    (n2, ...) ndarray
+        ``P @ a``, in ``a``'s dtype.
+    """
     a = np.asarray(a)
     flat = np.asarray(a, dtype=np.float64).reshape(len(a), -1)
     out = np.asarray(P @ flat).reshape((P.shape[0],) + a.shape[1:])
@@ -408,6 +486,38 @@ def snap_to_furrows(V, F, UV, P, origin, V0, F0, UV0, wrinkles, options, wrap_u=
     wrinkles cannot compound). ``P`` is the interpolation
     (n, n0) so far; a moved vertex's row becomes its barycentric coordinates in
     its input triangle. Returns V, UV, the new P and the number of vertices moved.
+
+    Parameters
+    ----------
+    V : (n, 3) float ndarray
+        The refined mesh's vertices, mm.
+    F : (m, 3) int ndarray
+        Its triangles.
+    UV : (n, 2) float ndarray or TextureSpace
+        Its texture coordinates, texture space (a TextureSpace brings its ``wrap_u``).
+    P : (n, n0) scipy.sparse.csr_matrix
+        The interpolation so far.
+    origin : (m,) int ndarray
+        The input triangle each triangle lies in.
+    V0, F0, UV0 : ndarray
+        The input mesh (mm, triangles, texture space).
+    wrinkles : list of Wrinkle
+        The wrinkles.
+    options : LargeOptions
+        ``snap`` and ``band``.
+    wrap_u : bool, optional
+        u is periodic (a cylindrical map); default False, or the TextureSpace's.
+
+    Returns
+    -------
+    V : (n, 3) float64 ndarray
+        mm.
+    UV : (n, 2) float64 ndarray
+        Texture space.
+    P : (n, n0) scipy.sparse.csr_matrix
+        The new interpolation.
+    moved : int
+        Vertices moved.
     """
     from skinwrinkles.wrinkles.large_scale import control_points, nearest_on_curve, vertex_metric, wrinkle_field
     UV, wrap_u = uv_and_wrap(UV, wrap_u)
@@ -509,6 +619,28 @@ def curve_new_vertices(V: np.ndarray, F: np.ndarray, UV: np.ndarray, origin: np.
     triangles (the opposite corner's b is 0), so the surface stays conforming;
     where the input is flat (all n_i equal) nothing moves, so linear data stays
     exact. Returns the new V (the first len(V0) rows unchanged).
+
+    Parameters
+    ----------
+    V : (n, 3) float ndarray
+        The refined mesh's vertices, mm.
+    F : (m, 3) int ndarray
+        Its triangles.
+    UV : (n, 2) float ndarray or TextureSpace
+        Its texture coordinates, texture space (a TextureSpace brings its ``wrap_u``).
+    origin : (m,) int ndarray
+        The input triangle each triangle lies in.
+    V0, F0, UV0 : ndarray
+        The input mesh (mm, triangles, texture space).
+    alpha : float
+        How much of the Phong surface, in [0, 1].
+    wrap_u : bool, optional
+        u is periodic (a cylindrical map); default False, or the TextureSpace's.
+
+    Returns
+    -------
+    (n, 3) float64 ndarray
+        The moved vertices, mm.
     """
     from skinwrinkles.wrinkles.large_scale import vertex_normals
     UV, wrap_u = uv_and_wrap(UV, wrap_u)
@@ -540,6 +672,19 @@ def t_junctions(V: np.ndarray, F: np.ndarray, tol: float = 1e-9) -> int:
     Checks, for each boundary-or-interior edge, whether a vertex of the mesh sits
     on its open segment; only edges used by a single triangle can hide one in a
     conforming split, so those are the ones tested. For tests and reports.
+
+    Parameters
+    ----------
+    V : (n, 3) float ndarray
+        Vertices, mm.
+    F : (m, 3) int ndarray
+        Triangles.
+    tol : float
+        Relative distance off the edge that still counts as on it.
+
+    Returns
+    -------
+    int
     """
     E, FE = _edges(F)
     count = np.bincount(FE.ravel(), minlength=len(E))
