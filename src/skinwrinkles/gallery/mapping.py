@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from skinwrinkles.texture.uv import uv_and_wrap
+from skinwrinkles.texture.uv import TextureSpace, as_texture_space
 
 __all__ = ["plot_mapping", "plot_shaded", "plot_field", "plot_vectors", "figure3", "figure4",
            "make", "FIELD_COLOURS"]
@@ -46,13 +46,13 @@ def _square(ax, title: str | None = None) -> None:
         ax.set_title(title, fontsize=9)
 
 
-def _soup(uv: np.ndarray, F: np.ndarray, wrap_u: bool) -> tuple[np.ndarray, np.ndarray]:
+def _soup(ts: TextureSpace, F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per-corner coordinates (3m, 2) with seam triangles unwrapped and also drawn at u - 1,
     and the face id of each drawn triangle."""
     from skinwrinkles.texture.space import corner_uv
-    C = corner_uv(uv, F, wrap_u)
+    C = corner_uv(np.asarray(ts.uv, float), F, ts.wrap_u)
     fid = np.arange(len(F))
-    if wrap_u:
+    if ts.wrap_u:
         over = C[:, :, 0].max(axis=1) > 1.0
         C2 = C[over].copy()
         C2[:, :, 0] -= 1.0
@@ -68,13 +68,13 @@ def plot_mapping(ax, uv: np.ndarray, F: np.ndarray, wrap_u: bool | None = None, 
     Parameters
     ----------
     ax : matplotlib Axes
-    uv : (n, 2), F : (m, 3)
-    wrap_u : bool, u periodic (seam triangles drawn unwrapped, on both sides)
+    uv : (n, 2) or TextureSpace (which brings ``wrap_u``), F : (m, 3)
+    wrap_u : bool, u periodic (seam triangles drawn unwrapped, on both sides); default False
     highlight : (k,) int face ids to fill in red (e.g. flipped triangles), optional
     """
-    uv, wrap_u = uv_and_wrap(uv, wrap_u)
+    ts = as_texture_space(uv, wrap_u)
     from matplotlib.collections import LineCollection, PolyCollection
-    C, fid = _soup(np.asarray(uv, float), np.asarray(F, np.int64), wrap_u)
+    C, fid = _soup(ts, np.asarray(F, np.int64))
     segs = np.concatenate([C[:, [0, 1]], C[:, [1, 2]], C[:, [2, 0]]])
     # each interior edge is shared by two triangles: draw it once
     a = np.round(segs.reshape(-1, 4), 9)
@@ -107,12 +107,11 @@ def vertex_shading(V: np.ndarray, F: np.ndarray, light=None) -> np.ndarray:
 def plot_shaded(ax, uv: np.ndarray, F: np.ndarray, V: np.ndarray, wrap_u: bool | None = None,
                 title: str | None = None, shade: np.ndarray | None = None) -> None:
     """The mapped mesh filled in texture space, shaded by its 3D geometry."""
-    uv, wrap_u = uv_and_wrap(uv, wrap_u)
     import matplotlib.tri as mtri
     from matplotlib.colors import LinearSegmentedColormap
     F = np.asarray(F, np.int64)
     s = vertex_shading(V, F) if shade is None else shade
-    C, fid = _soup(np.asarray(uv, float), F, wrap_u)
+    C, fid = _soup(as_texture_space(uv, wrap_u), F)
     pts = C.reshape(-1, 2)
     tri = mtri.Triangulation(pts[:, 0], pts[:, 1], np.arange(len(pts)).reshape(-1, 3))
     vals = s[F[fid]].reshape(-1)
@@ -141,7 +140,8 @@ def plot_field(ax, uv: np.ndarray, F: np.ndarray, field: np.ndarray, color: str 
     ``length`` times the magnitude (a stroke of a magnitude-1 vector is
     ``length`` long in texture units).
     """
-    uv, wrap_u = uv_and_wrap(uv, wrap_u)
+    ts = as_texture_space(uv, wrap_u)
+    uv, wrap_u = ts.uv, ts.wrap_u
     from matplotlib.collections import LineCollection
     ids = _even_vertices(np.asarray(uv, float), F, count)
     d = np.asarray(field, float)[ids]

@@ -45,7 +45,7 @@ from numba import njit
 from skinwrinkles.core.checks import check_array, check_number
 from skinwrinkles.core.params import document_fields, param
 from skinwrinkles.mesh.geometry import vertex_normals, wrap_du  # noqa: F401 (vertex_normals: re-exported)
-from skinwrinkles.texture.uv import as_texture_space, uv_and_wrap
+from skinwrinkles.texture.uv import TextureSpace, as_texture_space, uv_and_wrap
 
 __all__ = ["shape_function", "Wrinkle", "LargeOptions", "WrinkleSet", "WrinkleField",
            "vertex_metric", "vertex_normals", "displaced_normals", "wrinkle_field", "bezier_points",
@@ -556,14 +556,14 @@ class WrinkleField:
     profile: np.ndarray
 
 
-def _candidates(UV: np.ndarray, G: np.ndarray, C: np.ndarray, reach: float,
-                wrap_u: bool) -> np.ndarray:
+def _candidates(ts: TextureSpace, G: np.ndarray, C: np.ndarray, reach: float) -> np.ndarray:
     """Vertices whose uv lies within ``reach`` mm of the control polygon's box (a superset
     of those within reach of the curve: the curve lies in its control points' hull)."""
+    UV = np.asarray(ts.uv, dtype=np.float64)
     lo, hi = C.min(0), C.max(0)
     centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
     du = UV[:, 0] - centre[0]
-    if wrap_u:
+    if ts.wrap_u:
         du = wrap_du(du)
     gu = np.maximum(np.abs(du) - half[0], 0.0)
     gv = np.maximum(np.abs(UV[:, 1] - centre[1]) - half[1], 0.0)
@@ -597,7 +597,7 @@ def wrinkle_field(UV: np.ndarray, G: np.ndarray, wrinkle: Wrinkle, band: float,
     w = float(wrinkle.width)
     limit = band * w
     reach = limit if reach is None else float(reach)
-    cand = _candidates(UV, G, C, reach, wrap_u) if ids is None else \
+    cand = _candidates(TextureSpace(UV, wrap_u), G, C, reach) if ids is None else \
         np.ascontiguousarray(ids, dtype=np.int64)
     t, l, past, fade, profile, tangent, keep = _field_kernel(
         UV, G, cand, C, bool(wrap_u), w, float(wrinkle.depth), limit, reach,
@@ -701,7 +701,8 @@ def wrinkle_field_numpy(UV: np.ndarray, G: np.ndarray, wrinkle: Wrinkle, band: f
     w = float(wrinkle.width)
     limit = band * w
     reach = limit if reach is None else float(reach)
-    cand = _candidates(UV, G, C, reach, wrap_u) if ids is None else np.asarray(ids, np.int64)
+    cand = _candidates(TextureSpace(UV, wrap_u), G, C, reach) if ids is None else \
+        np.asarray(ids, np.int64)
     Gc = G[cand]
     t, delta = nearest_on_curve_numpy(UV[cand], Gc, C, wrap_u)
     l = np.sqrt(np.maximum(_quad(Gc, delta, delta), 0.0))
