@@ -51,17 +51,6 @@ import skinwrinkles
 
 #: module -> why it is skipped (docstrings being written by another engineer)
 PENDING = {
-    **dict.fromkeys([
-        "skinwrinkles.texture.space", "skinwrinkles.texture.raster",
-        "skinwrinkles.fields.direction_field",
-        "skinwrinkles.wrinkles.furrows", "skinwrinkles.wrinkles.multipart",
-        "skinwrinkles.wrinkles.large_scale", "skinwrinkles.wrinkles.refinement",
-        "skinwrinkles.wrinkles.generation", "skinwrinkles.wrinkles.placement",
-        "skinwrinkles.dynamics.shrinkage",
-        "skinwrinkles.dynamics.frame",
-        "skinwrinkles.render.renderer", "skinwrinkles.render.camera",
-        "skinwrinkles.render.skin_color",
-    ], "engineer F writes the docstrings of texture, fields, wrinkles, dynamics, render"),
     "skinwrinkles.io.output": "engineer H1 owns io/output.py this round",
     "skinwrinkles.cli": "engineer H2 owns cli.py this round",
     "skinwrinkles.core.errors": "engineer H2 owns core/errors.py this round",

@@ -46,9 +46,10 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import breadth_first_order, connected_components, minimum_spanning_tree
 
 from skinwrinkles.core.errors import SceneError
-from skinwrinkles.core.params import param
+from skinwrinkles.core.params import document_fields, param
 from skinwrinkles.mesh.geometry import used_vertices, vertex_components
 from skinwrinkles.texture.space import cotangent_matrix
+from skinwrinkles.texture.uv import as_texture_space, uv_and_wrap
 
 __all__ = ["DirectionVector", "FieldSpec", "DirectionFieldError", "FIELD_KINDS",
            "interpolate_direction_field", "resolve_vectors", "fields_from_specs",
@@ -58,6 +59,7 @@ __all__ = ["DirectionVector", "FieldSpec", "DirectionFieldError", "FIELD_KINDS",
 FIELD_KINDS = ("line", "vector")
 
 
+@document_fields
 @dataclass
 class DirectionVector:
     """One ``[[field.vectors]]`` entry: a direction and magnitude at one vertex.
@@ -81,6 +83,13 @@ class DirectionVector:
                                  "furrows as it grows.")
 
     def validate(self) -> None:
+        """Check the values together (what a range per field cannot say).
+
+        Raises
+        ------
+        ValueError
+            Naming the first bad field and what it must be.
+        """
         where = (self.vertex >= 0) + bool(self.near_point) + bool(self.near_uv)
         if where != 1:
             raise ValueError("give exactly one of vertex, near_point and near_uv")
@@ -99,7 +108,13 @@ class DirectionVector:
             raise ValueError(f"magnitude {self.magnitude} is outside [0, 1]")
 
     def vector(self) -> np.ndarray:
-        """The texture-space vector: unit direction times magnitude, (2,)."""
+        """The texture-space vector: unit direction times magnitude, (2,).
+
+        Returns
+        -------
+        (2,) float64 ndarray
+            Unit texture-space direction times the magnitude m in [0, 1].
+        """
         if self.direction:
             d = np.asarray(self.direction, dtype=np.float64)
             d = d / np.linalg.norm(d)
@@ -109,6 +124,7 @@ class DirectionVector:
         return self.magnitude * d
 
 
+@document_fields
 @dataclass
 class FieldSpec:
     """One ``[[field]]`` table: a furrow family's direction vectors."""
@@ -121,6 +137,13 @@ class FieldSpec:
     vectors: list[DirectionVector] = param([], doc="the [[field.vectors]] entries.")
 
     def validate(self) -> None:
+        """Check the values together (what a range per field cannot say).
+
+        Raises
+        ------
+        ValueError
+            Naming the first bad field and what it must be.
+        """
         if not self.vectors:
             raise ValueError(f"field '{self.name}' has no [[field.vectors]] entries")
 
@@ -425,7 +448,7 @@ class DirectionFieldError(SceneError, ValueError):
 
 def resolve_vectors(spec: FieldSpec, V: np.ndarray, uv: np.ndarray | None,
                     F: np.ndarray | None = None, source: str | None = None,
-                    place: str | None = None, wrap_u: bool = False
+                    place: str | None = None, wrap_u: bool | None = None
                     ) -> tuple[np.ndarray, np.ndarray]:
     """The vertex ids and texture-space vectors of a field's entries.
 
@@ -439,14 +462,15 @@ def resolve_vectors(spec: FieldSpec, V: np.ndarray, uv: np.ndarray | None,
         One ``[[field]]`` table.
     V : (n, 3) array_like of float
         Vertex positions, mm.
-    uv : (n, 2) array_like of float or None
-        The texture-space map (needed only by ``near_uv`` entries).
+    uv : (n, 2) array_like of float, TextureSpace or None
+        The texture-space map, [0, 1]^2 (needed only by ``near_uv`` entries); a
+        TextureSpace brings its ``wrap_u``.
     F : (m, 3) array_like of int, optional
         Triangles; when given only their vertices are candidates.
     source, place : str, optional
         The scene file and the place in it, for error messages.
-    wrap_u : bool, default False
-        u is periodic (a cylindrical map).
+    wrap_u : bool, optional
+        u is periodic (a cylindrical map); default False, or the TextureSpace's.
 
     Returns
     -------
@@ -460,6 +484,7 @@ def resolve_vectors(spec: FieldSpec, V: np.ndarray, uv: np.ndarray | None,
     DirectionFieldError
         An entry that is invalid, out of range or (``near_point``) off the part.
     """
+    uv, wrap_u = uv_and_wrap(uv, wrap_u)
     V = np.asarray(V, dtype=np.float64)
     n = len(V)
     cand = np.arange(n) if F is None else np.unique(np.asarray(F, np.int64))
@@ -503,7 +528,7 @@ def resolve_vectors(spec: FieldSpec, V: np.ndarray, uv: np.ndarray | None,
 
 def fields_from_specs(specs: list[FieldSpec], V: np.ndarray, F: np.ndarray,
                       uv: np.ndarray | None, source: str | None = None,
-                      wrap_u: bool = False) -> list[np.ndarray]:
+                      wrap_u: bool | None = None) -> list[np.ndarray]:
     """Interpolate every ``[[field]]`` of a scene, each as its ``kind`` says.
 
     When two entries of one field pick the same vertex (near points that are
@@ -517,22 +542,24 @@ def fields_from_specs(specs: list[FieldSpec], V: np.ndarray, F: np.ndarray,
         Vertex positions, mm.
     F : (m, 3) array_like of int
         Triangles.
-    uv : (n, 2) array_like of float or None
-        The texture-space map (for ``near_uv`` entries).
+    uv : (n, 2) array_like of float, TextureSpace or None
+        The texture-space map, [0, 1]^2 (for ``near_uv`` entries); a
+        TextureSpace brings its ``wrap_u``.
     source : str, optional
         The scene file, for error messages.
-    wrap_u : bool, default False
-        u is periodic (a cylindrical map).
+    wrap_u : bool, optional
+        u is periodic (a cylindrical map); default False, or the TextureSpace's.
 
     Returns
     -------
     list of (n, 2) ndarray of float64
         One field per spec (see :func:`interpolate_direction_field`).
     """
+    ts = as_texture_space(uv, wrap_u)
     out = []
     for i, spec in enumerate(specs):
         place = f"field[{i}]" + (f" ('{spec.name}')" if spec.name else "")
-        ids, vecs = resolve_vectors(spec, V, uv, F, source=source, place=place, wrap_u=wrap_u)
+        ids, vecs = resolve_vectors(spec, V, ts, F, source=source, place=place)
         _, last = np.unique(ids[::-1], return_index=True)
         keep = len(ids) - 1 - last
         out.append(interpolate_direction_field(V, F, ids[keep], vecs[keep],

@@ -18,6 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
+from skinwrinkles.texture.uv import TextureSpace, as_texture_space
+
 __all__ = ["plot_mapping", "plot_shaded", "plot_field", "plot_vectors", "figure3", "figure4",
            "write_pictures", "make", "FIELD_COLOURS"]
 
@@ -44,13 +46,13 @@ def _square(ax, title: str | None = None) -> None:
         ax.set_title(title, fontsize=9)
 
 
-def _soup(uv: np.ndarray, F: np.ndarray, wrap_u: bool) -> tuple[np.ndarray, np.ndarray]:
+def _soup(ts: TextureSpace, F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per-corner coordinates (3m, 2) with seam triangles unwrapped and also drawn at u - 1,
     and the face id of each drawn triangle."""
     from skinwrinkles.texture.space import corner_uv
-    C = corner_uv(uv, F, wrap_u)
+    C = corner_uv(np.asarray(ts.uv, float), F, ts.wrap_u)
     fid = np.arange(len(F))
-    if wrap_u:
+    if ts.wrap_u:
         over = C[:, :, 0].max(axis=1) > 1.0
         C2 = C[over].copy()
         C2[:, :, 0] -= 1.0
@@ -59,7 +61,7 @@ def _soup(uv: np.ndarray, F: np.ndarray, wrap_u: bool) -> tuple[np.ndarray, np.n
     return C, fid
 
 
-def plot_mapping(ax, uv: np.ndarray, F: np.ndarray, wrap_u: bool = False, color: str = "k",
+def plot_mapping(ax, uv: np.ndarray, F: np.ndarray, wrap_u: bool | None = None, color: str = "k",
                  lw: float = 0.3, title: str | None = None, highlight=None) -> None:
     """The mapped mesh as a wireframe in the unit square.
 
@@ -67,12 +69,13 @@ def plot_mapping(ax, uv: np.ndarray, F: np.ndarray, wrap_u: bool = False, color:
     ----------
     ax : matplotlib Axes
         Where to draw.
-    uv : (n, 2) float ndarray
-        Texture coordinates.
+    uv : (n, 2) float ndarray or TextureSpace
+        Texture coordinates, or the texture space (which brings ``wrap_u``).
     F : (m, 3) int ndarray
         Triangles.
-    wrap_u : bool
-        u periodic (seam triangles drawn unwrapped, on both sides).
+    wrap_u : bool, optional
+        u periodic (seam triangles drawn unwrapped, on both sides); default the
+        TextureSpace's, else False.
     color : str
         Line colour.
     lw : float
@@ -82,8 +85,9 @@ def plot_mapping(ax, uv: np.ndarray, F: np.ndarray, wrap_u: bool = False, color:
     highlight : (k,) int ndarray, optional
         Face ids to fill in red (e.g. flipped triangles).
     """
+    ts = as_texture_space(uv, wrap_u)
     from matplotlib.collections import LineCollection, PolyCollection
-    C, fid = _soup(np.asarray(uv, float), np.asarray(F, np.int64), wrap_u)
+    C, fid = _soup(ts, np.asarray(F, np.int64))
     segs = np.concatenate([C[:, [0, 1]], C[:, [1, 2]], C[:, [2, 0]]])
     # each interior edge is shared by two triangles: draw it once
     a = np.round(segs.reshape(-1, 4), 9)
@@ -113,7 +117,7 @@ def vertex_shading(V: np.ndarray, F: np.ndarray, light=None) -> np.ndarray:
     return 0.15 + 0.85 * np.clip(N @ light, 0.0, 1.0)
 
 
-def plot_shaded(ax, uv: np.ndarray, F: np.ndarray, V: np.ndarray, wrap_u: bool = False,
+def plot_shaded(ax, uv: np.ndarray, F: np.ndarray, V: np.ndarray, wrap_u: bool | None = None,
                 title: str | None = None, shade: np.ndarray | None = None) -> None:
     """The mapped mesh filled in texture space, shaded by its 3D geometry.
 
@@ -138,7 +142,7 @@ def plot_shaded(ax, uv: np.ndarray, F: np.ndarray, V: np.ndarray, wrap_u: bool =
     from matplotlib.colors import LinearSegmentedColormap
     F = np.asarray(F, np.int64)
     s = vertex_shading(V, F) if shade is None else shade
-    C, fid = _soup(np.asarray(uv, float), F, wrap_u)
+    C, fid = _soup(as_texture_space(uv, wrap_u), F)
     pts = C.reshape(-1, 2)
     tri = mtri.Triangulation(pts[:, 0], pts[:, 1], np.arange(len(pts)).reshape(-1, 3))
     vals = s[F[fid]].reshape(-1)
@@ -160,7 +164,7 @@ def _even_vertices(uv: np.ndarray, F: np.ndarray, count: int) -> np.ndarray:
 
 def plot_field(ax, uv: np.ndarray, F: np.ndarray, field: np.ndarray, color: str = "k",
                count: int = 1600, length: float = 0.035, lw: float = 0.8,
-               wrap_u: bool = False) -> None:
+               wrap_u: bool | None = None) -> None:
     """A direction field as short strokes centred on (an even subset of) the vertices.
 
     Each stroke runs along the field's texture-space direction; its length is
@@ -188,6 +192,8 @@ def plot_field(ax, uv: np.ndarray, F: np.ndarray, field: np.ndarray, color: str 
     wrap_u : bool
         u periodic.
     """
+    ts = as_texture_space(uv, wrap_u)
+    uv, wrap_u = ts.uv, ts.wrap_u
     from matplotlib.collections import LineCollection
     ids = _even_vertices(np.asarray(uv, float), F, count)
     d = np.asarray(field, float)[ids]
@@ -255,7 +261,7 @@ def figure3(path: Path, ts, V: np.ndarray, F: np.ndarray, name: str = "") -> Pat
         rep = mapping_report(V, F, uv, ts.wrap_u)
         note = (f"\nflipped {rep['flipped']}, mean angle error "
                 f"{rep['angle_distortion_mean']:.1f} deg")
-        plot_mapping(ax, uv, F, ts.wrap_u, title=f"({'abc'[k]}) {stage}{note}")
+        plot_mapping(ax, ts.with_UV(uv), F, title=f"({'abc'[k]}) {stage}{note}")
     if name:
         fig.suptitle(f"{name}: texture space", fontsize=10)
     fig.tight_layout()
@@ -296,7 +302,7 @@ def figure4(path_a: Path, path_b: Path, V: np.ndarray, F: np.ndarray, ts, fields
     names = names or [f"field {i + 1}" for i in range(len(fields))]
     shade = vertex_shading(V, F)
     fig, ax = plt.subplots(figsize=(5.2, 5.4), dpi=110)
-    plot_shaded(ax, ts.uv, F, V, ts.wrap_u, shade=shade,
+    plot_shaded(ax, ts, F, V, shade=shade,
                 title=f"(a) {name}: direction vectors given at {sum(len(g[0]) for g in given)} "
                       "vertices")
     for i, (ids, vecs) in enumerate(given):
@@ -312,8 +318,8 @@ def figure4(path_a: Path, path_b: Path, V: np.ndarray, F: np.ndarray, ts, fields
     fig, axes = plt.subplots(1, k, figsize=(4.8 * k, 5.0), dpi=110)
     axes = np.atleast_1d(axes)
     for i, (ax, X) in enumerate(zip(axes, fields)):
-        plot_shaded(ax, ts.uv, F, V, ts.wrap_u, shade=shade)
-        plot_field(ax, ts.uv, F, X, color=FIELD_COLOURS[i % 4], wrap_u=ts.wrap_u)
+        plot_shaded(ax, ts, F, V, shade=shade)
+        plot_field(ax, ts, F, X, color=FIELD_COLOURS[i % 4])
         m = np.linalg.norm(X[np.unique(F)], axis=1)
         _square(ax, f"(b) {names[i]}: interpolated, mean m = {m.mean():.2f}")
     fig.tight_layout()
@@ -334,7 +340,7 @@ def map_scene(scene_name: str):
     from skinwrinkles.session import Session
     p = Session(load_scene(scene_name))
     body, ts, fields = p.body, p.texture_space, p.fields
-    given = [resolve_vectors(s, body.V, ts.uv, body.F, wrap_u=ts.wrap_u) for s in p.scene.field]
+    given = [resolve_vectors(s, body.V, ts, body.F) for s in p.scene.field]
     t = {k: p.timings[k] for k in ("load", "map", "fields") if k in p.timings}
     return p.scene, body, ts, fields, given, t
 

@@ -49,9 +49,10 @@ from typing import Any
 import numpy as np
 
 from skinwrinkles.render.camera import OrbitCamera, look_at, orthographic
-from skinwrinkles.core.params import param
+from skinwrinkles.core.params import document_fields, param
 from skinwrinkles.render.skin_color import SkinColor
 from skinwrinkles.mesh.geometry import split_seam, vertex_normals
+from skinwrinkles.texture.uv import as_texture_space, uv_and_wrap
 
 __all__ = ["RenderParams", "Renderer", "render_offscreen", "vertex_normals",
            "standalone_context", "SKIN_LOBES", "load_shader"]
@@ -80,6 +81,7 @@ SKIN_LOBES: list[list[float]] = [
 MAX_LOBES = 4
 
 
+@document_fields
 @dataclass
 class RenderParams:
     """The ``[render]`` table: image size, bump mapping, BRDF, light and camera."""
@@ -125,6 +127,13 @@ class RenderParams:
                           doc="auto-fit margin: >1 leaves room around the bounding sphere")
 
     def validate(self) -> None:
+        """Check the values together (what a range per field cannot say).
+
+        Raises
+        ------
+        ValueError
+            Naming the first bad field and what it must be.
+        """
         if len(self.light_dir) != 3 or not any(abs(x) > 1e-9 for x in self.light_dir):
             raise ValueError("render.light_dir must be 3 numbers, not all zero")
         if len(self.background) != 3:
@@ -147,7 +156,13 @@ _CTX = None
 
 
 def standalone_context():
-    """The process's headless moderngl context (EGL), created on first use."""
+    """The process's headless moderngl context (EGL), created on first use.
+
+    Returns
+    -------
+    moderngl.Context
+        Shared by every Renderer of the process.
+    """
     global _CTX
     if _CTX is None:
         import moderngl
@@ -165,7 +180,18 @@ def standalone_context():
 
 
 def load_shader(name: str) -> str:
-    """The text of ``skinwrinkles/shaders/<name>``."""
+    """The text of ``skinwrinkles/shaders/<name>``.
+
+    Parameters
+    ----------
+    name : str
+        File name in the shaders folder (e.g. ``"skin.glsl"``).
+
+    Returns
+    -------
+    str
+        The GLSL source.
+    """
     return (resources.files("skinwrinkles.render") / "shaders" / name).read_text()
 
 
@@ -297,18 +323,20 @@ class Renderer:
         self._shadow_tex = tex
         self._shadow_fbo = self.ctx.framebuffer(depth_attachment=tex)
 
-    def set_mesh(self, F: np.ndarray, UV: np.ndarray | None, wrap_u: bool = False) -> None:
+    def set_mesh(self, F: np.ndarray, UV: np.ndarray | None, wrap_u: bool | None = None) -> None:
         """Set the triangles and texture coordinates (static for an animation).
 
         Parameters
         ----------
         F : (m, 3) int
             Triangles, indices into the vertices given to :meth:`update`.
-        UV : (n, 2) float or None
+        UV : (n, 2) float, TextureSpace or None
             Texture coordinates in [0, 1]^2, v up. None: no bump mapping (zeros).
-        wrap_u : bool
-            The map is cylindrical: u wraps (GL_REPEAT) and seam triangles are split.
+        wrap_u : bool, optional
+            The map is cylindrical: u wraps (GL_REPEAT) and seam triangles are
+            split (default False, or the TextureSpace's).
         """
+        UV, wrap_u = uv_and_wrap(UV, wrap_u)
         F = np.asarray(F, dtype=np.int64)
         n = int(F.max()) + 1 if len(F) else 0
         if UV is None:
@@ -443,7 +471,15 @@ class Renderer:
 
     def bounds(self) -> tuple[np.ndarray, float]:
         """Centre (3,) and radius of a sphere holding the last vertices (the box's
-        half diagonal), for the shadow map and the backdrop."""
+        half diagonal), for the shadow map and the backdrop.
+
+        Returns
+        -------
+        centre : (3,) float64 ndarray
+            mm.
+        radius : float
+            mm.
+        """
         if self._bounds is None:
             if self._data is None or not len(self._data):
                 self._bounds = (np.zeros(3), 1.0)
@@ -603,13 +639,24 @@ class Renderer:
         self._bd_vaos[id(p)].render(self._mgl.TRIANGLES)
 
     def read(self) -> np.ndarray:
-        """The offscreen image, (size, size, 3) uint8, row 0 at the top."""
+        """The offscreen image, (size, size, 3) uint8, row 0 at the top.
+
+        Returns
+        -------
+        (size, size, 3) uint8 ndarray
+            The image, pixels, row 0 at the top.
+        """
         raw = self.fbo.read(components=3, alignment=1)
         img = np.frombuffer(raw, dtype=np.uint8).reshape(self.size, self.size, 3)
         return np.ascontiguousarray(img[::-1])
 
     def gl_renderer(self) -> str:
-        """The GL_RENDERER string (e.g. ``llvmpipe (LLVM 15.0.7, 256 bits)``)."""
+        """The GL_RENDERER string (e.g. ``llvmpipe (LLVM 15.0.7, 256 bits)``).
+
+        Returns
+        -------
+        str
+        """
         return str(self.ctx.info.get("GL_RENDERER", "unknown"))
 
     def release(self) -> None:
@@ -632,23 +679,32 @@ def render_offscreen(V: np.ndarray, F: np.ndarray, UV: np.ndarray | None = None,
                      h1: np.ndarray | None = None, h2: np.ndarray | None = None,
                      s_fine: np.ndarray | None = None, N: np.ndarray | None = None,
                      params: RenderParams | None = None, skin: SkinColor | Any = None,
-                     camera: OrbitCamera | None = None, wrap_u: bool = False,
+                     camera: OrbitCamera | None = None, wrap_u: bool | None = None,
                      r: float = 0.5, renderer: Renderer | None = None) -> np.ndarray:
     """Render one image offscreen.
 
     Parameters
     ----------
-    V : (n, 3) float, F : (m, 3) int, UV : (n, 2) float or None
+    V : (n, 3) float ndarray
+        Vertex positions, mm.
+    F : (m, 3) int ndarray
+        Triangles.
+    UV : (n, 2) float ndarray, TextureSpace or None
+        Texture coordinates, texture space [0, 1]^2 (None: no fine wrinkles drawn).
     h1, h2 : (S, S) float or None
         Fine-scale height fields (None: no fine wrinkles).
     s_fine : (n, 2) float or None
         Per-vertex shrinkage of the two fine fields.
     N : (n, 3) float or None
+        Unit vertex normals (None: computed from V).
     params : RenderParams, optional
+        The ``[render]`` table (image size in pixels, light, camera).
     skin : SkinColor or (3,) RGB, optional
+        Skin colour (default SkinColor()); RGB in [0, 1].
     camera : OrbitCamera, optional
         Default: from ``params`` (auto-fit to ``V``).
-    wrap_u : bool
+    wrap_u : bool, optional
+        u is periodic (default False, or the TextureSpace's).
     r : float
         Fine-scale r of M(s).
     renderer : Renderer, optional
@@ -656,14 +712,16 @@ def render_offscreen(V: np.ndarray, F: np.ndarray, UV: np.ndarray | None = None,
 
     Returns
     -------
-    (size, size, 3) uint8, row 0 at the top.
+    (size, size, 3) uint8 ndarray
+        The image, pixels, row 0 at the top.
     """
+    ts = as_texture_space(UV, wrap_u)
     params = RenderParams() if params is None else params
     skin = SkinColor() if skin is None else skin
     own = renderer is None
     rend = Renderer(size=params.size) if own else renderer
     try:
-        rend.set_mesh(F, UV, wrap_u=wrap_u)
+        rend.set_mesh(F, ts)
         if h1 is not None:
             rend.set_heights(h1, h2, r=r)
         else:

@@ -14,6 +14,7 @@ import numpy as np
 
 from skinwrinkles.mesh.geometry import vertex_normals
 from skinwrinkles.wrinkles.large_scale import LargeOptions, WrinkleSet
+from skinwrinkles.texture.uv import as_texture_space
 from skinwrinkles.wrinkles.refinement import RefineReport, refine_mesh
 
 __all__ = ["LargeResult", "apply_large_wrinkles"]
@@ -23,14 +24,28 @@ __all__ = ["LargeResult", "apply_large_wrinkles"]
 class LargeResult:
     """The large-scale wrinkles applied to a body part (:func:`apply_large_wrinkles`).
 
-    V, F, UV : the refined mesh before displacement (the first rows are the
-        input's vertices). attributes : the carried per-vertex data, refined.
-    normals : (n, 3) unit normals the wrinkles displace along (the input mesh's
-        vertex normals interpolated over the refinement, so the displacement
-        follows the smooth surface, not the facets of the coarse triangles).
-    wrinkles : the WrinkleSet over the refined mesh. wrinkled : (n, 3) the
-        displaced vertices. refine : the refinement's RefineReport.
-    timings : seconds of "refinement" and "generation" (a full regeneration).
+    Attributes
+    ----------
+    V : (n, 3) float64 ndarray
+        The refined mesh before displacement, mm (the first rows are the input's vertices).
+    F : (m, 3) int64 ndarray
+        Its triangles.
+    UV : (n, 2) float64 ndarray
+        Its texture coordinates, texture space [0, 1]^2.
+    attributes : dict of str -> (n, ...) ndarray
+        The carried per-vertex data, refined.
+    normals : (n, 3) float64 ndarray
+        Unit normals the wrinkles displace along (the input mesh's vertex
+        normals interpolated over the refinement, so the displacement follows
+        the smooth surface, not the facets of the coarse triangles).
+    wrinkles : WrinkleSet
+        The wrinkles over the refined mesh.
+    wrinkled : (n, 3) float64 ndarray
+        The displaced vertices, mm.
+    refine : RefineReport
+        What the refinement did.
+    timings : dict of str -> float
+        Seconds of "refinement" and "generation" (a full regeneration).
     """
 
     V: np.ndarray
@@ -45,14 +60,31 @@ class LargeResult:
 
 
 def apply_large_wrinkles(V: np.ndarray, F: np.ndarray, UV: np.ndarray, options: LargeOptions,
-                         wrap_u: bool = False, attributes: dict | None = None) -> LargeResult:
+                         wrap_u: bool | None = None, attributes: dict | None = None) -> LargeResult:
     """Refine a body part around its wrinkles and displace it (Section 6, whole).
 
     Parameters
     ----------
-    V : (n, 3) mm. F : (m, 3). UV : (n, 2) texture space. options : LargeOptions.
-    wrap_u : bool, u periodic. attributes : per-vertex arrays to carry through the
-        refinement (skin weights, blend-shape deltas, ...).
+    V : (n, 3) float ndarray
+        Vertex positions, mm.
+    F : (m, 3) int ndarray
+        Triangles.
+    UV : (n, 2) float ndarray or TextureSpace
+        Texture coordinates, texture space [0, 1]^2 (a TextureSpace brings its ``wrap_u``).
+    options : LargeOptions
+        The ``[large]`` table: the wrinkles and how to refine around them.
+    wrap_u : bool, optional
+        u is periodic (default False, or the TextureSpace's).
+    attributes : dict of str -> (n, ...) ndarray, optional
+        Per-vertex arrays to carry through the refinement (skin weights,
+        blend-shape deltas, ...).
+
+    Returns
+    -------
+    LargeResult
+        The refined mesh (V (n2, 3) mm, F, UV (n2, 2)), its carried
+        attributes, unit normals (n2, 3), the WrinkleSet, the displaced
+        vertices ``wrinkled`` (n2, 3) mm, the refinement report and timings (s).
 
     Raises
     ------
@@ -61,20 +93,21 @@ def apply_large_wrinkles(V: np.ndarray, F: np.ndarray, UV: np.ndarray, options: 
     """
     import time
 
+    ts = as_texture_space(UV, wrap_u)
     attrs = dict(attributes or {})
     if "_normal" in attrs:
         raise ValueError("the attribute name '_normal' is reserved")
     attrs["_normal"] = vertex_normals(V, F)
     rep = RefineReport()
     t0 = time.perf_counter()
-    V2, F2, UV2, at2 = refine_mesh(V, F, UV, options.wrinkles, options, attributes=attrs,
-                                   wrap_u=wrap_u, report=rep)
+    V2, F2, UV2, at2 = refine_mesh(V, F, ts, options.wrinkles, options, attributes=attrs,
+                                   report=rep)
     t_ref = time.perf_counter() - t0
     N = at2.pop("_normal")
     ln = np.linalg.norm(N, axis=1)
     N = np.where(ln[:, None] > 0, N / np.where(ln > 0, ln, 1.0)[:, None], 0.0)
     t0 = time.perf_counter()
-    ws = WrinkleSet(V2, F2, UV2, options.wrinkles, options, wrap_u=wrap_u)
+    ws = WrinkleSet(V2, F2, ts.with_UV(UV2), options.wrinkles, options)
     Vw = ws.displace(V2, N)
     t_gen = time.perf_counter() - t0
     return LargeResult(V=V2, F=F2, UV=UV2, attributes=at2, normals=N, wrinkles=ws,

@@ -31,12 +31,14 @@ from typing import Callable, Sequence
 import numpy as np
 
 from skinwrinkles.wrinkles.furrows import FurrowParams, InitialState, carve_all, superimpose, texel_size_mm
-from skinwrinkles.core.params import param
+from skinwrinkles.core.params import document_fields, param
+from skinwrinkles.texture.uv import TextureSpace, as_texture_space
 
 __all__ = ["MultiPartSpec", "CarvedPart", "Transfer", "shared_triangles", "transfer",
            "constrained_fields", "carve_after", "seam_difference", "strip_triangles"]
 
 
+@document_fields
 @dataclass
 class MultiPartSpec:
     """The ``[multipart]`` section: carve after another part, from the shared strip."""
@@ -53,6 +55,7 @@ class MultiPartSpec:
 
     @property
     def enabled(self) -> bool:
+        """bool: the scene is carved after another one (``from_scene`` is set)."""
         return bool(self.from_scene)
 
 
@@ -60,10 +63,29 @@ class MultiPartSpec:
 class CarvedPart:
     """A carved body part: what the next part needs from it.
 
-    V (n,3) mm, F (m,3), uv (n,2), wrap_u, base_ids (n,) int, fields list of
-    (n,2), results: one :class:`~skinwrinkles.wrinkles.furrows.CarveResult` per field,
-    params: the FurrowParams used, strip: (k,) vertex ids of the shared strip
-    or None.
+    Attributes
+    ----------
+    V : (n, 3) float ndarray
+        Vertex positions, mm.
+    F : (m, 3) int ndarray
+        Triangles.
+    uv : (n, 2) float ndarray
+        Texture coordinates, texture space [0, 1]^2 (also :attr:`UV`;
+        :attr:`texture_space` gives them with ``wrap_u`` as one object).
+    wrap_u : bool
+        u is periodic (a cylindrical map).
+    base_ids : (n,) int ndarray
+        Each vertex's id in the base mesh the parts share.
+    fields : list of (n, 2) float ndarray
+        The direction fields carved, texture space.
+    results : list of CarveResult
+        One :class:`~skinwrinkles.wrinkles.furrows.CarveResult` per field.
+    params : FurrowParams
+        The carving parameters used.
+    strip : (k,) int ndarray or None
+        Vertex ids of the strip shared with the next part.
+    name : str
+        The part's scene name.
     """
 
     V: np.ndarray
@@ -78,13 +100,38 @@ class CarvedPart:
     name: str = ""
 
     @property
+    def texture_space(self) -> TextureSpace:
+        """TextureSpace: the part's ``uv`` with its ``wrap_u``, as one object."""
+        return TextureSpace(uv=self.uv, wrap_u=bool(self.wrap_u))
+
+    @property
+    def UV(self) -> np.ndarray:
+        """(n, 2) float ndarray: the part's texture coordinates (``uv``), texture space."""
+        return self.uv
+
+    @property
     def size(self) -> int:
+        """int: the side of the part's images, texels."""
         return int(self.results[0].height.shape[0])
 
     def heights(self) -> list[np.ndarray]:
+        """The part's height images, one per field.
+
+        Returns
+        -------
+        list of (size, size) float64 ndarray
+            1 = untouched skin, lower = deeper; row 0 is v = 1.
+        """
         return [r.height for r in self.results]
 
     def combined(self) -> np.ndarray:
+        """The part's height images superimposed (``params.combine``).
+
+        Returns
+        -------
+        (size, size) float64 ndarray
+            In [0, 1], 1 = untouched skin.
+        """
         h = self.results[0].height
         for r in self.results[1:]:
             h = superimpose(h, r.height, self.params.combine)
@@ -92,7 +139,20 @@ class CarvedPart:
 
 
 def strip_triangles(F: np.ndarray, strip: np.ndarray | None) -> np.ndarray:
-    """Indices of the triangles whose three vertices are all in ``strip`` (all if None)."""
+    """Indices of the triangles whose three vertices are all in ``strip`` (all if None).
+
+    Parameters
+    ----------
+    F : (m, 3) int ndarray
+        Triangles.
+    strip : (k,) int ndarray or None
+        Vertex ids of the strip.
+
+    Returns
+    -------
+    (s,) int64 ndarray
+        Triangle ids.
+    """
     F = np.asarray(F, dtype=np.int64)
     if strip is None:
         return np.arange(len(F))
@@ -144,7 +204,27 @@ def shared_triangles(F_a: np.ndarray, base_a: np.ndarray, F_b: np.ndarray, base_
 
 @dataclass
 class Transfer:
-    """What part B starts from: one initial state and one set of field constraints per field."""
+    """What part B starts from: one initial state and one set of field constraints per field.
+
+    Attributes
+    ----------
+    inits : list of InitialState
+        Per field, B's images to start carving from (A's heights copied onto the strip).
+    field_ids : (k,) int64 ndarray
+        Vertices of B with a copied direction vector.
+    field_vectors : list of (k, 2) float64 ndarray
+        Per field, the copied vectors in B's texture space.
+    ta, tb : (s,) int64 ndarray
+        The shared triangles in A and in B.
+    perm : (s, 3) int64 ndarray
+        For each shared triangle, A's corner matching each of B's.
+    texels : int
+        Texels of B that received A's heights.
+    pixel_scale : float
+        B's carving scale when matching A's furrow size in mm (0: not matched).
+    extras : dict
+        Anything else a caller records.
+    """
 
     inits: list
     field_ids: np.ndarray                 # (k,) vertices of B with a copied vector
@@ -163,7 +243,7 @@ def _edge_matrix(c: np.ndarray) -> np.ndarray:
 
 
 def transfer(a: CarvedPart, uv_b: np.ndarray, F_b: np.ndarray, base_b: np.ndarray,
-             size_b: int, wrap_b: bool = False, strip_b: np.ndarray | None = None,
+             size_b: int, wrap_b: bool | None = None, strip_b: np.ndarray | None = None,
              V_b: np.ndarray | None = None, continue_furrows: bool = True) -> Transfer:
     """Copy part A's direction vectors and images on the shared strip into part B's space.
 
@@ -171,11 +251,16 @@ def transfer(a: CarvedPart, uv_b: np.ndarray, F_b: np.ndarray, base_b: np.ndarra
     ----------
     a : CarvedPart
         The part carved first (``a.strip`` restricts the strip on A's side).
-    uv_b : (n_b, 2), F_b : (m_b, 3), base_b : (n_b,)
-        Part B's texture space, triangles and base-mesh ids.
+    uv_b : (n_b, 2) float ndarray or TextureSpace
+        Part B's texture coordinates, texture space [0, 1]^2.
+    F_b : (m_b, 3) int ndarray
+        Part B's triangles.
+    base_b : (n_b,) int ndarray
+        Part B's base-mesh vertex ids.
     size_b : int
-        Side of B's images.
-    wrap_b : bool
+        Side of B's images, texels.
+    wrap_b : bool, optional
+        B's u wraps (default False, or the TextureSpace's).
     strip_b : (k,) int, optional
         The strip's vertices in B.
     V_b : (n_b, 3), optional
@@ -192,6 +277,8 @@ def transfer(a: CarvedPart, uv_b: np.ndarray, F_b: np.ndarray, base_b: np.ndarra
     Transfer
     """
     from skinwrinkles.texture.raster import corner_uv, rasterize, sample_image
+    ts_b = as_texture_space(uv_b, wrap_b, "uv_b")
+    uv_b, wrap_b = ts_b.uv, bool(ts_b.wrap_u)
     F_b = np.asarray(F_b, np.int64)
     ta, tb, perm = shared_triangles(a.F, a.base_ids, F_b, base_b,
                                     strip_triangles(a.F, a.strip), strip_triangles(F_b, strip_b))
@@ -199,7 +286,7 @@ def transfer(a: CarvedPart, uv_b: np.ndarray, F_b: np.ndarray, base_b: np.ndarra
     cuv_a = np.take_along_axis(cuv_a, perm[:, :, None], axis=1)           # B's corner order
     cuv_b = corner_uv(uv_b, F_b, wrap_b)[tb]
     # texels of B inside a shared triangle -> the same surface point in A's texture space
-    tri, bary = rasterize(uv_b, F_b, size_b, wrap_b)
+    tri, bary = rasterize(ts_b, F_b, size_b)
     lookup = np.full(len(F_b), -1, np.int64)
     lookup[tb] = np.arange(len(tb))
     k_img = np.where(tri >= 0, lookup[np.maximum(tri, 0)], -1)
@@ -241,8 +328,8 @@ def transfer(a: CarvedPart, uv_b: np.ndarray, F_b: np.ndarray, base_b: np.ndarra
         vectors.append(db)
     scale = 0.0
     if V_b is not None and len(tb):
-        mm_a = texel_size_mm(a.V, a.F, a.uv, a.size, a.wrap_u)
-        mm_b = texel_size_mm(V_b, F_b, uv_b, size_b, wrap_b)
+        mm_a = texel_size_mm(a.V, a.F, a.texture_space, a.size)
+        mm_b = texel_size_mm(V_b, F_b, ts_b, size_b)
         scale = a.params.scale(a.size) * mm_a / mm_b
     if continue_furrows and len(tb):
         s_b = scale if scale > 0 else a.params.scale(size_b)
@@ -266,7 +353,7 @@ def _continuation_seeds(a: CarvedPart, r, ta: np.ndarray, cuv_a: np.ndarray, cuv
     seg, d, length = seg[ok], d[ok], length[ok]
     u = d / length[:, None]
     q = seg[:, 2:4]
-    tri_a = triangle_index_image(a.uv, a.F, a.size, a.wrap_u)
+    tri_a = triangle_index_image(a.texture_space, a.F, a.size)
     H, W = tri_a.shape
 
     def tri_at(p):
@@ -344,7 +431,7 @@ def constrained_fields(V: np.ndarray, F: np.ndarray, own: Sequence[tuple[np.ndar
 
 def carve_after(a: CarvedPart, V_b: np.ndarray, F_b: np.ndarray, uv_b: np.ndarray,
                 base_b: np.ndarray, size_b: int, seed: int = 0,
-                params: FurrowParams | None = None, wrap_b: bool = False,
+                params: FurrowParams | None = None, wrap_b: bool | None = None,
                 strip_b: np.ndarray | None = None,
                 own: Sequence[tuple[np.ndarray, np.ndarray]] = (),
                 match_scale: bool = True, continue_furrows: bool = True,
@@ -353,10 +440,51 @@ def carve_after(a: CarvedPart, V_b: np.ndarray, F_b: np.ndarray, uv_b: np.ndarra
     """Carve part B starting from part A's strip (Section 5.4).
 
     Returns the carved part B and the transfer it started from.
+
+    Parameters
+    ----------
+    a : CarvedPart
+        The part carved first.
+    V_b : (n_b, 3) float ndarray
+        Part B's vertices, mm.
+    F_b : (m_b, 3) int ndarray
+        Part B's triangles.
+    uv_b : (n_b, 2) float ndarray or TextureSpace
+        Part B's texture coordinates, texture space [0, 1]^2.
+    base_b : (n_b,) int ndarray
+        Part B's base-mesh vertex ids.
+    size_b : int
+        Side of B's images, texels.
+    seed : int
+        Random seed.
+    params : FurrowParams, optional
+        Equation 1's coefficients (its size is ``size_b``).
+    wrap_b : bool, optional
+        B's u wraps (default False, or the TextureSpace's).
+    strip_b : (k,) int ndarray, optional
+        The strip's vertices in B.
+    own : sequence of (ids, vectors)
+        B's own direction constraints per field.
+    match_scale : bool
+        Carve B's furrows at A's size in mm.
+    continue_furrows : bool
+        Grow A's cut furrows on into B.
+    progress : callable, optional
+        Called with the fraction done.
+    lines : sequence of bool
+        Per field, whether it is a line field.
+
+    Returns
+    -------
+    b : CarvedPart
+        Part B, carved.
+    transfer : Transfer
+        What it started from.
     """
+    ts_b = as_texture_space(uv_b, wrap_b, "uv_b")
     p = FurrowParams(size=size_b) if params is None else dataclasses.replace(params, size=size_b)
-    tr = transfer(a, uv_b, F_b, base_b, size_b, wrap_b, strip_b, V_b if match_scale else None,
-                  continue_furrows=continue_furrows)
+    tr = transfer(a, ts_b, F_b, base_b, size_b, strip_b=strip_b,
+                  V_b=V_b if match_scale else None, continue_furrows=continue_furrows)
     if len(tr.tb) == 0:
         from skinwrinkles.core.errors import MeshError
         raise MeshError("the two parts share no triangle", place="multipart",
@@ -364,10 +492,10 @@ def carve_after(a: CarvedPart, V_b: np.ndarray, F_b: np.ndarray, uv_b: np.ndarra
     if match_scale and tr.pixel_scale > 0:
         p = dataclasses.replace(p, pixel_scale=tr.pixel_scale)
     fields = constrained_fields(V_b, F_b, own, tr, lines)
-    results = carve_all(uv_b, F_b, fields, size_b, seed=seed, params=p, wrap_u=wrap_b,
+    results = carve_all(ts_b, F_b, fields, size_b, seed=seed, params=p,
                         progress=progress, inits=tr.inits)
     b = CarvedPart(V=np.asarray(V_b, float), F=np.asarray(F_b, np.int64),
-                   uv=np.asarray(uv_b, float), wrap_u=wrap_b, base_ids=np.asarray(base_b),
+                   uv=np.asarray(ts_b.uv, float), wrap_u=bool(ts_b.wrap_u), base_ids=np.asarray(base_b),
                    fields=fields, results=results, params=p, strip=strip_b)
     return b, tr
 
@@ -380,6 +508,17 @@ def seam_difference(a: CarvedPart, b: CarvedPart, n_points: int = 20000, seed: i
     Random points (uniform by 3D area) in the shared triangles are located in
     both texture spaces; each field's heights and their superimposition are
     sampled there (bilinear) in both parts.
+
+    Parameters
+    ----------
+    a, b : CarvedPart
+        The two parts, in carving order.
+    n_points : int
+        Random surface points to compare.
+    seed : int
+        Random seed of the points.
+    heights_a, heights_b : sequence of (size, size) ndarray, optional
+        Heights to compare instead of the parts' own.
 
     Returns
     -------

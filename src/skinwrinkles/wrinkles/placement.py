@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from skinwrinkles.mesh.geometry import wrap_du
+from skinwrinkles.texture.uv import as_texture_space, uv_and_wrap
 from skinwrinkles.wrinkles.large_scale import Wrinkle
 
 __all__ = ["fit_bezier", "plane_cut_wrinkle", "finger_joint_wrinkles"]
@@ -16,7 +17,20 @@ __all__ = ["fit_bezier", "plane_cut_wrinkle", "finger_joint_wrinkles"]
 
 def fit_bezier(points: np.ndarray, s: np.ndarray | None = None) -> np.ndarray:
     """Least-squares cubic Bezier (4, 2) through ordered points (k, 2), k >= 4, with
-    chord-length parameters (or ``s`` in [0, 1]); the end points are kept exactly."""
+    chord-length parameters (or ``s`` in [0, 1]); the end points are kept exactly.
+
+    Parameters
+    ----------
+    points : (k, 2) float ndarray
+        Ordered points, texture space, k >= 4.
+    s : (k,) float ndarray, optional
+        Their parameters in [0, 1] (default: by chord length).
+
+    Returns
+    -------
+    (4, 2) float64 ndarray
+        Control points.
+    """
     P = np.asarray(points, dtype=np.float64)
     if s is None:
         seg = np.linalg.norm(np.diff(P, axis=0), axis=1)
@@ -32,7 +46,7 @@ def fit_bezier(points: np.ndarray, s: np.ndarray | None = None) -> np.ndarray:
 
 def plane_cut_wrinkle(V: np.ndarray, F: np.ndarray, UV: np.ndarray, origin: np.ndarray,
                       normal: np.ndarray, mask: np.ndarray | None = None,
-                      radius: float = np.inf, trim: float = 0.1, wrap_u: bool = False,
+                      radius: float = np.inf, trim: float = 0.1, wrap_u: bool | None = None,
                       **fields) -> Wrinkle | None:
     """A wrinkle along the line where the plane (origin, normal) cuts the surface.
 
@@ -43,10 +57,40 @@ def plane_cut_wrinkle(V: np.ndarray, F: np.ndarray, UV: np.ndarray, origin: np.n
     ``origin``; ``trim`` (a fraction of its length) is cut off each end, and a
     cubic Bezier is fitted to the rest in texture space. ``fields`` are passed to
     :class:`Wrinkle` (name, depth, width, r, taper). None if the plane misses.
+
+    Parameters
+    ----------
+    V : (n, 3) float ndarray
+        Vertex positions, mm.
+    F : (m, 3) int ndarray
+        Triangles.
+    UV : (n, 2) float ndarray or TextureSpace
+        Texture coordinates, texture space [0, 1]^2 (a TextureSpace brings its ``wrap_u``).
+    origin : (3,) float
+        A point of the plane, mm.
+    normal : (3,) float
+        The plane's normal.
+    mask : (n,) bool ndarray, optional
+        The vertices the cut may use.
+    radius : float
+        Only edges within this many mm of ``origin``.
+    trim : float
+        Fraction of the cut's length cut off each end.
+    wrap_u : bool, optional
+        u is periodic (default False, or the TextureSpace's).
+    **fields
+        :class:`Wrinkle` fields (name, depth, width, r, taper).
+
+    Returns
+    -------
+    Wrinkle or None
+        None when the plane misses.
     """
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 
+    UV, wrap_u = uv_and_wrap(UV, wrap_u)
+    UV = np.asarray(UV, dtype=np.float64)
     V = np.asarray(V, dtype=np.float64)
     F = np.asarray(F, dtype=np.int64)
     o = np.asarray(origin, dtype=np.float64)
@@ -115,7 +159,7 @@ _FINGER_JOINTS = [(f"finger{k}-{j}", f"finger{k}-{j - 1}" if j > 1 else None)
 
 
 def finger_joint_wrinkles(part, UV: np.ndarray, layout: dict | None = None,
-                          side: str = "L", wrap_u: bool = False, trim: float = 0.06) -> list[Wrinkle]:
+                          side: str = "L", wrap_u: bool | None = None, trim: float = 0.06) -> list[Wrinkle]:
     """Wrinkles across the dorsal fingers at their joints, from a part's skeleton.
 
     For each joint (the head of a finger bone) a few parallel wrinkles are cut
@@ -124,12 +168,25 @@ def finger_joint_wrinkles(part, UV: np.ndarray, layout: dict | None = None,
 
     Parameters
     ----------
-    part : BodyPart (``bone_names``, ``bone_heads``, ``bone_tails``, ``weights``, V, F).
-    UV : (n, 2) the part's texture space.
+    part : BodyPart
+        With ``bone_names``, ``bone_heads``, ``bone_tails``, ``weights``, V, F.
+    UV : (n, 2) float ndarray or TextureSpace
+        The part's texture coordinates, texture space [0, 1]^2.
     layout : dict, optional
         joint kind ("mcp", "pip", "dip", "thumb_mcp", "thumb_ip") -> dict with
         ``offsets`` (mm along the bone), ``depth``, ``width``. Defaults: the
         paper's d and w of 0.5 to 1 mm.
+    side : {'L', 'R'}
+        Which hand's bones.
+    wrap_u : bool, optional
+        u is periodic (default False, or the TextureSpace's).
+    trim : float
+        Fraction of each cut's length cut off its ends.
+
+    Returns
+    -------
+    list of Wrinkle
+        The wrinkles, in joint order.
     """
     lay = {"mcp": {"offsets": [-1.5, 1.5], "depth": 0.6, "width": 0.8},
            "pip": {"offsets": [-2.4, 0.0, 2.4], "depth": 0.9, "width": 0.6},
@@ -138,6 +195,7 @@ def finger_joint_wrinkles(part, UV: np.ndarray, layout: dict | None = None,
            "thumb_ip": {"offsets": [-1.2, 1.2], "depth": 0.7, "width": 0.6}}
     if layout:
         lay.update(layout)
+    ts = as_texture_space(UV, wrap_u)
     names = list(part.bone_names)
     out = []
     for child, parent in _FINGER_JOINTS:
@@ -163,8 +221,8 @@ def finger_joint_wrinkles(part, UV: np.ndarray, layout: dict | None = None,
         mask = (part.weights[:, ci] + part.weights[:, pi]) >= 0.5
         length = float(np.linalg.norm(np.asarray(part.bone_tails[ci]) - head))
         for k, off in enumerate(spec["offsets"]):
-            wr = plane_cut_wrinkle(part.V, part.F, UV, head + off * axis, axis, mask=mask,
-                                   radius=max(15.0, length), trim=trim, wrap_u=wrap_u,
+            wr = plane_cut_wrinkle(part.V, part.F, ts, head + off * axis, axis, mask=mask,
+                                   radius=max(15.0, length), trim=trim,
                                    name=f"{child}-{kind}-{k}", depth=spec["depth"],
                                    width=spec["width"], r=1.0)
             if wr is not None:

@@ -47,6 +47,7 @@ from skinwrinkles.core.checks import check_F, check_UV, check_V
 from skinwrinkles.core.errors import ResourceError
 from skinwrinkles.mesh.geometry import corner_uv, wrap_du
 from skinwrinkles.wrinkles.large_scale import LargeOptions, Wrinkle, vertex_metric, wrinkle_field
+from skinwrinkles.texture.uv import TextureSpace, as_texture_space, uv_and_wrap
 
 __all__ = ["refine_mesh", "RefineReport", "carry", "split_edges", "triangles_near_wrinkles",
            "t_junctions", "snap_to_furrows", "curve_new_vertices"]
@@ -58,7 +59,21 @@ ANGLE_FLOOR = 0.45
 
 @dataclass
 class RefineReport:
-    """What a refinement did: counts per level and the time it took."""
+    """What a refinement did: counts per level and the time it took.
+
+    Attributes
+    ----------
+    vertices_before, triangles_before, vertices_after, triangles_after : int
+        Mesh sizes before and after.
+    levels : list of int
+        Triangles after each level.
+    snapped : int
+        New vertices moved onto furrows.
+    seconds : float
+        Time taken, s.
+    interpolation : scipy.sparse.csr_matrix or None
+        P (n_after, n_before) from the input's vertices to the refined mesh's.
+    """
 
     vertices_before: int = 0
     triangles_before: int = 0
@@ -104,12 +119,30 @@ def split_edges(F: np.ndarray, FE: np.ndarray, marked: np.ndarray, lengths: np.n
     edge marked (:func:`_close`). Midpoint vertices are numbered from
     ``n_vertices`` in the order of the marked edges' ids.
 
+    Parameters
+    ----------
+    F : (m, 3) int ndarray
+        Triangles.
+    FE : (m, 3) int ndarray
+        The edge opposite each corner.
+    marked : (e,) bool ndarray
+        The edges to split.
+    lengths : (e,) float ndarray
+        Edge lengths, mm.
+    n_vertices : int
+        The mesh's vertex count (the first midpoint's id).
+    return_parent : bool
+        Also return each new triangle's input triangle.
+
     Returns
     -------
-    F2 : (m2, 3) the new triangles (unsplit ones first, in their order).
-    mid_edges : (k,) ids of the split edges (the new vertex ``n_vertices + j``
-        is the midpoint of edge ``mid_edges[j]``).
-    parent : (m2,) the input triangle each new one lies in (with ``return_parent``).
+    F2 : (m2, 3) int64 ndarray
+        The new triangles (unsplit ones first, in their order).
+    mid_edges : (k,) int64 ndarray
+        Ids of the split edges (the new vertex ``n_vertices + j`` is the
+        midpoint of edge ``mid_edges[j]``).
+    parent : (m2,) int64 ndarray
+        The input triangle each new one lies in (with ``return_parent``).
     """
     mid_edges = np.flatnonzero(marked)
     mid = np.full(len(marked), -1, np.int64)
@@ -166,7 +199,7 @@ def _close(marked: np.ndarray, FE: np.ndarray, lengths: np.ndarray) -> np.ndarra
 
 def triangles_near_wrinkles(V: np.ndarray, F: np.ndarray, UV: np.ndarray,
                             wrinkles: list[Wrinkle], options: LargeOptions,
-                            wrap_u: bool = False,
+                            wrap_u: bool | None = None,
                             lengths: np.ndarray | None = None) -> np.ndarray:
     """The target edge length (m,) mm of each triangle: the smallest
     ``refine_fraction * w`` of the wrinkles whose band it may reach, inf elsewhere;
@@ -175,7 +208,30 @@ def triangles_near_wrinkles(V: np.ndarray, F: np.ndarray, UV: np.ndarray,
     A triangle may reach a band when a corner lies within ``band * w`` plus the
     triangle's longest edge of the furrow (the distance changes by at most the
     edge length across the triangle), and within the taper past the ends.
+
+    Parameters
+    ----------
+    V : (n, 3) float ndarray
+        Vertex positions, mm.
+    F : (m, 3) int ndarray
+        Triangles.
+    UV : (n, 2) float ndarray or TextureSpace
+        Texture coordinates, texture space [0, 1]^2 (a TextureSpace brings its ``wrap_u``).
+    wrinkles : list of Wrinkle
+        The wrinkles.
+    options : LargeOptions
+        ``band``, ``refine_fraction``, ``refine_grading``, ``refine_core``.
+    wrap_u : bool, optional
+        u is periodic (a cylindrical map); default False, or the TextureSpace's.
+    lengths : (m, 3) float ndarray, optional
+        The triangles' edge lengths, mm (computed when None).
+
+    Returns
+    -------
+    (m,) float64 ndarray
+        Target edge length per triangle, mm (inf away from every band).
     """
+    ts = as_texture_space(UV, wrap_u)
     m = len(F)
     target = np.full(m, np.inf)
     if not wrinkles:
@@ -185,13 +241,13 @@ def triangles_near_wrinkles(V: np.ndarray, F: np.ndarray, UV: np.ndarray,
         lengths = _lengths(V, E)[FE]
     hmax_t = lengths.max(axis=1)
     hmax = float(hmax_t.max())
-    G = vertex_metric(V, F, UV, wrap_u)
+    G = vertex_metric(V, F, ts)
     dist = np.full(len(V), np.inf)
     past = np.full(len(V), np.inf)
     hit = np.zeros(len(V), bool)
     for wr in wrinkles:
         limit = options.band * wr.width
-        f = wrinkle_field(UV, G, wr, options.band, wrap_u, reach=limit + hmax)
+        f = wrinkle_field(ts, G, wr, options.band, reach=limit + hmax)
         if len(f.ids) == 0:
             continue
         dist[f.ids] = f.distance
@@ -221,21 +277,32 @@ def triangles_near_wrinkles(V: np.ndarray, F: np.ndarray, UV: np.ndarray,
 
 def refine_mesh(V: np.ndarray, F: np.ndarray, UV: np.ndarray, wrinkles: list[Wrinkle],
                 options: LargeOptions | None = None,
-                attributes: dict[str, np.ndarray] | None = None, wrap_u: bool = False,
+                attributes: dict[str, np.ndarray] | None = None, wrap_u: bool | None = None,
                 max_levels: int = 40, report: RefineReport | None = None,
                 return_interpolation: bool = False) -> tuple:
     """Refine the triangles inside the wrinkles' bands until their edges are short enough.
 
     Parameters
     ----------
-    V : (n, 3) mm. F : (m, 3) int. UV : (n, 2) texture coordinates.
-    wrinkles : list of Wrinkle. options : LargeOptions (band, refine_fraction,
-        max_triangles); ``options.refine = False`` returns the mesh unchanged.
+    V : (n, 3) float ndarray
+        Vertex positions, mm.
+    F : (m, 3) int ndarray
+        Triangles.
+    UV : (n, 2) float ndarray or TextureSpace
+        Texture coordinates, texture space [0, 1]^2 (a TextureSpace brings its ``wrap_u``).
+    wrinkles : list of Wrinkle
+        The wrinkles whose bands are refined.
+    options : LargeOptions, optional
+        ``band``, ``refine_fraction``, ``max_triangles``, ...;
+        ``options.refine = False`` returns the mesh unchanged.
     attributes : dict of name -> (n, ...) arrays, optional
         Per-vertex data to carry (skin weights (n, k), blend-shape deltas (n, 3),
         normals, ...): new vertices get the mean of their edge's two ends.
-    wrap_u : bool
-        u is periodic: new texture coordinates are taken the shorter way round.
+    wrap_u : bool, optional
+        u is periodic: new texture coordinates are taken the shorter way round
+        (default False, or the TextureSpace's).
+    max_levels : int
+        At most this many levels of splitting.
     report : RefineReport, optional
         Filled with counts per level, the time taken and the interpolation
         matrix ``report.interpolation``.
@@ -263,9 +330,11 @@ def refine_mesh(V: np.ndarray, F: np.ndarray, UV: np.ndarray, wrinkles: list[Wri
 
     t0 = time.perf_counter()
     options = LargeOptions() if options is None else options
+    ts0 = as_texture_space(UV, wrap_u)
+    wrap_u = bool(ts0.wrap_u)
     V = check_V(V)
     F = check_F(F, len(V))
-    UV = check_UV(UV, len(V))
+    UV = check_UV(ts0.uv, len(V))
     attrs = {k: np.asarray(a) for k, a in (attributes or {}).items()}
     for k, a in attrs.items():
         if len(a) != len(V):
@@ -282,7 +351,7 @@ def refine_mesh(V: np.ndarray, F: np.ndarray, UV: np.ndarray, wrinkles: list[Wri
             E, FE = _edges(F)
             elen = _lengths(V, E)
             tl = elen[FE]
-            target = triangles_near_wrinkles(V, F, UV, wrinkles, options, wrap_u, lengths=tl)
+            target = triangles_near_wrinkles(V, F, ts0.with_UV(UV), wrinkles, options, lengths=tl)
             coarse = tl.max(axis=1) > target
             if not coarse.any():
                 break
@@ -315,9 +384,9 @@ def refine_mesh(V: np.ndarray, F: np.ndarray, UV: np.ndarray, wrinkles: list[Wri
             rep.levels.append(len(F))
         if options.snap and len(V) > len(V0):
             V, UV, P, rep.snapped = snap_to_furrows(
-                V, F, UV, P, origin, V0, F0, UV0, wrinkles, options, wrap_u)
+                V, F, ts0.with_UV(UV), P, origin, V0, F0, UV0, wrinkles, options)
         if options.curved > 0.0 and len(V) > len(V0):
-            V = curve_new_vertices(V, F, UV, origin, V0, F0, UV0, options.curved, wrap_u)
+            V = curve_new_vertices(V, F, ts0.with_UV(UV), origin, V0, F0, UV0, options.curved)
     P.sum_duplicates()
     P.eliminate_zeros()
     attrs = {k: carry(P, a) for k, a in attrs0.items()}
@@ -330,16 +399,29 @@ def refine_mesh(V: np.ndarray, F: np.ndarray, UV: np.ndarray, wrinkles: list[Wri
 
 
 def carry(P, a: np.ndarray) -> np.ndarray:
-    """``P @ a`` for a per-vertex array ``a`` of any trailing shape, in ``a``'s dtype."""
+    """``P @ a`` for a per-vertex array ``a`` of any trailing shape, in ``a``'s dtype.
+
+    Parameters
+    ----------
+    P : (n2, n) scipy.sparse matrix
+        The interpolation (:func:`refine_mesh`).
+    a : (n, ...) ndarray
+        A per-vertex array.
+
+    Returns
+    -------
+    (n2, ...) ndarray
+        ``P @ a``, in ``a``'s dtype.
+    """
     a = np.asarray(a)
     flat = np.asarray(a, dtype=np.float64).reshape(len(a), -1)
     out = np.asarray(P @ flat).reshape((P.shape[0],) + a.shape[1:])
     return out.astype(a.dtype, copy=False)
 
 
-def _corner_uv(UV: np.ndarray, F: np.ndarray, wrap_u: bool) -> np.ndarray:
+def _corner_uv(ts: TextureSpace, F: np.ndarray) -> np.ndarray:
     """(m, 3, 2) corner texture coordinates, u unwrapped by the one seam rule."""
-    return corner_uv(UV, F, wrap_u)
+    return corner_uv(ts.uv, F, ts.wrap_u)
 
 
 def _barycentric(C: np.ndarray, P: np.ndarray) -> np.ndarray:
@@ -354,8 +436,8 @@ def _barycentric(C: np.ndarray, P: np.ndarray) -> np.ndarray:
     return np.stack([1.0 - b1 - b2, b1, b2], axis=1)
 
 
-def _signed_uv_areas(UV: np.ndarray, F: np.ndarray, wrap_u: bool) -> np.ndarray:
-    C = _corner_uv(UV, F, wrap_u)
+def _signed_uv_areas(ts: TextureSpace, F: np.ndarray) -> np.ndarray:
+    C = _corner_uv(ts, F)
     e1, e2 = C[:, 1] - C[:, 0], C[:, 2] - C[:, 0]
     return 0.5 * (e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
 
@@ -373,22 +455,22 @@ def _min_angles(V: np.ndarray, F: np.ndarray) -> np.ndarray:
     return out
 
 
-def _bary_in(P: np.ndarray, tris: np.ndarray, F0: np.ndarray, UV0: np.ndarray,
-             wrap_u: bool) -> tuple[np.ndarray, np.ndarray]:
+def _bary_in(P: np.ndarray, tris: np.ndarray, F0: np.ndarray,
+             ts0: TextureSpace) -> tuple[np.ndarray, np.ndarray]:
     """Barycentric coordinates of texture points P (k, 2) in input triangles ``tris``."""
-    Ct = _corner_uv(UV0, F0[tris], wrap_u)
+    Ct = _corner_uv(ts0, F0[tris])
     p = np.array(P, dtype=np.float64)
-    if wrap_u:
+    if ts0.wrap_u:
         p[:, 0] = Ct[:, 0, 0] + wrap_du(p[:, 0] - Ct[:, 0, 0])
     return _barycentric(Ct, p), F0[tris]
 
 
-def _position(P, tris, V0, F0, UV0, wrap_u):
-    bc, corners = _bary_in(P, tris, F0, UV0, wrap_u)
+def _position(P, tris, V0, F0, ts0):
+    bc, corners = _bary_in(P, tris, F0, ts0)
     return np.einsum("kc,kcj->kj", bc, V0[corners])
 
 
-def snap_to_furrows(V, F, UV, P, origin, V0, F0, UV0, wrinkles, options, wrap_u=False):
+def snap_to_furrows(V, F, UV, P, origin, V0, F0, UV0, wrinkles, options, wrap_u=None):
     """Move new vertices lying close to a furrow onto it, within their input triangle.
 
     The furrow of S(l) is a crease (|l| has a kink at 0): a mesh whose vertices
@@ -404,8 +486,42 @@ def snap_to_furrows(V, F, UV, P, origin, V0, F0, UV0, wrinkles, options, wrap_u=
     wrinkles cannot compound). ``P`` is the interpolation
     (n, n0) so far; a moved vertex's row becomes its barycentric coordinates in
     its input triangle. Returns V, UV, the new P and the number of vertices moved.
+
+    Parameters
+    ----------
+    V : (n, 3) float ndarray
+        The refined mesh's vertices, mm.
+    F : (m, 3) int ndarray
+        Its triangles.
+    UV : (n, 2) float ndarray or TextureSpace
+        Its texture coordinates, texture space (a TextureSpace brings its ``wrap_u``).
+    P : (n, n0) scipy.sparse.csr_matrix
+        The interpolation so far.
+    origin : (m,) int ndarray
+        The input triangle each triangle lies in.
+    V0, F0, UV0 : ndarray
+        The input mesh (mm, triangles, texture space).
+    wrinkles : list of Wrinkle
+        The wrinkles.
+    options : LargeOptions
+        ``snap`` and ``band``.
+    wrap_u : bool, optional
+        u is periodic (a cylindrical map); default False, or the TextureSpace's.
+
+    Returns
+    -------
+    V : (n, 3) float64 ndarray
+        mm.
+    UV : (n, 2) float64 ndarray
+        Texture space.
+    P : (n, n0) scipy.sparse.csr_matrix
+        The new interpolation.
+    moved : int
+        Vertices moved.
     """
     from skinwrinkles.wrinkles.large_scale import control_points, nearest_on_curve, vertex_metric, wrinkle_field
+    UV, wrap_u = uv_and_wrap(UV, wrap_u)
+    ts0 = as_texture_space(UV0, wrap_u)
     n0, n = len(V0), len(V)
     # the input triangle of each new vertex, when all its triangles agree
     tri_of = np.full(n, -1)
@@ -425,15 +541,16 @@ def snap_to_furrows(V, F, UV, P, origin, V0, F0, UV0, wrinkles, options, wrap_u=
             np.add.at(esum, F[:, c], el[:, k])
             np.add.at(ecnt, F[:, c], 1.0)
     h = esum / np.maximum(ecnt, 1.0)
-    G = vertex_metric(V, F, UV, wrap_u)
+    G = vertex_metric(V, F, UV, wrap_u)   # (UV, wrap_u) unpacked above
     # angle limits against the mesh before any snapping (the triangles never change here)
     ang_limit = np.maximum(0.5 * _min_angles(V, F), ANGLE_FLOOR * _min_angles(V0, F0).min())
     UV = UV.copy()
+    ts = ts0.with_UV(UV)            # shares UV: sees every move below
     V = V.copy()
     locked = ~inside
     moved_any = np.zeros(n, bool)
     for wr in wrinkles:
-        f = wrinkle_field(UV, G, wr, options.band, wrap_u, reach=options.band * wr.width)
+        f = wrinkle_field(ts, G, wr, options.band, reach=options.band * wr.width)
         sel = (~locked[f.ids]) & (f.past_end <= 0.0) & (f.distance < options.snap * h[f.ids])
         ids = f.ids[sel]
         if len(ids) == 0:
@@ -442,7 +559,7 @@ def snap_to_furrows(V, F, UV, P, origin, V0, F0, UV0, wrinkles, options, wrap_u=
         _, delta = nearest_on_curve(UV[ids], G[ids], C, wrap_u)
         target = UV[ids] - delta
         # stay inside the input triangle (a little margin off its edges)
-        Ct = _corner_uv(UV0, F0[tri_of[ids]], wrap_u)
+        Ct = _corner_uv(ts0, F0[tri_of[ids]])
         tu = target.copy()
         if wrap_u:
             tu[:, 0] = Ct[:, 0, 0] + wrap_du(tu[:, 0] - Ct[:, 0, 0])
@@ -455,17 +572,17 @@ def snap_to_furrows(V, F, UV, P, origin, V0, F0, UV0, wrinkles, options, wrap_u=
         touched = np.zeros(n, bool)
         touched[ids] = True
         tri0 = np.flatnonzero(touched[F].any(axis=1))
-        before = _signed_uv_areas(UV, F[tri0], wrap_u)
+        before = _signed_uv_areas(ts, F[tri0])
         old = UV[ids].copy()
         oldV = V[ids].copy()
         UV[ids] = target
-        V[ids] = _position(UV[ids], tri_of[ids], V0, F0, UV0, wrap_u)
+        V[ids] = _position(UV[ids], tri_of[ids], V0, F0, ts0)
         while len(ids):   # each pass undoes at least one move, so this ends
             touched[:] = False
             touched[ids] = True
             sel = touched[F[tri0]].any(axis=1)
             tri = tri0[sel]
-            after = _signed_uv_areas(UV, F[tri], wrap_u)
+            after = _signed_uv_areas(ts, F[tri])
             # no fold, and no triangle much thinner than it was
             bad = tri[(np.sign(after) != np.sign(before[sel])) |
                       (_min_angles(V, F[tri]) < ang_limit[tri])]
@@ -481,7 +598,7 @@ def snap_to_furrows(V, F, UV, P, origin, V0, F0, UV0, wrinkles, options, wrap_u=
         moved_any[ids] = True
     mv = np.flatnonzero(moved_any)
     if len(mv):
-        bc, corners = _bary_in(UV[mv], tri_of[mv], F0, UV0, wrap_u)
+        bc, corners = _bary_in(UV[mv], tri_of[mv], F0, ts0)
         keep = np.ones(n)
         keep[mv] = 0.0
         rows = np.repeat(mv, 3)
@@ -492,7 +609,7 @@ def snap_to_furrows(V, F, UV, P, origin, V0, F0, UV0, wrinkles, options, wrap_u=
 
 def curve_new_vertices(V: np.ndarray, F: np.ndarray, UV: np.ndarray, origin: np.ndarray,
                        V0: np.ndarray, F0: np.ndarray, UV0: np.ndarray, alpha: float = 0.75,
-                       wrap_u: bool = False) -> np.ndarray:
+                       wrap_u: bool | None = None) -> np.ndarray:
     """Move new vertices onto the Phong-tessellation surface of their input triangle.
 
     A new vertex at barycentric coordinates b in input triangle (x1, x2, x3) with
@@ -502,8 +619,32 @@ def curve_new_vertices(V: np.ndarray, F: np.ndarray, UV: np.ndarray, origin: np.
     triangles (the opposite corner's b is 0), so the surface stays conforming;
     where the input is flat (all n_i equal) nothing moves, so linear data stays
     exact. Returns the new V (the first len(V0) rows unchanged).
+
+    Parameters
+    ----------
+    V : (n, 3) float ndarray
+        The refined mesh's vertices, mm.
+    F : (m, 3) int ndarray
+        Its triangles.
+    UV : (n, 2) float ndarray or TextureSpace
+        Its texture coordinates, texture space (a TextureSpace brings its ``wrap_u``).
+    origin : (m,) int ndarray
+        The input triangle each triangle lies in.
+    V0, F0, UV0 : ndarray
+        The input mesh (mm, triangles, texture space).
+    alpha : float
+        How much of the Phong surface, in [0, 1].
+    wrap_u : bool, optional
+        u is periodic (a cylindrical map); default False, or the TextureSpace's.
+
+    Returns
+    -------
+    (n, 3) float64 ndarray
+        The moved vertices, mm.
     """
     from skinwrinkles.wrinkles.large_scale import vertex_normals
+    UV, wrap_u = uv_and_wrap(UV, wrap_u)
+    ts0 = as_texture_space(UV0, wrap_u)
     n0, n = len(V0), len(V)
     if n == n0:
         return V
@@ -512,7 +653,7 @@ def curve_new_vertices(V: np.ndarray, F: np.ndarray, UV: np.ndarray, origin: np.
     for k in range(3):
         tri[F[:, k]] = origin
     new = np.arange(n0, n)
-    bc, corners = _bary_in(UV[new], tri[new], F0, UV0, wrap_u)
+    bc, corners = _bary_in(UV[new], tri[new], F0, ts0)
     bc = np.clip(bc, 0.0, 1.0)
     bc /= bc.sum(axis=1, keepdims=True)
     N0 = vertex_normals(V0, F0)
@@ -531,6 +672,19 @@ def t_junctions(V: np.ndarray, F: np.ndarray, tol: float = 1e-9) -> int:
     Checks, for each boundary-or-interior edge, whether a vertex of the mesh sits
     on its open segment; only edges used by a single triangle can hide one in a
     conforming split, so those are the ones tested. For tests and reports.
+
+    Parameters
+    ----------
+    V : (n, 3) float ndarray
+        Vertices, mm.
+    F : (m, 3) int ndarray
+        Triangles.
+    tol : float
+        Relative distance off the edge that still counts as on it.
+
+    Returns
+    -------
+    int
     """
     E, FE = _edges(F)
     count = np.bincount(FE.ravel(), minlength=len(E))
