@@ -39,6 +39,7 @@ _API = {
     # texture space (Section 4) and direction fields (5.1)
     "texture_map": "texture.space",
     "TextureSpace": "texture.space",
+    "as_texture_space": "texture.uv",
     "mapping_report": "texture.space",
     "interpolate_direction_field": "fields.direction_field",
     # fine-scale wrinkles (5.2, 5.3)

@@ -25,6 +25,7 @@ from skinwrinkles.render.skin_color import skin_color as skin_color
 from skinwrinkles.scene import load_scene as load_scene, Scene as Scene
 from skinwrinkles.session.rendering import render_scene as render_scene
 from skinwrinkles.session.runtime import Session as Session
+from skinwrinkles.texture.uv import as_texture_space as as_texture_space
 from skinwrinkles.texture.space import (
     mapping_report as mapping_report,
     texture_map as texture_map,
@@ -51,6 +52,7 @@ __all__ = [
     "Session",
     "SkinwrinklesError",
     "TextureSpace",
+    "as_texture_space",
     "Wrinkle",
     "carve_furrows",
     "compare_meshes",
