@@ -2,11 +2,28 @@
 
 Every file goes to a temporary name beside its destination and is renamed
 when complete (:func:`atomic_path`). A command's whole output folder is written
-through :class:`OutputDir`: files are staged in a hidden folder inside the
-destination and moved into place only when the command succeeds, so a run
-stopped by Ctrl-C or SIGTERM leaves the folder as it was; and files that an
-earlier run of the same command wrote but this run did not are removed (and
-listed) so old and new results never mix silently.
+through :class:`OutputDir`, a contract:
+
+* **Only inside the folder, only its own files.** Files are staged in a hidden
+  folder inside ``--out`` and moved into place when the command succeeds. A
+  command writes only names it owns (its ``owns`` patterns), never over a file
+  another command's run wrote there, a file no run wrote (the user's), or one
+  of its inputs: each is refused with one line, nothing moved. ``/`` and a
+  home folder itself are refused as ``--out``.
+* **The manifest is checked before use.** ``.skinwrinkles-manifest.json``
+  lists, per command, the files its last run wrote; a rerun removes those it
+  did not write again. Every name is verified first (relative, inside the
+  folder through no symbolic link, a regular file, one the command could have
+  written); anything else is ignored and reported as a warning, so a planted
+  manifest cannot delete anything, least of all outside the folder.
+* **Commits are atomic.** Under an exclusive lock on the folder, the new
+  manifest is staged, then a journal (``.skinwrinkles-journal.json``) naming
+  the moves and removals is written in one rename; only then are files moved.
+  A run killed at any instant leaves the old set (no journal yet) or a journal
+  that the next run (or :func:`repair`) completes: the new set. A disk that
+  fills up can only do so before the journal exists, so "nothing moved" is
+  true. Signals while waiting for the lock end the wait (exit 130); during the
+  moves they are held until the folder is consistent.
 
 Images: PNGs (8- and 16-bit, greyscale or RGB; Pillow writes no 16-bit RGB)
 through ``pypng``, float images to OpenEXR through the ``OpenEXR`` bindings;
@@ -16,12 +33,14 @@ both give the same bytes for the same image.
 from __future__ import annotations
 
 import contextlib
+import fnmatch
 import io
 import json
 import logging
 import os
 import shutil
 import tempfile
+import time
 from pathlib import Path
 from typing import Any, Iterator
 
@@ -32,11 +51,17 @@ import png
 from skinwrinkles.core.checks import check_image
 
 __all__ = ["atomic_path", "OutputDir", "save_png16", "save_png8", "save_json",
-           "save_exr", "exr_bytes", "png_bytes", "to_uint16", "to_uint8"]
+           "save_exr", "exr_bytes", "png_bytes", "to_uint16", "to_uint8", "read_manifest",
+           "repair", "check_out_root", "MANIFEST", "JOURNAL"]
 
 log = logging.getLogger(__name__)
 
 MANIFEST = ".skinwrinkles-manifest.json"
+"""The file, in each output folder, listing per command the files its last run wrote."""
+JOURNAL = ".skinwrinkles-journal.json"
+"""The file a commit writes before it moves anything; present only while committing."""
+LOCK_TIMEOUT_S = 120.0
+"""How long a run waits for another run's commit into the same folder."""
 
 
 @contextlib.contextmanager
@@ -210,8 +235,172 @@ def save_json(path: str | os.PathLike, obj: Any) -> Path:
     return Path(path)
 
 
+def _usage(problem: str, file: str | os.PathLike | None, fix: str) -> Exception:
+    from skinwrinkles.core.errors import UsageError
+    return UsageError(problem, file=None if file is None else str(file), fix=fix)
+
+
+_RESERVED = (MANIFEST, JOURNAL)
+
+
+def _bad_name(name: Any) -> str | None:
+    """Why ``name`` cannot be a file of an output folder, or None when its shape is fine."""
+    if not isinstance(name, str):
+        return f"not a file name ({type(name).__name__})"
+    if not name or len(name) > 1024 or "\0" in name or "\\" in name:
+        return "not a file name"
+    if name.startswith("/") or (len(name) > 1 and name[1] == ":"):
+        return "an absolute path"
+    parts = name.split("/")
+    if any(p in ("", ".", "..") for p in parts):
+        return "outside the folder" if ".." in parts else "not a plain relative path"
+    if parts[0] in _RESERVED or parts[0].startswith((".staging-", MANIFEST, JOURNAL)) \
+            or any(".part" in p for p in parts):
+        return "a name the folder keeps for itself"
+    return None
+
+
+def _matches(name: str, owns: tuple[str, ...] | None) -> bool:
+    return owns is None or any(fnmatch.fnmatchcase(name, pat) for pat in owns)
+
+
+def _in_the_way(root: Path, name: str) -> str | None:
+    """Why ``root/name`` cannot be written as a plain file (a folder or link in the way)."""
+    p = root
+    parts = name.split("/")
+    for part in parts[:-1]:
+        p = p / part
+        if p.is_symlink():
+            return f"{p} is a symbolic link where a folder of the output is written"
+        if p.exists() and not p.is_dir():
+            return f"{p} is a file where a folder of the output is written"
+    p = p / parts[-1]
+    if p.is_symlink():
+        return None if not p.is_dir() else f"{p} is a link to a folder where a file is written"
+    if p.exists() and not p.is_file():
+        return f"{p} is a folder (or not a plain file) where a file is written"
+    return None
+
+
+def _removable(root: Path, name: str) -> bool:
+    """``root/name`` is a regular file reached through real folders only (no links)."""
+    p = root
+    for part in name.split("/")[:-1]:
+        p = p / part
+        if p.is_symlink() or not p.is_dir():
+            return False
+    p = p / name.split("/")[-1]
+    return p.is_file() and not p.is_symlink()
+
+
+def read_manifest(root: str | os.PathLike, command: str | None = None,
+                  owns: tuple[str, ...] | None = None) -> tuple[dict[str, list[str]], list[str]]:
+    """The output folder's manifest, verified: (entries kept, what was ignored and why).
+
+    Parameters
+    ----------
+    root : str or PathLike
+        The output folder.
+    command : str, optional
+        The command about to write; its entries must also match ``owns``.
+    owns : tuple of str, optional
+        Glob patterns of the names ``command`` writes (None: any name).
+
+    Returns
+    -------
+    entries : dict of str to list of str
+        Per command, the names that are relative, inside the folder, reached
+        through no symbolic link and (for ``command``) ones it could have written.
+    ignored : list of str
+        One short note per entry (or whole manifest) that was ignored.
+    """
+    root = Path(root)
+    path = root / MANIFEST
+    ignored: list[str] = []
+    if not path.exists() and not path.is_symlink():
+        return {}, ignored
+    if path.is_symlink() or not path.is_file():
+        return {}, [f"{MANIFEST} is not a plain file (ignored)"]
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError, RecursionError) as e:
+        return {}, [f"{MANIFEST} cannot be read ({type(e).__name__}; ignored)"]
+    if not isinstance(data, dict):
+        return {}, [f"{MANIFEST} is a {type(data).__name__}, not a table of commands (ignored)"]
+    out: dict[str, list[str]] = {}
+    for cmd, names in data.items():
+        if not isinstance(names, list):
+            ignored.append(f"'{cmd}': a {type(names).__name__}, not a list of files")
+            continue
+        kept: list[str] = []
+        for name in names:
+            why = _bad_name(name)
+            if why is None and cmd == command and not _matches(name, owns):
+                why = f"not a file '{command}' writes"
+            if why is None and _in_the_way(root, name) is not None:
+                why = "reached through a link, or not a file"
+            if why is not None:
+                ignored.append(f"{str(name)[:80]!r} ({why})")
+            elif name not in kept:
+                kept.append(name)
+        out[str(cmd)] = kept
+    return out, ignored
+
+
+def check_out_root(root: str | os.PathLike) -> Path:
+    """Refuse an output folder that is ``/``, a home folder itself, or not a folder.
+
+    Parameters
+    ----------
+    root : str or PathLike
+        The ``--out`` folder (it need not exist).
+
+    Returns
+    -------
+    Path
+        ``root``.
+
+    Raises
+    ------
+    UsageError
+        (exit 2) naming the folder and the fix.
+    """
+    root = Path(root)
+    try:
+        real = root.expanduser().resolve()
+    except (OSError, RuntimeError):
+        raise _usage("the output folder cannot be resolved", root,
+                     "give --out a folder you can write to") from None
+    homes = {Path("/root")}
+    with contextlib.suppress(Exception):
+        homes.add(Path.home().resolve())
+    if real == Path(real.anchor) or real in homes or str(real.parent) in ("/home", "/Users"):
+        raise _usage("refused as the output folder: it is the file system's root or a home "
+                     "folder, whose other files a command must not touch", root,
+                     "give --out a folder of its own, e.g. --out results")
+    if root.exists() and not root.is_dir():
+        raise _usage("the output path exists and is not a folder", root,
+                     "give --out a folder name")
+    return root
+
+
+def _same_file(p: Path, inputs: list[Path]) -> Path | None:
+    if not (p.exists() or p.is_symlink()):
+        return None
+    for q in inputs:
+        with contextlib.suppress(OSError):
+            if os.path.samefile(p, q) or p.resolve() == q:
+                return q
+    return None
+
+
+def _names(stage: Path) -> list[str]:
+    return sorted(p.relative_to(stage).as_posix() for p in stage.rglob("*")
+                  if (p.is_file() or p.is_symlink()) and ".part" not in p.name)
+
+
 class OutputDir:
-    """A command's output folder, written as one transaction.
+    """A command's output folder, written as one transaction (see the module's contract).
 
     Use as a context manager; :meth:`path` gives where to write each file (in
     a staging folder). On success the files are moved into ``root``, and files
@@ -220,36 +409,78 @@ class OutputDir:
     exception, KeyboardInterrupt included, the staging folder is deleted and
     ``root`` is untouched.
 
+    Parameters
+    ----------
+    root : str or PathLike
+        The output folder (``--out``).
+    command : str
+        The command writing it (its key in the manifest).
+    owns : tuple of str, optional
+        Glob patterns of every name the command may write (``"frame_*.png"``);
+        None: any name. Manifest entries of this command that match none are
+        ignored, and a staged name that matches none is a bug (ValueError).
+    inputs : sequence of path, optional
+        The command's input files: it refuses to write over (or remove) any.
+
     Examples
     --------
     >>> with OutputDir(tmp, "fine") as out:          # doctest: +SKIP
     ...     save_png16(out.path("height.png"), h)
     """
 
-    def __init__(self, root: str | os.PathLike, command: str) -> None:
+    def __init__(self, root: str | os.PathLike, command: str, *,
+                 owns: tuple[str, ...] | list[str] | None = None,
+                 inputs: Any = ()) -> None:
         self.root = Path(root)
         self.command = command
+        self.owns = None if owns is None else tuple(owns)
+        self.inputs = [Path(p).resolve() for p in inputs if p]
         self.written: list[str] = []
         self.removed: list[str] = []
+        self.ignored: list[str] = []
         self._stage: Path | None = None
+        self._created = False
+
+    def check(self) -> "OutputDir":
+        """Refuse, before any work, a folder this command must not write into.
+
+        Returns
+        -------
+        OutputDir
+            ``self``, so that ``out = OutputDir(...).check()`` reads as one step.
+
+        Raises
+        ------
+        UsageError
+            ``/`` or a home folder; a path that is a file; an input inside the
+            folder under a name the command writes.
+        """
+        check_out_root(self.root)
+        if self.root.is_dir():
+            for q in self.inputs:
+                with contextlib.suppress(ValueError, OSError):
+                    rel = q.relative_to(self.root.resolve()).as_posix()
+                    if _bad_name(rel) is None and _matches(rel, self.owns) and self.owns:
+                        raise _usage(f"the output folder holds {rel}, an input of this "
+                                     f"command, which '{self.command}' writes over",
+                                     self.root, "give --out another folder")
+        return self
 
     def __enter__(self) -> "OutputDir":
-        if self.root.exists() and not self.root.is_dir():
-            from skinwrinkles.core.errors import UsageError
-            raise UsageError("the output path exists and is not a folder", file=str(self.root),
-                             fix="give --out a folder name")
+        self.check()
         self._created = not self.root.exists()
         try:
             self.root.mkdir(parents=True, exist_ok=True)
+            with _folder_lock(self.root, wait=False) as held:
+                if held:
+                    repair(self.root)
             _remove_dead_stages(self.root)
             # the pid in the name lets a later run clear what a killed (SIGKILL) run left
             self._stage = Path(tempfile.mkdtemp(prefix=f".staging-{os.getpid()}-",
                                                 dir=self.root))
         except OSError as e:
-            from skinwrinkles.core.errors import UsageError
-            raise UsageError(f"cannot write the output folder ({e.strerror or e})",
-                             file=str(self.root),
-                             fix="give --out a folder you can write to") from None
+            raise _usage(f"cannot write the output folder ({e.strerror or e})", self.root,
+                         "give --out a folder you can write to") from None
         return self
 
     @property
@@ -259,21 +490,57 @@ class OutputDir:
         return self._stage
 
     def path(self, name: str) -> Path:
-        """Where to write ``name`` (a relative path, sub-folders allowed)."""
+        """Where to write ``name`` now (in the staging folder).
+
+        Parameters
+        ----------
+        name : str
+            A relative name with ``/`` between folders, one the command owns.
+
+        Returns
+        -------
+        Path
+            The staged file's path; it moves to :meth:`final` on success.
+        """
         assert self._stage is not None, "use OutputDir as a context manager"
+        why = _bad_name(name)
+        if why is not None or not _matches(name, self.owns):
+            raise ValueError(f"'{self.command}' cannot write {name!r} into its output folder "
+                             f"({why or 'not one of its files'})")
         p = self._stage / name
         p.parent.mkdir(parents=True, exist_ok=True)
         return p
+
+    def final(self, name: str) -> Path:
+        """Where ``name`` will be once the command succeeds.
+
+        Parameters
+        ----------
+        name : str
+            A relative name, as given to :meth:`path`.
+
+        Returns
+        -------
+        Path
+            ``root / name``.
+        """
+        return self.root / name
 
     def __exit__(self, exc_type, exc, tb) -> bool:
         stage, self._stage = self._stage, None
         try:
             if exc_type is not None:
                 return False
-            # Ctrl-C or SIGTERM now would leave old and new mixed; so would a second run
-            # committing into the same folder at the same time (hence the lock)
-            with _signals_deferred(), _folder_lock(self.root):
-                self._commit(stage)
+            # a signal while waiting for the lock ends the wait (nothing moved yet); once
+            # held, Ctrl-C or SIGTERM would leave old and new mixed, so they wait for the end
+            with _folder_lock(self.root):
+                with _signals_deferred():
+                    self._commit(stage)
+            if self.ignored:
+                log.warning(f"{self.root / MANIFEST}: ignored {len(self.ignored)} entr"
+                            f"{'y' if len(self.ignored) == 1 else 'ies'} that '{self.command}' "
+                            "could not have written here: " + ", ".join(self.ignored[:6])
+                            + (" ..." if len(self.ignored) > 6 else ""))
             if self.removed:
                 log.warning(f"{self.root}: removed {len(self.removed)} file(s) that an earlier "
                             f"'{self.command}' run wrote and this one did not: "
@@ -281,35 +548,130 @@ class OutputDir:
                             + (" ..." if len(self.removed) > 8 else ""))
             return False
         finally:
-            shutil.rmtree(stage, ignore_errors=True)
+            if stage is not None:
+                shutil.rmtree(stage, ignore_errors=True)
             if exc_type is not None and self._created:
                 with contextlib.suppress(OSError):
                     self.root.rmdir()   # a folder this run made, if still empty
 
     def _commit(self, stage: Path) -> None:
-        """Move the staged files into place and drop this command's stale ones."""
-        files = sorted(str(p.relative_to(stage)) for p in stage.rglob("*")
-                       if p.is_file() and ".part" not in p.name)
-        manifest = self.root / MANIFEST
-        old: dict = {}
-        if manifest.exists():
-            try:
-                old = json.loads(manifest.read_text())
-            except (OSError, ValueError):
-                old = {}
+        """Check, journal, move the staged files into place and drop this command's stale ones."""
+        root = self.root
+        repair(root)                 # a commit killed earlier is completed first
+        files = _names(stage)
         for name in files:
-            dest = self.root / name
-            dest.parent.mkdir(parents=True, exist_ok=True)
-            os.replace(stage / name, dest)
-        stale = sorted(set(old.get(self.command, [])) - set(files))
-        for name in stale:
-            p = self.root / name
-            if p.is_file():
-                p.unlink()
-                self.removed.append(name)
-        old[self.command] = files
-        save_json(manifest, old)
+            if _bad_name(name) is not None or not _matches(name, self.owns):
+                raise ValueError(f"'{self.command}' staged {name!r}, not one of its files")
+        entries, self.ignored = read_manifest(root, self.command, self.owns)
+        mine = set(entries.get(self.command, []))
+        others = {n: c for c, ns in entries.items() if c != self.command for n in ns}
+        for name in files:
+            why = _in_the_way(root, name)
+            if why is not None:
+                raise _usage(f"{why}; nothing was written", root / name,
+                             "remove or rename it, or give --out another folder")
+            dest = root / name
+            q = _same_file(dest, self.inputs)
+            if q is not None:
+                raise _usage(f"'{self.command}' would write over its input {q}; nothing was "
+                             "written", root, "give --out another folder")
+            if name in others and (dest.exists() or dest.is_symlink()):
+                raise _usage(f"{name} belongs to the '{others[name]}' run in this folder, which "
+                             f"'{self.command}' would overwrite; nothing was written", root,
+                             f"give --out a folder of its own (or remove the '{others[name]}' "
+                             "files first)")
+            if name not in mine and (dest.exists() or dest.is_symlink()):
+                raise _usage(f"{name} is already there and no '{self.command}' run wrote it; "
+                             "nothing was written", root,
+                             "move that file away, or give --out another folder")
+        stale = [n for n in sorted(mine - set(files)) if n not in others
+                 and _removable(root, n) and _same_file(root / n, self.inputs) is None]
+        entries[self.command] = files
+        save_json(stage / MANIFEST, entries)
+        save_json(root / JOURNAL, {"stage": stage.name, "command": self.command,
+                                   "moves": files + [MANIFEST], "remove": stale})
+        _play(root, stage, files + [MANIFEST], stale, self.removed)
+        (root / JOURNAL).unlink()
         self.written = files
+
+
+def _play(root: Path, stage: Path, moves: list[str], remove: list[str],
+          removed: list[str]) -> None:
+    """Do (or finish) a journaled commit: every move whose file is still staged, then removals."""
+    for name in moves:
+        src = stage / name
+        if src.exists() or src.is_symlink():
+            dest = root / name
+            dest.parent.mkdir(parents=True, exist_ok=True)
+            os.replace(src, dest)
+    for name in remove:
+        p = root / name
+        if _removable(root, name):
+            p.unlink()
+            removed.append(name)
+
+
+def repair(root: str | os.PathLike) -> list[str]:
+    """Complete a commit into ``root`` that was killed part-way (its journal is there).
+
+    Call it holding the folder's lock (an :class:`OutputDir` does, before it
+    commits). A journal whose names are not those of a commit is ignored,
+    reported, and removed; nothing outside the folder is ever touched.
+
+    Parameters
+    ----------
+    root : str or PathLike
+        The output folder.
+
+    Returns
+    -------
+    list of str
+        The names moved or removed to complete the commit (empty if none was pending).
+    """
+    root = Path(root)
+    journal = root / JOURNAL
+    for tmp in root.glob(f".{JOURNAL}.*"):      # a journal half written: the commit never began
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+    if not (journal.exists() or journal.is_symlink()):
+        return []
+    why = None
+    data: Any = None
+    if journal.is_symlink() or not journal.is_file():
+        why = "not a plain file"
+    else:
+        try:
+            data = json.loads(journal.read_text())
+        except (OSError, ValueError, RecursionError):
+            why = "not readable"
+    if why is None:
+        ok = (isinstance(data, dict) and isinstance(data.get("stage"), str)
+              and isinstance(data.get("moves"), list) and isinstance(data.get("remove"), list))
+        stage = root / data["stage"] if ok else root
+        if not ok or not data["stage"].startswith(".staging-") or "/" in data["stage"] \
+                or stage.is_symlink() or not stage.is_dir():
+            why = "not a journal of a commit into this folder"
+        elif any(_bad_name(n) is not None for n in data["moves"] if n != MANIFEST) \
+                or any(_bad_name(n) is not None for n in data["remove"]):
+            why = "names outside the folder"
+    if why is not None:
+        log.warning(f"{journal}: ignored and removed ({why})")
+        with contextlib.suppress(OSError):
+            if journal.is_dir() and not journal.is_symlink():
+                shutil.rmtree(journal)
+            else:
+                journal.unlink()
+        return []
+    done: list[str] = []
+    moves = [n for n in data["moves"] if (stage / n).exists() or (stage / n).is_symlink()]
+    moves = [n for n in moves if n == MANIFEST or _in_the_way(root, n) is None]
+    _play(root, stage, moves, data["remove"], done)
+    journal.unlink()
+    shutil.rmtree(stage, ignore_errors=True)
+    done = moves + done
+    log.warning(f"{root}: completed the commit of an earlier '{data.get('command', '?')}' run "
+                f"that was stopped part-way ({len(done)} file(s) moved or removed)")
+    return done
 
 
 @contextlib.contextmanager
@@ -345,26 +707,46 @@ def _signals_deferred() -> Iterator[None]:
 
 
 @contextlib.contextmanager
-def _folder_lock(root: Path) -> Iterator[None]:
-    """An exclusive lock on the folder ``root`` itself, where the system has flock."""
+def _folder_lock(root: Path, wait: bool = True) -> Iterator[bool]:
+    """An exclusive lock on the folder ``root`` itself, where the system has flock.
+
+    Waits (polling, so that Ctrl-C and SIGTERM end the wait at once) up to
+    :data:`LOCK_TIMEOUT_S`, then refuses in one line; with ``wait=False``
+    yields False at once when another run holds it.
+    """
     try:
         import fcntl
         fd = os.open(root, os.O_RDONLY)
     except (ImportError, OSError):
-        yield
+        yield True
         return
     try:
-        fcntl.flock(fd, fcntl.LOCK_EX)
-        yield
+        t0 = time.monotonic()
+        while True:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                break
+            except BlockingIOError:
+                if not wait:
+                    yield False
+                    return
+                if time.monotonic() - t0 > LOCK_TIMEOUT_S:
+                    raise _usage(f"another run has been writing into this folder for over "
+                                 f"{LOCK_TIMEOUT_S:g} s; nothing was written", root,
+                                 "wait for it to finish, or give --out another folder") from None
+                time.sleep(0.02)
+        yield True
     finally:
         os.close(fd)   # releases the lock
 
 
 def _remove_dead_stages(root: Path) -> None:
     """Remove staging folders of runs that were killed outright (their process is gone)."""
+    if (root / JOURNAL).exists():
+        return                 # a pending commit's staged files are still needed
     for p in root.glob(".staging-*"):
         parts = p.name.split("-")
-        if len(parts) < 3 or not parts[1].isdigit() or not p.is_dir():
+        if len(parts) < 3 or not parts[1].isdigit() or p.is_symlink() or not p.is_dir():
             continue
         pid = int(parts[1])
         try:
