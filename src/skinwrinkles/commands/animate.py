@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from skinwrinkles.commands import OUTPUTS, scene_inputs
 from skinwrinkles.core.errors import UsageError
 from skinwrinkles.io.meshes import save_mesh
 from skinwrinkles.io.output import OutputDir, save_json, save_png8, save_png16
@@ -64,6 +65,8 @@ def run(args: argparse.Namespace) -> int:
                          fix="give a positive number of frames")
     scene = with_preset(load_scene(args.scene), args.preset)
     out_root = Path(args.out) if args.out else Path(f"animate-{scene.name}")
+    out_dir = OutputDir(out_root, "animate", owns=OUTPUTS["animate"],
+                        inputs=scene_inputs(scene)).check()
     bar = None
     t_prep = time.perf_counter()
     anim = build_animation(scene, size=args.size, carve=not args.no_heights)
@@ -87,7 +90,7 @@ def run(args: argparse.Namespace) -> int:
         stages.setdefault(name, []).append(t1 - t0)
         return t1
 
-    with OutputDir(out_root, "animate") as out:
+    with out_dir as out:
         it = range(n)
         if not args.quiet:
             bar = tqdm(it, desc="frames", unit="frame", leave=False)

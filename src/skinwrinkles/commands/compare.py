@@ -22,10 +22,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from skinwrinkles.commands import OUTPUTS
     from skinwrinkles.experiments.compare import compare, heat_map
     from skinwrinkles.io.meshes import load_mesh
     from skinwrinkles.io.output import OutputDir, save_json
 
+    out_dir = None
+    if args.out:
+        out_dir = OutputDir(args.out, "compare", owns=OUTPUTS["compare"],
+                            inputs=[args.a, args.b]).check()
     A = load_mesh(args.a, unit=args.unit_a)
     B = load_mesh(args.b, unit=args.unit_b)
     res = compare(A.V, A.F, B.V, B.F)
@@ -37,7 +42,7 @@ def run(args: argparse.Namespace) -> int:
     if args.out:
         vmax = args.vmax if args.vmax is not None else float(
             max(res.stats["a_to_b"]["p95"], res.stats["b_to_a"]["p95"]) * 1.2 or 1.0)
-        with OutputDir(args.out, "compare") as out:
+        with out_dir as out:
             save_json(out.path("compare.json"), report)
             heat_map(out.path("heat_a.png"), A.V, A.F, res.d_ab, vmax=vmax,
                      title=f"{Path(args.a).name}: distance to {Path(args.b).name}")

@@ -16,6 +16,7 @@ import time
 import traceback
 from pathlib import Path
 
+from skinwrinkles.commands import OUTPUTS
 from skinwrinkles.gallery import TOPICS, Figure, Timing
 from skinwrinkles.io.output import OutputDir, save_json
 
@@ -36,7 +37,7 @@ def run(args: argparse.Namespace) -> int:
     timings: list[Timing] = []
     failures: list[tuple[str, str]] = []
     t_start = time.perf_counter()
-    with OutputDir(args.out, "demo") as out:
+    with OutputDir(args.out, "demo", owns=OUTPUTS["demo"]).check() as out:
         bar = tqdm(topics, desc="demo", unit="topic", file=sys.stderr)
         for topic in bar:
             bar.set_postfix_str(topic)

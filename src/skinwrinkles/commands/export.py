@@ -32,6 +32,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from skinwrinkles.commands import OUTPUTS, scene_inputs
     from skinwrinkles.core.errors import UsageError
     from skinwrinkles.export.exporter import export_scene
     from skinwrinkles.io.output import OutputDir, save_json
@@ -44,8 +45,10 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--frames {args.frames} must be at least 1", place="--frames",
                          fix="give 1 for the rest pose, or more for an animation")
     scene = load_scene(args.scene)
+    out_dir = OutputDir(args.out, "export", owns=OUTPUTS["export"],
+                        inputs=scene_inputs(scene)).check()
     say = None if args.quiet else (lambda s: print(s, file=sys.stderr))
-    with OutputDir(args.out, "export") as out:
+    with out_dir as out:
         rep = export_scene(scene, out.path, fmt=args.format, frames=args.frames, size=args.size,
                            unit=args.unit, animate_maps=not args.static_maps, progress=say)
         save_json(out.path("export.json"), {**rep.info, "files": rep.files + ["export.json"]})

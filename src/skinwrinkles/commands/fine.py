@@ -32,6 +32,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from skinwrinkles.commands import OUTPUTS, scene_inputs
     from skinwrinkles.core.errors import UsageError
     from skinwrinkles.wrinkles.furrows import normal_map
     from skinwrinkles.session import Session
@@ -46,6 +47,8 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--seed {args.seed} is out of range [0, 2^32)", place="--seed",
                          fix="give a non-negative integer")
     scene = load_scene(args.scene)
+    out_dir = OutputDir(args.out, "fine", owns=OUTPUTS["fine"],
+                        inputs=scene_inputs(scene)).check()
     bar = None
     if not args.quiet:
         from tqdm import tqdm
@@ -74,7 +77,7 @@ def run(args: argparse.Namespace) -> int:
     normals = normal_map(combined, depth_px=depth_px, wrap_u=part.wrap_u)
     t_post = time.perf_counter() - t0
     t0 = time.perf_counter()
-    with OutputDir(args.out, "fine") as out:
+    with out_dir as out:
         for k, h in enumerate(heights):
             save_png16(out.path(f"height_{k + 1}.png"), h)
             save_png8(out.path(f"preview_height_{k + 1}.png"), h)

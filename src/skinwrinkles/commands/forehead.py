@@ -23,6 +23,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from skinwrinkles.commands import OUTPUTS, scene_inputs
     from skinwrinkles.core.errors import SceneError, UsageError
     from skinwrinkles.experiments.forehead import ForeheadOptions, run_experiment
     from skinwrinkles.gallery.forehead import notes, write_figures
@@ -50,9 +51,11 @@ def run(args: argparse.Namespace) -> int:
         key = (e.place or "").split("[")[0]
         raise UsageError(e.problem, place=flags.get(key, e.place), fix=e.fix) from None
     sc = load_scene(args.scene)
+    out_dir = OutputDir(args.out, "forehead", owns=OUTPUTS["forehead"],
+                        inputs=scene_inputs(sc)).check()
     res = run_experiment(opts, hand=sc.large.wrinkles, large=sc.large, quick=args.quick,
                          progress=lambda s: print(s, file=sys.stderr))
-    with OutputDir(args.out, "forehead") as out:
+    with out_dir as out:
         write_figures(out.path, res)
         save_json(out.path("forehead.json"), res.summary)
     for line in notes(res.summary).values():

@@ -14,6 +14,7 @@ import dataclasses
 
 import numpy as np
 
+from skinwrinkles.commands import OUTPUTS, scene_inputs
 from skinwrinkles.core.errors import UsageError
 from skinwrinkles.io.meshes import save_mesh
 from skinwrinkles.io.output import OutputDir, save_json
@@ -38,6 +39,8 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--edits must be 0 or more, got {args.edits}", place="--edits",
                          fix="give a whole number such as 20")
     scene = load_scene(args.scene)
+    out_dir = OutputDir(args.out, "large", owns=OUTPUTS["large"],
+                        inputs=scene_inputs(scene)).check()
     opts = scene.large
     if args.no_refine:
         opts = dataclasses.replace(opts, refine=False)
@@ -67,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
         "paper": {"hand": "about 4,000 triangles refined to about 34,000; d and w 0.5 to 1 mm",
                   "face": "about 20,000 triangles; d and w 2 to 12 mm, r = 0"},
     }
-    with OutputDir(args.out, "large") as out:
+    with out_dir as out:
         save_mesh(out.path("refined.obj"), res.V, res.F, UV=res.UV)
         save_mesh(out.path("wrinkled.obj"), res.wrinkled, res.F, UV=res.UV,
                   N=displaced_normals(res.V, res.wrinkled, res.F, res.normals))

@@ -49,6 +49,7 @@ def format_report(name: str, rep: dict, timings: dict) -> list[str]:
 
 
 def run(args: argparse.Namespace) -> int:
+    from skinwrinkles.commands import OUTPUTS, scene_inputs
     from skinwrinkles.fields.direction_field import resolve_vectors
     from skinwrinkles.session import Session
     from skinwrinkles.io.output import OutputDir, save_json
@@ -56,6 +57,8 @@ def run(args: argparse.Namespace) -> int:
 
     scene = load_scene(args.scene)
     out_root = Path(args.out) if args.out else Path(f"map-{scene.name}")
+    out_dir = OutputDir(out_root, "map", owns=OUTPUTS["map"],
+                        inputs=scene_inputs(scene)).check()
     p = Session(scene)
     body, ts, fields = p.body, p.texture_space, p.fields
     t = {k: p.timings[k] for k in ("load", "map", "fields") if k in p.timings}
@@ -67,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
     for line in format_report(scene.name, ts.report, t):
         print(line)
     names = [s.name or f"field {i + 1}" for i, s in enumerate(scene.field)]
-    with OutputDir(out_root, "map") as out:
+    with out_dir as out:
         np.save(out.path("uv.npy"), ts.uv)
         for i, X in enumerate(fields):
             np.save(out.path(f"field_{i + 1}.npy"), X)

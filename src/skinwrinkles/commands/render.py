@@ -100,13 +100,16 @@ def _check_args(args) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from skinwrinkles.commands import OUTPUTS, scene_inputs
     from skinwrinkles.io.output import OutputDir, save_json, save_png8
     from skinwrinkles.scene import load_scene
 
     _check_args(args)
     scene = apply_settings(load_scene(args.scene), args.set)
+    out_dir = OutputDir(args.out, "render", owns=OUTPUTS["render"],
+                        inputs=scene_inputs(scene)).check()
     fps_video = float(args.fps or getattr(scene.animation, "fps", 24.0) or 24.0)
-    with OutputDir(args.out, "render") as out:
+    with out_dir as out:
         writer = None
         video = None
         if not args.no_video:

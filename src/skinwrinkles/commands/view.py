@@ -85,6 +85,8 @@ def _check_display() -> None:
 
 
 def run(args) -> int:
+    from skinwrinkles.commands import OUTPUTS, scene_inputs
+    from skinwrinkles.io.output import OutputDir
     from skinwrinkles.scene import load_scene
     from skinwrinkles.viewer.model import ViewerModel, parse_setting
     _check(args)
@@ -92,10 +94,14 @@ def run(args) -> int:
     if not args.headless:
         _check_display()
     scene = load_scene(args.scene)
+    out_dir = None
+    if args.headless:
+        out_dir = OutputDir(args.out, "view", owns=OUTPUTS["view"],
+                            inputs=scene_inputs(scene)).check()
     model = ViewerModel(scene, texture_size=args.texture_size, background=True,
                         carver=args.carver)
     if args.headless:
-        return _run_headless(args, model, edits)
+        return _run_headless(args, model, edits, out_dir)
     for key, value in edits:
         model.set_value(key, value)
     model.wait()
@@ -114,8 +120,8 @@ def run(args) -> int:
     return 0
 
 
-def _run_headless(args, model, edits) -> int:
-    from skinwrinkles.io.output import OutputDir, save_json, save_png8
+def _run_headless(args, model, edits, out_dir) -> int:
+    from skinwrinkles.io.output import save_json, save_png8
     from skinwrinkles.viewer.window import HeadlessViewer
     size = args.size or 512
     if not args.no_play:
@@ -123,7 +129,7 @@ def _run_headless(args, model, edits) -> int:
     fps = float(getattr(model.scene.animation, "fps", 24.0) or 24.0)
     dt = 1.0 / fps
     times = []
-    with OutputDir(args.out, "view") as out, HeadlessViewer(model, size, ui=not args.no_ui) as hv:
+    with out_dir as out, HeadlessViewer(model, size, ui=not args.no_ui) as hv:
         if args.face:
             hv.app.face_the_skin()
         for k in range(args.frames):
@@ -137,9 +143,8 @@ def _run_headless(args, model, edits) -> int:
             save_png8(out.path(f"frame_{k:04d}.png"), img)
         if not args.no_ui:
             save_png8(out.path("ui.png"), hv.window_image())
-        model.save_scene(out.path("scene.toml"))
-        if args.save:
-            model.save_scene(args.save)
+        # relative paths in it (the mesh) are relative to --out, where it will be read from
+        model.save_scene(out.path("scene.toml"), as_path=out.final("scene.toml"))
         steady = times[1:] or times
         med = statistics.median(steady)
         record = {
@@ -154,6 +159,8 @@ def _run_headless(args, model, edits) -> int:
             "gl_renderer": hv.app.renderer.gl_renderer(), "ui": not args.no_ui,
         }
         save_json(out.path("view.json"), record)
+    if args.save:     # only once the output folder is committed
+        model.save_scene(args.save)
     print(f"view {model.scene.name}: {args.frames} frames at {size} x {size}, "
           f"{record['fps']:.1f} fps (median {record['median_frame_ms']:.1f} ms), "
           f"written to {Path(args.out)}")

@@ -337,8 +337,8 @@ def read_manifest(root: str | os.PathLike, command: str | None = None,
             why = _bad_name(name)
             if why is None and cmd == command and not _matches(name, owns):
                 why = f"not a file '{command}' writes"
-            if why is None and _in_the_way(root, name) is not None:
-                why = "reached through a link, or not a file"
+            if why is None and ((root / name).is_symlink() or _in_the_way(root, name)):
+                why = "a symbolic link, reached through one, or not a file"
             if why is not None:
                 ignored.append(f"{str(name)[:80]!r} ({why})")
             elif name not in kept:
@@ -537,9 +537,9 @@ class OutputDir:
                 with _signals_deferred():
                     self._commit(stage)
             if self.ignored:
-                log.warning(f"{self.root / MANIFEST}: ignored {len(self.ignored)} entr"
-                            f"{'y' if len(self.ignored) == 1 else 'ies'} that '{self.command}' "
-                            "could not have written here: " + ", ".join(self.ignored[:6])
+                log.warning(f"{self.root / MANIFEST}: ignored what no '{self.command}' run "
+                            "could have written there (nothing outside the folder is touched): "
+                            + ", ".join(self.ignored[:6])
                             + (" ..." if len(self.ignored) > 6 else ""))
             if self.removed:
                 log.warning(f"{self.root}: removed {len(self.removed)} file(s) that an earlier "
@@ -565,24 +565,26 @@ class OutputDir:
         entries, self.ignored = read_manifest(root, self.command, self.owns)
         mine = set(entries.get(self.command, []))
         others = {n: c for c, ns in entries.items() if c != self.command for n in ns}
-        for name in files:
+        for name in files + [MANIFEST]:
             why = _in_the_way(root, name)
             if why is not None:
                 raise _usage(f"{why}; nothing was written", root / name,
                              "remove or rename it, or give --out another folder")
+            if name == MANIFEST:
+                continue
             dest = root / name
             q = _same_file(dest, self.inputs)
             if q is not None:
                 raise _usage(f"'{self.command}' would write over its input {q}; nothing was "
                              "written", root, "give --out another folder")
             if name in others and (dest.exists() or dest.is_symlink()):
-                raise _usage(f"{name} belongs to the '{others[name]}' run in this folder, which "
-                             f"'{self.command}' would overwrite; nothing was written", root,
-                             f"give --out a folder of its own (or remove the '{others[name]}' "
-                             "files first)")
+                raise _usage(f"written by the '{others[name]}' run in this folder, which "
+                             f"'{self.command}' would overwrite; nothing was written", dest,
+                             f"give --out a folder of its own, or remove the '{others[name]}' "
+                             "files first")
             if name not in mine and (dest.exists() or dest.is_symlink()):
-                raise _usage(f"{name} is already there and no '{self.command}' run wrote it; "
-                             "nothing was written", root,
+                raise _usage(f"already there, and no '{self.command}' run wrote it; "
+                             "nothing was written", dest,
                              "move that file away, or give --out another folder")
         stale = [n for n in sorted(mine - set(files)) if n not in others
                  and _removable(root, n) and _same_file(root / n, self.inputs) is None]

@@ -745,18 +745,33 @@ class ViewerModel:
             raise bad
 
     # --------------------------------------------------------------- saving
-    def save_scene(self, path: str | Path) -> Path:
+    def save_scene(self, path: str | Path, as_path: str | Path | None = None) -> Path:
         """Write the edited scene as TOML (atomically); it loads back equal.
 
         Like "save as": paths in the scene that are relative to its folder (the
         mesh file, ``multipart.from_scene``) are rewritten relative to the new
         file's folder, and the scene's path becomes the new one, so the saved
         scene opens from wherever it was written.
+
+        Parameters
+        ----------
+        path : str or Path
+            The file to write.
+        as_path : str or Path, optional
+            Where the file will be read from, when it is written elsewhere
+            first (an output folder's staging folder, moved on success):
+            relative paths are made relative to its folder and the scene's
+            path becomes it. Default ``path``.
+
+        Returns
+        -------
+        Path
+            ``path``.
         """
         import os
 
         from skinwrinkles.scene import save_scene
-        dest = Path(path).resolve()
+        dest = Path(as_path if as_path is not None else path).resolve()
         old = self.scene.folder
         part = self.scene.part
         if getattr(part, "mesh", "") and not Path(part.mesh).is_absolute():
@@ -768,7 +783,7 @@ class ViewerModel:
             src = (old / name).resolve()
             self.scene.multipart = dataclasses.replace(
                 mp, from_scene=os.path.relpath(src, dest.parent))
-        out = save_scene(self.scene, dest)
+        out = save_scene(self.scene, path)
         self.scene.path = dest
         return out
 
