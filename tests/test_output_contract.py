@@ -385,7 +385,14 @@ def test_sigkill_at_a_random_instant_of_a_commit_leaves_old_or_new(tmp_path):
     env = {**os.environ, "PYTHONPATH": SRC + os.pathsep + os.environ.get("PYTHONPATH", "")}
     rng = random.Random(16)
     seen = {"old": 0, "new": 0}
-    durations = []
+    calib = tmp_path / "calibrate"     # how long one whole commit takes here
+    for tag in ("old", "new"):
+        p = subprocess.Popen([sys.executable, "-c", CHILD, str(calib), str(n), tag], env=env,
+                             stdout=subprocess.PIPE, text=True)
+        assert p.stdout.readline().strip() == "committing"
+        t0 = time.monotonic()
+        p.communicate()
+        commit_s = time.monotonic() - t0
     for trial in range(50):
         root = tmp_path / f"o{trial}"
         subprocess.run([sys.executable, "-c", CHILD, str(root), str(n), "old"], env=env,
@@ -394,14 +401,9 @@ def test_sigkill_at_a_random_instant_of_a_commit_leaves_old_or_new(tmp_path):
         p = subprocess.Popen([sys.executable, "-c", CHILD, str(root), str(n), "new"], env=env,
                              stdout=subprocess.PIPE, text=True)
         assert p.stdout.readline().strip() == "committing"
-        t0 = time.monotonic()
-        limit = (max(durations) if durations else 0.05) * 1.2
-        time.sleep(rng.uniform(0.0, limit))
+        time.sleep(rng.uniform(0.0, 1.2 * commit_s))
         p.kill()
-        rest = p.stdout.read()
-        p.wait()
-        if "done" in rest:
-            durations.append(time.monotonic() - t0)
+        p.communicate()
         repair(root)
         output._remove_dead_stages(root)
         got = _file_set(root)

@@ -458,12 +458,14 @@ class OutputDir:
         check_out_root(self.root)
         if self.root.is_dir():
             for q in self.inputs:
-                with contextlib.suppress(ValueError, OSError):
+                try:
                     rel = q.relative_to(self.root.resolve()).as_posix()
-                    if _bad_name(rel) is None and _matches(rel, self.owns) and self.owns:
-                        raise _usage(f"the output folder holds {rel}, an input of this "
-                                     f"command, which '{self.command}' writes over",
-                                     self.root, "give --out another folder")
+                except (ValueError, OSError):
+                    continue
+                if _bad_name(rel) is None and _matches(rel, self.owns) and self.owns:
+                    raise _usage(f"the output folder holds {rel}, an input of this "
+                                 f"command, which '{self.command}' writes over", self.root,
+                                 "give --out another folder")
         return self
 
     def __enter__(self) -> "OutputDir":
