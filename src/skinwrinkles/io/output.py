@@ -66,7 +66,18 @@ LOCK_TIMEOUT_S = 120.0
 
 @contextlib.contextmanager
 def atomic_path(dest: str | os.PathLike) -> Iterator[Path]:
-    """Yield a temporary path beside ``dest``; rename it to ``dest`` on success."""
+    """Yield a temporary path beside ``dest``; rename it to ``dest`` on success.
+
+    Parameters
+    ----------
+    dest : str or PathLike
+        The file to write; its folder is made if missing.
+
+    Returns
+    -------
+    context manager of Path
+        Yields the temporary file's path (``.NAME.XXXX.part.EXT``), removed on failure.
+    """
     dest = Path(dest)
     dest.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".part" + dest.suffix,
@@ -90,12 +101,34 @@ def _umask() -> int:
 
 
 def to_uint16(img: np.ndarray) -> np.ndarray:
-    """Values in [0, 1] to uint16, clipped and rounded."""
+    """Values in [0, 1] to uint16, clipped and rounded.
+
+    Parameters
+    ----------
+    img : ndarray
+        Any shape, float values (NaN is not checked here).
+
+    Returns
+    -------
+    ndarray of uint16
+        ``round(clip(img, 0, 1) * 65535)``, the same shape.
+    """
     return np.round(np.clip(np.asarray(img, dtype=np.float64), 0.0, 1.0) * 65535.0).astype(np.uint16)
 
 
 def to_uint8(img: np.ndarray) -> np.ndarray:
-    """Values in [0, 1] to uint8, clipped and rounded."""
+    """Values in [0, 1] to uint8, clipped and rounded.
+
+    Parameters
+    ----------
+    img : ndarray
+        Any shape, float values.
+
+    Returns
+    -------
+    ndarray of uint8
+        ``round(clip(img, 0, 1) * 255)``, the same shape.
+    """
     return np.round(np.clip(np.asarray(img, dtype=np.float64), 0.0, 1.0) * 255.0).astype(np.uint8)
 
 
@@ -162,7 +195,20 @@ def save_png16(path: str | os.PathLike, img: np.ndarray) -> Path:
 
 
 def save_png8(path: str | os.PathLike, img: np.ndarray) -> Path:
-    """Save ``img`` (floats in [0, 1] or uint8) as an 8-bit PNG, atomically."""
+    """Save ``img`` (floats in [0, 1] or uint8) as an 8-bit PNG, atomically.
+
+    Parameters
+    ----------
+    path : str or PathLike
+        The file to write.
+    img : (H, W), (H, W, 3) or (H, W, 4) ndarray
+        Floats in [0, 1] (clipped) or uint8; row 0 is the top.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
     img = np.asarray(img)
     data = png_bytes(img if img.dtype == np.uint8 else to_uint8(img))
     with atomic_path(path) as tmp:
@@ -195,6 +241,7 @@ def exr_bytes(img: np.ndarray) -> bytes:
     Returns
     -------
     bytes
+        The whole file.
     """
     fd, tmp = tempfile.mkstemp(suffix=".exr")
     os.close(fd)
@@ -206,7 +253,20 @@ def exr_bytes(img: np.ndarray) -> bytes:
 
 
 def save_exr(path: str | os.PathLike, img: np.ndarray) -> Path:
-    """Save ``img`` as a 32-bit float OpenEXR file (:func:`exr_bytes`), atomically."""
+    """Save ``img`` as a 32-bit float OpenEXR file (:func:`exr_bytes`), atomically.
+
+    Parameters
+    ----------
+    path : str or PathLike
+        The file to write.
+    img : (H, W), (H, W, 3) or (H, W, 4) ndarray
+        Stored as float32 (channels Y, RGB or RGBA).
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
     f = _exr_file(img)
     with atomic_path(path) as tmp:
         f.write(str(tmp))
@@ -228,7 +288,21 @@ def _jsonable(x: Any) -> Any:
 
 
 def save_json(path: str | os.PathLike, obj: Any) -> Path:
-    """Save ``obj`` as indented, key-sorted JSON, atomically."""
+    """Save ``obj`` as indented, key-sorted JSON, atomically.
+
+    Parameters
+    ----------
+    path : str or PathLike
+        The file to write.
+    obj : object
+        Tables, lists, numbers, strings; numpy scalars and arrays and Paths are
+        converted.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
     text = json.dumps(_jsonable(obj), indent=2, sort_keys=True) + "\n"
     with atomic_path(path) as tmp:
         tmp.write_text(text)
