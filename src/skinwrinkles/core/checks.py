@@ -78,6 +78,12 @@ def check_array(x: Any, name: str, shape: Sequence[int | str | None] = (), *,
     ArgumentError
         A value that is not numeric, has the wrong shape, too few rows, NaN or
         infinity, or (for indices) non-whole numbers.
+
+    Examples
+    --------
+    >>> from skinwrinkles.core.checks import check_array
+    >>> check_array([[0, 1, 2]], "F", (None, 3), dtype=np.int64)
+    array([[0, 1, 2]])
     """
     try:
         a = np.asarray(x)
@@ -213,12 +219,30 @@ def check_number(x: Any, name: str, lo: float | None = None, hi: float | None = 
         Its name, for the message.
     lo, hi : float, optional
         Bounds, inclusive unless ``lo_open`` / ``hi_open``.
+    lo_open, hi_open : bool
+        Exclude the bound itself (``x > lo`` rather than ``x >= lo``).
     integer : bool
         Require a whole number (returned as int).
 
     Returns
     -------
     float or int
+        ``x`` as a Python number.
+
+    Raises
+    ------
+    ArgumentError
+        ``x`` is not a number, not finite, or out of range.
+
+    Examples
+    --------
+    >>> from skinwrinkles.core.checks import check_number
+    >>> check_number(3, "size", lo=1, integer=True)
+    3
+    >>> check_number(0.0, "width", lo=0, lo_open=True)
+    Traceback (most recent call last):
+    ...
+    skinwrinkles.core.errors.ArgumentError: ...
     """
     if isinstance(x, (bool, np.bool_)) or not isinstance(x, (int, float, np.integer, np.floating)):
         if isinstance(x, np.ndarray) and x.ndim == 0:
@@ -251,12 +275,21 @@ def check_values(x: Any, name: str, lo: float | None = None, hi: float | None = 
         Its name, for the message.
     lo, hi : float, optional
         Bounds, inclusive unless ``lo_open`` / ``hi_open``.
+    lo_open, hi_open : bool
+        Exclude the bound itself.
     shape : sequence, optional
         The expected shape, as for :func:`check_array`.
 
     Returns
     -------
     float64 ndarray
+        ``x`` converted.
+
+    Examples
+    --------
+    >>> from skinwrinkles.core.checks import check_values
+    >>> check_values([0.5, 1.0], "magnitude", lo=0, hi=1)
+    array([0.5, 1. ])
     """
     a = check_array(x, name, shape)
     bad = np.zeros(a.shape, bool)
@@ -310,6 +343,12 @@ def check_choice(x: Any, name: str, choices: Sequence[Any]) -> Any:
     -------
     object
         ``x``.
+
+    Examples
+    --------
+    >>> from skinwrinkles.core.checks import check_choice
+    >>> check_choice("sum", "combine", ("sum", "min"))
+    'sum'
     """
     if x not in choices:
         raise _fail(name, f"{x!r} is not one of {', '.join(map(repr, choices))}",

@@ -100,6 +100,17 @@ def corner_uv(UV: np.ndarray, F: np.ndarray, wrap_u: bool = False) -> np.ndarray
     -------
     (m, 3, 2) ndarray of float64
         Without ``wrap_u`` plainly ``UV[F]``.
+
+    Examples
+    --------
+    A triangle across the seam: its corner at u = 0.05 is moved one turn, to 1.05.
+
+    >>> from skinwrinkles.mesh.geometry import corner_uv
+    >>> UV = np.array([[0.95, 0.5], [0.05, 0.5], [0.95, 0.6]])
+    >>> corner_uv(UV, np.array([[0, 1, 2]]), True)
+    array([[[0.95, 0.5 ],
+            [1.05, 0.5 ],
+            [0.95, 0.6 ]]])
     """
     C = np.asarray(UV, dtype=np.float64)[np.asarray(F, dtype=np.int64)].copy()
     if wrap_u and len(C):
@@ -117,13 +128,33 @@ def split_seam(F: np.ndarray, UV: np.ndarray, wrap_u: bool = True
     its vertex with u + k (one copy per vertex and k), so ``UV2[F2]`` equals
     ``corner_uv(UV, F, True)``.
 
+    Parameters
+    ----------
+    F : (m, 3) int ndarray
+        Triangles.
+    UV : (n, 2) float ndarray
+        Texture coordinates per vertex, texture space ([0, 1]^2, u periodic).
+    wrap_u : bool
+        Texture u is periodic; without it nothing is split (``vmap`` is the identity).
+
     Returns
     -------
     F2 : (m, 3) ndarray of int64
         Triangles over the vertices and their copies (original ids kept).
     UV2 : (n2, 2) ndarray of float64
+        Texture coordinates of the vertices and their copies.
     vmap : (n2,) ndarray of int64
         The source vertex of each (identity for the first n).
+
+    Examples
+    --------
+    >>> from skinwrinkles.mesh.geometry import split_seam
+    >>> UV = np.array([[0.95, 0.5], [0.05, 0.5], [0.95, 0.6]])
+    >>> F2, UV2, vmap = split_seam(np.array([[0, 1, 2]]), UV, True)
+    >>> F2, vmap
+    (array([[0, 3, 2]]), array([0, 1, 2, 1]))
+    >>> UV2[3]
+    array([1.05, 0.5 ])
     """
     F = np.asarray(F, dtype=np.int64)
     UV = np.asarray(UV, dtype=np.float64)
@@ -159,6 +190,15 @@ def vertex_normals(V: np.ndarray, F: np.ndarray) -> np.ndarray:
     (n, 3) ndarray
         Unit normals; a vertex in no triangle (or only in degenerate ones) gets
         zeros.
+
+    Examples
+    --------
+    >>> from skinwrinkles.mesh.geometry import vertex_normals
+    >>> V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]])
+    >>> vertex_normals(V, np.array([[0, 1, 2]]))
+    array([[0., 0., 1.],
+           [0., 0., 1.],
+           [0., 0., 1.]])
     """
     import igl      # here, not at the top: `import skinwrinkles` stays cheap (numpy only)
     V = np.ascontiguousarray(V, dtype=np.float64)
@@ -170,16 +210,56 @@ def vertex_normals(V: np.ndarray, F: np.ndarray) -> np.ndarray:
 
 
 def used_vertices(F: np.ndarray, n: int) -> np.ndarray:
-    """(n,) bool: the vertices some triangle of ``F`` uses."""
+    """The vertices some triangle uses.
+
+    Parameters
+    ----------
+    F : (m, 3) int ndarray
+        Triangles.
+    n : int
+        Number of vertices.
+
+    Returns
+    -------
+    (n,) bool ndarray
+        True where a triangle of ``F`` has the vertex as a corner.
+
+    Examples
+    --------
+    >>> from skinwrinkles.mesh.geometry import used_vertices
+    >>> used_vertices(np.array([[0, 1, 3]]), 4)
+    array([ True,  True, False,  True])
+    """
     used = np.zeros(n, dtype=bool)
     used[np.asarray(F).ravel()] = True
     return used
 
 
 def vertex_components(F: np.ndarray, n: int) -> tuple[int, np.ndarray]:
-    """Connected parts of the mesh through its edges: (count, (n,) label per vertex).
+    """Connected parts of the mesh through its edges.
 
     A vertex in no triangle is a part of its own.
+
+    Parameters
+    ----------
+    F : (m, 3) int ndarray
+        Triangles.
+    n : int
+        Number of vertices.
+
+    Returns
+    -------
+    count : int
+        Number of parts.
+    labels : (n,) int ndarray
+        The part of each vertex, in ``0 .. count - 1``.
+
+    Examples
+    --------
+    >>> from skinwrinkles.mesh.geometry import vertex_components
+    >>> count, labels = vertex_components(np.array([[0, 1, 2]]), 4)
+    >>> count
+    2
     """
     import scipy.sparse as sp
     from scipy.sparse.csgraph import connected_components
