@@ -51,7 +51,6 @@ import skinwrinkles
 
 #: module -> why it is skipped (docstrings being written by another engineer)
 PENDING = {
-    "skinwrinkles.io.output": "engineer H1 owns io/output.py this round",
     "skinwrinkles.cli": "engineer H2 owns cli.py this round",
     "skinwrinkles.core.errors": "engineer H2 owns core/errors.py this round",
     "skinwrinkles.core.resources": "engineer H3 owns core/resources.py this round",
