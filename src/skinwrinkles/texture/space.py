@@ -51,6 +51,7 @@ from skinwrinkles.core.checks import (check_choice, check_F, check_fields, check
                                       old_keywords)
 from skinwrinkles.core.errors import ArgumentError, MappingError
 from skinwrinkles.core.params import param
+from skinwrinkles.texture.crossings import boundary_crossing_faces
 
 __all__ = ["MappingOptions", "TextureSpace", "map_mesh", "texture_map", "mapping_report",
            "corner_uv", "jacobian_scale", "convexify_boundary", "boundary_edges",
@@ -392,7 +393,8 @@ def mapping_report(V: np.ndarray, F: np.ndarray, UV: np.ndarray, wrap_u: bool = 
     degenerate = np.abs(sa) <= tiny
     majority = 1.0 if (sa > tiny).sum() >= (sa < -tiny).sum() else -1.0
     flipped = (sa * majority < -tiny)
-    crossing = _boundary_crossings(C, F, wrap_u)
+    E, bface, bcorner = boundary_edges(F)
+    crossing = boundary_crossing_faces(C, bface, bcorner, E, wrap_u)
     overl = np.union1d(np.flatnonzero(flipped), crossing)
     with np.errstate(divide="ignore", invalid="ignore"):
         r = (np.abs(sa) / max(np.abs(sa).sum(), 1e-300)) / (a3 / max(a3.sum(), 1e-300))
