@@ -13,16 +13,34 @@ import numpy as np
 
 from skinwrinkles.core.checks import check_array, check_F, check_UV, check_V
 from skinwrinkles.core.errors import MeshError, UsageError
+from skinwrinkles.core.resources import require_memory
 from skinwrinkles.core.units import mm_per
 from skinwrinkles.mesh.mesh import Mesh, validate_mesh
 from skinwrinkles.io.output import atomic_path
 
-__all__ = ["load_mesh", "save_mesh", "write_obj", "obj_text", "FORMATS"]
+__all__ = ["load_mesh", "save_mesh", "write_obj", "obj_text", "FORMATS", "GLTF_LIMITS",
+           "LOAD_BYTES_PER_FILE_BYTE", "SNIFF_BYTES", "MAX_LINE"]
 
 FORMATS = {".obj": "obj", ".ply": "ply", ".gltf": "gltf", ".glb": "glb"}
 
 OBJ_DIGITS = {"v": "%.8g", "vt": "%.8g", "vn": "%.6g"}
 """How every OBJ line is written: significant digits of positions, UVs and normals."""
+
+SNIFF_BYTES = 4096
+"""How much of a mesh file is read to tell what it is (never the whole file)."""
+
+MAX_LINE = 1 << 20
+"""The longest line of a text OBJ read (a longer one is refused, not read into memory)."""
+
+LOAD_BYTES_PER_FILE_BYTE = {".obj": 12, ".ply": 8, ".gltf": 8, ".glb": 6}
+"""Peak memory of loading a mesh through trimesh, per byte of the file (measured by
+``benchmarks/bench_estimates.py``, rounded up): checked before the file is read."""
+
+GLTF_LIMITS = {"nodes": 10_000, "depth": 64, "instances": 256}
+"""A glTF's node graph is checked before loading: at most this many nodes, this deep a
+hierarchy and this many mesh instances (a node graph may repeat a subtree: the paths
+from the scene's roots to meshes are counted), so a hostile file cannot make loading
+take minutes."""
 
 
 def load_mesh(path: str | os.PathLike, unit: str = "mm", validate: bool = True) -> Mesh:
@@ -60,12 +78,15 @@ def load_mesh(path: str | os.PathLike, unit: str = "mm", validate: bool = True) 
     if path.stat().st_size == 0:
         raise MeshError("the file is empty", file=src, fix="export the mesh again")
     factor = mm_per(unit, src)
+    size = path.stat().st_size
+    _sniff(path, ext)
     if ext == ".obj":
-        head = path.read_bytes()[:4096]
-        if b"\x00" in head:
-            raise MeshError("this is a binary file, not a text OBJ", file=src,
-                            fix="export the mesh as Wavefront OBJ (text)")
         _check_obj_text(path)
+    elif ext in (".gltf", ".glb"):
+        _check_gltf_nodes(path, ext)
+    require_memory(LOAD_BYTES_PER_FILE_BYTE[ext] * size,
+                   f"reading a {size / 2**20:,.0f} MiB {FORMATS[ext].upper()} file", file=src,
+                   fix="decimate the mesh or free some memory")
     try:
         loaded = trimesh.load(src, force="mesh", process=False, maintain_order=True)
     except Exception as e:
@@ -87,6 +108,125 @@ def load_mesh(path: str | os.PathLike, unit: str = "mm", validate: bool = True) 
             UV = uv[:, :2].copy()
     warnings = validate_mesh(V, F, source=src) if validate else []
     return Mesh(V=V, F=F, UV=UV, unit=unit, source=src, warnings=warnings)
+
+
+def _sniff(path: Path, ext: str) -> None:
+    """Tell from the first :data:`SNIFF_BYTES` whether the file can be the format its name says."""
+    src = str(path)
+    with open(path, "rb") as fh:
+        head = fh.read(SNIFF_BYTES)
+    if ext == ".obj" and b"\x00" in head:
+        raise MeshError("this is a binary file, not a text OBJ", file=src,
+                        fix="export the mesh as Wavefront OBJ (text)")
+    if ext == ".ply" and not head.startswith(b"ply"):
+        raise MeshError("this is not a PLY file (it does not start with 'ply')", file=src,
+                        place="header", fix="export the mesh as PLY again")
+    if ext == ".glb":
+        if len(head) < 12 or head[:4] != b"glTF":
+            raise MeshError("this is not a GLB file (no 'glTF' header)", file=src,
+                            place="header", fix="export the mesh as binary glTF (.glb) again")
+        declared = int.from_bytes(head[8:12], "little")
+        if declared != path.stat().st_size:
+            raise MeshError(f"the header declares {declared:,} bytes but the file has "
+                            f"{path.stat().st_size:,}", file=src, place="header",
+                            fix="the file is cut off or damaged: export it again")
+    if ext == ".gltf" and (b"\x00" in head or not head.lstrip().startswith(b"{")):
+        raise MeshError("this is not a glTF file (JSON text starting with '{')", file=src,
+                        place="header", fix="export the mesh as glTF again")
+
+
+def _gltf_json(path: Path, ext: str) -> dict:
+    """The JSON of a .gltf, or of a .glb's first chunk (read alone, not the whole file)."""
+    import json
+    src = str(path)
+    try:
+        with open(path, "rb") as fh:
+            if ext == ".glb":
+                fh.seek(12)
+                hdr = fh.read(8)
+                n = int.from_bytes(hdr[:4], "little") if len(hdr) == 8 else -1
+                if len(hdr) < 8 or hdr[4:8] != b"JSON" or n <= 0 or 20 + n > path.stat().st_size:
+                    raise MeshError("the GLB's first chunk is not its JSON", file=src,
+                                    place="header", fix="export the mesh as .glb again")
+                raw = fh.read(n)
+            else:
+                require_memory(8 * path.stat().st_size, "reading a glTF's JSON", file=src,
+                               fix="embed fewer buffers: export as .glb")
+                raw = fh.read()
+        doc = json.loads(raw.decode("utf-8", "replace"))
+    except (ValueError, RecursionError) as e:
+        raise MeshError(f"its JSON cannot be read ({type(e).__name__}: {str(e)[:80]})",
+                        file=src, fix="re-export it from the modelling tool") from None
+    if not isinstance(doc, dict):
+        raise MeshError("its JSON is not an object", file=src,
+                        fix="re-export it from the modelling tool")
+    return doc
+
+
+def _check_gltf_nodes(path: Path, ext: str) -> None:
+    """Refuse a node graph past :data:`GLTF_LIMITS` (count, depth, mesh instances) or with a
+    cycle, before trimesh walks it (iteratively: a deep chain does not recurse here)."""
+    src = str(path)
+    doc = _gltf_json(path, ext)
+    nodes = doc.get("nodes", [])
+    if not isinstance(nodes, list):
+        raise MeshError("'nodes' is not a list", file=src, place="nodes",
+                        fix="re-export it from the modelling tool")
+    lim = GLTF_LIMITS
+    if len(nodes) > lim["nodes"]:
+        raise MeshError(f"{len(nodes):,} nodes, more than the {lim['nodes']:,} read",
+                        file=src, place="nodes", fix="merge the meshes into one and export again")
+    kids: list[list[int]] = []
+    for k, nd in enumerate(nodes):
+        ch = nd.get("children", []) if isinstance(nd, dict) else []
+        if not isinstance(ch, list) or not all(isinstance(c, int) and 0 <= c < len(nodes)
+                                               for c in ch):
+            raise MeshError("a child index is not a node", file=src, place=f"nodes[{k}]",
+                            fix="re-export it from the modelling tool")
+        kids.append(ch)
+    # depth (longest path) and mesh instances (paths to meshes) per node, children first
+    depth = [0] * len(nodes)
+    inst = [0] * len(nodes)
+    state = [0] * len(nodes)          # 0 new, 1 on the stack, 2 done
+    for root in range(len(nodes)):
+        if state[root]:
+            continue
+        stack = [(root, 0)]
+        state[root] = 1
+        while stack:
+            k, i = stack[-1]
+            if i < len(kids[k]):
+                stack[-1] = (k, i + 1)
+                c = kids[k][i]
+                if state[c] == 1:
+                    raise MeshError("the node graph has a cycle", file=src, place=f"nodes[{c}]",
+                                    fix="re-export it from the modelling tool")
+                if state[c] == 0:
+                    state[c] = 1
+                    stack.append((c, 0))
+                continue
+            stack.pop()
+            state[k] = 2
+            has_mesh = isinstance(nodes[k], dict) and "mesh" in nodes[k]
+            depth[k] = 1 + max((depth[c] for c in kids[k]), default=0)
+            inst[k] = min(int(has_mesh) + sum(inst[c] for c in kids[k]), 1 << 40)
+            if depth[k] > lim["depth"]:
+                raise MeshError(f"the node hierarchy is more than {lim['depth']} deep", file=src,
+                                place=f"nodes[{k}]", fix="flatten the hierarchy and export again")
+    scenes = doc.get("scenes", [])
+    roots = set()
+    for sc in scenes if isinstance(scenes, list) else []:
+        for r in (sc.get("nodes", []) if isinstance(sc, dict) else []):
+            if isinstance(r, int) and 0 <= r < len(nodes):
+                roots.add(r)
+    if not roots:
+        child = {c for ch in kids for c in ch}
+        roots = set(range(len(nodes))) - child
+    total = sum(inst[r] for r in roots)
+    if total > lim["instances"]:
+        raise MeshError(f"the node graph places meshes {total:,} times, more than the "
+                        f"{lim['instances']:,} read", file=src, place="nodes",
+                        fix="merge the instances into one mesh and export again")
 
 
 def _check_ply_counts(path: Path, n_vertices: int, n_faces: int) -> None:
@@ -117,8 +257,17 @@ def _check_obj_text(path: Path) -> None:
     """Catch what trimesh silently drops: faces of fewer than 3 corners, bad numbers."""
     src = str(path)
     nv = 0
-    with open(path, "r", errors="replace") as fh:
-        for lineno, line in enumerate(fh, 1):
+    with open(path, "rb") as fh:
+        for lineno, raw in enumerate(iter(lambda: fh.readline(MAX_LINE + 1), b""), 1):
+            if len(raw) > MAX_LINE:
+                raise MeshError(f"a line longer than {MAX_LINE // 2**20} MiB", file=src,
+                                place=f"line {lineno}", fix="this is not a text OBJ: "
+                                "export the mesh as Wavefront OBJ again")
+            if b"\x00" in raw:
+                raise MeshError("this is a binary file, not a text OBJ", file=src,
+                                place=f"line {lineno}",
+                                fix="export the mesh as Wavefront OBJ (text)")
+            line = raw.decode("utf-8", "replace")
             parts = line.split()
             if not parts:
                 continue
