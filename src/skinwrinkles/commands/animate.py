@@ -20,6 +20,7 @@ import numpy as np
 from tqdm import tqdm
 
 from skinwrinkles.core.errors import UsageError
+from skinwrinkles.core.resources import frame_bytes, require_frames
 from skinwrinkles.io.meshes import save_mesh
 from skinwrinkles.io.output import OutputDir, save_json, save_png8, save_png16
 from skinwrinkles.scene import load_scene
@@ -64,6 +65,7 @@ def run(args: argparse.Namespace) -> int:
                          fix="give a positive number of frames")
     scene = with_preset(load_scene(args.scene), args.preset)
     out_root = Path(args.out) if args.out else Path(f"animate-{scene.name}")
+    require_frames(args.frames or scene.animation.frames, 0, out_root)
     bar = None
     t_prep = time.perf_counter()
     anim = build_animation(scene, size=args.size, carve=not args.no_heights)
@@ -73,6 +75,11 @@ def run(args: argparse.Namespace) -> int:
     spec = scene.animation
     r_fine = anim.r_fine
     hm = anim.height_modulator()
+    side = hm.size if hm is not None else (args.size or scene.fine.size)
+    require_frames(n, frame_bytes(len(anim.V), len(anim.F), "obj",
+                                  side * side if hm is not None else 0,
+                                  side * side * len(anim.fields) if args.shrinkage_maps else 0),
+                   out_root)
     if not anim.fields:
         print(f"{scene.name}: no direction fields in the scene: no fine wrinkles to modulate")
     print(f"{scene.name}: {len(anim.V):,} vertices, {len(anim.F):,} triangles, "

@@ -44,6 +44,8 @@ from typing import Callable
 
 import numpy as np
 
+from skinwrinkles.core.resources import (export_bytes, frame_bytes, require_frames,
+                                          require_memory)
 from skinwrinkles.core.units import EXPORT_UNITS, UNIT_TO_MM
 from skinwrinkles.io.meshes import write_obj as write_obj_file
 from skinwrinkles.io.output import atomic_path
@@ -204,6 +206,11 @@ class ExportReport:
     info: dict = field(default_factory=dict)
 
 
+def _out_folder(stage: Path) -> Path:
+    """The output folder an OutputDir's staging folder will be committed to (for messages)."""
+    return stage.parent if stage.name.startswith(".staging-") else stage
+
+
 def export_scene(scene, path: Callable[[str], Path], fmt: str = "gltf", frames: int | None = None,
                  size: int | None = None, unit: str = "m", animate_maps: bool = True,
                  progress=None) -> ExportReport:
@@ -241,6 +248,10 @@ def export_scene(scene, path: Callable[[str], Path], fmt: str = "gltf", frames: 
         raise UsageError(f"unknown unit '{unit}'", place="--unit",
                          fix=f"use one of {', '.join(UNIT_SCALE)}")
     say = progress or (lambda s: None)
+    side = int(size or scene.fine.size)
+    require_memory(export_bytes(side, max(len(scene.field), 2)),
+                   f"exporting {side} x {side} textures", place="--size",
+                   fix="give a smaller --size")
     t0 = time.perf_counter()
     model = Session(scene, size=size)
     heights = model.heights()
@@ -274,11 +285,14 @@ def export_scene(scene, path: Callable[[str], Path], fmt: str = "gltf", frames: 
                          fix="give 1 for the rest pose, or more for an animation")
     if not animated:
         n_frames = 1
-    times = np.linspace(0.0, model.duration, n_frames) if n_frames > 1 else np.array([0.0])
     ext = "glb" if fmt == "gltf" else "obj"
     per_frame_maps = animate_maps and n_frames > 1 and bool(model.fields)
     if fmt == "obj" and not per_frame_maps:
         write_mtl(put("wrinkled.mtl"))
+    require_frames(n_frames, frame_bytes(
+        int(1.1 * len(model.V_rest)) + 16, len(F), ext, model.size ** 2 * per_frame_maps,
+        model.size ** 2 * (per_frame_maps and fmt == "obj")), _out_folder(path(ext).parent))
+    times = np.linspace(0.0, model.duration, n_frames) if n_frames > 1 else np.array([0.0])
     hm = model.height_modulator() if per_frame_maps else None
     r_fine = model.r_fine
     n_out = None
