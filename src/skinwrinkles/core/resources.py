@@ -23,6 +23,8 @@ MAX_FRAMES = 100_000
 
 # keep this much for the interpreter, libraries and everything else
 _RESERVE = 1 << 30
+# under an address-space limit the interpreter is already counted (VmSize): keep this much
+_AS_RESERVE = 128 << 20
 
 
 def address_space_left() -> int | None:
@@ -130,11 +132,14 @@ def require_memory(nbytes: int, what: str, file: str | None = None,
         (exit code 4) with the estimate and what is available.
     """
     avail = available_memory()
-    if nbytes + _RESERVE > avail:
+    left = address_space_left()
+    if nbytes + _RESERVE > avail or (left is not None and nbytes + _AS_RESERVE > left):
         need = f"{nbytes / 2**30:.1f} GiB" if nbytes >= 2**30 / 10 else \
             f"{max(nbytes / 2**20, 0.1):.1f} MiB (and {_RESERVE / 2**30:.0f} GiB kept free)"
+        have = avail if left is None else min(avail, left)
+        limit = "" if left is None or left > avail else " under the address-space limit (ulimit -v)"
         raise ResourceError(
-            f"{what} would need about {need} but only {avail / 2**30:.1f} GiB is available",
+            f"{what} would need about {need} but only {_gib(have)} is available{limit}",
             file=file, place=place, fix=fix or "ask for a smaller size")
 
 

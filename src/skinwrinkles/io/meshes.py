@@ -259,14 +259,14 @@ def _check_obj_text(path: Path) -> None:
     nv = 0
     with open(path, "rb") as fh:
         for lineno, raw in enumerate(iter(lambda: fh.readline(MAX_LINE + 1), b""), 1):
-            if len(raw) > MAX_LINE:
-                raise MeshError(f"a line longer than {MAX_LINE // 2**20} MiB", file=src,
-                                place=f"line {lineno}", fix="this is not a text OBJ: "
-                                "export the mesh as Wavefront OBJ again")
             if b"\x00" in raw:
                 raise MeshError("this is a binary file, not a text OBJ", file=src,
                                 place=f"line {lineno}",
                                 fix="export the mesh as Wavefront OBJ (text)")
+            if len(raw) > MAX_LINE:
+                raise MeshError(f"a line longer than {MAX_LINE // 2**20} MiB", file=src,
+                                place=f"line {lineno}", fix="this is not a text OBJ: "
+                                "export the mesh as Wavefront OBJ again")
             line = raw.decode("utf-8", "replace")
             parts = line.split()
             if not parts:
