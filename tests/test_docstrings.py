@@ -53,8 +53,6 @@ import skinwrinkles
 PENDING = {
     "skinwrinkles.cli": "engineer H2 owns cli.py this round",
     "skinwrinkles.core.errors": "engineer H2 owns core/errors.py this round",
-    "skinwrinkles.core.resources": "engineer H3 owns core/resources.py this round",
-    "skinwrinkles.io.meshes": "engineer H3 owns io/meshes.py this round",
 }
 SKIP = {"skinwrinkles.__main__": "importing it runs the command line"}
 #: third-party modules whose absence skips a module (a window, a GUI toolkit)

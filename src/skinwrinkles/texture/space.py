@@ -51,6 +51,7 @@ from skinwrinkles.core.checks import (check_choice, check_F, check_fields, check
                                       old_keywords)
 from skinwrinkles.core.errors import ArgumentError, MappingError
 from skinwrinkles.core.params import document_fields, param
+from skinwrinkles.texture.crossings import boundary_crossing_faces
 from skinwrinkles.texture.uv import TextureSpace, as_texture_space, uv_and_wrap
 
 __all__ = ["MappingOptions", "TextureSpace", "as_texture_space", "uv_and_wrap", "map_mesh",
@@ -319,41 +320,6 @@ def boundary_edges(F: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             (np.asarray(opposite, dtype=np.int64) + 1) % 3)
 
 
-def _boundary_crossings(C: np.ndarray, F: np.ndarray, wrap_u: bool) -> np.ndarray:
-    """Faces owning a boundary edge that properly crosses another boundary edge."""
-    E, face, corner = boundary_edges(F)
-    if len(E) < 2:
-        return np.zeros(0, dtype=np.int64)
-    p = C[face, corner]
-    q = C[face, (corner + 1) % 3]
-    shifts = (-1.0, 0.0, 1.0) if wrap_u else (0.0,)
-    hit = np.zeros(len(E), dtype=bool)
-    b = len(E)
-    block = max(1, 2_000_000 // b)
-
-    def orient(a, b_, c):
-        return ((b_[..., 0] - a[..., 0]) * (c[..., 1] - a[..., 1])
-                - (b_[..., 1] - a[..., 1]) * (c[..., 0] - a[..., 0]))
-
-    for s in shifts:
-        off = np.array([s, 0.0])
-        p2, q2 = p + off, q + off
-        for i0 in range(0, b, block):
-            sl = slice(i0, min(b, i0 + block))
-            P1, Q1 = p[sl, None, :], q[sl, None, :]
-            P2, Q2 = p2[None], q2[None]
-            d1 = orient(P2, Q2, P1)
-            d2 = orient(P2, Q2, Q1)
-            d3 = orient(P1, Q1, P2)
-            d4 = orient(P1, Q1, Q2)
-            cross = (d1 * d2 < 0) & (d3 * d4 < 0)
-            share = ((E[sl, None, 0] == E[None, :, 0]) | (E[sl, None, 0] == E[None, :, 1])
-                     | (E[sl, None, 1] == E[None, :, 0]) | (E[sl, None, 1] == E[None, :, 1]))
-            cross &= ~share
-            hit[sl] |= cross.any(axis=1)
-    return np.unique(face[hit])
-
-
 def _corner_angles(P: np.ndarray) -> np.ndarray:
     """(m, 3) corner angles in radians of triangles given as (m, 3, d) corners
     (libigl's internal_angles); a corner beside a zero-length edge gets 0."""
@@ -410,7 +376,8 @@ def mapping_report(V: np.ndarray, F: np.ndarray, UV: np.ndarray, wrap_u: bool = 
     degenerate = np.abs(sa) <= tiny
     majority = 1.0 if (sa > tiny).sum() >= (sa < -tiny).sum() else -1.0
     flipped = (sa * majority < -tiny)
-    crossing = _boundary_crossings(C, F, wrap_u)
+    E, bface, bcorner = boundary_edges(F)
+    crossing = boundary_crossing_faces(C, bface, bcorner, E, wrap_u)
     overl = np.union1d(np.flatnonzero(flipped), crossing)
     with np.errstate(divide="ignore", invalid="ignore"):
         r = (np.abs(sa) / max(np.abs(sa).sum(), 1e-300)) / (a3 / max(a3.sum(), 1e-300))
