@@ -413,6 +413,37 @@ def obj_text(V: np.ndarray, F: np.ndarray, UV: np.ndarray | None = None,
     """Wavefront OBJ text: one vt and vn per vertex when given, faces v/vt/vn.
 
     Numbers as :data:`OBJ_DIGITS`; coordinates as given (no unit scaling).
+
+    Parameters
+    ----------
+    V : (n, 3) ndarray
+        Vertices, written as given.
+    F : (m, 3) ndarray of int
+        Triangles (0-based; written 1-based).
+    UV : (n, 2) ndarray, optional
+        One texture coordinate per vertex (``vt``).
+    N : (n, 3) ndarray, optional
+        One unit normal per vertex (``vn``).
+    mtllib : str, optional
+        The material library to name (``mtllib``).
+    material : str, optional
+        The material the faces use (``o``/``usemtl``, smooth shading on).
+    comment : str
+        The first line's comment.
+
+    Returns
+    -------
+    str
+        The file's text.
+
+    Examples
+    --------
+    >>> print(obj_text(np.eye(3), np.array([[0, 1, 2]])), end="")
+    # skinwrinkles
+    v 1 0 0
+    v 0 1 0
+    v 0 0 1
+    f 1 2 3
     """
     parts = [f"# {comment}\n"]
     if mtllib is not None:
