@@ -11,15 +11,20 @@ were (see :mod:`skinwrinkles.io.output`).
 from __future__ import annotations
 
 import argparse
-import errno
+import contextlib
 import importlib
+import io
 import logging
+import os
 import signal
 import sys
+import tempfile
+import warnings
 
-from skinwrinkles.core.errors import EXIT_INTERRUPTED, SkinwrinklesError
+from skinwrinkles.core.errors import (EXIT_INTERRUPTED, SkinwrinklesError, escape_controls,
+                                      user_error)
 
-__all__ = ["main", "COMMANDS"]
+__all__ = ["main", "COMMANDS", "report", "numba_cache_fallback"]
 
 COMMANDS = {
     "demo": "make every figure of the paper from the bundled body parts, with an index.html",
@@ -64,7 +69,6 @@ class _ArgumentParser(argparse.ArgumentParser):
 
 
 _COMPILER_DIRS = ("/numba/", "/llvmlite/")
-_DISK_ERRORS = {errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EPERM}
 
 
 def _in_compiler(frame) -> bool:
@@ -112,8 +116,8 @@ class _WarningsToStderr(logging.Handler):
 
     def emit(self, record: logging.LogRecord) -> None:
         try:
-            print(f"skinwrinkles: {record.levelname.lower()}: {record.getMessage()}",
-                  file=sys.stderr)
+            print(f"skinwrinkles: {record.levelname.lower()}: "
+                  f"{escape_controls(record.getMessage())}", file=sys.stderr)
         except Exception:  # (a logging handler must never raise)
             self.handleError(record)
 
@@ -132,8 +136,199 @@ def _name_scene_file(e: SkinwrinklesError, args: argparse.Namespace) -> None:
         pass
 
 
+class _EscapingStdout(io.TextIOBase):
+    """sys.stdout with control characters escaped (a scene name's escape sequences)."""
+
+    def __init__(self, stream) -> None:
+        self._s = stream
+
+    def write(self, text: str) -> int:
+        self._s.write(escape_controls(text, keep="\n\t"))
+        return len(text)
+
+    def flush(self) -> None:
+        self._s.flush()
+
+    def isatty(self) -> bool:
+        return bool(getattr(self._s, "isatty", lambda: False)())
+
+    def fileno(self) -> int:
+        return self._s.fileno()
+
+    @property
+    def encoding(self):
+        return getattr(self._s, "encoding", "utf-8")
+
+
+@contextlib.contextmanager
+def _native_stderr_captured(enabled: bool):
+    """Point file descriptor 2 at a temporary file while the command runs.
+
+    C libraries (Mesa's EGL, OpenBLAS) and child programs (ffmpeg) write
+    their warnings straight to descriptor 2, past Python; without
+    ``--verbose`` they are kept aside, so the command's own lines (progress,
+    ``skinwrinkles: warning:``, the one error line) stay the only ones. Python's
+    ``sys.stderr``, when it is descriptor 2, keeps writing to the real one.
+    Yields a function that returns what was captured.
+    """
+    if not enabled:
+        yield lambda: ""
+        return
+    try:
+        saved = os.dup(2)
+    except OSError:
+        yield lambda: ""
+        return
+    tmp = tempfile.TemporaryFile()
+    old_stderr = sys.stderr
+    real = None
+    try:
+        try:
+            sys.stderr.flush()
+        except (OSError, ValueError, AttributeError):
+            pass
+        if getattr(sys.stderr, "fileno", None) is not None:
+            try:
+                if sys.stderr.fileno() == 2:
+                    real = open(saved, "w", buffering=1, closefd=False,
+                                encoding=getattr(sys.stderr, "encoding", None) or "utf-8",
+                                errors="backslashreplace")
+            except (OSError, ValueError, io.UnsupportedOperation):
+                real = None
+        os.dup2(tmp.fileno(), 2)
+        if real is not None:
+            sys.stderr = real
+
+        def captured() -> str:
+            tmp.flush()
+            tmp.seek(0)
+            return tmp.read().decode("utf-8", "replace")
+        yield captured
+    finally:
+        if real is not None:
+            real.flush()
+            sys.stderr = old_stderr
+            real.close()
+        os.dup2(saved, 2)
+        os.close(saved)
+        tmp.close()
+
+
+def _quiet_unraisable(unraisable) -> None:  # "Exception ignored in ..." noise
+    pass
+
+
+def numba_cache_fallback() -> str | None:
+    """Give numba a writable cache folder when neither of its own is writable.
+
+    numba caches compiled kernels beside the package's sources
+    (``__pycache__``) or under the user's cache folder (``~/.cache``); when the
+    package folder is read-only and the home directory unwritable it would
+    refuse to import the kernels ("cannot cache function"). Then, and when
+    ``NUMBA_CACHE_DIR`` names a folder that cannot be written,
+    ``NUMBA_CACHE_DIR`` is set to a folder in the system's temporary folder.
+
+    Returns
+    -------
+    str or None
+        The folder it set, or None when numba's own choice is writable.
+    """
+    def writable(folder: str) -> bool:
+        while folder and not os.path.exists(folder):
+            parent = os.path.dirname(folder)
+            if parent == folder:
+                return False
+            folder = parent
+        return os.path.isdir(folder) and os.access(folder, os.W_OK | os.X_OK)
+
+    given = os.environ.get("NUMBA_CACHE_DIR")
+    if given:
+        if writable(given):
+            return None
+    else:
+        pkg = os.path.dirname(os.path.abspath(__file__))
+        sources = [os.path.join(pkg, d, "__pycache__") for d in ("wrinkles", "texture",
+                                                                  "dynamics", "motion")]
+        if all(writable(d) for d in sources):
+            return None
+        home = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"),
+                                                                 ".cache")
+        if writable(os.path.join(home, "numba")):
+            return None
+    folder = os.path.join(tempfile.gettempdir(), f"skinwrinkles-numba-{os.getuid()}"
+                          if hasattr(os, "getuid") else "skinwrinkles-numba")
+    os.environ["NUMBA_CACHE_DIR"] = folder
+    if "numba" in sys.modules:   # imported already (a caller of main()): tell its config
+        try:
+            sys.modules["numba"].config.CACHE_DIR = folder
+        except AttributeError:
+            pass
+    return folder
+
+
+def _inputs(args: argparse.Namespace) -> tuple[str | None, tuple, str | None]:
+    """(scene file, other input files, output folder) of a command's arguments."""
+    scene = getattr(args, "scene", None)
+    if isinstance(scene, str):
+        try:
+            from skinwrinkles.scene import resolve_scene_path
+            scene = str(resolve_scene_path(scene))
+        except Exception:
+            pass
+    else:
+        scene = None
+    inputs = tuple(str(getattr(args, k)) for k in ("a", "b") if getattr(args, k, None))
+    out = getattr(args, "out", None)
+    return scene, inputs, (str(out) if out else None)
+
+
+def report(e: BaseException, command: str, args: argparse.Namespace | None = None
+           ) -> tuple[int, str] | None:
+    """The exit code and the one error line for an exception, or None for a bug.
+
+    Parameters
+    ----------
+    e : BaseException
+        What the command raised.
+    command : str
+        The subcommand's name (``fine``, ``render``...), the line's prefix.
+    args : argparse.Namespace, optional
+        The command's arguments: its scene, inputs and ``--out`` are named when
+        the error itself names no file.
+
+    Returns
+    -------
+    (int, str) or None
+        The exit code of :mod:`skinwrinkles.core.errors` and the line
+        ``skinwrinkles CMD: error: FILE: PLACE: PROBLEM (fix: FIX)``, control
+        characters escaped; None when ``e`` is a bug (exit 1, traceback).
+    """
+    scene, inputs, out = _inputs(args) if args is not None else (None, (), None)
+    err = user_error(e, scene=scene, inputs=inputs, out=out)
+    if err is None:
+        return None
+    if args is not None:
+        _name_scene_file(err, args)
+    return err.exit_code, f"skinwrinkles {command}: error: {escape_controls(err.line())}"
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Run the command line; returns the exit code (also used as the script's)."""
+    """Run the command line.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments after the program's name (default ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        The exit code (also the script's): 0 success, 1 a bug (with its
+        traceback), 2 a bad command line or scene, 3 bad input data, 4
+        refused (memory, disk, limits, no GL driver), 130 interrupted. Every
+        other outcome is one ``skinwrinkles CMD: error: ...`` line, last.
+    """
+    as_script = argv is None
     argv = sys.argv[1:] if argv is None else list(argv)
     top = _parser()
     if not argv or argv[0] not in COMMANDS:
@@ -141,6 +336,7 @@ def main(argv: list[str] | None = None) -> int:
         top.print_help()
         return 2
     name = argv[0]
+    numba_cache_fallback()
     try:
         module = importlib.import_module(f"skinwrinkles.commands.{name}")
     except ModuleNotFoundError as e:
@@ -151,32 +347,50 @@ def main(argv: list[str] | None = None) -> int:
         raise
     parser = _ArgumentParser(prog=f"skinwrinkles {name}", description=COMMANDS[name])
     module.add_arguments(parser)
+    parser.add_argument("--verbose", action="store_true",
+                        help="also show third-party warnings (numpy, PIL, ffmpeg, the GL "
+                             "driver) on stderr")
     args = parser.parse_args(argv[1:])
+    verbose = bool(getattr(args, "verbose", False))
     log = logging.getLogger("skinwrinkles")
     handler = _WarningsToStderr()
     log.addHandler(handler)
     old = {s: signal.signal(s, _on_signal) for s in (signal.SIGTERM, signal.SIGINT)}
     old[signal.SIGALRM] = signal.getsignal(signal.SIGALRM)   # _on_signal may borrow it
+    old_hook, old_stdout = sys.unraisablehook, sys.stdout
+    line: str | None = None
+    code = 0
     try:
-        return int(module.run(args) or 0)
-    except SkinwrinklesError as e:
-        _name_scene_file(e, args)
-        print(f"skinwrinkles {name}: error: {e.line()}", file=sys.stderr)
-        return e.exit_code
-    except OSError as e:
-        if e.errno not in _DISK_ERRORS:
-            raise
-        # the disk is full or read-only: nothing was moved into the output folder
-        code = 4 if e.errno in (errno.ENOSPC, errno.EDQUOT) else 2
-        print(f"skinwrinkles {name}: error: {e.filename or '?'}: cannot write "
-              f"({e.strerror}) (fix: free some space or give --out another folder)",
-              file=sys.stderr)
+        with warnings.catch_warnings(), _native_stderr_captured(not verbose) as captured:
+            if not verbose:
+                warnings.simplefilter("ignore")
+                sys.unraisablehook = _quiet_unraisable
+            sys.stdout = _EscapingStdout(old_stdout)
+            try:
+                code = int(module.run(args) or 0)
+            except KeyboardInterrupt:
+                line = (f"skinwrinkles {name}: interrupted; the output folder was left as "
+                        "it was")
+                code = EXIT_INTERRUPTED
+            except BaseException as e:
+                if isinstance(e, SystemExit):
+                    raise
+                got = report(e, name, args)
+                if got is None:            # a bug: what the libraries said, then the traceback
+                    noise = captured()
+                    if noise:
+                        sys.stderr.write(noise)
+                    raise
+                code, line = got
+            finally:
+                sys.stdout = old_stdout
+        if line is not None:
+            print(line, file=sys.stderr)
         return code
-    except KeyboardInterrupt:
-        print(f"skinwrinkles {name}: interrupted; the output folder was left as it was",
-              file=sys.stderr)
-        return EXIT_INTERRUPTED
     finally:
+        sys.stdout = old_stdout
+        if not as_script:     # a script keeps it: interpreter shutdown noise too
+            sys.unraisablehook = old_hook
         log.removeHandler(handler)
         if signal.getsignal(signal.SIGALRM) is _on_signal:
             signal.setitimer(signal.ITIMER_REAL, 0)
