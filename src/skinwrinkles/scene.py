@@ -34,7 +34,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from skinwrinkles.core.errors import SceneError
+from skinwrinkles.core.errors import SceneError, check_regular_file
 from skinwrinkles.core.params import from_mapping, param, to_mapping
 from skinwrinkles.core.units import UNITS
 
@@ -206,6 +206,8 @@ def resolve_scene_path(name_or_path: str | Path) -> Path:
     p = Path(name_or_path)
     if p.is_file():
         return p
+    if p.exists():   # a folder, a FIFO, a device: say what it is (and never read it)
+        check_regular_file(p, SceneError, "scene file")
     if p.suffix == "" and str(name_or_path) in scene_names():
         return Path(str(resources.files("skinwrinkles") / "scenes" / f"{name_or_path}.toml"))
     if p.suffix.lower() == ".toml" or p.parent != Path("."):

@@ -59,9 +59,9 @@ def shrinkage_colors(s_img: np.ndarray, limit: float = 0.5) -> np.ndarray:
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.frames is not None and args.frames < 1:
-        raise UsageError(f"--frames must be at least 1, got {args.frames}", place="--frames",
-                         fix="give a positive number of frames")
+    if args.frames is not None and not 1 <= args.frames <= 100000:
+        raise UsageError(f"--frames {args.frames} is out of range [1, 100000]", place="--frames",
+                         fix="give a positive number of frames, at most 100000")
     scene = with_preset(load_scene(args.scene), args.preset)
     out_root = Path(args.out) if args.out else Path(f"animate-{scene.name}")
     bar = None

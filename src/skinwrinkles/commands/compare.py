@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 from pathlib import Path
 
+from skinwrinkles.core.errors import UsageError
 from skinwrinkles.core.units import UNITS
 
 
@@ -26,6 +28,10 @@ def run(args: argparse.Namespace) -> int:
     from skinwrinkles.io.meshes import load_mesh
     from skinwrinkles.io.output import OutputDir, save_json
 
+    if args.vmax is not None and not (math.isfinite(args.vmax) and args.vmax > 0):
+        raise UsageError(f"--vmax {args.vmax} must be a positive number of millimetres",
+                         place="--vmax", fix="give the top of the colour scale, e.g. --vmax 0.5, "
+                                             "or leave it out for the 99th percentile")
     A = load_mesh(args.a, unit=args.unit_a)
     B = load_mesh(args.b, unit=args.unit_b)
     res = compare(A.V, A.F, B.V, B.F)

@@ -40,9 +40,9 @@ def run(args: argparse.Namespace) -> int:
     if args.size is not None and not 16 <= args.size <= 8192:
         raise UsageError(f"--size {args.size} is out of range [16, 8192]", place="--size",
                          fix="give a size such as 512 or 1024")
-    if args.frames is not None and args.frames < 1:
-        raise UsageError(f"--frames {args.frames} must be at least 1", place="--frames",
-                         fix="give 1 for the rest pose, or more for an animation")
+    if args.frames is not None and not 1 <= args.frames <= 100000:
+        raise UsageError(f"--frames {args.frames} is out of range [1, 100000]", place="--frames",
+                         fix="give 1 for the rest pose, or more (at most 100000) for an animation")
     scene = load_scene(args.scene)
     say = None if args.quiet else (lambda s: print(s, file=sys.stderr))
     with OutputDir(args.out, "export") as out:

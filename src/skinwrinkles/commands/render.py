@@ -73,14 +73,28 @@ def apply_settings(scene, settings: list[str]):
                                      f"{part}", place="--set",
                                      fix=f"give an index below {len(node)}")
                 node = node[int(part)]
-            else:
+            elif isinstance(node, dict):
                 node = node.setdefault(part, {})
+            else:
+                break
+            _check_container(node, text, parts[:i + 1])
+        _check_container(node, text, parts[:-1])
         if isinstance(node, list):
             raise UsageError(f"'--set {text}' names a list, not a key", place="--set",
                              fix="add the index, e.g. large.wrinkles.0.depth=1.5")
         node[parts[-1]] = value
     return scene_from_dict(table, file="--set" if scene.path is None else
                            f"{scene.path} (with --set)", path=scene.path)
+
+
+def _check_container(node, text: str, path: list[str]) -> None:
+    """A ``--set`` path that goes on past a number or a string is refused, in one line."""
+    from skinwrinkles.core.errors import UsageError
+    if not isinstance(node, (dict, list)):
+        key = ".".join(path)
+        raise UsageError(f"'--set {text}': {key} is a {type(node).__name__} "
+                         f"({node!r:.40}), not a table", place="--set",
+                         fix=f"set {key} itself, e.g. --set {key}=VALUE")
 
 
 def _check_args(args) -> None:

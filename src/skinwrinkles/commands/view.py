@@ -59,9 +59,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _check(args) -> None:
-    if args.frames < 1:
-        raise UsageError(f"--frames must be at least 1, got {args.frames}", place="--frames",
-                         fix="give a positive number of frames")
+    if not 1 <= args.frames <= 100000:
+        raise UsageError(f"--frames {args.frames} is out of range [1, 100000]", place="--frames",
+                         fix="give a positive number of frames, at most 100000")
     if args.size is not None and not 16 <= args.size <= 4096:
         raise UsageError(f"--size must lie in [16, 4096], got {args.size}", place="--size",
                          fix="give a size such as 512")

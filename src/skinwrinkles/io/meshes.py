@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from skinwrinkles.core.checks import check_array, check_F, check_UV, check_V
-from skinwrinkles.core.errors import MeshError, UsageError
+from skinwrinkles.core.errors import MeshError, UsageError, check_regular_file
 from skinwrinkles.core.units import mm_per
 from skinwrinkles.mesh.mesh import Mesh, validate_mesh
 from skinwrinkles.io.output import atomic_path
@@ -54,9 +54,8 @@ def load_mesh(path: str | os.PathLike, unit: str = "mm", validate: bool = True) 
     if ext not in FORMATS:
         raise MeshError(f"unknown mesh format '{ext or '(none)'}'", file=src,
                         fix=f"use one of {', '.join(FORMATS)}")
-    if not path.is_file():
-        raise MeshError("no such file", file=src, fix="check the path (relative paths in a "
-                        "scene are relative to the scene file)")
+    check_regular_file(path, MeshError, "mesh file", fix="check the path (relative paths in "
+                       "a scene are relative to the scene file)")
     if path.stat().st_size == 0:
         raise MeshError("the file is empty", file=src, fix="export the mesh again")
     factor = mm_per(unit, src)

@@ -49,6 +49,7 @@ from typing import Any
 import numpy as np
 
 from skinwrinkles.render.camera import OrbitCamera, look_at, orthographic
+from skinwrinkles.core.errors import SceneError
 from skinwrinkles.core.params import param
 from skinwrinkles.render.skin_color import SkinColor
 from skinwrinkles.mesh.geometry import split_seam, vertex_normals
@@ -274,6 +275,7 @@ class Renderer:
         for f in (self.fbo, getattr(self, "_msaa_fbo", None)):
             if f is not None:
                 f.release()
+        self._check_limits(int(size), int(samples))
         self.size = int(size)
         self.samples = int(samples)
         sz = (self.size, self.size)
@@ -284,9 +286,23 @@ class Renderer:
             color_attachments=[self.ctx.renderbuffer(sz, 4, samples=self.samples)],
             depth_attachment=self.ctx.depth_renderbuffer(sz, samples=self.samples))
 
+    def _check_limits(self, size: int, samples: int = 0, shadow: int = 0) -> None:
+        """Refuse, naming the scene key, what this GL driver cannot do (llvmpipe: 4 samples)."""
+        info = getattr(self.ctx, "info", {}) or {}
+        name = info.get("GL_RENDERER", "this GL driver")
+        for value, limit, key in ((samples, "GL_MAX_SAMPLES", "render.samples"),
+                                  (size, "GL_MAX_RENDERBUFFER_SIZE", "render.size"),
+                                  (shadow, "GL_MAX_TEXTURE_SIZE", "render.shadow_size")):
+            top = int(info.get(limit, 0) or 0)
+            if value > 1 and top and value > top:
+                raise SceneError(f"{key} = {value}: the GL driver ({name}) allows at most {top}",
+                                 place=key, fix=f"set {key} to {top} or less"
+                                 + (" (0 turns multisampling off)" if "samples" in key else ""))
+
     def _make_shadow(self, size: int) -> None:
         if self._shadow_tex is not None and self._shadow_tex.size == (size, size):
             return
+        self._check_limits(0, 0, size)
         if self._shadow_fbo is not None:
             self._shadow_fbo.release()
             self._shadow_tex.release()
@@ -493,8 +509,17 @@ class Renderer:
         skin = SkinColor() if skin is None else skin
         rgb = skin.rgb() if hasattr(skin, "rgb") else np.asarray(skin, dtype=np.float64)
 
-        view = camera.view_matrix()
-        proj = camera.projection_matrix(w / max(h, 1))
+        with np.errstate(all="ignore"):
+            try:
+                view = camera.view_matrix()
+                proj = camera.projection_matrix(w / max(h, 1))
+            except (ZeroDivisionError, OverflowError, FloatingPointError, ValueError):
+                view = proj = np.full((4, 4), np.nan)
+        if not (np.isfinite(view).all() and np.isfinite(proj).all()):
+            raise SceneError("the camera cannot be computed: its distance or target overflow "
+                             f"(distance {getattr(camera, 'distance', 0.0):.3g} mm)", place="[render]",
+                             fix="give render.distance and render.target in mm, on the scale "
+                                 "of the part (0 and [] fit it automatically)")
         # the light is fixed to the camera (a key light from the upper right)
         L = np.asarray(params.light_dir, dtype=np.float64)
         L = view[:3, :3].T @ (L / np.linalg.norm(L))
