@@ -160,6 +160,43 @@ class _EscapingStdout(io.TextIOBase):
         return getattr(self._s, "encoding", "utf-8")
 
 
+class _TrackedStderr(io.TextIOBase):
+    """sys.stderr that remembers whether its last line was finished.
+
+    A progress bar (tqdm) leaves its line open; the error line then starts on
+    a line of its own.
+    """
+
+    def __init__(self, stream) -> None:
+        self._s = stream
+        self.open_line = False
+
+    def write(self, text: str) -> int:
+        self._s.write(text)
+        if text:
+            self.open_line = not text.endswith("\n")
+        return len(text)
+
+    def flush(self) -> None:
+        self._s.flush()
+
+    def isatty(self) -> bool:
+        return bool(getattr(self._s, "isatty", lambda: False)())
+
+    def fileno(self) -> int:
+        return self._s.fileno()
+
+    @property
+    def encoding(self):
+        return getattr(self._s, "encoding", "utf-8")
+
+    def end_line(self) -> None:
+        """Close a line a progress bar left open (cleared on a terminal)."""
+        if self.open_line:
+            self._s.write("\r\x1b[K" if self.isatty() else "\n")
+            self.open_line = False
+
+
 @contextlib.contextmanager
 def _native_stderr_captured(enabled: bool):
     """Point file descriptor 2 at a temporary file while the command runs.
@@ -366,6 +403,8 @@ def main(argv: list[str] | None = None) -> int:
                 warnings.simplefilter("ignore")
                 sys.unraisablehook = _quiet_unraisable
             sys.stdout = _EscapingStdout(old_stdout)
+            plain_stderr = sys.stderr
+            tracked = sys.stderr = _TrackedStderr(plain_stderr)
             try:
                 code = int(module.run(args) or 0)
             except KeyboardInterrupt:
@@ -384,6 +423,9 @@ def main(argv: list[str] | None = None) -> int:
                 code, line = got
             finally:
                 sys.stdout = old_stdout
+                sys.stderr = plain_stderr
+                if line is not None:
+                    tracked.end_line()
         if line is not None:
             print(line, file=sys.stderr)
         return code

@@ -271,6 +271,8 @@ def from_os_error(e: OSError, *, reading: bool | None = None, file: str | None =
     import errno
     import os
     f = file or _file_of(e) or out
+    if reading is None and out and f and _in_output(str(f), str(out)):
+        reading = False
     if reading is None:
         d = _direction(e.__traceback__)
         reading = (d == "read") if d else (f is not None and os.path.isfile(f)
@@ -301,7 +303,7 @@ def from_os_error(e: OSError, *, reading: bool | None = None, file: str | None =
         return _Line(2, "cannot write: the file system is read-only", file=f,
                      fix="give --out a folder on a writable disk")
     if en == errno.ENAMETOOLONG:
-        return _Line(2, f"the file name is too long ({why})", file=f,
+        return _Line(rcode if reading else 2, f"the file name is too long ({why})", file=f,
                      fix="give a shorter path (at most 255 bytes a name)")
     if en == errno.EISDIR:
         return _Line(rcode if reading else 2, "this is a folder, where a file is expected",
@@ -324,6 +326,15 @@ def from_os_error(e: OSError, *, reading: bool | None = None, file: str | None =
     return _Line(rcode if reading else 4, f"cannot {verb} ({why})", file=f,
                  fix="check the file and the disk" if reading else
                      "check the disk, or give --out another folder")
+
+
+def _in_output(f: str, out: str) -> bool:
+    """``f`` is the output folder, inside it, or a staging sibling (``out.*``) of it."""
+    import os
+    f, out = os.path.abspath(f), os.path.abspath(out)
+    return (f == out or f.startswith(out + os.sep)
+            or (os.path.dirname(f) == os.path.dirname(out)
+                and os.path.basename(f).startswith(os.path.basename(out))))
 
 
 _WRITE_ONLY = {28, 122, 27, 30}   # ENOSPC, EDQUOT, EFBIG, EROFS (Linux numbers)

@@ -39,6 +39,7 @@ In a scene, each ``[[field]]`` table is one family with its ``[[field.vectors]]`
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
 
 import numpy as np
@@ -53,6 +54,8 @@ from skinwrinkles.texture.space import cotangent_matrix
 __all__ = ["DirectionVector", "FieldSpec", "DirectionFieldError", "FIELD_KINDS",
            "interpolate_direction_field", "resolve_vectors", "fields_from_specs",
            "dirichlet_energy"]
+
+log = logging.getLogger(__name__)
 
 #: the values of ``[[field]] kind``: how given vectors are read (see the module docstring)
 FIELD_KINDS = ("line", "vector")
@@ -501,6 +504,23 @@ def resolve_vectors(spec: FieldSpec, V: np.ndarray, uv: np.ndarray | None,
     return np.asarray(ids, dtype=np.int64), np.asarray(vecs, dtype=np.float64).reshape(-1, 2)
 
 
+def _warn_shared_vertices(ids: np.ndarray, place: str, source: str | None) -> None:
+    """Say (a warning) when two entries of one field land on one vertex: the later wins.
+
+    A warning, not an error: the field is still well defined, and it happens
+    when a scene written for a fine mesh is used on a coarser one, or when the
+    viewer adds a vector next to another; refusing would make such scenes
+    unloadable. Each pair is named, so the user can move one of them.
+    """
+    first: dict[int, int] = {}
+    for j, v in enumerate(ids.tolist()):
+        if v in first:
+            log.warning(f"{source + ': ' if source else ''}{place}: vectors[{first[v]}] and "
+                        f"vectors[{j}] both land on vertex {v}; only the later one "
+                        f"(vectors[{j}]) is used")
+        first[v] = j
+
+
 def fields_from_specs(specs: list[FieldSpec], V: np.ndarray, F: np.ndarray,
                       uv: np.ndarray | None, source: str | None = None,
                       wrap_u: bool = False) -> list[np.ndarray]:
@@ -533,6 +553,7 @@ def fields_from_specs(specs: list[FieldSpec], V: np.ndarray, F: np.ndarray,
     for i, spec in enumerate(specs):
         place = f"field[{i}]" + (f" ('{spec.name}')" if spec.name else "")
         ids, vecs = resolve_vectors(spec, V, uv, F, source=source, place=place, wrap_u=wrap_u)
+        _warn_shared_vertices(ids, place, source)
         _, last = np.unique(ids[::-1], return_index=True)
         keep = len(ids) - 1 - last
         out.append(interpolate_direction_field(V, F, ids[keep], vecs[keep],

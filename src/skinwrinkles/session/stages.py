@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from skinwrinkles.core.errors import SceneError
+from skinwrinkles.core.errors import MeshError, SceneError
 
 log = logging.getLogger(__name__)
 
@@ -59,6 +59,11 @@ def load_body(scene) -> Body:
     path = (scene.folder / spec.mesh)
     mesh = load_mesh(path, unit=spec.unit)
     across = float(np.linalg.norm(np.ptp(mesh.V, axis=0)))
+    if across < 0.01:   # wrinkles 0.1 to 12 mm deep on a part under 10 micrometres: meaningless
+        raise MeshError(f"the part is {across:.3g} mm across; wrinkles in millimetres on it "
+                        "would be meaningless", file=str(path), place="part.unit",
+                        fix=f"check part.unit (now \"{spec.unit}\") or scale the mesh to "
+                            "its real size")
     if not 5.0 <= across <= 5000.0:   # a body part is centimetres to a metre or two
         mesh.warnings.append(f"{path}: the part is {across:.3g} mm across; is part.unit "
                              f"= \"{spec.unit}\" the unit of the file?")
