@@ -255,6 +255,16 @@ def _quiet_unraisable(unraisable) -> None:  # "Exception ignored in ..." noise
     pass
 
 
+def _writable(folder: str) -> bool:
+    """A file can be created in ``folder`` (made if missing), as numba's cache will."""
+    try:
+        os.makedirs(folder, exist_ok=True)
+        tempfile.TemporaryFile(dir=folder).close()
+        return True
+    except OSError:
+        return False
+
+
 def numba_cache_fallback() -> str | None:
     """Give numba a writable cache folder when neither of its own is writable.
 
@@ -270,27 +280,19 @@ def numba_cache_fallback() -> str | None:
     str or None
         The folder it set, or None when numba's own choice is writable.
     """
-    def writable(folder: str) -> bool:
-        while folder and not os.path.exists(folder):
-            parent = os.path.dirname(folder)
-            if parent == folder:
-                return False
-            folder = parent
-        return os.path.isdir(folder) and os.access(folder, os.W_OK | os.X_OK)
-
     given = os.environ.get("NUMBA_CACHE_DIR")
     if given:
-        if writable(given):
+        if _writable(given):
             return None
     else:
         pkg = os.path.dirname(os.path.abspath(__file__))
         sources = [os.path.join(pkg, d, "__pycache__") for d in ("wrinkles", "texture",
                                                                   "dynamics", "motion")]
-        if all(writable(d) for d in sources):
+        if all(_writable(d) for d in sources):
             return None
         home = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"),
                                                                  ".cache")
-        if writable(os.path.join(home, "numba")):
+        if _writable(os.path.join(home, "numba")):
             return None
     folder = os.path.join(tempfile.gettempdir(), f"skinwrinkles-numba-{os.getuid()}"
                           if hasattr(os, "getuid") else "skinwrinkles-numba")
