@@ -234,7 +234,7 @@ def test_animate_command_writes_frames(tmp_path):
     names = sorted(p.name for p in out.iterdir() if not p.name.startswith("."))
     assert names[:3] == ["animate.json", "frame_0000.obj", "frame_0001.obj"]
     d = json.loads((out / "animate.json").read_text())
-    assert d["frames"] == 3 and "update" in d["median_ms_per_frame"]
+    assert d["frames"] == 3 and "update" in d["timings"]["median_ms_per_frame"]
     a = (out / "frame_0000.obj").read_text()
     b = (out / "frame_0001.obj").read_text()
     assert a != b and a.count("\nv ") == b.count("\nv ")

@@ -327,3 +327,55 @@ def test_the_error_line_is_last_after_a_progress_bar(tmp_path):
                 "--no-video", "--out", str(tmp_path / "o"), "--set", "render.distance=1e308"])
     assert p.returncode in (2, 4), p.stderr[-2000:]
     _one_line(p.stderr, "render")
+
+
+# ----------------------------------------------------------------------------- identical runs
+
+RUNS = {
+    "map": ["map", "hand", "--no-pictures"],
+    "fine": ["fine", "hand", "--size", "64", "--quiet"],
+    "large": ["large", "hand", "--edits", "2"],
+    "animate": ["animate", "hand", "--frames", "2", "--size", "32", "--quiet"],
+    "export": ["export", "hand", "--size", "32", "--frames", "1", "--quiet"],
+    "render": ["render", "hand", "--frames", "2", "--size", "32", "--texture-size", "32",
+               "--no-video"],
+    "view": ["view", "hand", "--headless", "--frames", "2", "--size", "32", "--texture-size",
+             "32"],
+}
+VARIES = {"view": {"ui.png"}}     # the panels show this run's frame rate
+
+
+def _files(folder: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*"))
+            if p.is_file()}
+
+
+@pytest.mark.parametrize("command", list(RUNS))
+def test_identical_runs_differ_only_in_timings(tmp_path, command):
+    """Two runs of one command: every file byte-identical except each JSON's "timings"."""
+    import json
+    if command in ("render", "view"):
+        try:
+            from skinwrinkles.render.renderer import standalone_context
+            standalone_context()
+        except Exception:
+            pytest.skip("no OpenGL context")
+    runs = []
+    for k in range(2):
+        out = tmp_path / f"run{k}"
+        code, _, err = run_cli([*RUNS[command], "--out", str(out)])
+        assert code == 0, err[-2000:]
+        runs.append(_files(out))
+    assert runs[0].keys() == runs[1].keys()
+    jsons = 0
+    for name, data in runs[0].items():
+        other = runs[1][name]
+        if name.endswith(".json") and not name.startswith("."):
+            a, b = json.loads(data), json.loads(other)
+            assert "timings" in a, name                      # every record has its timings
+            a.pop("timings"), b.pop("timings")
+            assert a == b, name
+            jsons += 1
+        elif name not in VARIES.get(command, ()):
+            assert data == other, name
+    assert jsons >= 1

@@ -279,7 +279,7 @@ size = 96
     rec = json.loads((out / "fine.json").read_text())
     assert rec["seed"] == 3 and rec["size"] == 96 and len(rec["fields"]) == 2
     assert rec["furrows"] == sum(f["furrows"] for f in rec["fields"]) > 0
-    assert {"carve_s", "texture_space_s"} <= set(rec["timings_s"])
+    assert {"carve_s", "texture_space_s"} <= set(rec["timings"]["timings_s"])
     assert rec["params"]["profile"] == "smooth"
     first = (out / "height.png").read_bytes()
     assert main(["fine", str(tmp_path / "patch.toml"), "--out", str(out), "--quiet"]) == 0

@@ -214,8 +214,8 @@ def test_index_gives_each_figure_its_caption_and_each_timing_its_value(demo):
         assert f'id="fig-{html.escape(f["key"])}"' in index
         if f["paper_caption"]:
             assert html.escape(f["paper_caption"]) in index, f["key"]
-    for t in meta["timings"]:
+    for t in meta["timings"]["timings"]:
         assert math.isfinite(t["value"]) and t["value"] > 0, t
         assert html.escape(t["what"]) in index
-    assert meta["timings"][-1]["what"] == "whole demo (--quick)"
-    assert meta["timings"][-1]["value"] == pytest.approx(meta["seconds"])
+    assert meta["timings"]["timings"][-1]["what"] == "whole demo (--quick)"
+    assert meta["timings"]["timings"][-1]["value"] == pytest.approx(meta["timings"]["seconds"])

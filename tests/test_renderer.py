@@ -477,9 +477,11 @@ def test_render_command_writes_frames_video_and_timings(tmp_path):
                      "render.mp4"]
     rec = json.loads((out / "render.json").read_text())
     assert rec["frames"] == 3 and rec["size"] == 64
-    for key in ("fps", "median_update_ms", "median_draw_ms", "gl_renderer", "triangles"):
+    for key in ("fps", "median_update_ms", "median_draw_ms"):
+        assert key in rec["timings"]          # this run's timings, kept apart
+    for key in ("gl_renderer", "triangles"):
         assert key in rec
-    assert rec["fps"] > 0 and rec["median_draw_ms"] > 0
+    assert rec["timings"]["fps"] > 0 and rec["timings"]["median_draw_ms"] > 0
     import imageio_ffmpeg
     frames = imageio_ffmpeg.read_frames(str(out / "render.mp4"))
     meta = next(frames)

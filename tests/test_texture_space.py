@@ -356,7 +356,7 @@ def test_map_command_writes_its_files(tmp_path):
         assert (out / f).is_file(), f
     rep = json.loads((out / "map.json").read_text())
     assert rep["report"]["one_to_one"] and rep["wrap_u"] is True
-    assert set(rep["report"]["timings_s"]) >= {"projection", "minimisation"}
+    assert set(rep["timings"]["report.timings_s"]) >= {"projection", "minimisation"}
     uv = np.load(out / "uv.npy")
     assert uv.shape == (rep["report"]["n_vertices"], 2)
 

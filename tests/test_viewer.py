@@ -295,7 +295,7 @@ def test_view_command_headless(scene_file, tmp_path):
     s = load_scene(out / "scene.toml")
     assert s.skin.hemoglobin == 0.9 and s.large.wrinkles[0].r == 0.5
     rec = json.loads((out / "view.json").read_text())
-    assert rec["frames"] == 2 and rec["fps"] > 0
+    assert rec["frames"] == 2 and rec["timings"]["fps"] > 0
     from PIL import Image
     f0 = np.asarray(Image.open(out / "frame_0000.png"))
     f1 = np.asarray(Image.open(out / "frame_0001.png"))

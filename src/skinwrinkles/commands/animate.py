@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from skinwrinkles.commands import timings_apart
 from skinwrinkles.core.errors import UsageError
 from skinwrinkles.io.meshes import save_mesh
 from skinwrinkles.io.output import OutputDir, save_json, save_png8, save_png16
@@ -125,7 +126,7 @@ def run(args: argparse.Namespace) -> int:
         if bar is not None:
             bar.close()
         med = {k: 1000.0 * float(np.median(v)) for k, v in stages.items()}
-        save_json(out.path("animate.json"), {
+        save_json(out.path("animate.json"), timings_apart({
             "scene": scene.name, "kind": anim.rig.kind, "preset": spec.preset,
             "frames": n, "vertices": len(anim.V), "triangles": len(anim.F),
             "r_fine": r_fine,
@@ -135,7 +136,7 @@ def run(args: argparse.Namespace) -> int:
             "modulation": "M(s) reconstructed: r + (1 - r) s for s >= 0, "
                           "r exp((1 - r) s / r) for s < 0 (Equation 5 was lost)",
             "per_frame": per_frame,
-        })
+        }, "prepare_s", "median_ms_per_frame"))
     upd = med.get("update", 0.0)
     print(f"  per frame: deform {med.get('deform', 0):.2f} ms, update (shrinkage, modulation, "
           f"displacement, normals) {upd:.2f} ms, writing {med.get('write_mesh', 0):.1f} ms")

@@ -16,6 +16,7 @@ import time
 import traceback
 from pathlib import Path
 
+from skinwrinkles.commands import timings_apart
 from skinwrinkles.gallery import TOPICS, Figure, Timing
 from skinwrinkles.io.output import OutputDir, save_json
 
@@ -61,11 +62,11 @@ def run(args: argparse.Namespace) -> int:
                    or (out.folder / f.file).stat().st_size == 0]
         (out.folder / "index.html").write_text(
             render_index(figures, timings, failures, missing, args.quick))
-        save_json(out.path("demo.json"), {
+        save_json(out.path("demo.json"), timings_apart({
             "quick": args.quick, "seconds": total,
             "figures": [f.__dict__ for f in figures],
             "timings": [t.__dict__ for t in timings],
-            "failed_topics": [t for t, _ in failures], "missing_files": missing})
+            "failed_topics": [t for t, _ in failures], "missing_files": missing}, "seconds"))
     print(f"wrote {len(figures)} figures to {Path(args.out) / 'index.html'} in {total:.1f} s")
     if failures or missing:
         print(f"skinwrinkles demo: error: {len(failures)} topic(s) failed "

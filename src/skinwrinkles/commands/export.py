@@ -32,6 +32,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from skinwrinkles.commands import timings_apart
     from skinwrinkles.core.errors import UsageError
     from skinwrinkles.export.exporter import export_scene
     from skinwrinkles.io.output import OutputDir, save_json
@@ -48,7 +49,8 @@ def run(args: argparse.Namespace) -> int:
     with OutputDir(args.out, "export") as out:
         rep = export_scene(scene, out.path, fmt=args.format, frames=args.frames, size=args.size,
                            unit=args.unit, animate_maps=not args.static_maps, progress=say)
-        save_json(out.path("export.json"), {**rep.info, "files": rep.files + ["export.json"]})
+        save_json(out.path("export.json"), timings_apart(
+            {**rep.info, "files": rep.files + ["export.json"]}, "seconds"))
     i = rep.info
     print(f"{scene.name}: {i['frames']} frame(s), {i['vertices_written']:,} vertices, "
           f"{i['triangles']:,} triangles, textures {i['texture_size']} x {i['texture_size']}; "

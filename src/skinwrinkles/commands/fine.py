@@ -19,6 +19,8 @@ from __future__ import annotations
 import argparse
 import time
 
+from skinwrinkles.commands import timings_apart
+
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -117,7 +119,8 @@ def run(args: argparse.Namespace) -> int:
             }
         timings["write_s"] = time.perf_counter() - t0
         timings["total_s"] = time.perf_counter() - t_all
-        save_json(out.path("fine.json"), record)
+        save_json(out.path("fine.json"), timings_apart(
+            record, "timings_s", "fields[].seconds", "multipart.first_part_timings_s"))
     print(f"{scene.name}: {record['furrows']} furrows in {len(heights)} fields at "
           f"{p.size} x {p.size} ({timings.get('carve_s', 0):.2f} s carving); "
           f"wrote {', '.join(out.written)} to {args.out}")

@@ -23,6 +23,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from skinwrinkles.commands import timings_apart
     from skinwrinkles.core.errors import SceneError, UsageError
     from skinwrinkles.experiments.forehead import ForeheadOptions, run_experiment
     from skinwrinkles.gallery.forehead import notes, write_figures
@@ -54,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
                          progress=lambda s: print(s, file=sys.stderr))
     with OutputDir(args.out, "forehead") as out:
         write_figures(out.path, res)
-        save_json(out.path("forehead.json"), res.summary)
+        save_json(out.path("forehead.json"), timings_apart(res.summary, "**.seconds"))
     for line in notes(res.summary).values():
         print(line)
     print(f"wrote {len(out.written)} files to {args.out}")

@@ -14,6 +14,7 @@ import dataclasses
 
 import numpy as np
 
+from skinwrinkles.commands import timings_apart
 from skinwrinkles.core.errors import UsageError
 from skinwrinkles.io.meshes import save_mesh
 from skinwrinkles.io.output import OutputDir, save_json
@@ -71,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
         save_mesh(out.path("refined.obj"), res.V, res.F, UV=res.UV)
         save_mesh(out.path("wrinkled.obj"), res.wrinkled, res.F, UV=res.UV,
                   N=displaced_normals(res.V, res.wrinkled, res.F, res.normals))
-        save_json(out.path("large.json"), report)
+        save_json(out.path("large.json"), timings_apart(report))
     print(f"{scene.name}: {len(body.F):,} -> {len(res.F):,} triangles, "
           f"{len(opts.wrinkles)} wrinkles touching {report['touched_vertices']:,} vertices; "
           f"refinement {res.timings['refinement']:.2f} s, generation "

@@ -11,6 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
+from skinwrinkles.commands import timings_apart
+
 __all__ = ["add_arguments", "run", "format_report"]
 
 
@@ -76,7 +78,7 @@ def run(args: argparse.Namespace) -> int:
             t0 = time.perf_counter()
             write_pictures(out.folder, "", body, ts, fields, given, names, scene.name)
             t["pictures"] = time.perf_counter() - t0
-        save_json(out.path("map.json"), {
+        save_json(out.path("map.json"), timings_apart({
             "scene": scene.name, "source": body.source, "wrap_u": ts.wrap_u,
             "report": ts.report, "timings_s": {k: v for k, v in t.items()
                                                if k not in ("n_fields", "mean_magnitude")},
@@ -84,6 +86,6 @@ def run(args: argparse.Namespace) -> int:
                         "mean_magnitude": m}
                        for n, g, m in zip(names, given, t.get("mean_magnitude", []))],
             "stages": [s for s, _ in ts.stages],
-        })
+        }, "timings_s", "report.timings_s"))
     print(f"wrote {out_root}: {', '.join(out.written)}")
     return 0

@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from skinwrinkles.commands import timings_apart
 from skinwrinkles.session import RenderResult, render_scene
 
 __all__ = ["add_arguments", "run", "render_scene", "RenderResult", "apply_settings"]
@@ -155,7 +156,9 @@ def run(args: argparse.Namespace) -> int:
                   "video_fps": fps_video, "settings": list(args.set),
                   "note": "fps is of the whole frame (CPU update + draw + read-back), "
                           "medians over the frames after the first"}
-        save_json(out.path("render.json"), record)
+        save_json(out.path("render.json"), timings_apart(
+            record, "fps", "median_frame_ms", "median_update_ms", "median_draw_ms",
+            "first_frame_ms", "update_ms", "draw_ms", "build_s", "timings_s"))
     s = res.summary()
     print(f"render {scene.name}: {len(res.times)} frames at {res.info['size']} x "
           f"{res.info['size']} ({res.info['triangles']} triangles), "

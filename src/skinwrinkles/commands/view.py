@@ -17,6 +17,7 @@ import statistics
 import time
 from pathlib import Path
 
+from skinwrinkles.commands import timings_apart
 from skinwrinkles.core.errors import UsageError
 
 
@@ -153,7 +154,9 @@ def _run_headless(args, model, edits) -> int:
             "animation_s": [0.0, model.duration], "final_time_s": model.time,
             "gl_renderer": hv.app.renderer.gl_renderer(), "ui": not args.no_ui,
         }
-        save_json(out.path("view.json"), record)
+        save_json(out.path("view.json"), timings_apart(
+            record, "median_frame_ms", "fps", "first_frame_ms", "frame_ms", "timings_s",
+            "recarve_s"))
     print(f"view {model.scene.name}: {args.frames} frames at {size} x {size}, "
           f"{record['fps']:.1f} fps (median {record['median_frame_ms']:.1f} ms), "
           f"written to {Path(args.out)}")
