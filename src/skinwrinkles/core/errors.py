@@ -11,9 +11,15 @@ Exit codes
 2   bad command line or bad scene file (unknown key, wrong type, value out of range)
 3   bad input data (missing, empty or malformed mesh, NaN coordinates, bad indices,
     degenerate triangles, a mapping that folds)
-4   refused: the request would need more memory than this machine has (or the disk
-    filled up while writing; nothing was moved into the output folder)
+4   refused: the request would need more memory than this machine has, or ran out
+    of it (MemoryError, ``ulimit -v``); the disk filled up, a file-size or open-file
+    limit was reached; no usable OpenGL driver (nothing was moved into the output
+    folder)
 130 interrupted (Ctrl-C or SIGTERM); the output folder is left as it was
+
+:func:`user_error` maps what is not a :class:`SkinwrinklesError` (RecursionError,
+MemoryError, OSError by errno, GL errors) to one of these; the command line's
+single handler uses it, so every user error is one line.
 
 The errors about a bad value (:class:`UsageError`, :class:`SceneError`,
 :class:`MeshError`, :class:`ArgumentError`) are also :class:`ValueError`, so a
@@ -49,7 +55,13 @@ class SkinwrinklesError(Exception):
         super().__init__(self.line())
 
     def line(self) -> str:
-        """The one-line message: ``FILE: PLACE: PROBLEM (fix: FIX)``."""
+        """The one-line message.
+
+        Returns
+        -------
+        str
+            ``FILE: PLACE: PROBLEM (fix: FIX)``, the parts that are set.
+        """
         parts = [p for p in (self.file, self.place) if p]
         head = ": ".join(parts + [self.problem])
         return f"{head} (fix: {self.fix})" if self.fix else head
