@@ -4,7 +4,7 @@ Each case is a row of docs/bad-inputs.md, run by ``tests/test_bad_inputs.py``:
 the exact exit code, one ``skinwrinkles CMD: error: FILE: PLACE: PROBLEM (fix: FIX)``
 line last, no traceback, the output folder as it was. The families:
 
-* nesting deep enough to recurse (a TOML document or a ``--set`` value 10,000 deep);
+* nesting deep enough to recurse (a TOML document or a ``--set`` value 50,000 deep: past any recursion limit a test process may have set, such as mypy's 16,384);
 * ``--set`` paths that descend into a number or a string;
 * camera and render values that overflow, or that the GL driver refuses
   (``render.samples = 8`` on llvmpipe, which allows 4);
@@ -39,7 +39,7 @@ from test_bad_inputs import GOOD_OBJ, V0, Case, _with, scene_text, vec
 FAMILY = "Error families"
 
 
-def _deep_toml(n: int = 10_000, inline: bool = False) -> str:
+def _deep_toml(n: int = 50_000, inline: bool = False) -> str:
     value = "{a = " * n + "1" + "}" * n if inline else "[" * n + "1" + "]" * n
     return scene_text() + f"\n[render]\nbackground = {value}\n"
 
@@ -107,12 +107,12 @@ NO_FILE = dict(names_file=None)
 
 CASES = [
     # --- nesting deep enough to recurse
-    Case("toml-nested-10000", "a scene with an array nested 10,000 deep", 2,
+    Case("toml-nested-50000", "a scene with an array nested 50,000 deep", 2,
          scene=_deep_toml(), expect=("nested too deeply",)),
-    Case("toml-inline-nested-10000", "a scene with inline tables nested 10,000 deep", 2,
+    Case("toml-inline-nested-50000", "a scene with inline tables nested 50,000 deep", 2,
          scene=_deep_toml(inline=True), expect=("nested too deeply",)),
-    Case("set-value-nested-10000", "a --set value nested 10,000 deep", 2, command="render",
-         argv=lambda d: _render(d, "render.background=" + "[" * 10_000 + "]" * 10_000),
+    Case("set-value-nested-50000", "a --set value nested 50,000 deep", 2, command="render",
+         argv=lambda d: _render(d, "render.background=" + "[" * 50_000 + "]" * 50_000),
          expect=("nested too deeply",), **NO_FILE),
     # --- --set paths through a number or a string
     Case("set-into-number", "--set skin.melanin.x=1 (melanin is a number)", 2, command="render",

@@ -148,7 +148,7 @@ def test_reading_and_writing_are_told_apart_by_the_traceback(tmp_path):
 
 def test_recursion_in_a_scene_names_the_line(tmp_path):
     import tomllib
-    text = "[scene]\nname = 'a'\n\n[render]\nx = " + "[" * 5000 + "]" * 5000 + "\n"
+    text = "[scene]\nname = 'a'\n\n[render]\nx = " + "[" * 50_000 + "]" * 50_000 + "\n"
     with pytest.raises(RecursionError) as info:
         tomllib.loads(text)
     got = user_error(info.value, scene=str(tmp_path / "s.toml"))
@@ -259,14 +259,21 @@ def test_file_size_limit_is_one_line(tmp_path):
 
 
 def test_address_space_limit_is_one_line(tmp_path):
-    """``ulimit -v`` 2.5 GiB and a carve that needs more: exit 4 in one line."""
+    """``ulimit -v`` 2.5 GiB and requests that need more: exit 4 in one line.
+
+    ``fine --size 12000`` is refused up front by its estimate; ``animate --size
+    6000`` runs into the limit part-way (numpy's MemoryError), named with it.
+    """
     def pre():
         import resource
         resource.setrlimit(resource.RLIMIT_AS, (2_500 * 2**20, 2_500 * 2**20))
-    p = _child(["fine", "hand", "--size", "12000", "--out", str(tmp_path / "o"), "--quiet"],
-               preexec=pre)
-    assert p.returncode == 4, p.stderr[-3000:]
-    _one_line(p.stderr, "fine")
+    for cmd in (["fine", "hand", "--size", "12000"],
+                ["animate", "hand", "--frames", "3", "--size", "6000"]):
+        p = _child([*cmd, "--out", str(tmp_path / cmd[0]), "--quiet"], preexec=pre)
+        assert p.returncode == 4, p.stderr[-3000:]
+        line = _one_line(p.stderr, cmd[0])
+        assert "would need" in line or "out of memory" in line, line
+        assert not (tmp_path / cmd[0]).exists()
 
 
 @pytest.mark.parametrize("command", [
