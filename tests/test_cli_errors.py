@@ -128,6 +128,12 @@ def test_the_output_folder_is_named_when_nothing_else_is():
     assert got.line().startswith("/data/out: ")
 
 
+def test_a_staged_file_is_named_by_its_final_name():
+    e = OSError(errno.ENOSPC, "No space left on device", "/d/out/.staging-12-ab/frames/f.png")
+    got = from_os_error(e, out="/d/out")
+    assert got.line().startswith("/d/out/frames/f.png: ")
+
+
 def test_reading_and_writing_are_told_apart_by_the_traceback(tmp_path):
     f = tmp_path / "in.obj"
     f.write_text("v 0 0 0\n")

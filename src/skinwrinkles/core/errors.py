@@ -285,6 +285,8 @@ def from_os_error(e: OSError, *, reading: bool | None = None, file: str | None =
     f = file or _file_of(e) or out
     if reading is None and out and f and _in_output(str(f), str(out)):
         reading = False
+    if out and f and not reading:
+        f = _final_name(str(f), str(out))
     if reading is None:
         d = _direction(e.__traceback__)
         reading = (d == "read") if d else (f is not None and os.path.isfile(f)
@@ -338,6 +340,16 @@ def from_os_error(e: OSError, *, reading: bool | None = None, file: str | None =
     return _Line(rcode if reading else 4, f"cannot {verb} ({why})", file=f,
                  fix="check the file and the disk" if reading else
                      "check the disk, or give --out another folder")
+
+
+def _final_name(f: str, out: str) -> str:
+    """A file in the output folder's staging folder, by the name it was to have in ``out``."""
+    from pathlib import Path
+    parts = Path(f).parts
+    for i, part in enumerate(parts):
+        if "staging" in part and i + 1 < len(parts):
+            return str(Path(out, *parts[i + 1:]))
+    return f
 
 
 def _in_output(f: str, out: str) -> bool:
@@ -405,6 +417,10 @@ def user_error(e: BaseException, *, scene: str | None = None, inputs: tuple = ()
         return e
     frames = [fs.filename.replace("\\", "/") for fs in traceback.extract_tb(e.__traceback__)]
     if isinstance(e, RecursionError):
+        names = {fs.name for fs in traceback.extract_tb(e.__traceback__)}
+        if names & {"parse_setting", "apply_settings", "set_value"}:
+            return _Line(2, "the value is nested too deeply to read", place="--set",
+                         fix="give a plain value, e.g. --set render.background=[0.1, 0.1, 0.1]")
         if any("/tomllib/" in f for f in frames) or any(f.endswith("/scene.py") for f in frames):
             return _Line(2, "nested too deeply to read (arrays or tables inside one another "
                          "thousands deep)", file=scene, place=_toml_line(e.__traceback__),
