@@ -295,7 +295,7 @@ def from_os_error(e: OSError, *, reading: bool | None = None, file: str | None =
         reading = False
     verb = "read" if reading else "write"
     rcode = 3 if code is None else code
-    why = (e.strerror or str(e) or type(e).__name__).rstrip(".").lower()
+    why = (e.strerror or str(e) or type(e).__name__).rstrip(".")
     en = e.errno
     if en == errno.ENOENT:
         return _Line(rcode if reading else 2, f"no such file or folder (cannot {verb})", file=f,
