@@ -51,8 +51,6 @@ import skinwrinkles
 
 #: module -> why it is skipped (docstrings being written by another engineer)
 PENDING = {
-    "skinwrinkles.cli": "engineer H2 owns cli.py this round",
-    "skinwrinkles.core.errors": "engineer H2 owns core/errors.py this round",
 }
 SKIP = {"skinwrinkles.__main__": "importing it runs the command line"}
 #: third-party modules whose absence skips a module (a window, a GUI toolkit)

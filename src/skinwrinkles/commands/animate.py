@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from skinwrinkles.commands import OUTPUTS, scene_inputs
+from skinwrinkles.commands import OUTPUTS, scene_inputs, timings_apart
 from skinwrinkles.core.errors import UsageError
 from skinwrinkles.core.resources import frame_bytes, require_frames
 from skinwrinkles.io.meshes import save_mesh
@@ -97,9 +97,9 @@ def run(args: argparse.Namespace) -> int:
         Exit code: 0 on success (a user error raises, and the command line prints it as one
         line).
     """
-    if args.frames is not None and args.frames < 1:
-        raise UsageError(f"--frames must be at least 1, got {args.frames}", place="--frames",
-                         fix="give a positive number of frames")
+    if args.frames is not None and not 1 <= args.frames <= 100000:
+        raise UsageError(f"--frames {args.frames} is out of range [1, 100000]", place="--frames",
+                         fix="give a positive number of frames, at most 100000")
     scene = with_preset(load_scene(args.scene), args.preset)
     out_root = Path(args.out) if args.out else Path(f"animate-{scene.name}")
     out_dir = OutputDir(out_root, "animate", owns=OUTPUTS["animate"],
@@ -171,7 +171,7 @@ def run(args: argparse.Namespace) -> int:
         if bar is not None:
             bar.close()
         med = {k: 1000.0 * float(np.median(v)) for k, v in stages.items()}
-        save_json(out.path("animate.json"), {
+        save_json(out.path("animate.json"), timings_apart({
             "scene": scene.name, "kind": anim.rig.kind, "preset": spec.preset,
             "frames": n, "vertices": len(anim.V), "triangles": len(anim.F),
             "r_fine": r_fine,
@@ -181,7 +181,7 @@ def run(args: argparse.Namespace) -> int:
             "modulation": "M(s) reconstructed: r + (1 - r) s for s >= 0, "
                           "r exp((1 - r) s / r) for s < 0 (Equation 5 was lost)",
             "per_frame": per_frame,
-        })
+        }, "prepare_s", "median_ms_per_frame"))
     upd = med.get("update", 0.0)
     print(f"  per frame: deform {med.get('deform', 0):.2f} ms, update (shrinkage, modulation, "
           f"displacement, normals) {upd:.2f} ms, writing {med.get('write_mesh', 0):.1f} ms")

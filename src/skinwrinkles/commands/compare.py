@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 from pathlib import Path
 
+from skinwrinkles.core.errors import UsageError
 from skinwrinkles.core.units import UNITS
 
 
@@ -50,6 +52,10 @@ def run(args: argparse.Namespace) -> int:
     from skinwrinkles.io.meshes import load_mesh
     from skinwrinkles.io.output import OutputDir, save_json
 
+    if args.vmax is not None and not (math.isfinite(args.vmax) and args.vmax > 0):
+        raise UsageError(f"--vmax {args.vmax} must be a positive number of millimetres",
+                         place="--vmax", fix="give the top of the colour scale, e.g. --vmax 0.5, "
+                                             "or leave it out for the 99th percentile")
     out_dir = None
     if args.out:
         out_dir = OutputDir(args.out, "compare", owns=OUTPUTS["compare"],

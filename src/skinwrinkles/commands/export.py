@@ -55,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
         Exit code: 0 on success (a user error raises, and the command line prints it as one
         line).
     """
-    from skinwrinkles.commands import OUTPUTS, scene_inputs
+    from skinwrinkles.commands import OUTPUTS, scene_inputs, timings_apart
     from skinwrinkles.core.errors import UsageError
     from skinwrinkles.export.exporter import export_scene
     from skinwrinkles.io.output import OutputDir, save_json
@@ -64,9 +64,9 @@ def run(args: argparse.Namespace) -> int:
     if args.size is not None and not 16 <= args.size <= 8192:
         raise UsageError(f"--size {args.size} is out of range [16, 8192]", place="--size",
                          fix="give a size such as 512 or 1024")
-    if args.frames is not None and args.frames < 1:
-        raise UsageError(f"--frames {args.frames} must be at least 1", place="--frames",
-                         fix="give 1 for the rest pose, or more for an animation")
+    if args.frames is not None and not 1 <= args.frames <= 100000:
+        raise UsageError(f"--frames {args.frames} is out of range [1, 100000]", place="--frames",
+                         fix="give 1 for the rest pose, or more (at most 100000) for an animation")
     scene = load_scene(args.scene)
     out_dir = OutputDir(args.out, "export", owns=OUTPUTS["export"],
                         inputs=scene_inputs(scene)).check()
@@ -74,7 +74,8 @@ def run(args: argparse.Namespace) -> int:
     with out_dir as out:
         rep = export_scene(scene, out.path, fmt=args.format, frames=args.frames, size=args.size,
                            unit=args.unit, animate_maps=not args.static_maps, progress=say)
-        save_json(out.path("export.json"), {**rep.info, "files": rep.files + ["export.json"]})
+        save_json(out.path("export.json"), timings_apart(
+            {**rep.info, "files": rep.files + ["export.json"]}, "seconds"))
     i = rep.info
     print(f"{scene.name}: {i['frames']} frame(s), {i['vertices_written']:,} vertices, "
           f"{i['triangles']:,} triangles, textures {i['texture_size']} x {i['texture_size']}; "

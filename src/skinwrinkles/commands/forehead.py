@@ -46,7 +46,7 @@ def run(args: argparse.Namespace) -> int:
         Exit code: 0 on success (a user error raises, and the command line prints it as one
         line).
     """
-    from skinwrinkles.commands import OUTPUTS, scene_inputs
+    from skinwrinkles.commands import OUTPUTS, scene_inputs, timings_apart
     from skinwrinkles.core.errors import SceneError, UsageError
     from skinwrinkles.experiments.forehead import ForeheadOptions, run_experiment
     from skinwrinkles.gallery.forehead import notes, write_figures
@@ -80,7 +80,7 @@ def run(args: argparse.Namespace) -> int:
                          progress=lambda s: print(s, file=sys.stderr))
     with out_dir as out:
         write_figures(out.path, res)
-        save_json(out.path("forehead.json"), res.summary)
+        save_json(out.path("forehead.json"), timings_apart(res.summary, "**.seconds"))
     for line in notes(res.summary).values():
         print(line)
     print(f"wrote {len(out.written)} files to {args.out}")

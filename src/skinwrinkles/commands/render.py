@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from skinwrinkles.commands import timings_apart
 from skinwrinkles.session import RenderResult, render_scene
 
 __all__ = ["add_arguments", "run", "render_scene", "RenderResult", "apply_settings"]
@@ -96,14 +97,28 @@ def apply_settings(scene, settings: list[str]):
                                      f"{part}", place="--set",
                                      fix=f"give an index below {len(node)}")
                 node = node[int(part)]
-            else:
+            elif isinstance(node, dict):
                 node = node.setdefault(part, {})
+            else:
+                break
+            _check_container(node, text, parts[:i + 1])
+        _check_container(node, text, parts[:-1])
         if isinstance(node, list):
             raise UsageError(f"'--set {text}' names a list, not a key", place="--set",
                              fix="add the index, e.g. large.wrinkles.0.depth=1.5")
         node[parts[-1]] = value
     return scene_from_dict(table, file="--set" if scene.path is None else
                            f"{scene.path} (with --set)", path=scene.path)
+
+
+def _check_container(node, text: str, path: list[str]) -> None:
+    """A ``--set`` path that goes on past a number or a string is refused, in one line."""
+    from skinwrinkles.core.errors import UsageError
+    if not isinstance(node, (dict, list)):
+        key = ".".join(path)
+        raise UsageError(f"'--set {text}': {key} is a {type(node).__name__} "
+                         f"({node!r:.40}), not a table", place="--set",
+                         fix=f"set {key} itself, e.g. --set {key}=VALUE")
 
 
 def _check_args(args) -> None:
@@ -183,7 +198,9 @@ def run(args: argparse.Namespace) -> int:
                   "video_fps": fps_video, "settings": list(args.set),
                   "note": "fps is of the whole frame (CPU update + draw + read-back), "
                           "medians over the frames after the first"}
-        save_json(out.path("render.json"), record)
+        save_json(out.path("render.json"), timings_apart(
+            record, "fps", "median_frame_ms", "median_update_ms", "median_draw_ms",
+            "first_frame_ms", "update_ms", "draw_ms", "build_s", "timings_s"))
     s = res.summary()
     print(f"render {scene.name}: {len(res.times)} frames at {res.info['size']} x "
           f"{res.info['size']} ({res.info['triangles']} triangles), "

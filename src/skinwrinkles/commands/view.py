@@ -17,6 +17,7 @@ import statistics
 import time
 from pathlib import Path
 
+from skinwrinkles.commands import timings_apart
 from skinwrinkles.core.errors import UsageError
 
 
@@ -66,9 +67,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _check(args) -> None:
-    if args.frames < 1:
-        raise UsageError(f"--frames must be at least 1, got {args.frames}", place="--frames",
-                         fix="give a positive number of frames")
+    if not 1 <= args.frames <= 100000:
+        raise UsageError(f"--frames {args.frames} is out of range [1, 100000]", place="--frames",
+                         fix="give a positive number of frames, at most 100000")
     if args.size is not None and not 16 <= args.size <= 4096:
         raise UsageError(f"--size must lie in [16, 4096], got {args.size}", place="--size",
                          fix="give a size such as 512")
@@ -181,7 +182,9 @@ def _run_headless(args, model, edits, out_dir) -> int:
             "animation_s": [0.0, model.duration], "final_time_s": model.time,
             "gl_renderer": hv.app.renderer.gl_renderer(), "ui": not args.no_ui,
         }
-        save_json(out.path("view.json"), record)
+        save_json(out.path("view.json"), timings_apart(
+            record, "median_frame_ms", "fps", "first_frame_ms", "frame_ms", "timings_s",
+            "recarve_s"))
     if args.save:     # only once the output folder is committed
         model.save_scene(args.save)
     print(f"view {model.scene.name}: {args.frames} frames at {size} x {size}, "
