@@ -361,7 +361,7 @@ def export_scene(scene, path: Callable[[str], Path], fmt: str = "gltf", frames: 
         write_mtl(put("wrinkled.mtl"))
     require_frames(n_frames, frame_bytes(
         int(1.1 * len(model.V_rest)) + 16, len(F), ext, model.size ** 2 * per_frame_maps,
-        model.size ** 2 * (per_frame_maps and fmt == "obj")), _out_folder(path(ext).parent))
+        model.size ** 2 * (per_frame_maps and fmt == "obj")), _out_folder(path(f"wrinkled.{ext}").parent))
     times = np.linspace(0.0, model.duration, n_frames) if n_frames > 1 else np.array([0.0])
     hm = model.height_modulator() if per_frame_maps else None
     r_fine = model.r_fine
