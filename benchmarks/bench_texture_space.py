@@ -22,7 +22,9 @@ sys.path[:0] = [str(Path(__file__).resolve().parents[1] / "tests")]
 
 from bench_normals import domed_grid  # noqa: E402
 from skinwrinkles.mesh.parts import load_part  # noqa: E402
-from skinwrinkles.texture.space import _areas3, _corner_angles, boundary_edges  # noqa: E402
+from skinwrinkles.texture.quality import boundary_edges  # noqa: E402
+from skinwrinkles.texture.quality import corner_angles as _corner_angles  # noqa: E402
+from skinwrinkles.texture.quality import triangle_areas as _areas3  # noqa: E402
 from test_texture_space import old_areas3, old_boundary_edges, old_corner_angles  # noqa: E402
 
 

@@ -9,7 +9,8 @@ from skinwrinkles.core.errors import MappingError, SceneError
 from skinwrinkles.core.params import from_mapping
 from skinwrinkles.texture.space import (MappingOptions, convexify_boundary, corner_uv,
                                         harmonic_map, jacobian_scale, map_mesh, mapping_report,
-                                        texture_map, _signed_areas, cotangent_matrix)
+                                        texture_map, cotangent_matrix)
+from skinwrinkles.texture.quality import signed_areas
 
 
 def rect(nx=20, ny=10, sx=40.0, sy=20.0):
@@ -52,7 +53,7 @@ def test_planar_patch_is_one_to_one_and_keeps_aspect():
     assert span[0] / span[1] == pytest.approx(2.0)     # uniform fit keeps 40 x 20
     assert not ts.wrap_u and len(ts.stages) == 2
     # orientation: counter-clockwise seen from the normal's side stays counter-clockwise
-    assert (_signed_areas(corner_uv(ts.uv, F)) > 0).all()
+    assert (signed_areas(corner_uv(ts.uv, F)) > 0).all()
 
 
 def test_planar_default_up_is_the_longest_direction():
@@ -61,10 +62,10 @@ def test_planar_default_up_is_the_longest_direction():
     span = np.ptp(ts.uv, axis=0)
     assert span[1] / span[0] == pytest.approx(2.0)
     assert ts.report["projection"]["axis"] == pytest.approx([0, 0, 1])
-    assert (_signed_areas(corner_uv(ts.uv, F)) > 0).all()
+    assert (signed_areas(corner_uv(ts.uv, F)) > 0).all()
     flipped = map_mesh(V, F[:, ::-1], MappingOptions(minimize="none"))  # normals along -z
     assert flipped.report["projection"]["axis"] == pytest.approx([0, 0, -1])
-    assert (_signed_areas(corner_uv(flipped.uv, F[:, ::-1])) > 0).all()
+    assert (signed_areas(corner_uv(flipped.uv, F[:, ::-1])) > 0).all()
 
 
 def test_stretch_fills_the_square():
@@ -127,7 +128,7 @@ def test_cylinder_wraps_with_a_seam():
     span = np.ptp(C[:, :, 0], axis=1)
     assert span.max() < 0.5 and span.max() == pytest.approx(1 / 32)
     assert ts.report["flipped"] == 0 and ts.report["one_to_one"]
-    assert (_signed_areas(C) > 0).all()                 # outward normals -> counter-clockwise
+    assert (signed_areas(C) > 0).all()                 # outward normals -> counter-clockwise
 
 
 def test_cylinder_harmonic_periodic_reproduces_the_projection():
@@ -499,7 +500,8 @@ def test_boundary_edges_from_libigl_equal_the_old_ones():
 
 
 def test_corner_angles_and_areas_from_libigl_equal_the_old_ones():
-    from skinwrinkles.texture.space import _areas3, _corner_angles
+    from skinwrinkles.texture.quality import corner_angles as _corner_angles
+    from skinwrinkles.texture.quality import triangle_areas as _areas3
     for k, (V, F) in enumerate(small_meshes()):
         F = np.asarray(F, np.int64)
         np.testing.assert_allclose(_corner_angles(V[F]), old_corner_angles(V[F]),
@@ -516,7 +518,8 @@ def test_corner_angles_and_areas_from_libigl_equal_the_old_ones():
 
 
 def test_hole_fan_from_libigl_equals_the_old_fan_and_the_map_is_the_same():
-    from skinwrinkles.texture.space import _hole_fan, boundary_edges, split_loops
+    from skinwrinkles.texture.harmonic import _hole_fan, split_loops
+    from skinwrinkles.texture.quality import boundary_edges
     V, F = holed_sheet()
     uv = V[:, :2] / np.ptp(V[:, :2])
     outer, holes = split_loops(V, F, uv)
