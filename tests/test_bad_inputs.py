@@ -26,6 +26,14 @@ import pytest
 
 from skinwrinkles.cli import main
 
+if __name__ == "__main__":
+    # the families (tests/cases_*.py) import this file by its module name, so the table
+    # is made by that module, not by this script's copy of it
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import test_bad_inputs
+    print(test_bad_inputs.markdown_table())
+    raise SystemExit(0)
+
 # ----------------------------------------------------------------------------- inputs
 
 
@@ -599,8 +607,7 @@ def _family_table(title: str, cases: list[Case]) -> list[str]:
     return rows
 
 
-if __name__ == "__main__":
-    print(markdown_table())
+
 
 
 # ----------------------------------------------------------------------------- scale
