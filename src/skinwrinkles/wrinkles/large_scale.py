@@ -47,7 +47,7 @@ from skinwrinkles.core.params import document_fields, param
 from skinwrinkles.mesh.geometry import vertex_normals, wrap_du  # noqa: F401 (vertex_normals: re-exported)
 from skinwrinkles.texture.uv import TextureSpace, as_texture_space, uv_and_wrap
 
-__all__ = ["shape_function", "Wrinkle", "LargeOptions", "WrinkleSet", "WrinkleField",
+__all__ = ["shape_function", "Wrinkle", "LargeOptions", "WrinkleSet", "WrinkleField", "VertexGrid",
            "vertex_metric", "vertex_normals", "displaced_normals", "wrinkle_field", "bezier_points",
            "control_points", "nearest_on_curve"]
 
@@ -573,9 +573,173 @@ def _candidates(ts: TextureSpace, G: np.ndarray, C: np.ndarray, reach: float) ->
     return np.flatnonzero(lam * (gu * gu + gv * gv) <= reach * reach)
 
 
+def _smallest_eigenvalue(G: np.ndarray) -> np.ndarray:
+    """The smallest eigenvalue (n,) of each symmetric 2x2 metric, at least 1e-300."""
+    a, b, c = G[:, 0, 0], G[:, 0, 1], G[:, 1, 1]
+    lam = 0.5 * (a + c) - np.sqrt(0.25 * (a - c) ** 2 + b * b)
+    return np.maximum(lam, 1e-300)
+
+
+class VertexGrid:
+    """A uniform grid over texture space that finds a wrinkle's candidate vertices.
+
+    :func:`wrinkle_field` considers the vertices whose uv lies within ``reach`` mm
+    of the control polygon's box, ``lam (gu^2 + gv^2) <= reach^2`` with ``lam``
+    the smallest eigenvalue of the vertex's metric and ``(gu, gv)`` its uv offset
+    from the box. Scanning every vertex for every wrinkle costs wrinkles x mesh
+    size; the grid instead looks only at the cells within ``reach / sqrt(lam)``
+    of the box and applies that same test to their vertices, so the result is the
+    same set (in the same, ascending order) in time proportional to the box.
+
+    Vertices are grouped by ``lam`` (classes a factor 16 apart) so that a few
+    badly stretched vertices do not widen every query; each class is queried with
+    the radius of its smallest ``lam``. Cells hold about ``per_cell`` vertices; a
+    query takes one more cell on every side than its box needs (rounding). With a
+    cylindrical map (``wrap_u``) cells are over u mod 1 and a query crossing the
+    seam takes the cells on both sides. Vertices with a non-finite uv or metric
+    are tested by every query (the scan's answer for them, whatever it is).
+
+    The grid holds the texture coordinates by reference: build it again when they
+    move (a moved vertex may sit in the wrong cell).
+
+    Parameters
+    ----------
+    UV : (n, 2) float ndarray or TextureSpace
+        Texture coordinates (a TextureSpace brings its ``wrap_u``).
+    G : (n, 2, 2) float ndarray
+        The metric (:func:`vertex_metric`), the same one the queries stand for.
+    wrap_u : bool, optional
+        u is periodic (default False, or the TextureSpace's).
+    per_cell : float
+        Mean vertices per cell.
+    """
+
+    def __init__(self, UV: np.ndarray, G: np.ndarray, wrap_u: bool | None = None,
+                 per_cell: float = 8.0) -> None:
+        UV, wrap_u = uv_and_wrap(UV, wrap_u)
+        self.uv = np.asarray(UV, dtype=np.float64)
+        self.wrap_u = bool(wrap_u)
+        self.lam = _smallest_eigenvalue(np.asarray(G, dtype=np.float64))
+        u, v = self.uv[:, 0], self.uv[:, 1]
+        ok = np.isfinite(u) & np.isfinite(v) & np.isfinite(self.lam)
+        self.always = np.flatnonzero(~ok)
+        idx = np.flatnonzero(ok)
+        if self.wrap_u:
+            uu = np.mod(u[idx], 1.0)
+            self.u0, span_u = 0.0, 1.0
+        else:
+            uu = u[idx]
+            self.u0 = float(uu.min()) if len(idx) else 0.0
+            span_u = float(uu.max()) - self.u0 if len(idx) else 1.0
+        vv = v[idx]
+        self.v0 = float(vv.min()) if len(idx) else 0.0
+        span_v = float(vv.max()) - self.v0 if len(idx) else 1.0
+        side = max(1, int(np.sqrt(len(idx) / max(per_cell, 1.0))))
+        self.nu = self.nv = side
+        self.cu = max(span_u, 1e-12) / side
+        self.cv = max(span_v, 1e-12) / side
+        iu = np.clip(np.floor((uu - self.u0) / self.cu), 0, side - 1).astype(np.int64)
+        iv = np.clip(np.floor((vv - self.v0) / self.cv), 0, side - 1).astype(np.int64)
+        raw = np.floor(np.log2(self.lam[idx]) / 4.0).astype(np.int64)
+        classes, cls = np.unique(raw, return_inverse=True)
+        cls = cls.reshape(-1)
+        self.k = len(classes)
+        self.lam_min = np.full(self.k, np.inf)
+        np.minimum.at(self.lam_min, cls, self.lam[idx])
+        key = (cls * self.nv + iv) * self.nu + iu
+        order = np.argsort(key, kind="stable")
+        self.ids = idx[order]
+        self.start = np.searchsorted(key[order], np.arange(self.k * self.nu * self.nv + 1))
+
+    def _cells(self, lo: np.ndarray, hi: np.ndarray, r: np.ndarray):
+        """Per class, the cell rows and one or two u segments covering the box grown by r."""
+        n_u = self.nu
+        big = np.float64(4 * max(self.nu, self.nv) + 8)
+        fv0 = np.clip((lo[1] - r - self.v0) / self.cv, -big, big)
+        fv1 = np.clip((hi[1] + r - self.v0) / self.cv, -big, big)
+        jv0 = np.clip(np.floor(fv0).astype(np.int64) - 1, 0, self.nv - 1)
+        jv1 = np.clip(np.floor(fv1).astype(np.int64) + 1, 0, self.nv - 1)
+        empty = ~(fv1 >= -1.0) | ~(fv0 <= self.nv + 1.0)
+        fu0 = np.clip((lo[0] - r - self.u0) / self.cu, -big, big)
+        fu1 = np.clip((hi[0] + r - self.u0) / self.cu, -big, big)
+        fu0 = np.where(np.isnan(fu0), -big, fu0)
+        fu1 = np.where(np.isnan(fu1), big, fu1)
+        ia = np.floor(fu0).astype(np.int64) - 1
+        ib = np.floor(fu1).astype(np.int64) + 1
+        if not self.wrap_u:
+            empty |= (ib < 0) | (ia > n_u - 1)
+            segs = [(np.clip(ia, 0, n_u - 1), np.clip(ib, 0, n_u - 1))]
+        else:
+            full = (ib - ia + 1 >= n_u) | ~(0.5 * (hi[0] - lo[0]) + r < 0.5)
+            am = np.mod(ia, n_u)
+            bm = am + (ib - ia)
+            a1 = np.where(full, 0, am)
+            b1 = np.where(full, n_u - 1, np.minimum(bm, n_u - 1))
+            a2 = np.zeros_like(am)
+            b2 = np.where(full | (bm < n_u), -1, bm - n_u)
+            segs = [(a1, b1), (a2, b2)]
+        jv1 = np.where(empty, jv0 - 1, jv1)
+        return jv0, jv1, segs
+
+    def candidates(self, C: np.ndarray, reach: float) -> np.ndarray:
+        """The vertices within ``reach`` mm of the box of control points ``C`` (4, 2), sorted.
+
+        Parameters
+        ----------
+        C : (4, 2) float ndarray
+            Control points, texture space (:func:`control_points`).
+        reach : float
+            mm.
+
+        Returns
+        -------
+        (j,) int64 ndarray
+            Ascending vertex ids: exactly those a scan of every vertex finds.
+        """
+        C = np.asarray(C, dtype=np.float64)
+        lo, hi = C.min(0), C.max(0)
+        reach = float(reach)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            r = reach / np.sqrt(self.lam_min)
+        r = np.where(np.isnan(r), np.inf, r)
+        with np.errstate(invalid="ignore", over="ignore"):
+            jv0, jv1, segs = self._cells(lo, hi, r)
+        nrows = np.maximum(jv1 - jv0 + 1, 0)
+        total = int(nrows.sum())
+        parts = [self.always]
+        if total:
+            cls = np.repeat(np.arange(self.k), nrows)
+            first = np.cumsum(nrows) - nrows
+            row = jv0[cls] + (np.arange(total) - first[cls])
+            base = (cls * self.nv + row) * self.nu
+            s_all, e_all = [], []
+            for a, b in segs:
+                ok = (b >= a)[cls]
+                s_all.append(self.start[(base + a[cls])[ok]])
+                e_all.append(self.start[(base + b[cls])[ok] + 1])
+            s = np.concatenate(s_all)
+            ln = np.concatenate(e_all) - s
+            m = int(ln.sum())
+            if m:
+                off = np.repeat(s - (np.cumsum(ln) - ln), ln) + np.arange(m)
+                parts.append(self.ids[off])
+        cand = np.concatenate(parts) if len(parts) > 1 else parts[0]
+        # the scan's test, on these vertices only (elementwise: the same numbers)
+        centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+        UVc = self.uv[cand]
+        du = UVc[:, 0] - centre[0]
+        if self.wrap_u:
+            du = wrap_du(du)
+        gu = np.maximum(np.abs(du) - half[0], 0.0)
+        gv = np.maximum(np.abs(UVc[:, 1] - centre[1]) - half[1], 0.0)
+        sel = cand[self.lam[cand] * (gu * gu + gv * gv) <= reach * reach]
+        return np.sort(sel).astype(np.int64, copy=False)
+
+
 def wrinkle_field(UV: np.ndarray, G: np.ndarray, wrinkle: Wrinkle, band: float,
                   wrap_u: bool | None = None, reach: float | None = None,
-                  ids: np.ndarray | None = None) -> WrinkleField:
+                  ids: np.ndarray | None = None,
+                  grid: VertexGrid | None = None) -> WrinkleField:
     """The touched vertices of one wrinkle and its profile there (compiled).
 
     Parameters as :func:`wrinkle_field_numpy`, which computes the same in numpy.
@@ -584,6 +748,9 @@ def wrinkle_field(UV: np.ndarray, G: np.ndarray, wrinkle: Wrinkle, band: float,
     ----------
     UV, G, wrinkle, band, wrap_u, reach, ids
         As for :func:`wrinkle_field_numpy`.
+    grid : VertexGrid, optional
+        Built over these UV and G: finds the candidate vertices without scanning
+        them all (the same ones; for many wrinkles over one mesh).
 
     Returns
     -------
@@ -597,8 +764,12 @@ def wrinkle_field(UV: np.ndarray, G: np.ndarray, wrinkle: Wrinkle, band: float,
     w = float(wrinkle.width)
     limit = band * w
     reach = limit if reach is None else float(reach)
-    cand = _candidates(TextureSpace(UV, wrap_u), G, C, reach) if ids is None else \
-        np.ascontiguousarray(ids, dtype=np.int64)
+    if ids is not None:
+        cand = np.ascontiguousarray(ids, dtype=np.int64)
+    elif grid is not None:
+        cand = grid.candidates(C, reach)
+    else:
+        cand = _candidates(TextureSpace(UV, wrap_u), G, C, reach)
     t, l, past, fade, profile, tangent, keep = _field_kernel(
         UV, G, cand, C, bool(wrap_u), w, float(wrinkle.depth), limit, reach,
         float(wrinkle.taper_mm), 33, 6)
@@ -775,6 +946,8 @@ class WrinkleSet:
         self.wrap_u = bool(ts.wrap_u)
         self.texture_space = ts.with_UV(self.UV)
         self.G = vertex_metric(V, F, self.texture_space) if metric is None else metric
+        # finds each wrinkle's candidate vertices without a scan of the whole mesh
+        self.grid = VertexGrid(self.texture_space, self.G)
         self.wrinkles: list[Wrinkle] = []
         self.fields: list[WrinkleField] = []
         self._total = np.zeros(self.n)
@@ -785,7 +958,8 @@ class WrinkleSet:
             self._total[f.ids] += f.profile        # ids are unique within a field
 
     def _field(self, wrinkle: Wrinkle) -> WrinkleField:
-        return wrinkle_field(self.texture_space, self.G, wrinkle, self.options.band)
+        return wrinkle_field(self.texture_space, self.G, wrinkle, self.options.band,
+                             grid=self.grid)
 
     @property
     def ids(self) -> list[np.ndarray]:

@@ -46,11 +46,12 @@ import scipy.sparse as sp
 from skinwrinkles.core.checks import check_F, check_UV, check_V
 from skinwrinkles.core.errors import ResourceError
 from skinwrinkles.mesh.geometry import corner_uv, wrap_du
-from skinwrinkles.wrinkles.large_scale import LargeOptions, Wrinkle, vertex_metric, wrinkle_field
+from skinwrinkles.wrinkles.large_scale import (LargeOptions, VertexGrid, Wrinkle, vertex_metric,
+                                              wrinkle_field)
 from skinwrinkles.texture.uv import TextureSpace, as_texture_space, uv_and_wrap
 
 __all__ = ["refine_mesh", "RefineReport", "carry", "split_edges", "triangles_near_wrinkles",
-           "t_junctions", "snap_to_furrows", "curve_new_vertices"]
+           "vertex_triangles", "triangles_of", "t_junctions", "snap_to_furrows", "curve_new_vertices"]
 
 # snapping never makes a triangle's smallest angle less than this share of the input
 # mesh's smallest angle (besides halving it at most)
@@ -197,6 +198,56 @@ def _close(marked: np.ndarray, FE: np.ndarray, lengths: np.ndarray) -> np.ndarra
         marked[longest[need]] = True
 
 
+def vertex_triangles(F: np.ndarray, n_vertices: int) -> tuple[np.ndarray, np.ndarray]:
+    """The vertex -> triangle incidence in CSR form: the triangles at vertex i are
+    ``tri[start[i]:start[i + 1]]`` (ascending).
+
+    Parameters
+    ----------
+    F : (m, 3) int ndarray
+        Triangles.
+    n_vertices : int
+        The vertex count.
+
+    Returns
+    -------
+    start : (n + 1,) int64 ndarray
+    tri : (3m,) int64 ndarray
+    """
+    flat = np.asarray(F, dtype=np.int64).ravel()
+    order = np.argsort(flat, kind="stable")          # stable: triangles ascending per vertex
+    start = np.zeros(n_vertices + 1, np.int64)
+    np.cumsum(np.bincount(flat, minlength=n_vertices), out=start[1:])
+    return start, order // 3
+
+
+def triangles_of(ids: np.ndarray, incidence: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    """The triangles (ascending, unique) with a corner in ``ids``: the same as
+    ``np.flatnonzero(mask[F].any(axis=1))`` for the mask of ``ids``, in time
+    proportional to their triangles.
+
+    Parameters
+    ----------
+    ids : (k,) int ndarray
+        Vertex ids.
+    incidence : (start, tri)
+        :func:`vertex_triangles`.
+
+    Returns
+    -------
+    (j,) int64 ndarray
+    """
+    start, tri = incidence
+    ids = np.asarray(ids, dtype=np.int64)
+    s = start[ids]
+    ln = start[ids + 1] - s
+    m = int(ln.sum())
+    if m == 0:
+        return np.zeros(0, np.int64)
+    off = np.repeat(s - (np.cumsum(ln) - ln), ln) + np.arange(m)
+    return np.unique(tri[off])
+
+
 def triangles_near_wrinkles(V: np.ndarray, F: np.ndarray, UV: np.ndarray,
                             wrinkles: list[Wrinkle], options: LargeOptions,
                             wrap_u: bool | None = None,
@@ -242,25 +293,27 @@ def triangles_near_wrinkles(V: np.ndarray, F: np.ndarray, UV: np.ndarray,
     hmax_t = lengths.max(axis=1)
     hmax = float(hmax_t.max())
     G = vertex_metric(V, F, ts)
+    # each wrinkle's vertices from a grid over texture space and its triangles from the
+    # vertex -> triangle incidence: time per wrinkle in proportion to its band, not to
+    # the mesh (the same sets, in the same order, as scanning every vertex and triangle)
+    grid = VertexGrid(ts, G)
+    incidence = vertex_triangles(F, len(V))
     dist = np.full(len(V), np.inf)
     past = np.full(len(V), np.inf)
-    hit = np.zeros(len(V), bool)
     for wr in wrinkles:
         limit = options.band * wr.width
-        f = wrinkle_field(ts, G, wr, options.band, reach=limit + hmax)
+        f = wrinkle_field(ts, G, wr, options.band, reach=limit + hmax, grid=grid)
         if len(f.ids) == 0:
             continue
         dist[f.ids] = f.distance
         past[f.ids] = f.past_end
-        hit[f.ids] = True
         # only the triangles with a corner within reach can be near this wrinkle
-        tri = np.flatnonzero(hit[F].any(axis=1))
+        tri = triangles_of(f.ids, incidence)
         Ft = F[tri]
         dmin = dist[Ft].min(axis=1) - hmax_t[tri]
         pmin = past[Ft].min(axis=1) - hmax_t[tri]
         dist[f.ids] = np.inf
         past[f.ids] = np.inf
-        hit[f.ids] = False
         taper = wr.taper_mm
         near = (dmin < limit) & (pmin < max(taper, 0.0) + (0.0 if taper > 0 else 1e-9))
         # S bends most within 2 w of the furrow; further out it is nearly flat, so
