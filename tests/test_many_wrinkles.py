@@ -8,11 +8,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import scipy.sparse
 
-from skinwrinkles.texture.uv import as_texture_space
+from skinwrinkles.mesh.geometry import wrap_du
+from skinwrinkles.texture.uv import as_texture_space, uv_and_wrap
 from skinwrinkles.wrinkles import refinement
 from skinwrinkles.wrinkles.large_scale import (LargeOptions, VertexGrid, Wrinkle, WrinkleSet,
-                                               control_points, vertex_metric, wrinkle_field)
+                                               control_points, nearest_on_curve, vertex_metric,
+                                               wrinkle_field)
 from skinwrinkles.wrinkles.refinement import (refine_mesh, triangles_near_wrinkles,
                                               triangles_of, vertex_triangles)
 
@@ -58,6 +61,95 @@ def old_triangles_near_wrinkles(V, F, UV, wrinkles, options, wrap_u=None, length
         idx = tri[near]
         target[idx] = np.minimum(target[idx], h)
     return target
+
+
+def old_snap_to_furrows(V, F, UV, P, origin, V0, F0, UV0, wrinkles, options, wrap_u=None):
+    """The code before the grid: every wrinkle scans every vertex and every triangle."""
+    UV, wrap_u = uv_and_wrap(UV, wrap_u)
+    ts0 = as_texture_space(UV0, wrap_u)
+    n0, n = len(V0), len(V)
+    # the input triangle of each new vertex, when all its triangles agree
+    tri_of = np.full(n, -1)
+    lo = np.full(n, np.iinfo(np.int64).max)
+    hi = np.full(n, -1)
+    for k in range(3):
+        np.minimum.at(lo, F[:, k], origin)
+        np.maximum.at(hi, F[:, k], origin)
+    inside = (lo == hi) & (np.arange(n) >= n0)
+    tri_of[inside] = lo[inside]
+    # mean length of the edges at each vertex (mm)
+    el = np.linalg.norm(V[F] - V[F[:, [1, 2, 0]]], axis=2)       # edge k: corner k -> k+1
+    esum = np.zeros(n)
+    ecnt = np.zeros(n)
+    for k in range(3):
+        for c in (k, (k + 1) % 3):
+            np.add.at(esum, F[:, c], el[:, k])
+            np.add.at(ecnt, F[:, c], 1.0)
+    h = esum / np.maximum(ecnt, 1.0)
+    G = vertex_metric(V, F, UV, wrap_u)   # (UV, wrap_u) unpacked above
+    # angle limits against the mesh before any snapping (the triangles never change here)
+    ang_limit = np.maximum(0.5 * refinement._min_angles(V, F), refinement.ANGLE_FLOOR * refinement._min_angles(V0, F0).min())
+    UV = UV.copy()
+    ts = ts0.with_UV(UV)            # shares UV: sees every move below
+    V = V.copy()
+    locked = ~inside
+    moved_any = np.zeros(n, bool)
+    for wr in wrinkles:
+        f = wrinkle_field(ts, G, wr, options.band, reach=options.band * wr.width)
+        sel = (~locked[f.ids]) & (f.past_end <= 0.0) & (f.distance < options.snap * h[f.ids])
+        ids = f.ids[sel]
+        if len(ids) == 0:
+            continue
+        C = control_points(wr, wrap_u)
+        _, delta = nearest_on_curve(UV[ids], G[ids], C, wrap_u)
+        target = UV[ids] - delta
+        # stay inside the input triangle (a little margin off its edges)
+        Ct = refinement._corner_uv(ts0, F0[tri_of[ids]])
+        tu = target.copy()
+        if wrap_u:
+            tu[:, 0] = Ct[:, 0, 0] + wrap_du(tu[:, 0] - Ct[:, 0, 0])
+        bc = refinement._barycentric(Ct, tu)
+        ok = (bc > 1e-6).all(axis=1)
+        ids, target = ids[ok], target[ok]
+        if wrap_u:
+            target[:, 0] = np.mod(target[:, 0], 1.0)
+        # the triangles these moves can change, and their state before
+        touched = np.zeros(n, bool)
+        touched[ids] = True
+        tri0 = np.flatnonzero(touched[F].any(axis=1))
+        before = refinement._signed_uv_areas(ts, F[tri0])
+        old = UV[ids].copy()
+        oldV = V[ids].copy()
+        UV[ids] = target
+        V[ids] = refinement._position(UV[ids], tri_of[ids], V0, F0, ts0)
+        while len(ids):   # each pass undoes at least one move, so this ends
+            touched[:] = False
+            touched[ids] = True
+            sel = touched[F[tri0]].any(axis=1)
+            tri = tri0[sel]
+            after = refinement._signed_uv_areas(ts, F[tri])
+            # no fold, and no triangle much thinner than it was
+            bad = tri[(np.sign(after) != np.sign(before[sel])) |
+                      (refinement._min_angles(V, F[tri]) < ang_limit[tri])]
+            if len(bad) == 0:
+                break
+            undo = np.zeros(n, bool)
+            undo[F[bad].ravel()] = True
+            back = undo[ids]
+            UV[ids[back]] = old[back]
+            V[ids[back]] = oldV[back]
+            ids, old, oldV = ids[~back], old[~back], oldV[~back]
+        locked[ids] = True
+        moved_any[ids] = True
+    mv = np.flatnonzero(moved_any)
+    if len(mv):
+        bc, corners = refinement._bary_in(UV[mv], tri_of[mv], F0, ts0)
+        keep = np.ones(n)
+        keep[mv] = 0.0
+        rows = np.repeat(mv, 3)
+        S = scipy.sparse.csr_matrix((bc.ravel(), (rows, corners.ravel())), shape=P.shape)
+        P = (scipy.sparse.diags(keep) @ P + S).tocsr()
+    return V, UV, P, int(len(mv))
 
 
 def random_wrinkles(rng, k, seam=False, long=False):
@@ -147,9 +239,13 @@ def test_refined_meshes_and_wrinkle_sets_are_bit_identical(which, monkeypatch):
                       return_interpolation=True)
     with monkeypatch.context() as mp:
         mp.setattr(refinement, "triangles_near_wrinkles", old_triangles_near_wrinkles)
+        mp.setattr(refinement, "snap_to_furrows", old_snap_to_furrows)
         old = refine_mesh(V, F, UV, wrs, opts, attributes={"w": W}, wrap_u=wrap,
                           return_interpolation=True)
     assert len(new[1]) > len(F)
+    rep = refinement.RefineReport()
+    refine_mesh(V, F, UV, wrs, opts, wrap_u=wrap, report=rep)
+    assert rep.snapped > 0            # the snapping is exercised
     for a, b in zip(new[:3], old[:3]):
         assert a.dtype == b.dtype and np.array_equal(a, b)
     assert np.array_equal(new[3]["w"], old[3]["w"])

@@ -298,6 +298,13 @@ def triangles_near_wrinkles(V: np.ndarray, F: np.ndarray, UV: np.ndarray,
     # the mesh (the same sets, in the same order, as scanning every vertex and triangle)
     grid = VertexGrid(ts, G)
     incidence = vertex_triangles(F, len(V))
+    # the longest edge of any triangle at each vertex: a triangle can be near a band
+    # only through a corner v closer than band * w + hv[v] (its nearest corner), so
+    # only the triangles of those corners need looking at (the others are not near;
+    # ``d - hv < limit`` rounds no higher than ``dmin``'s ``d - hmax_t``, so none is missed)
+    hv = np.zeros(len(V))
+    for k in range(3):
+        np.maximum.at(hv, F[:, k], hmax_t)
     dist = np.full(len(V), np.inf)
     past = np.full(len(V), np.inf)
     for wr in wrinkles:
@@ -307,8 +314,10 @@ def triangles_near_wrinkles(V: np.ndarray, F: np.ndarray, UV: np.ndarray,
             continue
         dist[f.ids] = f.distance
         past[f.ids] = f.past_end
-        # only the triangles with a corner within reach can be near this wrinkle
-        tri = triangles_of(f.ids, incidence)
+        # only the triangles with a corner within reach can be near this wrinkle, and of
+        # those only the ones at a corner within band * w + its triangles' longest edge
+        # (dmin and pmin below still take every corner within reach)
+        tri = triangles_of(f.ids[f.distance - hv[f.ids] < limit], incidence)   # as dmin rounds
         Ft = F[tri]
         dmin = dist[Ft].min(axis=1) - hmax_t[tri]
         pmin = past[Ft].min(axis=1) - hmax_t[tri]
@@ -602,8 +611,15 @@ def snap_to_furrows(V, F, UV, P, origin, V0, F0, UV0, wrinkles, options, wrap_u=
     V = V.copy()
     locked = ~inside
     moved_any = np.zeros(n, bool)
+    # candidates from a grid, triangles from the incidence: time per wrinkle in
+    # proportion to its band. The grid bins the uv before any move; a moved vertex is
+    # locked, and a locked vertex is never selected, so where it is binned changes nothing
+    grid = VertexGrid(ts, G)
+    incidence = vertex_triangles(F, n)
+    touched = np.zeros(n, bool)
+    undo = np.zeros(n, bool)
     for wr in wrinkles:
-        f = wrinkle_field(ts, G, wr, options.band, reach=options.band * wr.width)
+        f = wrinkle_field(ts, G, wr, options.band, reach=options.band * wr.width, grid=grid)
         sel = (~locked[f.ids]) & (f.past_end <= 0.0) & (f.distance < options.snap * h[f.ids])
         ids = f.ids[sel]
         if len(ids) == 0:
@@ -622,18 +638,16 @@ def snap_to_furrows(V, F, UV, P, origin, V0, F0, UV0, wrinkles, options, wrap_u=
         if wrap_u:
             target[:, 0] = np.mod(target[:, 0], 1.0)
         # the triangles these moves can change, and their state before
-        touched = np.zeros(n, bool)
-        touched[ids] = True
-        tri0 = np.flatnonzero(touched[F].any(axis=1))
+        tri0 = triangles_of(ids, incidence)
         before = _signed_uv_areas(ts, F[tri0])
         old = UV[ids].copy()
         oldV = V[ids].copy()
         UV[ids] = target
         V[ids] = _position(UV[ids], tri_of[ids], V0, F0, ts0)
         while len(ids):   # each pass undoes at least one move, so this ends
-            touched[:] = False
             touched[ids] = True
             sel = touched[F[tri0]].any(axis=1)
+            touched[ids] = False
             tri = tri0[sel]
             after = _signed_uv_areas(ts, F[tri])
             # no fold, and no triangle much thinner than it was
@@ -641,9 +655,9 @@ def snap_to_furrows(V, F, UV, P, origin, V0, F0, UV0, wrinkles, options, wrap_u=
                       (_min_angles(V, F[tri]) < ang_limit[tri])]
             if len(bad) == 0:
                 break
-            undo = np.zeros(n, bool)
             undo[F[bad].ravel()] = True
             back = undo[ids]
+            undo[F[bad].ravel()] = False
             UV[ids[back]] = old[back]
             V[ids[back]] = oldV[back]
             ids, old, oldV = ids[~back], old[~back], oldV[~back]
