@@ -648,38 +648,8 @@ class VertexGrid:
         np.minimum.at(self.lam_min, cls, self.lam[idx])
         key = (cls * self.nv + iv) * self.nu + iu
         order = np.argsort(key, kind="stable")
-        self.ids = idx[order]
+        self.ids = np.ascontiguousarray(idx[order], dtype=np.int64)
         self.start = np.searchsorted(key[order], np.arange(self.k * self.nu * self.nv + 1))
-
-    def _cells(self, lo: np.ndarray, hi: np.ndarray, r: np.ndarray):
-        """Per class, the cell rows and one or two u segments covering the box grown by r."""
-        n_u = self.nu
-        big = np.float64(4 * max(self.nu, self.nv) + 8)
-        fv0 = np.clip((lo[1] - r - self.v0) / self.cv, -big, big)
-        fv1 = np.clip((hi[1] + r - self.v0) / self.cv, -big, big)
-        jv0 = np.clip(np.floor(fv0).astype(np.int64) - 1, 0, self.nv - 1)
-        jv1 = np.clip(np.floor(fv1).astype(np.int64) + 1, 0, self.nv - 1)
-        empty = ~(fv1 >= -1.0) | ~(fv0 <= self.nv + 1.0)
-        fu0 = np.clip((lo[0] - r - self.u0) / self.cu, -big, big)
-        fu1 = np.clip((hi[0] + r - self.u0) / self.cu, -big, big)
-        fu0 = np.where(np.isnan(fu0), -big, fu0)
-        fu1 = np.where(np.isnan(fu1), big, fu1)
-        ia = np.floor(fu0).astype(np.int64) - 1
-        ib = np.floor(fu1).astype(np.int64) + 1
-        if not self.wrap_u:
-            empty |= (ib < 0) | (ia > n_u - 1)
-            segs = [(np.clip(ia, 0, n_u - 1), np.clip(ib, 0, n_u - 1))]
-        else:
-            full = (ib - ia + 1 >= n_u) | ~(0.5 * (hi[0] - lo[0]) + r < 0.5)
-            am = np.mod(ia, n_u)
-            bm = am + (ib - ia)
-            a1 = np.where(full, 0, am)
-            b1 = np.where(full, n_u - 1, np.minimum(bm, n_u - 1))
-            a2 = np.zeros_like(am)
-            b2 = np.where(full | (bm < n_u), -1, bm - n_u)
-            segs = [(a1, b1), (a2, b2)]
-        jv1 = np.where(empty, jv0 - 1, jv1)
-        return jv0, jv1, segs
 
     def candidates(self, C: np.ndarray, reach: float) -> np.ndarray:
         """The vertices within ``reach`` mm of the box of control points ``C`` (4, 2), sorted.
@@ -702,28 +672,10 @@ class VertexGrid:
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             r = reach / np.sqrt(self.lam_min)
         r = np.where(np.isnan(r), np.inf, r)
-        with np.errstate(invalid="ignore", over="ignore"):
-            jv0, jv1, segs = self._cells(lo, hi, r)
-        nrows = np.maximum(jv1 - jv0 + 1, 0)
-        total = int(nrows.sum())
-        parts = [self.always]
-        if total:
-            cls = np.repeat(np.arange(self.k), nrows)
-            first = np.cumsum(nrows) - nrows
-            row = jv0[cls] + (np.arange(total) - first[cls])
-            base = (cls * self.nv + row) * self.nu
-            s_all, e_all = [], []
-            for a, b in segs:
-                ok = (b >= a)[cls]
-                s_all.append(self.start[(base + a[cls])[ok]])
-                e_all.append(self.start[(base + b[cls])[ok] + 1])
-            s = np.concatenate(s_all)
-            ln = np.concatenate(e_all) - s
-            m = int(ln.sum())
-            if m:
-                off = np.repeat(s - (np.cumsum(ln) - ln), ln) + np.arange(m)
-                parts.append(self.ids[off])
-        cand = np.concatenate(parts) if len(parts) > 1 else parts[0]
+        near = _grid_gather(self.start, self.ids, r, float(lo[0]), float(lo[1]), float(hi[0]),
+                            float(hi[1]), self.u0, self.v0, self.cu, self.cv, self.nu, self.nv,
+                            self.wrap_u)
+        cand = np.concatenate([self.always, near]) if len(self.always) else near
         # the scan's test, on these vertices only (elementwise: the same numbers)
         centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
         UVc = self.uv[cand]
@@ -734,6 +686,73 @@ class VertexGrid:
         gv = np.maximum(np.abs(UVc[:, 1] - centre[1]) - half[1], 0.0)
         sel = cand[self.lam[cand] * (gu * gu + gv * gv) <= reach * reach]
         return np.sort(sel).astype(np.int64, copy=False)
+
+
+@njit(cache=True)
+def _cell_range(a, b, origin, cell, n, wrap):
+    """Cells [i0, i1] (extended, unclipped with ``wrap``) covering [a, b], one more each side."""
+    big = 4.0 * n + 8.0
+    fa = (a - origin) / cell
+    fb = (b - origin) / cell
+    if not (fa >= -big):          # -inf or nan: from the first cell
+        fa = -big
+    if not (fb <= big):
+        fb = big
+    if fa > big:
+        fa = big
+    if fb < -big:
+        fb = -big
+    return np.int64(np.floor(fa)) - 1, np.int64(np.floor(fb)) + 1
+
+
+@njit(cache=True)
+def _grid_gather(start, ids, r, lo_u, lo_v, hi_u, hi_v, u0, v0, cu, cv, nu, nv, wrap):
+    """The vertex ids in the cells, per class, within r[k] of the box (a superset)."""
+    k_n = r.shape[0]
+    total = 0
+    segs = np.empty((k_n * nv * 2, 2), np.int64)     # start index ranges into ids
+    n_seg = 0
+    for k in range(k_n):
+        rk = r[k]
+        j0, j1 = _cell_range(lo_v - rk, hi_v + rk, v0, cv, nv, False)
+        if j1 < 0 or j0 > nv - 1:
+            continue
+        j0 = max(j0, 0)
+        j1 = min(j1, nv - 1)
+        i0, i1 = _cell_range(lo_u - rk, hi_u + rk, u0, cu, nu, wrap)
+        a1, b1, a2, b2 = 0, -1, 0, -1
+        if not wrap:
+            if i1 < 0 or i0 > nu - 1:
+                continue
+            a1, b1 = max(i0, 0), min(i1, nu - 1)
+        else:
+            if i1 - i0 + 1 >= nu or not (0.5 * (hi_u - lo_u) + rk < 0.5):
+                a1, b1 = 0, nu - 1
+            else:
+                am = i0 % nu
+                bm = am + (i1 - i0)
+                a1, b1 = am, min(bm, nu - 1)
+                if bm >= nu:
+                    a2, b2 = 0, bm - nu
+        for j in range(j0, j1 + 1):
+            base = (k * nv + j) * nu
+            if b1 >= a1:
+                segs[n_seg, 0] = start[base + a1]
+                segs[n_seg, 1] = start[base + b1 + 1]
+                total += segs[n_seg, 1] - segs[n_seg, 0]
+                n_seg += 1
+            if b2 >= a2:
+                segs[n_seg, 0] = start[base + a2]
+                segs[n_seg, 1] = start[base + b2 + 1]
+                total += segs[n_seg, 1] - segs[n_seg, 0]
+                n_seg += 1
+    out = np.empty(total, np.int64)
+    p = 0
+    for s in range(n_seg):
+        for q in range(segs[s, 0], segs[s, 1]):
+            out[p] = ids[q]
+            p += 1
+    return out
 
 
 def wrinkle_field(UV: np.ndarray, G: np.ndarray, wrinkle: Wrinkle, band: float,

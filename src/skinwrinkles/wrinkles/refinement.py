@@ -42,6 +42,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 import scipy.sparse as sp
+from numba import njit
 
 from skinwrinkles.core.checks import check_F, check_UV, check_V
 from skinwrinkles.core.errors import ResourceError
@@ -218,7 +219,7 @@ def vertex_triangles(F: np.ndarray, n_vertices: int) -> tuple[np.ndarray, np.nda
     order = np.argsort(flat, kind="stable")          # stable: triangles ascending per vertex
     start = np.zeros(n_vertices + 1, np.int64)
     np.cumsum(np.bincount(flat, minlength=n_vertices), out=start[1:])
-    return start, order // 3
+    return start, np.ascontiguousarray(order // 3, dtype=np.int64)
 
 
 def triangles_of(ids: np.ndarray, incidence: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
@@ -238,14 +239,39 @@ def triangles_of(ids: np.ndarray, incidence: tuple[np.ndarray, np.ndarray]) -> n
     (j,) int64 ndarray
     """
     start, tri = incidence
-    ids = np.asarray(ids, dtype=np.int64)
-    s = start[ids]
-    ln = start[ids + 1] - s
-    m = int(ln.sum())
-    if m == 0:
+    ids = np.ascontiguousarray(ids, dtype=np.int64)
+    if len(ids) == 0:
         return np.zeros(0, np.int64)
-    off = np.repeat(s - (np.cumsum(ln) - ln), ln) + np.arange(m)
-    return np.unique(tri[off])
+    return np.sort(_incident(start, tri, ids, len(tri) // 3))
+
+
+@njit(cache=True)
+def _incident(start, tri, ids, m):
+    """The distinct triangles at vertices ``ids`` (unsorted)."""
+    total = 0
+    for v in ids:
+        total += start[v + 1] - start[v]
+    out = np.empty(total, np.int64)
+    seen = np.zeros(m, np.bool_) if total > m // 8 else np.zeros(0, np.bool_)
+    p = 0
+    if seen.shape[0]:
+        for v in ids:
+            for q in range(start[v], start[v + 1]):
+                t = tri[q]
+                if not seen[t]:
+                    seen[t] = True
+                    out[p] = t
+                    p += 1
+        return out[:p]
+    for v in ids:                 # few triangles: dedupe after a sort, no (m,) array
+        for q in range(start[v], start[v + 1]):
+            out[p] = tri[q]
+            p += 1
+    out.sort()
+    keep = np.ones(total, np.bool_)
+    for q in range(1, total):
+        keep[q] = out[q] != out[q - 1]
+    return out[keep]
 
 
 def triangles_near_wrinkles(V: np.ndarray, F: np.ndarray, UV: np.ndarray,
