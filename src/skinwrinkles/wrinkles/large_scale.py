@@ -619,7 +619,8 @@ class VertexGrid:
         UV, wrap_u = uv_and_wrap(UV, wrap_u)
         self.uv = np.asarray(UV, dtype=np.float64)
         self.wrap_u = bool(wrap_u)
-        self.lam = _smallest_eigenvalue(np.asarray(G, dtype=np.float64))
+        self.G = np.asarray(G, dtype=np.float64)
+        self.lam = _smallest_eigenvalue(self.G)
         u, v = self.uv[:, 0], self.uv[:, 1]
         ok = np.isfinite(u) & np.isfinite(v) & np.isfinite(self.lam)
         self.always = np.flatnonzero(~ok)
@@ -651,7 +652,7 @@ class VertexGrid:
         self.ids = np.ascontiguousarray(idx[order], dtype=np.int64)
         self.start = np.searchsorted(key[order], np.arange(self.k * self.nu * self.nv + 1))
 
-    def candidates(self, C: np.ndarray, reach: float) -> np.ndarray:
+    def candidates(self, C: np.ndarray, reach: float, return_bound: bool = False):
         """The vertices within ``reach`` mm of the box of control points ``C`` (4, 2), sorted.
 
         Parameters
@@ -661,10 +662,15 @@ class VertexGrid:
         reach : float
             mm.
 
+        return_bound : bool
+            Also return :meth:`distance_bound` at them.
+
         Returns
         -------
         (j,) int64 ndarray
             Ascending vertex ids: exactly those a scan of every vertex finds.
+        bound : (j,) float64 ndarray
+            With ``return_bound``: no vertex is nearer the curve than this, mm.
         """
         C = np.asarray(C, dtype=np.float64)
         lo, hi = C.min(0), C.max(0)
@@ -684,8 +690,25 @@ class VertexGrid:
             du = wrap_du(du)
         gu = np.maximum(np.abs(du) - half[0], 0.0)
         gv = np.maximum(np.abs(UVc[:, 1] - centre[1]) - half[1], 0.0)
-        sel = cand[self.lam[cand] * (gu * gu + gv * gv) <= reach * reach]
-        return np.sort(sel).astype(np.int64, copy=False)
+        g2 = gu * gu + gv * gv
+        ok = self.lam[cand] * g2 <= reach * reach
+        sel, g2 = cand[ok], g2[ok]
+        order = np.argsort(sel, kind="stable")
+        sel = sel[order].astype(np.int64, copy=False)
+        if return_bound:
+            return sel, self.distance_bound(sel, g2[order])
+        return sel
+
+    def distance_bound(self, ids: np.ndarray, g2: np.ndarray) -> np.ndarray:
+        """A lower bound (k,) mm on the distance from vertices ``ids`` to a curve whose
+        control box lies ``sqrt(g2)`` away from them in uv: ``sqrt(lam g2)``, with lam
+        lowered by its rounding error and the result by 1e-9 of itself."""
+        G = self.G[ids]
+        scale = np.abs(G[:, 0, 0]) + np.abs(G[:, 1, 1]) + 2.0 * np.abs(G[:, 0, 1])
+        lam = np.maximum(self.lam[ids] - 1e-9 * scale, 0.0)
+        with np.errstate(invalid="ignore"):
+            out = np.sqrt(lam * g2) * (1.0 - 1e-9)
+        return np.where(np.isfinite(out), out, 0.0)
 
 
 @njit(cache=True)

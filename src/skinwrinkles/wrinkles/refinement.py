@@ -47,8 +47,8 @@ from numba import njit
 from skinwrinkles.core.checks import check_F, check_UV, check_V
 from skinwrinkles.core.errors import ResourceError
 from skinwrinkles.mesh.geometry import corner_uv, wrap_du
-from skinwrinkles.wrinkles.large_scale import (LargeOptions, VertexGrid, Wrinkle, vertex_metric,
-                                              wrinkle_field)
+from skinwrinkles.wrinkles.large_scale import (LargeOptions, VertexGrid, Wrinkle, control_points,
+                                              vertex_metric, wrinkle_field)
 from skinwrinkles.texture.uv import TextureSpace, as_texture_space, uv_and_wrap
 
 __all__ = ["refine_mesh", "RefineReport", "carry", "split_edges", "triangles_near_wrinkles",
@@ -333,11 +333,20 @@ def triangles_near_wrinkles(V: np.ndarray, F: np.ndarray, UV: np.ndarray,
         np.maximum.at(hv, F[:, k], hmax_t)
     dist = np.full(len(V), np.inf)
     past = np.full(len(V), np.inf)
+    in_reach = np.zeros(len(V), bool)
+    done = np.zeros(len(V), bool)
     for wr in wrinkles:
         limit = options.band * wr.width
-        f = wrinkle_field(ts, G, wr, options.band, reach=limit + hmax, grid=grid)
-        if len(f.ids) == 0:
+        reach = limit + hmax
+        # every vertex within reach of the furrow (the scan's set), and a lower bound on
+        # its distance; the furrow's distance is computed only where it can matter:
+        # at the vertices that may be a triangle's nearest corner (bound - hv < limit),
+        # then at the other corners of those vertices' triangles
+        cand, bound = grid.candidates(control_points(wr, ts.wrap_u), reach, return_bound=True)
+        if len(cand) == 0:
             continue
+        f = wrinkle_field(ts, G, wr, options.band, reach=reach,
+                          ids=cand[bound - hv[cand] < limit])
         dist[f.ids] = f.distance
         past[f.ids] = f.past_end
         # only the triangles with a corner within reach can be near this wrinkle, and of
@@ -345,10 +354,21 @@ def triangles_near_wrinkles(V: np.ndarray, F: np.ndarray, UV: np.ndarray,
         # (dmin and pmin below still take every corner within reach)
         tri = triangles_of(f.ids[f.distance - hv[f.ids] < limit], incidence)   # as dmin rounds
         Ft = F[tri]
+        in_reach[cand] = True
+        done[cand[bound - hv[cand] < limit]] = True
+        corners = np.unique(Ft)
+        rest = corners[in_reach[corners] & ~done[corners]]
+        in_reach[cand] = False
+        done[cand] = False
+        f2 = wrinkle_field(ts, G, wr, options.band, reach=reach, ids=rest)
+        dist[f2.ids] = f2.distance
+        past[f2.ids] = f2.past_end
         dmin = dist[Ft].min(axis=1) - hmax_t[tri]
         pmin = past[Ft].min(axis=1) - hmax_t[tri]
         dist[f.ids] = np.inf
         past[f.ids] = np.inf
+        dist[f2.ids] = np.inf
+        past[f2.ids] = np.inf
         taper = wr.taper_mm
         near = (dmin < limit) & (pmin < max(taper, 0.0) + (0.0 if taper > 0 else 1e-9))
         # S bends most within 2 w of the furrow; further out it is nearly flat, so
