@@ -188,7 +188,7 @@ def same_field(a, b):
 
 @pytest.mark.parametrize("which", ["patch", "cylinder"])
 def test_grid_finds_the_same_vertices_as_the_scan(which):
-    name, V, F, UV, wrap = next(m for m in meshes() if m[0] == which)
+    _, V, F, UV, wrap = next(m for m in meshes() if m[0] == which)
     ts = as_texture_space(UV, wrap)
     G = vertex_metric(V, F, ts)
     grid = VertexGrid(ts, G)
@@ -217,7 +217,7 @@ def test_incidence_gives_the_triangles_a_mask_scan_gives():
 
 @pytest.mark.parametrize("which", ["patch", "cylinder"])
 def test_targets_are_bit_identical_to_the_scans(which):
-    name, V, F, UV, wrap = next(m for m in meshes() if m[0] == which)
+    _, V, F, UV, wrap = next(m for m in meshes() if m[0] == which)
     rng = np.random.default_rng(11)
     opts = LargeOptions(band=4.0)
     for _ in range(3):
@@ -230,7 +230,7 @@ def test_targets_are_bit_identical_to_the_scans(which):
 
 @pytest.mark.parametrize("which", ["patch", "cylinder"])
 def test_refined_meshes_and_wrinkle_sets_are_bit_identical(which, monkeypatch):
-    name, V, F, UV, wrap = next(m for m in meshes() if m[0] == which)
+    _, V, F, UV, wrap = next(m for m in meshes() if m[0] == which)
     rng = np.random.default_rng(5)
     wrs = random_wrinkles(rng, 12, seam=wrap)
     opts = LargeOptions(band=3.0)

@@ -721,10 +721,8 @@ def _cell_range(a, b, origin, cell, n, wrap):
         fa = -big
     if not (fb <= big):
         fb = big
-    if fa > big:
-        fa = big
-    if fb < -big:
-        fb = -big
+    fa = min(fa, big)
+    fb = max(fb, -big)
     return np.int64(np.floor(fa)) - 1, np.int64(np.floor(fb)) + 1
 
 
