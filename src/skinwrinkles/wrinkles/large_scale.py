@@ -702,7 +702,20 @@ class VertexGrid:
     def distance_bound(self, ids: np.ndarray, g2: np.ndarray) -> np.ndarray:
         """A lower bound (k,) mm on the distance from vertices ``ids`` to a curve whose
         control box lies ``sqrt(g2)`` away from them in uv: ``sqrt(lam g2)``, with lam
-        lowered by its rounding error and the result by 1e-9 of itself."""
+        lowered by its rounding error and the result by 1e-9 of itself.
+
+        Parameters
+        ----------
+        ids : (k,) int ndarray
+            Vertex ids.
+        g2 : (k,) float ndarray
+            Their squared uv gaps to the box.
+
+        Returns
+        -------
+        (k,) float64 ndarray
+            mm (0 where the bound is not finite).
+        """
         G = self.G[ids]
         scale = np.abs(G[:, 0, 0]) + np.abs(G[:, 1, 1]) + 2.0 * np.abs(G[:, 0, 1])
         lam = np.maximum(self.lam[ids] - 1e-9 * scale, 0.0)
