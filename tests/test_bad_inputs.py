@@ -378,11 +378,11 @@ CASES = [
     # --- memory
     Case("too-much-memory", "fine --size 8192 with 3 GiB available", 4, command="fine",
          mesh=None, scene="hand", args=("--size", "8192", "--quiet"),
-         expect=("10.0 GiB", "3.0 GiB is available"), place="fine.size",
+         expect=("8.5 GiB", "3.0 GiB is available"), place="fine.size",
          setup=_little_memory),
-    Case("mesh-too-large", "a mesh to map with 1 GiB available (estimate 1.7 kB a triangle)", 4,
+    Case("mesh-too-large", "a mesh to map with 1 GiB available (estimate 12.6 MiB)", 4,
          mesh=lambda: _with(), setup=lambda mp: _little_memory(mp, 2**30 + 2**17),
-         expect=("m.obj: mapping a mesh of 98 triangles would need about 0.2 MiB",),
+         expect=("m.obj: mapping a mesh of 98 triangles would need about 12.6 MiB",),
          names_file=None),
     # --- animation
     Case("bone-not-in-rig", "a keyframe rotating a bone the rig does not have", 2,

@@ -8,6 +8,7 @@ dies half-way for lack of memory.
 
 from __future__ import annotations
 
+import math
 import os
 import shutil
 from pathlib import Path
@@ -15,7 +16,7 @@ from pathlib import Path
 from skinwrinkles.core.errors import ResourceError
 
 __all__ = ["available_memory", "address_space_left", "require_memory", "carving_bytes",
-           "export_bytes", "disk_free", "require_disk", "require_frames", "frame_bytes",
+           "heights_bytes", "export_bytes", "mapping_bytes", "obj_load_bytes", "disk_free", "require_disk", "require_frames", "frame_bytes",
            "MAX_FRAMES"]
 
 MAX_FRAMES = 100_000
@@ -91,12 +92,23 @@ def available_memory() -> int:
 def carving_bytes(size: int, n_fields: int = 2) -> int:
     """Peak bytes of carving ``n_fields`` height fields of ``size`` x ``size`` and writing them.
 
-    Measured (``benchmarks/bench_scale.py``, tracemalloc and peak RSS of
-    ``skinwrinkles fine`` at 1024 and 2048): about 26 bytes per texel and field
-    (the height as float64, occupancy, furrow ids, mask and the kept results)
-    and about 96 shared (triangle ids, the superimposed height, the normal map
-    with its float64 temporaries, and the 16-bit PNG encoding), 148 in all for
-    two fields; the figures here carry a 10 % margin.
+    What ``skinwrinkles fine`` checks (:func:`~skinwrinkles.session.carving.carve_scene`).
+    A line ``a * texels + b`` fitted to ``skinwrinkles fine hand --size S``
+    (``benchmarks/bench_estimates.py table``: peak RSS under ``/usr/bin/time -v`` less
+    the same command's peak at 64 x 64) gives 124 bytes a texel and 6.8 MiB for two
+    fields (the height as float64, occupancy, furrow ids, mask and the kept results
+    per field; triangle ids, the superimposed height, the normal map with its
+    float64 temporaries and the 16-bit PNG encoding shared); the estimate carries a
+    10 % margin, 24 bytes a texel a field, 88 shared and 7.5 MiB:
+
+    ======  ============  ============  =====
+    size    measured MiB  estimate MiB  ratio
+    ======  ============  ============  =====
+    1024    131           143           1.09
+    2048    498           552           1.11
+    4096    2,006         2,184         1.09
+    8192    7,935         8,712         1.10
+    ======  ============  ============  =====
 
     Parameters
     ----------
@@ -110,7 +122,47 @@ def carving_bytes(size: int, n_fields: int = 2) -> int:
     int
     """
     texels = int(size) * int(size)
-    return texels * (28 * int(n_fields) + 104)
+    return texels * (24 * int(n_fields) + 88) + int(7.5 * 2**20)
+
+
+def heights_bytes(size: int, n_fields: int = 2) -> int:
+    """Peak bytes of carving ``n_fields`` height fields of ``size`` x ``size`` for a run.
+
+    What :func:`~skinwrinkles.session.carving.fine_heights_of` checks (``animate``,
+    ``render``, ``export``, the viewer): the heights are carved and kept, not
+    written, after the rig and the large-scale wrinkles were built. Measured
+    (``benchmarks/bench_estimates.py table``: ``skinwrinkles animate hand --size S
+    --frames 2``, peak RSS under ``/usr/bin/time -v`` less the same command's peak at
+    64 x 64), the peak grows by less than carving's: the carving first fills what
+    the earlier stages freed (about 110 MiB), and it holds no normal map or PNG.
+    Fitted ``a S^2 + c S + b`` (two fields: 64.2 bytes a texel, 0.097 MiB a row,
+    -111 MiB), with an 8 % margin; at most :func:`carving_bytes`, at least 16 MiB
+    (below about 850 x 850, not measured):
+
+    ======  ============  ============  =====
+    size    measured MiB  estimate MiB  ratio
+    ======  ============  ============  =====
+    1024    52.2          56.5          1.08
+    2048    355.2         372           1.05
+    4096    1,248         1,419         1.14
+    8192    4,943         5,180         1.05
+    ======  ============  ============  =====
+
+    Parameters
+    ----------
+    size : int
+        The height fields' side, texels.
+    n_fields : int
+        Height fields carved (scaled as :func:`carving_bytes` shares its bytes).
+
+    Returns
+    -------
+    int
+    """
+    S = int(size)
+    two = 1.08 * (64.2156 * S * S + 101_888 * S - 111.383 * 2**20)
+    est = max(int(two * (24 * int(n_fields) + 88) / 136), 16 << 20)
+    return min(est, carving_bytes(size, n_fields))
 
 
 def require_memory(nbytes: int, what: str, file: str | None = None,
@@ -144,7 +196,24 @@ def require_memory(nbytes: int, what: str, file: str | None = None,
 
 
 def export_bytes(size: int, n_fields: int = 2) -> int:
-    """Peak bytes of ``export`` at texture side ``size``: carving plus baking the maps.
+    """Peak bytes of ``export`` at texture side ``size``: carving, then baking the maps.
+
+    Measured (``benchmarks/bench_estimates.py table``: ``skinwrinkles export hand
+    --size S --frames 1``, peak RSS under ``/usr/bin/time -v`` less the same
+    command's peak at 64 x 64), a line ``124.5 bytes a texel + 14.9 MiB``: the peak is
+    carving's (baking the combined height, the float64 normal map, the 16- and 8-bit
+    maps and the base colour holds less than carving did, after its temporaries are
+    freed) and a few MiB of the exporter's own. The estimate is :func:`carving_bytes`
+    (10 % above carving's line) and 9 MiB:
+
+    ======  ============  ============  =====
+    size    measured MiB  estimate MiB  ratio
+    ======  ============  ============  =====
+    1024    139           153           1.10
+    2048    518           561           1.08
+    4096    1,998         2,193         1.10
+    8192    7,950         8,721         1.10
+    ======  ============  ============  =====
 
     Parameters
     ----------
@@ -156,11 +225,8 @@ def export_bytes(size: int, n_fields: int = 2) -> int:
     Returns
     -------
     int
-        :func:`carving_bytes` and what baking holds beside it (the combined height, the
-        float64 normal map and its temporaries, the 16- and 8-bit maps, the base
-        colour), about 104 bytes a texel more (``benchmarks/bench_estimates.py``).
     """
-    return carving_bytes(size, n_fields) + int(size) * int(size) * 104
+    return carving_bytes(size, n_fields) + 9 * 2**20
 
 
 def frame_bytes(n_vertices: int, n_faces: int, fmt: str = "obj", png16_texels: int = 0,
@@ -256,3 +322,71 @@ def require_frames(n_frames: int, per_frame: int, folder: str | os.PathLike,
                             file=str(folder),
                             place=place, fix=f"give at most {MAX_FRAMES:,} frames")
     require_disk(n * int(per_frame), folder, f"{n:,} frames", place=place)
+
+
+
+def mapping_bytes(n_faces: int) -> int:
+    """Peak bytes of mapping a mesh of ``n_faces`` triangles to texture space (``map``).
+
+    A model fitted to ``skinwrinkles map`` of the bundled face subdivided 1 to 4 times
+    (``benchmarks/bench_estimates.py table``: peak RSS under ``/usr/bin/time -v`` less
+    the same command's peak for the bundled face itself), with a 10 % margin: the
+    sparse solve's fill grows as n log n, so
+    ``1.1 * (158 n log2 n - 1544 n + 11.5 MiB)``:
+
+    ============  ============  ============  =====
+    triangles     measured MiB  estimate MiB  ratio
+    ============  ============  ============  =====
+    16,080        22.8 - 23     25.3          1.10
+    64,320        76.2 - 77     84.7          1.10
+    257,280       333 - 352     388           1.10
+    1,029,120     1,684         1,852         1.10
+    ============  ============  ============  =====
+
+    Parameters
+    ----------
+    n_faces : int
+        Triangles of the mesh.
+
+    Returns
+    -------
+    int
+    """
+    n = max(int(n_faces), 1)
+    return int(1.1 * max(159.07 * n * math.log2(n) - 1472.4 * n + 11.49 * 2**20, 0.0))
+
+
+def obj_load_bytes(nbytes: int) -> int:
+    """Peak bytes of loading a text OBJ of ``nbytes`` bytes (``io.meshes.load_mesh``).
+
+    A power law fitted to ``load_mesh`` of the bundled face subdivided 1 to 4 times
+    (``benchmarks/bench_estimates.py table``: peak RSS under ``/usr/bin/time -v`` less
+    that of the imports alone), with a 10 % margin, ``1.1 * 7.66 MiB * (file
+    MiB)^0.939``; past the largest file measured (69.3 MiB) it grows linearly
+    from there (6.5 bytes a byte), so it errs above rather than extrapolating
+    the law:
+
+    ==========  ============  ============  =====
+    file MiB    measured MiB  estimate MiB  ratio
+    ==========  ============  ============  =====
+    0.88        6.8           7.5           1.10
+    3.84        27.2          29.9          1.10
+    16.25       104.1         115.4         1.11
+    69.3        412           449           1.09
+    ==========  ============  ============  =====
+
+    Parameters
+    ----------
+    nbytes : int
+        The file's size.
+
+    Returns
+    -------
+    int
+    """
+    mib = max(int(nbytes), 1) / 2**20
+    law = 1.1 * 7.662 * min(mib, _OBJ_LARGEST) ** 0.939
+    return int((law + law / _OBJ_LARGEST * max(mib - _OBJ_LARGEST, 0.0)) * 2**20)
+
+
+_OBJ_LARGEST = 69.3   # MiB: the largest OBJ measured

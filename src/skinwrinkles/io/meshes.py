@@ -13,7 +13,7 @@ import numpy as np
 
 from skinwrinkles.core.checks import check_array, check_F, check_UV, check_V
 from skinwrinkles.core.errors import MeshError, UsageError, check_regular_file
-from skinwrinkles.core.resources import require_memory
+from skinwrinkles.core.resources import obj_load_bytes, require_memory
 from skinwrinkles.core.units import mm_per
 from skinwrinkles.mesh.mesh import Mesh, validate_mesh
 from skinwrinkles.io.output import atomic_path
@@ -34,7 +34,9 @@ MAX_LINE = 1 << 20
 
 LOAD_BYTES_PER_FILE_BYTE = {".obj": 12, ".ply": 8, ".gltf": 8, ".glb": 6}
 """Peak memory of loading a mesh through trimesh, per byte of the file (measured by
-``benchmarks/bench_estimates.py``, rounded up): checked before the file is read."""
+``benchmarks/bench_estimates.py``, rounded up): checked before the file is read. A text
+OBJ is checked against :func:`~skinwrinkles.core.resources.obj_load_bytes` instead (a
+model fitted to measured peaks)."""
 
 GLTF_LIMITS = {"nodes": 10_000, "depth": 64, "instances": 256}
 """A glTF's node graph is checked before loading: at most this many nodes, this deep a
@@ -83,7 +85,8 @@ def load_mesh(path: str | os.PathLike, unit: str = "mm", validate: bool = True) 
         _check_obj_text(path)
     elif ext in (".gltf", ".glb"):
         _check_gltf_nodes(path, ext)
-    require_memory(LOAD_BYTES_PER_FILE_BYTE[ext] * size,
+    need = obj_load_bytes(size) if ext == ".obj" else LOAD_BYTES_PER_FILE_BYTE[ext] * size
+    require_memory(need,
                    f"reading a {size / 2**20:,.0f} MiB {FORMATS[ext].upper()} file", file=src,
                    fix="decimate the mesh or free some memory")
     try:

@@ -17,7 +17,7 @@ import numpy as np
 
 import skinwrinkles.session.stages as stages
 from skinwrinkles.core.errors import SceneError, UsageError
-from skinwrinkles.core.resources import carving_bytes, require_memory
+from skinwrinkles.core.resources import carving_bytes, heights_bytes, require_memory
 from skinwrinkles.fields.direction_field import resolve_vectors
 from skinwrinkles.wrinkles.furrows import carve_all, carve_fields, texel_size_mm
 from skinwrinkles.wrinkles.multipart import (CarvedPart, Transfer, carve_after, 
@@ -60,7 +60,7 @@ def fine_heights_of(scene, body: stages.Body, ts, fields: list[np.ndarray], size
         cb = None if progress is None else (lambda label, f: progress(f))
         return carve_scene(scene, size=size, progress=cb).part.heights()
     params = scene.fine if size is None else dataclasses.replace(scene.fine, size=size)
-    require_memory(carving_bytes(params.size, len(fields)),
+    require_memory(heights_bytes(params.size, len(fields)),
                    f"carving {len(fields)} height fields of {params.size} x {params.size}",
                    file=str(scene.path) if scene.path else None, place="fine.size",
                    fix="use a smaller fine.size (or --size)")

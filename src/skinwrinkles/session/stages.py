@@ -113,11 +113,10 @@ def texture_space_of(scene, body: Body):
     TextureSpace
         The map and its quality report.
     """
-    from skinwrinkles.core.resources import require_memory
+    from skinwrinkles.core.resources import mapping_bytes, require_memory
     from skinwrinkles.texture.space import map_mesh
-    # measured (benchmarks/bench_scale.py): 0.48 GiB at 257k triangles, 1.8 GiB at 1.03M,
-    # about 1.7 kB a triangle for the sparse solve and the report
-    require_memory(1800 * len(body.F), f"mapping a mesh of {len(body.F):,} triangles",
+    # fitted to the measured peaks (benchmarks/bench_estimates.py): n log n for the solve
+    require_memory(mapping_bytes(len(body.F)), f"mapping a mesh of {len(body.F):,} triangles",
                    file=body.source,
                    fix="decimate the mesh (e.g. Blender's Decimate modifier) or free memory")
     return map_mesh(body.V, body.F, scene.mapping, uv=body.UV, source=body.source)
