@@ -234,3 +234,41 @@ def test_require_frames(tmp_path, monkeypatch):
 
 def test_disk_free_of_a_folder_not_made_yet(tmp_path):
     assert resources.disk_free(tmp_path / "a" / "b") > 0
+
+
+# ----------------------------------------------------------------- estimates
+
+
+# the peaks measured by benchmarks/bench_estimates.py table (docs/estimates.md), MiB: the
+# highest of the runs there
+MEASURED = [
+    ("obj_load_bytes", int(0.88 * 2**20), 7.1), ("obj_load_bytes", int(3.84 * 2**20), 27.4),
+    ("obj_load_bytes", int(16.25 * 2**20), 104.5), ("obj_load_bytes", int(69.32 * 2**20), 412),
+    ("mapping_bytes", 16_080, 23), ("mapping_bytes", 64_320, 77),
+    ("mapping_bytes", 257_280, 352), ("mapping_bytes", 1_029_120, 1691),
+    ("carving_bytes", 1024, 131), ("carving_bytes", 2048, 499),
+    ("carving_bytes", 4096, 2006), ("carving_bytes", 8192, 7950),
+    ("export_bytes", 1024, 139), ("export_bytes", 2048, 535),
+    ("export_bytes", 4096, 1998), ("export_bytes", 8192, 7951),
+    ("heights_bytes", 1024, 52.2), ("heights_bytes", 2048, 358),
+    ("heights_bytes", 4096, 1252), ("heights_bytes", 8192, 4947),
+]
+
+
+@pytest.mark.parametrize("name,n,peak", MEASURED)
+def test_each_estimate_is_within_20_percent_above_its_measured_peak(name, n, peak):
+    """Each stage's estimate errs above its measured peak, by at most 20 % (issue 16)."""
+    est = getattr(resources, name)(n) / 2**20
+    assert peak <= est <= 1.2 * peak, (name, n, est, peak)
+
+
+def test_estimates_grow_past_the_sizes_measured():
+    """Past the largest size measured an estimate keeps growing at least linearly."""
+    big = int(69.32 * 2**20)
+    assert resources.obj_load_bytes(4 * big) >= 4 * resources.obj_load_bytes(big) * 0.99
+    assert resources.mapping_bytes(4_116_480) >= 4 * resources.mapping_bytes(1_029_120)
+    for f in (resources.carving_bytes, resources.export_bytes):
+        assert f(16384) >= 3.9 * f(8192)
+    assert resources.heights_bytes(16384) >= 3.5 * resources.heights_bytes(8192)  # + c S
+    assert resources.heights_bytes(8192) <= resources.carving_bytes(8192) \
+        <= resources.export_bytes(8192)
