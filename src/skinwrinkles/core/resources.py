@@ -16,8 +16,8 @@ from pathlib import Path
 from skinwrinkles.core.errors import ResourceError
 
 __all__ = ["available_memory", "address_space_left", "require_memory", "carving_bytes",
-           "heights_bytes", "export_bytes", "mapping_bytes", "obj_load_bytes", "disk_free", "require_disk", "require_frames", "frame_bytes",
-           "MAX_FRAMES"]
+           "heights_bytes", "export_bytes", "mapping_bytes", "obj_load_bytes", "disk_free",
+           "require_disk", "require_frames", "frame_bytes", "MAX_FRAMES"]
 
 MAX_FRAMES = 100_000
 """The most frames ``animate``, ``export --frames`` and ``render`` write."""
