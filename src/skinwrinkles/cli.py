@@ -136,15 +136,11 @@ def _name_scene_file(e: SkinwrinklesError, args: argparse.Namespace) -> None:
         pass
 
 
-class _EscapingStdout(io.TextIOBase):
-    """sys.stdout with control characters escaped (a scene name's escape sequences)."""
+class _StreamWrapper(io.TextIOBase):
+    """A text stream that passes everything but ``write`` to the stream it wraps."""
 
     def __init__(self, stream) -> None:
         self._s = stream
-
-    def write(self, text: str) -> int:
-        self._s.write(escape_controls(text, keep="\n\t"))
-        return len(text)
 
     def flush(self) -> None:
         self._s.flush()
@@ -160,7 +156,15 @@ class _EscapingStdout(io.TextIOBase):
         return getattr(self._s, "encoding", "utf-8")
 
 
-class _TrackedStderr(io.TextIOBase):
+class _EscapingStdout(_StreamWrapper):
+    """sys.stdout with control characters escaped (a scene name's escape sequences)."""
+
+    def write(self, text: str) -> int:
+        self._s.write(escape_controls(text, keep="\n\t"))
+        return len(text)
+
+
+class _TrackedStderr(_StreamWrapper):
     """sys.stderr that remembers whether its last line was finished.
 
     A progress bar (tqdm) leaves its line open; the error line then starts on
@@ -168,7 +172,7 @@ class _TrackedStderr(io.TextIOBase):
     """
 
     def __init__(self, stream) -> None:
-        self._s = stream
+        super().__init__(stream)
         self.open_line = False
 
     def write(self, text: str) -> int:
@@ -176,19 +180,6 @@ class _TrackedStderr(io.TextIOBase):
         if text:
             self.open_line = not text.endswith("\n")
         return len(text)
-
-    def flush(self) -> None:
-        self._s.flush()
-
-    def isatty(self) -> bool:
-        return bool(getattr(self._s, "isatty", lambda: False)())
-
-    def fileno(self) -> int:
-        return self._s.fileno()
-
-    @property
-    def encoding(self):
-        return getattr(self._s, "encoding", "utf-8")
 
     def end_line(self) -> None:
         """Close a line a progress bar left open (cleared on a terminal)."""

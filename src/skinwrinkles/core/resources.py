@@ -28,6 +28,18 @@ _RESERVE = 1 << 30
 _AS_RESERVE = 128 << 20
 
 
+def _proc_bytes(path: str, key: str) -> int | None:
+    """The ``key: N kB`` line of a /proc file, in bytes (None if absent or unreadable)."""
+    try:
+        with open(path) as fh:
+            for line in fh:
+                if line.startswith(key):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return None
+
+
 def address_space_left() -> int | None:
     """Bytes the process may still map under its address-space limit (``ulimit -v``).
 
@@ -44,15 +56,7 @@ def address_space_left() -> int | None:
         return None
     if soft == resource.RLIM_INFINITY or soft < 0:
         return None
-    used = 0
-    try:
-        with open("/proc/self/status") as fh:
-            for line in fh:
-                if line.startswith("VmSize:"):
-                    used = int(line.split()[1]) * 1024
-                    break
-    except OSError:
-        pass
+    used = _proc_bytes("/proc/self/status", "VmSize:") or 0
     return max(int(soft) - used, 0)
 
 
@@ -65,15 +69,7 @@ def available_memory() -> int:
         The smallest of MemAvailable, the cgroup's limit and what the address-space
         limit (``RLIMIT_AS``, :func:`address_space_left`) leaves.
     """
-    avail = None
-    try:
-        with open("/proc/meminfo") as fh:
-            for line in fh:
-                if line.startswith("MemAvailable:"):
-                    avail = int(line.split()[1]) * 1024
-                    break
-    except OSError:
-        pass
+    avail = _proc_bytes("/proc/meminfo", "MemAvailable:")
     if avail is None:
         avail = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_AVPHYS_PAGES")
     for path in ("/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory/memory.limit_in_bytes"):
