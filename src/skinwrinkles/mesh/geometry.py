@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["wrap_du", "unwrap_corners", "corner_uv", "split_seam", "vertex_normals",
-           "used_vertices", "vertex_components"]
+           "used_vertices", "vertex_components", "split_at_seams"]
 
 
 def wrap_du(du: np.ndarray) -> np.ndarray:
@@ -268,3 +268,45 @@ def vertex_components(F: np.ndarray, n: int) -> tuple[int, np.ndarray]:
     j = np.concatenate([F[:, 1], F[:, 2], F[:, 0]])
     A = sp.coo_matrix((np.ones(len(i)), (i, j)), shape=(n, n))
     return connected_components(A, directed=False)
+
+
+def split_at_seams(F: np.ndarray, FUV: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The render/export mesh of a welded surface with per-corner UVs, split at UV seams.
+
+    One render vertex per distinct (vertex, UV row) pair of the corners, in the
+    order of first appearance along ``F`` (so a file without seams keeps its
+    vertex order).
+
+    Parameters
+    ----------
+    F : (m, 3) int ndarray
+        Triangles of the welded surface (indices into V).
+    FUV : (m, 3) int ndarray
+        Per-corner indices into UV (libigl's FTC).
+
+    Returns
+    -------
+    Fs : (m, 3) int64 ndarray
+        Triangles of the split mesh.
+    vertex_of : (k,) int64 ndarray
+        The welded vertex of each split vertex: ``V[vertex_of]`` are its positions.
+    uv_of : (k,) int64 ndarray
+        The UV row of each split vertex: ``UV[uv_of]`` are its texture coordinates.
+
+    Examples
+    --------
+    >>> F = np.array([[0, 1, 2], [0, 2, 3]]); FUV = np.array([[0, 1, 2], [4, 2, 3]])
+    >>> Fs, vertex_of, uv_of = split_at_seams(F, FUV)
+    >>> Fs.tolist(), vertex_of.tolist(), uv_of.tolist()
+    ([[0, 1, 2], [3, 2, 4]], [0, 1, 2, 0, 3], [0, 1, 2, 4, 3])
+    """
+    F = np.asarray(F, dtype=np.int64)
+    FUV = np.asarray(FUV, dtype=np.int64)
+    pairs = np.stack([F.ravel(), FUV.ravel()], axis=1)
+    _, first, inverse = np.unique(pairs, axis=0, return_index=True, return_inverse=True)
+    order = np.argsort(first, kind="stable")           # number by first appearance
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    Fs = rank[inverse.reshape(-1)].reshape(F.shape)
+    corners = first[order]
+    return Fs, F.ravel()[corners], FUV.ravel()[corners]

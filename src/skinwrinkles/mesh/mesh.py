@@ -2,8 +2,13 @@
 
 A :class:`Mesh` holds plain arrays in libigl's conventions: V (n, 3) float64
 vertex positions in millimetres, F (m, 3) int64 triangle indices, and
-optionally UV (n, 2) per-vertex texture coordinates. Reading and writing files
-lives in :mod:`skinwrinkles.io.meshes`.
+optionally texture coordinates: UV (n, 2) per vertex, or, for a file with UV
+seams, UV (k, 2) with FUV (m, 3) naming each corner's row of UV (libigl's
+TC/FTC convention). V and F are then the *welded* surface, one vertex per
+position, on which geometry, fields, refinement, displacement, normals and
+shrinkage are computed; the render/export mesh split at the UV seams comes
+from :func:`skinwrinkles.mesh.geometry.split_at_seams`. Reading and writing
+files lives in :mod:`skinwrinkles.io.meshes`.
 """
 
 from __future__ import annotations
@@ -23,7 +28,7 @@ from skinwrinkles.core.units import UNIT_TO_MM  # noqa: E402,F401 (the one unit 
 
 @dataclass
 class Mesh:
-    """A triangle mesh: V (n, 3) in millimetres, F (m, 3), optional UV (n, 2).
+    """A triangle mesh: V (n, 3) in millimetres, F (m, 3), optional UV and FUV.
 
     Attributes
     ----------
@@ -31,8 +36,16 @@ class Mesh:
         Vertex positions, millimetres.
     F : (m, 3) int64 ndarray
         Triangles, counter-clockwise seen from outside.
-    UV : (n, 2) float64 ndarray or None
-        Per-vertex texture coordinates, if the file had them.
+    UV : (n, 2) or (k, 2) float64 ndarray or None
+        Texture coordinates, if the file had them: per vertex when FUV is
+        None, else the rows FUV indexes.
+    FUV : (m, 3) int64 ndarray or None
+        Per-corner indices into UV (corner j of triangle i has UV
+        ``UV[FUV[i, j]]``), so that UV seams are kept; None when UV is per vertex.
+    groups : dict of str to (p,) int64 ndarray
+        Named sets of triangles the file defines, keyed ``"material:NAME"``,
+        ``"group:NAME"``, ``"object:NAME"``, ``"mesh:NAME"``, ``"node:NAME"``
+        (what ``part.select`` picks from).
     unit : str
         The unit the file was written in (its lengths were scaled to mm).
     source : str
@@ -60,6 +73,8 @@ class Mesh:
     unit: str = "mm"
     source: str = "<memory>"
     warnings: list[str] = field(default_factory=list)
+    FUV: np.ndarray | None = None
+    groups: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         V = check_array(self.V, "V", finite=False)
@@ -67,8 +82,17 @@ class Mesh:
         F = check_array(self.F, "F", dtype=np.int64)
         F = check_array(F.reshape(0, 3) if F.size == 0 else F, "F", (None, 3), dtype=np.int64)
         self.F = check_F(F, len(self.V)) if len(F) else F
-        if self.UV is not None:
+        if self.FUV is not None:
+            if self.UV is None:
+                raise MeshError("FUV given without UV", place="FUV",
+                                fix="give the UV rows that FUV indexes, or no FUV")
+            self.UV = check_array(self.UV, "UV", (None, 2), finite=False)
+            FUV = check_array(self.FUV, "FUV", (len(self.F), 3), dtype=np.int64)
+            self.FUV = check_F(FUV, len(self.UV), "FUV", "UV") if len(FUV) else FUV
+        elif self.UV is not None:
             self.UV = check_array(self.UV, "UV", (len(self.V), 2), finite=False)
+        self.groups = {str(k): check_array(np.asarray(g).reshape(-1), f"groups[{k!r}]",
+                                           dtype=np.int64) for k, g in self.groups.items()}
         if self.unit not in UNIT_TO_MM:
             raise MeshError(f"unknown unit {self.unit!r}", place="unit",
                             fix=f"use one of {', '.join(UNIT_TO_MM)}")
@@ -82,6 +106,11 @@ class Mesh:
     def n_faces(self) -> int:
         """The number of triangles, m."""
         return len(self.F)
+
+    @property
+    def has_seams(self) -> bool:
+        """Whether UVs are per corner (FUV set): the render mesh is split at UV seams."""
+        return self.FUV is not None
 
 
 def triangle_areas(V: np.ndarray, F: np.ndarray) -> np.ndarray:
