@@ -398,7 +398,7 @@ CASES = [
     Case("skeleton-on-mesh-file", "a skeleton animation of a mesh file (no bones)", 2,
          command="animate", args=("--frames", "2", "--quiet", "--no-heights"),
          extra='[animation]\nkind = "skeleton"\npreset = "fist"\n',
-         expect=("bundled part with bones",), names_file=None),
+         expect=("has no bones", "kind = \"cache\""), names_file=None),
 ]
 
 

@@ -17,13 +17,21 @@ Presets (:data:`PRESETS`): ``fist`` (fingers curl into a fist and back),
 other) for skeletons; ``brow_raise``, ``frown``, ``smile``, ``surprise`` for
 muscles and for blend shapes (MakeHuman expression units, or ICT-FaceKit
 shapes on the ICT face).
+
+Motion from files: blend shapes given as target files (``targets``), mixed by
+the keyframes' ``shapes`` weights, and a point cache (``kind = "cache"``), one
+mesh file per frame, the exchange format of simulation and capture output,
+played at ``fps`` and blended linearly between its files
+(:class:`CacheRig`, :func:`point_cache_files`).
 """
 
 from __future__ import annotations
 
 import difflib
 import re
+from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -31,7 +39,8 @@ from skinwrinkles.core.errors import SceneError
 from skinwrinkles.core.params import document_fields, param
 
 __all__ = ["Keyframe", "AnimationSpec", "PRESETS", "keyframes_of", "sample", "Rig", "rig_of",
-           "check_names", "frame_times", "FINGER_CURL_DEG", "SPREAD_DEG"]
+           "check_names", "frame_times", "FINGER_CURL_DEG", "SPREAD_DEG", "CacheRig",
+           "point_cache_files"]
 
 
 @document_fields
@@ -73,8 +82,9 @@ PRESETS = {
 class AnimationSpec:
     """The ``[animation]`` table."""
 
-    kind: str = param("none", choices=("none", "skeleton", "muscles", "blendshapes"),
-                      doc="what moves the part: bones, Waters muscles, or blend shapes")
+    kind: str = param("none", choices=("none", "skeleton", "muscles", "blendshapes", "cache"),
+                      doc="what moves the part: bones, Waters muscles, blend shapes, or a "
+                          "point cache (one mesh file per frame)")
     preset: str = param("", doc="a built-in animation (fist, spread, fist_spread, brow_raise, "
                                 "frown, smile, surprise); '' to use the keyframes")
     keyframes: list[Keyframe] = param([], doc="keyframes, in time order ([[animation.keyframes]])")
@@ -88,6 +98,12 @@ class AnimationSpec:
     duration: float = param(2.0, lo=0.05, hi=600.0, doc="length of a preset in seconds")
     shape_source: str = param("part", choices=("part", "ict"),
                               doc="blend shapes from the part's targets or ICT-FaceKit")
+    targets: dict = param({}, doc="blend shapes as files: { NAME = \"FILE\", ... }, target "
+                                  "shapes of the part's topology (OBJ, PLY, glTF), relative "
+                                  "to the scene's folder, in part.unit")
+    cache: str = param("", doc="a point cache: one mesh file per frame of the part's "
+                               "topology, e.g. \"frames/frame_####.obj\" (#### stands for "
+                               "the frame number; file k plays at k / fps seconds)")
 
     def validate(self) -> None:
         """Check the preset exists for ``kind`` and the keyframes are in time order.
@@ -97,6 +113,16 @@ class AnimationSpec:
         ValueError
             Saying which and what to use instead.
         """
+        if self.kind == "cache" and not self.cache:
+            raise ValueError('animation.kind = "cache" needs animation.cache, e.g. '
+                             'cache = "frames/frame_####.obj"')
+        if self.kind == "cache" and self.preset:
+            raise ValueError("a point cache has no presets: remove animation.preset")
+        if self.targets and self.kind != "blendshapes":
+            raise ValueError('animation.targets are blend shapes: use kind = "blendshapes"')
+        for name, f in self.targets.items():
+            if not isinstance(f, str) or not f:
+                raise ValueError(f"animation.targets.{name} must be a file name (a string)")
         if self.preset and self.kind == "none":
             raise ValueError("animation.preset needs animation.kind (skeleton, muscles or "
                              "blendshapes)")
@@ -451,6 +477,105 @@ class ShapeRigAdapter(Rig):
         return apply_shapes(self.V_rest, self.targets, key.shapes)
 
 
+class CacheRig(Rig):
+    """A point cache: one pose per file, file k at ``k / fps`` s, linear in between.
+
+    Parameters
+    ----------
+    V_rest : (n, 3) ndarray
+        Rest positions, mm (e.g. the refined mesh).
+    frame_delta : callable(int) -> (n, 3) ndarray
+        The offset of cache frame k from the rest, on ``V_rest``'s vertices, mm.
+    n_frames : int
+        How many files the cache has.
+    fps : float
+        Frames per second the cache was written at.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rig = CacheRig(np.zeros((1, 3)), lambda k: np.full((1, 3), float(k)), 3, 2.0)
+    >>> [k.time for k in rig.keyframes(None)]
+    [0.0, 0.5, 1.0]
+    >>> rig(Keyframe(0.75))
+    array([[1.5, 1.5, 1.5]])
+    """
+
+    kind = "cache"
+
+    def __init__(self, V_rest: np.ndarray, frame_delta: Callable[[int], np.ndarray],
+                 n_frames: int, fps: float) -> None:
+        super().__init__(V_rest)
+        self.frame_delta, self.n_frames, self.fps = frame_delta, int(n_frames), float(fps)
+
+    def keyframes(self, spec: AnimationSpec | None) -> list[Keyframe]:
+        """One (empty) keyframe per cache file, at its time.
+
+        Parameters
+        ----------
+        spec : AnimationSpec or None
+            Unused: the cache's times come from its files and ``fps``.
+
+        Returns
+        -------
+        list of Keyframe
+            ``n_frames`` keyframes, file k at ``k / fps`` seconds.
+        """
+        return [Keyframe(k / self.fps) for k in range(self.n_frames)]
+
+    def __call__(self, key: Keyframe) -> np.ndarray:
+        f = min(max(float(key.time) * self.fps, 0.0), self.n_frames - 1.0)
+        i = int(np.floor(f + 1e-9))
+        w = f - i
+        out = self.V_rest + self.frame_delta(i)
+        if w > 1e-9 and i + 1 < self.n_frames:   # between two files: linear, as caches play
+            out = (1.0 - w) * out + w * (self.V_rest + self.frame_delta(i + 1))
+        return out
+
+
+def point_cache_files(pattern: str, folder: str | Path = ".") -> list[Path]:
+    """The files of a point cache, in frame order.
+
+    Parameters
+    ----------
+    pattern : str
+        A file name whose run of ``#`` stands for the frame number
+        (``"frames/frame_####.obj"``; zero-padded or not), relative to ``folder``.
+    folder : str or Path
+        The folder relative patterns are read from (the scene's).
+
+    Returns
+    -------
+    list of Path
+        Sorted by frame number; at least one.
+
+    Raises
+    ------
+    SceneError
+        The pattern has no ``#``, or no file matches it.
+    """
+    name = Path(pattern).name
+    m = re.search(r"#+", name)
+    if m is None:
+        raise SceneError(f"animation.cache = {pattern!r} has no # in its file name for the "
+                         "frame number", place="animation.cache",
+                         fix='write e.g. "frames/frame_####.obj"')
+    full = Path(pattern) if Path(pattern).is_absolute() else Path(folder) / pattern
+    parent = full.parent
+    rx = re.compile(re.escape(name[:m.start()]) + r"(\d+)" + re.escape(name[m.end():]) + "$")
+    found = []
+    if parent.is_dir():
+        for p in parent.iterdir():
+            hit = rx.match(p.name)
+            if hit and p.is_file():
+                found.append((int(hit.group(1)), p))
+    if not found:
+        raise SceneError(f"no file matches animation.cache = {pattern!r} in {parent}",
+                         place="animation.cache",
+                         fix="check the folder and the name; # stands for the frame number")
+    return [p for _, p in sorted(found)]
+
+
 def _ict_targets(V: np.ndarray | None) -> dict:
     """ICT-FaceKit brow shapes for a mesh that is the bundled ICT forehead extract."""
     from skinwrinkles.mesh.ict import load_ict
@@ -464,9 +589,20 @@ def _ict_targets(V: np.ndarray | None) -> dict:
     return shapes
 
 
+def _from_files_fix(part) -> str:
+    """The motion sources that work on any mesh, named for a refusal's fix."""
+    has = []
+    if part is not None and getattr(part, "bone_names", None):
+        has.append('kind = "skeleton" (this part has bones)')
+    return ", or ".join(has + ['kind = "blendshapes" with animation.targets = '
+                               '{ NAME = "FILE", ... } (poses of this mesh)',
+                               'kind = "cache" with animation.cache = "frames/frame_####.obj"'])
+
+
 def rig_of(spec: AnimationSpec, part, V: np.ndarray | None = None,
            weights: np.ndarray | None = None, targets: dict | None = None,
-           muscles_on: np.ndarray | None = None) -> Rig:
+           muscles_on: np.ndarray | None = None,
+           cache: tuple[Callable[[int], np.ndarray], int] | None = None) -> Rig:
     """The rig that animates ``part`` the way ``spec`` says.
 
     Parameters
@@ -475,7 +611,7 @@ def rig_of(spec: AnimationSpec, part, V: np.ndarray | None = None,
         The ``[animation]`` table (its ``kind`` picks the rig).
     part : parts.BodyPart or None
         The bundled part (bones, weights, targets, groups); None for a mesh file
-        (only ``kind = "none"`` then, or blend shapes given as ``targets``).
+        (``kind = "none"``, blend shapes given as ``targets``, or a point cache).
     V : (n2, 3) ndarray, optional
         The mesh to animate (e.g. refined), mm; default the part's own vertices.
     weights : (n2, k) ndarray, optional
@@ -484,6 +620,9 @@ def rig_of(spec: AnimationSpec, part, V: np.ndarray | None = None,
         Shape deltas of ``V``, mm; default the part's targets.
     muscles_on : (n, 3) ndarray, optional
         The mesh the muscles are placed by (default the part's rest mesh).
+    cache : (callable, int), optional
+        For ``kind = "cache"``: the offset of frame k on ``V`` and the number
+        of frames (the session reads the files, :func:`point_cache_files`).
 
     Returns
     -------
@@ -493,23 +632,29 @@ def rig_of(spec: AnimationSpec, part, V: np.ndarray | None = None,
     V = (part.V if part is not None else None) if V is None else V
     if spec.kind == "none":
         return Rig(V)
+    if spec.kind == "cache":
+        if cache is None:
+            raise SceneError("a point cache needs its files", place="animation.cache",
+                             fix='give animation.cache = "frames/frame_####.obj"')
+        return CacheRig(V, cache[0], cache[1], spec.fps)
     if spec.kind == "skeleton":
         from skinwrinkles.motion.skeleton import skeleton_of_part
         if part is None:
-            raise SceneError("a skeleton animation needs a bundled part with bones",
-                             place="animation.kind", fix='use kind = "none" for a mesh file')
+            raise SceneError("the mesh file has no bones for a skeleton animation",
+                             place="animation.kind", fix="use " + _from_files_fix(None))
         W = part.weights if weights is None else weights
         return SkeletonRig(V, skeleton_of_part(part), W)
     if spec.kind == "muscles":
         from skinwrinkles.motion.muscles import default_muscles
         if part is None:
-            raise SceneError("a muscle animation needs the bundled face",
-                             place="animation.kind", fix='use part.bundled = "face"')
+            raise SceneError("Waters' muscles are placed on the bundled face's landmarks; the "
+                             "mesh file has none", place="animation.kind",
+                             fix="use " + _from_files_fix(None))
         meta = getattr(part, "meta", {}) or {}
         if not ("eye_left" in meta or "eyes" in part.groups):
             raise SceneError(f"the part '{part.name}' is not a face: Waters' muscles are placed "
                              "by the eyes and mouth", place="animation.kind",
-                             fix='use part.bundled = "face", or kind = "skeleton" or "blendshapes"')
+                             fix="use " + _from_files_fix(part))
         base = part.V if muscles_on is None else muscles_on
         return MuscleRigAdapter(V, default_muscles(base, part.groups, meta))
     # blend shapes
@@ -519,6 +664,7 @@ def rig_of(spec: AnimationSpec, part, V: np.ndarray | None = None,
         else:
             targets = {} if part is None else part.targets
     if not targets:
-        raise SceneError("this part has no blend shapes", place="animation.kind",
-                         fix='use part.bundled = "face", or kind = "muscles"')
+        what = "the mesh file has" if part is None else f"the part '{part.name}' has"
+        raise SceneError(f"{what} no blend shapes", place="animation.kind",
+                         fix="use " + _from_files_fix(part))
     return ShapeRigAdapter(V, targets)

@@ -17,7 +17,7 @@ from __future__ import annotations
 import dataclasses
 import time
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 from pathlib import Path
 from types import SimpleNamespace
 from typing import Any, Callable
@@ -30,7 +30,8 @@ from skinwrinkles.core.errors import UsageError
 from skinwrinkles.dynamics.frame import FrameState, FrameUpdater, HeightModulator
 from skinwrinkles.dynamics.modulation import R_FINE_DEFAULT, modulation
 from skinwrinkles.mesh.geometry import vertex_normals
-from skinwrinkles.motion.animation import PRESETS, Rig, frame_times, rig_of, sample
+from skinwrinkles.motion.animation import (PRESETS, Rig, frame_times, point_cache_files,
+                                           rig_of, sample)
 from skinwrinkles.scene import load_scene
 from skinwrinkles.session.carving import CarvedScene, carve_scene, fine_heights_of
 from skinwrinkles.wrinkles.generation import LargeResult, apply_large_wrinkles
@@ -522,6 +523,10 @@ class Session:
             att["weights"] = np.asarray(W, dtype=np.float64)
         for name, d in (getattr(part, "targets", None) or {}).items():
             att[f"target:{name}"] = np.asarray(d, dtype=np.float64)
+        for name, file in (getattr(self.scene.animation, "targets", None) or {}).items():
+            # target shapes as files: their offsets from the body, carried like the part's own
+            V = stages.shape_of(self.scene, self.body, file, f"animation.targets.{name}")
+            att[f"target:{name}"] = V - self.body.V
         return att
 
     @cached_property
@@ -582,11 +587,26 @@ class Session:
         t0 = time.perf_counter()
         kind = spec.kind
         weights = self.weights if (part is not None and kind == "skeleton") else None
-        targets = self.targets if (part is not None and kind == "blendshapes") else None
+        targets = self.targets if (kind == "blendshapes" and (part is not None or spec.targets)) \
+            else None
         rig = rig_of(spec, part, V, weights=weights, targets=targets,
-                     muscles_on=None if part is None else part.V)
+                     muscles_on=None if part is None else part.V, cache=self._cache_frames())
         self._timed("rig", t0)
         return rig
+
+    def _cache_frames(self):
+        """For a point cache: (offset of frame k on the rest mesh, number of files); else None."""
+        spec = self.scene.animation
+        if spec.kind != "cache":
+            return None
+        files = point_cache_files(spec.cache, self.scene.folder)
+        body_V = self.body.V
+
+        @lru_cache(maxsize=4)   # frames are played in order: keep the two around t
+        def delta(k: int) -> np.ndarray:
+            V = stages.shape_of(self.scene, self.body, str(files[k]), "animation.cache")
+            return self.carry(V - body_V)
+        return delta, len(files)
 
     @cached_property
     def keys(self) -> list:

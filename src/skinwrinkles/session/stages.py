@@ -12,6 +12,7 @@ from __future__ import annotations
 import logging
 
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -21,7 +22,7 @@ from skinwrinkles.core.errors import MeshError, SceneError
 log = logging.getLogger(__name__)
 
 __all__ = ["Body", "load_body", "texture_space_of", "direction_fields_of",
-           "wrinkle_set_of", "Prepared", "prepare"]
+           "wrinkle_set_of", "Prepared", "prepare", "shape_of"]
 
 
 @dataclass
@@ -96,6 +97,44 @@ def load_body(scene) -> Body:
         log.warning(w)
     return Body(name=path.stem, V=mesh.V, F=mesh.F, UV=mesh.UV, source=str(path),
                 warnings=list(mesh.warnings))
+
+
+def shape_of(scene, body: Body, name: str, place: str) -> np.ndarray:
+    """Another pose of the body read from a mesh file of its topology (a target, a cache frame).
+
+    Parameters
+    ----------
+    scene : Scene
+        The scene (relative paths are relative to its folder; lengths in ``part.unit``).
+    body : Body
+        The body part the file must match vertex for vertex.
+    name : str
+        The file, as the scene gives it.
+    place : str
+        The scene key it came from, for messages (``animation.targets.smile``).
+
+    Returns
+    -------
+    (n, 3) float64 ndarray
+        The file's vertices, mm, in the body's vertex order.
+
+    Raises
+    ------
+    MeshError
+        The file is missing, unreadable, or has another vertex or triangle count.
+    """
+    from skinwrinkles.io.meshes import load_mesh
+    path = Path(name) if Path(name).is_absolute() else scene.folder / name
+    unit = "mm" if scene.part.bundled else scene.part.unit
+    mesh = load_mesh(path, unit=unit, validate=False)
+    if len(mesh.V) != len(body.V) or len(mesh.F) != len(body.F):
+        raise MeshError(f"has {len(mesh.V)} vertices and {len(mesh.F)} triangles; the part has "
+                        f"{len(body.V)} and {len(body.F)}", file=str(path), place=place,
+                        fix="give a pose of the part's own mesh (same vertices, same order)")
+    if not np.isfinite(mesh.V).all():
+        raise MeshError("has NaN or infinite coordinates", file=str(path), place=place,
+                        fix="re-export the pose from the tool that made it")
+    return np.asarray(mesh.V, dtype=np.float64)
 
 
 def texture_space_of(scene, body: Body):
