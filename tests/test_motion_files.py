@@ -173,3 +173,61 @@ def test_animate_writes_the_cache_frames(sheet):
     assert abs(frames[0]["s_fine_1"][1]) < 1e-12
     assert frames[1]["s_fine_1"][1] > 0.05 and frames[1]["s_fine_2"][1] > 0.05
     assert (tmp / "out" / "frame_0001.obj").is_file()
+
+
+# ------------------------------------------------------------------ rig-free faces
+
+def test_landmark_muscles_match_the_bundled_placement():
+    """On the bundled face, muscles placed from its landmarks move it as the bundled rig does."""
+    from skinwrinkles.mesh.parts import load_part
+    from skinwrinkles.motion.muscles import (LandmarkMuscleRig, MuscleRig, face_landmark_points)
+    face = load_part("face")
+    pts = face_landmark_points(face.V, face.groups, face.meta)
+    rig = LandmarkMuscleRig(face.V, pts)
+    ref = MuscleRig.of_part(face)
+    assert rig.names == ref.names
+    for name in ref.names:        # the face's own axes lean 6 degrees from the part's y
+        want, got = ref({name: 1.0}) - face.V, rig({name: 1.0}) - face.V
+        corr = (want * got).sum() / np.sqrt((want ** 2).sum() * (got ** 2).sum())
+        assert corr > 0.85, name
+        assert abs(np.abs(got).max() / np.abs(want).max() - 1.0) < 0.2, name
+
+
+def test_landmark_muscles_follow_the_face_wherever_it_stands():
+    """A face turned and moved in its file (z up, metres away) moves the same way, turned."""
+    from skinwrinkles.mesh.parts import load_part
+    from skinwrinkles.motion.muscles import LandmarkMuscleRig, face_landmark_points
+    face = load_part("face")
+    pts = face_landmark_points(face.V, face.groups, face.meta)
+    c, s_ = np.cos(0.7), np.sin(0.7)
+    R = np.array([[c, -s_, 0], [s_, c, 0], [0, 0, 1]]) @ np.array([[1, 0, 0], [0, 0, -1], [0, 1, 0]])
+    o = np.array([400.0, -120.0, 35.0])
+    W = face.V @ R.T + o
+    acts = {"frontalis_outer_R": 1.0, "orbicularis_oris": 0.6}
+    a = LandmarkMuscleRig(face.V, pts)(acts)
+    b = LandmarkMuscleRig(W, {k: v @ R.T + o for k, v in pts.items()})(acts)
+    np.testing.assert_allclose(b, a @ R.T + o, atol=1e-6)
+
+
+def test_muscles_on_a_mesh_file_by_landmarks(tmp_path, capsys):
+    from skinwrinkles.io.meshes import write_obj
+    from skinwrinkles.mesh.parts import load_part
+    from skinwrinkles.motion.muscles import face_landmark_points
+    face = load_part("face")
+    write_obj(tmp_path / "m.obj", face.V / 10.0, face.F, UV=face.UV)        # centimetres
+    pts = face_landmark_points(face.V, face.groups, face.meta)
+    lm = ", ".join(f"{k} = [{', '.join(repr(float(c) / 10.0) for c in v)}]" for k, v in pts.items())
+    (tmp_path / "s.toml").write_text(
+        '[scene]\nname = "t"\n[part]\nmesh = "m.obj"\nunit = "cm"\n'
+        '[mapping]\nmethod = "planar"\naxis = [0.0, 0.0, 1.0]\nup = [0.0, 1.0, 0.0]\n'
+        'minimize = "harmonic"\nweights = "mean_value"\nconvexify = 1.0\n' + FIELDS + "\n[fine]\nsize = 32\n"
+        f'[animation]\nkind = "muscles"\npreset = "brow_raise"\nlandmarks = {{ {lm} }}\n')
+    s = Session(load_scene(tmp_path / "s.toml"), size=32)
+    peak = s.deformed(s.duration / 2)
+    lift = (peak - s.V)[:, 1]
+    assert lift.max() > 1.0                       # the brows go up (mm)
+    # without landmarks: one line saying what to give
+    (tmp_path / "s2.toml").write_text((tmp_path / "s.toml").read_text().split("landmarks")[0])
+    code = main(["animate", str(tmp_path / "s2.toml"), "--out", str(tmp_path / "o"), "--frames", "1"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "animation.landmarks" in err[0]

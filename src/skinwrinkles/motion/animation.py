@@ -40,7 +40,7 @@ from skinwrinkles.core.params import document_fields, param
 
 __all__ = ["Keyframe", "AnimationSpec", "PRESETS", "keyframes_of", "sample", "Rig", "rig_of",
            "check_names", "frame_times", "FINGER_CURL_DEG", "SPREAD_DEG", "CacheRig",
-           "point_cache_files"]
+           "point_cache_files", "LandmarkMuscleAdapter"]
 
 
 @document_fields
@@ -101,6 +101,11 @@ class AnimationSpec:
     targets: dict = param({}, doc="blend shapes as files: { NAME = \"FILE\", ... }, target "
                                   "shapes of the part's topology (OBJ, PLY, glTF), relative "
                                   "to the scene's folder, in part.unit")
+    landmarks: dict = param({}, doc="for kind = \"muscles\" on any face: 3D points "
+                                    "{ eye_left = [x, y, z], eye_right, mouth_left, "
+                                    "mouth_right, and optionally brow_left, brow_right } in "
+                                    "part.unit ('left' is the face's own left); Waters' "
+                                    "muscles are placed by them")
     cache: str = param("", doc="a point cache: one mesh file per frame of the part's "
                                "topology, e.g. \"frames/frame_####.obj\" (#### stands for "
                                "the frame number; file k plays at k / fps seconds)")
@@ -118,6 +123,21 @@ class AnimationSpec:
                              'cache = "frames/frame_####.obj"')
         if self.kind == "cache" and self.preset:
             raise ValueError("a point cache has no presets: remove animation.preset")
+        if self.landmarks:
+            from skinwrinkles.motion.muscles import LANDMARKS, LANDMARKS_OPTIONAL
+            if self.kind != "muscles":
+                raise ValueError('animation.landmarks place muscles: use kind = "muscles"')
+            known = LANDMARKS + LANDMARKS_OPTIONAL
+            for name, xyz in self.landmarks.items():
+                if name not in known:
+                    raise ValueError(f"unknown landmark '{name}' (use {', '.join(known)})")
+                if (not isinstance(xyz, (list, tuple)) or len(xyz) != 3
+                        or not all(isinstance(c, (int, float)) and np.isfinite(c) for c in xyz)):
+                    raise ValueError(f"animation.landmarks.{name} must be a point [x, y, z]")
+            missing = [k for k in LANDMARKS if k not in self.landmarks]
+            if missing:
+                raise ValueError(f"animation.landmarks lacks {', '.join(missing)} (give "
+                                 f"{', '.join(LANDMARKS)})")
         if self.targets and self.kind != "blendshapes":
             raise ValueError('animation.targets are blend shapes: use kind = "blendshapes"')
         for name, f in self.targets.items():
@@ -576,6 +596,39 @@ def point_cache_files(pattern: str, folder: str | Path = ".") -> list[Path]:
     return [p for _, p in sorted(found)]
 
 
+class LandmarkMuscleAdapter(Rig):
+    """Waters muscles placed on any face by landmark points.
+
+    Parameters
+    ----------
+    V_rest : (n, 3) ndarray
+        Rest positions to move, mm.
+    landmarks : dict of str to (3,) array_like
+        ``eye_left``, ``eye_right``, ``mouth_left``, ``mouth_right`` (and
+        optionally ``brow_left``, ``brow_right``), mm
+        (:class:`~skinwrinkles.motion.muscles.LandmarkMuscleRig`).
+    V_place : (k, 3) ndarray, optional
+        The mesh the muscles are placed by (default ``V_rest``).
+    """
+
+    kind = "muscles"
+
+    def __init__(self, V_rest: np.ndarray, landmarks: dict, V_place: np.ndarray | None = None
+                 ) -> None:
+        from skinwrinkles.motion.muscles import LandmarkMuscleRig
+        super().__init__(V_rest)
+        try:
+            self.rig = LandmarkMuscleRig(V_rest, landmarks, V_place)
+        except ValueError as e:
+            raise SceneError(str(e), place="animation.landmarks",
+                             fix="give the eye centres and the mouth corners as 3D points") from None
+        self.muscles = self.rig.muscles
+        self.names = list(self.rig.names)
+
+    def __call__(self, key: Keyframe) -> np.ndarray:
+        return self.rig(key.activations)
+
+
 def _ict_targets(V: np.ndarray | None) -> dict:
     """ICT-FaceKit brow shapes for a mesh that is the bundled ICT forehead extract."""
     from skinwrinkles.mesh.ict import load_ict
@@ -602,7 +655,8 @@ def _from_files_fix(part) -> str:
 def rig_of(spec: AnimationSpec, part, V: np.ndarray | None = None,
            weights: np.ndarray | None = None, targets: dict | None = None,
            muscles_on: np.ndarray | None = None,
-           cache: tuple[Callable[[int], np.ndarray], int] | None = None) -> Rig:
+           cache: tuple[Callable[[int], np.ndarray], int] | None = None,
+           landmarks: dict | None = None) -> Rig:
     """The rig that animates ``part`` the way ``spec`` says.
 
     Parameters
@@ -623,6 +677,10 @@ def rig_of(spec: AnimationSpec, part, V: np.ndarray | None = None,
     cache : (callable, int), optional
         For ``kind = "cache"``: the offset of frame k on ``V`` and the number
         of frames (the session reads the files, :func:`point_cache_files`).
+    landmarks : dict, optional
+        For ``kind = "muscles"`` on any face: the landmark points, mm (the
+        scene's ``animation.landmarks`` scaled from ``part.unit``); muscles are
+        placed on ``muscles_on`` (default ``V``).
 
     Returns
     -------
@@ -646,10 +704,14 @@ def rig_of(spec: AnimationSpec, part, V: np.ndarray | None = None,
         return SkeletonRig(V, skeleton_of_part(part), W)
     if spec.kind == "muscles":
         from skinwrinkles.motion.muscles import default_muscles
+        if landmarks:
+            return LandmarkMuscleAdapter(V, landmarks, muscles_on)
         if part is None:
-            raise SceneError("Waters' muscles are placed on the bundled face's landmarks; the "
-                             "mesh file has none", place="animation.kind",
-                             fix="use " + _from_files_fix(None))
+            raise SceneError("Waters' muscles need the face's landmarks; the mesh file has none",
+                             place="animation.kind",
+                             fix="give animation.landmarks = { eye_left = [x, y, z], eye_right "
+                                 "= [...], mouth_left = [...], mouth_right = [...] }, or use "
+                                 + _from_files_fix(None))
         meta = getattr(part, "meta", {}) or {}
         if not ("eye_left" in meta or "eyes" in part.groups):
             raise SceneError(f"the part '{part.name}' is not a face: Waters' muscles are placed "

@@ -37,7 +37,8 @@ import numpy as np
 from skinwrinkles.core.errors import SceneError
 
 __all__ = ["Muscle", "muscle_displacement", "apply_muscles", "face_landmarks",
-           "default_muscles", "MuscleRig"]
+           "default_muscles", "MuscleRig", "LANDMARKS", "LANDMARKS_OPTIONAL", "face_frame",
+           "LandmarkMuscleRig", "face_landmark_points"]
 
 
 @dataclass
@@ -198,7 +199,8 @@ def face_landmarks(V: np.ndarray, groups: dict | None = None, meta: dict | None 
     groups : dict of str to int ndarray, optional
         Named vertex groups of the part.
     meta : dict, optional
-        The part's metadata (``eye_left``, ``eye_right``, ``mouth`` centres).
+        The part's metadata (``eye_left``, ``eye_right``, ``mouth`` centres,
+        optionally ``brow_y``, the height of the brows).
 
     Returns
     -------
@@ -229,8 +231,9 @@ def face_landmarks(V: np.ndarray, groups: dict | None = None, meta: dict | None 
     eye_y = 0.5 * (el[1] + er[1])
     half = 0.5 * abs(el[0] - er[0])
     top = V[groups["forehead"], 1].max() if "forehead" in groups else hi[1]
+    brow = float(meta["brow_y"]) if "brow_y" in meta else eye_y + 0.55 * half
     return {"eye_left": el, "eye_right": er, "mouth": mouth, "eye_y": eye_y,
-            "brow_y": eye_y + 0.55 * half, "top_y": float(top),
+            "brow_y": brow, "top_y": float(top),
             "forward": np.array([0.0, 0.0, 1.0]), "up": np.array([0.0, 1.0, 0.0]),
             "half_ipd": half}
 
@@ -339,3 +342,160 @@ class MuscleRig:
     def __call__(self, activations: dict[str, float]) -> np.ndarray:
         """Deformed positions (n, 3) for ``activations`` (muscle -> [0, 1])."""
         return apply_muscles(self.V_rest, self.muscles, activations)
+
+
+#: the landmarks a user gives to place the muscles on any face (3D points)
+LANDMARKS = ("eye_left", "eye_right", "mouth_left", "mouth_right")
+#: landmarks that may be given too
+LANDMARKS_OPTIONAL = ("brow_left", "brow_right")
+
+
+def face_frame(landmarks: dict, V: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The face's own frame from its landmarks: +x its left, y up, z forward.
+
+    x runs from the right eye to the left; forward is the normal of the skin
+    around the eyes and mouth (the least-variance axis of the vertices within
+    the eye-to-mouth distance of their centre) when ``V`` is given, else the
+    normal of the landmarks' own plane; y completes the frame.
+
+    Parameters
+    ----------
+    landmarks : dict of str to (3,) array_like
+        ``eye_left``, ``eye_right`` (eye centres), ``mouth_left``,
+        ``mouth_right`` (the mouth corners), mm; "left" is the face's own left.
+    V : (n, 3) float ndarray, optional
+        The face's vertices, mm (for the forward axis).
+
+    Returns
+    -------
+    R : (3, 3) float64 ndarray
+        Rows are the face's x (towards its left eye), y (up) and z (forward,
+        out of the face) axes in world coordinates.
+    origin : (3,) float64 ndarray
+        Between the eyes.
+
+    Raises
+    ------
+    ValueError
+        A landmark is missing, or they are collinear.
+
+    Examples
+    --------
+    >>> R, o = face_frame({"eye_left": [30, 0, 0], "eye_right": [-30, 0, 0],
+    ...                    "mouth_left": [20, -60, 0], "mouth_right": [-20, -60, 0]})
+    >>> R.round(6).tolist(), o.tolist()
+    ([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], [0.0, 0.0, 0.0])
+    """
+    missing = [k for k in LANDMARKS if k not in landmarks]
+    if missing:
+        raise ValueError(f"landmarks {', '.join(missing)} are missing (give {', '.join(LANDMARKS)})")
+    P = {k: np.asarray(landmarks[k], dtype=np.float64).reshape(3) for k in landmarks}
+    eyes = 0.5 * (P["eye_left"] + P["eye_right"])
+    mouth = 0.5 * (P["mouth_left"] + P["mouth_right"])
+    x = P["eye_left"] - P["eye_right"]
+    up = eyes - mouth
+    if np.linalg.norm(x) < 1e-9 or np.linalg.norm(np.cross(x, up)) < 1e-9 * np.linalg.norm(x) ** 2:
+        raise ValueError("the landmarks are collinear: the eyes and the mouth must span the face")
+    x = x / np.linalg.norm(x)
+    forward = np.cross(x, up)               # right-handed: x left, y up, z forward
+    if V is not None:
+        # eye centres sit deep in the sockets, so the landmarks' plane leans back; the
+        # skin around them says where the face looks
+        c = 0.5 * (eyes + mouth)
+        near = V[np.linalg.norm(V - c, axis=1) < np.linalg.norm(up)]
+        if len(near) >= 3:
+            Q = near - near.mean(axis=0)
+            n = np.linalg.eigh(Q.T @ Q)[1][:, 0]
+            forward = n if n @ forward >= 0 else -n
+    z = forward - x * (forward @ x)
+    z = z / np.linalg.norm(z)
+    return np.stack([x, np.cross(z, x), z]), eyes
+
+
+class LandmarkMuscleRig:
+    """Waters' muscles placed on any face by its landmarks (no bones, no shapes needed).
+
+    The face is turned into its own frame (:func:`face_frame`), the muscles are
+    placed there as on the bundled face (:func:`default_muscles`, from the eye
+    and mouth centres and the brows), moved, and turned back.
+
+    Parameters
+    ----------
+    V_rest : (n, 3) float ndarray
+        The positions to move (e.g. a refined mesh), mm.
+    landmarks : dict of str to (3,) array_like
+        See :func:`face_frame`; ``brow_left``/``brow_right`` optional, mm.
+    V_place : (k, 3) float ndarray, optional
+        The mesh the muscles are placed by (default ``V_rest``).
+
+    Examples
+    --------
+    >>> from skinwrinkles.mesh.parts import load_part
+    >>> face = load_part("face")
+    >>> rig = LandmarkMuscleRig(face.V, face_landmark_points(face.V, face.groups, face.meta))
+    >>> moved = rig({"frontalis_inner_L": 1.0})
+    >>> bool((moved - face.V)[:, 1].max() > 1.0)
+    True
+    """
+
+    def __init__(self, V_rest: np.ndarray, landmarks: dict, V_place: np.ndarray | None = None
+                 ) -> None:
+        self.V_rest = np.asarray(V_rest, dtype=np.float64)
+        place = self.V_rest if V_place is None else np.asarray(V_place, dtype=np.float64)
+        self.R, self.origin = face_frame(landmarks, place)
+        canon = self.to_face(place)
+        L = {k: self.to_face(np.asarray(v, dtype=np.float64).reshape(1, 3))[0]
+             for k, v in landmarks.items()}
+        meta = {"eye_left": L["eye_left"], "eye_right": L["eye_right"],
+                "mouth": 0.5 * (L["mouth_left"] + L["mouth_right"])}
+        if "brow_left" in L and "brow_right" in L:
+            meta["brow_y"] = 0.5 * (L["brow_left"][1] + L["brow_right"][1])
+        self.muscles = default_muscles(canon, None, meta)
+        self.names = [m.name for m in self.muscles]
+        self._canon_rest = self.to_face(self.V_rest)
+
+    def to_face(self, V: np.ndarray) -> np.ndarray:
+        """World positions in the face's frame.
+
+        Parameters
+        ----------
+        V : (n, 3) float ndarray
+            Positions, mm, world coordinates.
+
+        Returns
+        -------
+        (n, 3) float64 ndarray
+            The same points in the face's frame (origin between the eyes).
+        """
+        return (np.asarray(V, dtype=np.float64) - self.origin) @ self.R.T
+
+    def __call__(self, activations: dict[str, float]) -> np.ndarray:
+        moved = apply_muscles(self._canon_rest, self.muscles, activations)
+        return moved @ self.R + self.origin
+
+
+def face_landmark_points(V: np.ndarray, groups: dict | None = None, meta: dict | None = None
+                         ) -> dict:
+    """The landmark points of a bundled face, as a user would give them.
+
+    Parameters
+    ----------
+    V : (n, 3) float ndarray
+        The face, mm (y up, z forward).
+    groups, meta : dict, optional
+        As for :func:`face_landmarks`.
+
+    Returns
+    -------
+    dict of str to (3,) float64 ndarray
+        ``eye_left``, ``eye_right``, ``mouth_left``, ``mouth_right``,
+        ``brow_left``, ``brow_right``.
+    """
+    L = face_landmarks(V, groups, meta)
+    h, m = L["half_ipd"], np.asarray(L["mouth"], dtype=np.float64)
+    el, er = np.asarray(L["eye_left"], float), np.asarray(L["eye_right"], float)
+    return {"eye_left": el, "eye_right": er,
+            "mouth_left": m + [0.75 * h, 0, 0], "mouth_right": m - [0.75 * h, 0, 0],
+            "brow_left": el + [0, L["brow_y"] - el[1], 0],
+            "brow_right": er + [0, L["brow_y"] - er[1], 0]}
+

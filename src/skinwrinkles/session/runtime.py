@@ -27,6 +27,7 @@ import scipy.sparse as sp
 
 import skinwrinkles.session.stages as stages
 from skinwrinkles.core.errors import UsageError
+from skinwrinkles.core.units import UNIT_TO_MM
 from skinwrinkles.dynamics.frame import FrameState, FrameUpdater, HeightModulator
 from skinwrinkles.dynamics.modulation import R_FINE_DEFAULT, modulation
 from skinwrinkles.mesh.geometry import vertex_normals
@@ -589,8 +590,14 @@ class Session:
         weights = self.weights if (part is not None and kind == "skeleton") else None
         targets = self.targets if (kind == "blendshapes" and (part is not None or spec.targets)) \
             else None
+        landmarks = None
+        if spec.landmarks:   # points in the file's unit; the body is in mm
+            scale = UNIT_TO_MM["mm" if self.scene.part.bundled else self.scene.part.unit]
+            landmarks = {k: np.asarray(p, dtype=np.float64) * scale
+                         for k, p in spec.landmarks.items()}
         rig = rig_of(spec, part, V, weights=weights, targets=targets,
-                     muscles_on=None if part is None else part.V, cache=self._cache_frames())
+                     muscles_on=self.body.V if part is None else part.V,
+                     cache=self._cache_frames(), landmarks=landmarks)
         self._timed("rig", t0)
         return rig
 
