@@ -196,6 +196,9 @@ def test_obj_export_with_mtl(tmp_path):
     assert len(m.vertices) == info["vertices_written"]
     mtl = (tmp_path / "wrinkled.mtl").read_text()
     assert "map_Kd base_color.png" in mtl and "norm normal.png" in mtl
+    # Blender wires map_Bump with -bm as a Normal Map node of that strength (tests/test_blender.py)
+    assert "map_Bump -bm 1.0 normal.png" in mtl.splitlines()
+    assert not any(l.startswith("map_Bump") and "height" in l for l in mtl.splitlines())
     assert getattr(m.visual.material, "image", None) is not None   # map_Kd was found
     assert 100 < np.ptp(m.vertices[:, 0]) < 200                    # millimetres
     # OBJ's vt is v up, as ours: the written coordinates are the model's, unflipped
@@ -242,3 +245,112 @@ def test_bad_format_and_frames_are_usage_errors(tmp_path):
     assert main(["export", "forehead", "--out", str(tmp_path), "--frames", "0"]) == 2
     with pytest.raises(SystemExit):
         main(["export", "forehead", "--out", str(tmp_path), "--format", "fbx"])
+
+
+def _cube_with_seams():
+    """A 2 mm cube (8 welded vertices, 12 triangles) whose six faces are six UV islands in a
+    3 x 2 atlas (24 UV rows, per-corner FUV), the top half of the faces in material 'skin'."""
+    V = np.array([[x, y, z] for x in (0, 2.0) for y in (0, 2.0) for z in (0, 2.0)])
+    quads = [[0, 1, 3, 2], [4, 6, 7, 5], [0, 4, 5, 1], [2, 3, 7, 6], [0, 2, 6, 4], [1, 5, 7, 3]]
+    F, FUV, UV = [], [], []
+    for q, quad in enumerate(quads):
+        ox, oy = (q % 3) / 3.0, (q // 3) / 2.0
+        base = len(UV)
+        UV += [[ox + 0.02, oy + 0.02], [ox + 0.31, oy + 0.02], [ox + 0.31, oy + 0.48],
+               [ox + 0.02, oy + 0.48]]
+        F += [[quad[0], quad[1], quad[2]], [quad[0], quad[2], quad[3]]]
+        FUV += [[base, base + 1, base + 2], [base, base + 2, base + 3]]
+    F = np.array(F)
+    fn = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+    outward = np.einsum("ij,ij->i", fn, V[F].mean(1) - 1.0) > 0
+    F[~outward] = F[~outward][:, ::-1]
+    FUV = np.array(FUV)
+    FUV[~outward] = FUV[~outward][:, ::-1]
+    return V, F, np.array(UV), FUV
+
+
+def _flat_maps(size=8):
+    return Maps(heights=[np.ones((size, size))], height=np.ones((size, size)),
+                normal=np.tile([0.5, 0.5, 1.0], (size, size, 1)),
+                base_color=np.full((size, size, 3), 0.7), depth_px=1.0)
+
+
+def test_gltf_split_at_seams_one_primitive_per_material_with_tangents(tmp_path):
+    """FUV: the render mesh split at UV seams, UVs exactly the file's; one primitive per
+    material with its name, the wrinkle maps on the selected one only; doubleSided kept;
+    TANGENT unit, orthogonal to NORMAL, along +u, w = +1 (no mirrored island)."""
+    from pygltflib import GLTF2
+
+    from conftest import glb_accessor
+    from skinwrinkles.mesh.geometry import split_at_seams, vertex_normals
+    V, F, UV, FUV = _cube_with_seams()
+    N = vertex_normals(V, F)
+    faces = {"skin": np.arange(6), "eyes": np.arange(6, 12)}
+    write_gltf(tmp_path / "c.glb", V, F, UV, N, _flat_maps(), name="cube", FUV=FUV,
+               materials=faces, wrinkled=["skin"], double_sided=True)
+    g = GLTF2().load_binary(str(tmp_path / "c.glb"))
+    blob = g.binary_blob()
+    assert len(g.meshes) == 1 and g.meshes[0].name == "cube" and g.nodes[0].name == "cube"
+    prims = g.meshes[0].primitives
+    assert [g.materials[p.material].name for p in prims] == ["skin", "eyes"]
+    skin, eyes = (g.materials[p.material] for p in prims)
+    assert skin.normalTexture is not None and skin.normalTexture.scale == 1.0
+    assert skin.pbrMetallicRoughness.baseColorTexture is not None
+    assert eyes.normalTexture is None and eyes.pbrMetallicRoughness.baseColorTexture is None
+    assert skin.doubleSided and eyes.doubleSided
+    a = prims[0].attributes
+    assert all(getattr(p.attributes, k) == getattr(a, k) for p in prims
+               for k in ("POSITION", "NORMAL", "TANGENT", "TEXCOORD_0"))
+    Fs, vertex_of, uv_of = split_at_seams(F, FUV)
+    P, Nr, T, TC = (glb_accessor(g, blob, i) for i in (a.POSITION, a.NORMAL, a.TANGENT,
+                                                        a.TEXCOORD_0))
+    assert len(P) == 24 == len(vertex_of)                    # 8 welded -> 24 split vertices
+    np.testing.assert_allclose(P, V[vertex_of] * 1e-3, rtol=1e-6)
+    np.testing.assert_allclose(TC, np.c_[UV[uv_of, 0], 1 - UV[uv_of, 1]], atol=1e-6)
+    got = np.concatenate([glb_accessor(g, blob, p.indices).reshape(-1, 3) for p in prims])
+    assert got.tolist() == Fs[np.r_[faces["skin"], faces["eyes"]]].tolist()
+    assert g.accessors[a.TANGENT].type == "VEC4"
+    np.testing.assert_allclose(np.linalg.norm(T[:, :3], axis=1), 1.0, atol=1e-6)
+    np.testing.assert_allclose(np.einsum("ij,ij->i", T[:, :3], Nr), 0.0, atol=1e-6)
+    assert set(np.unique(T[:, 3])) == {1.0}
+    # xyz towards +u: each triangle's dP/du and its corners' tangents point the same way (not
+    # along it: a cube corner's normal averages three faces, the tangent is orthogonal to it)
+    uvs = UV[uv_of]
+    for tri in Fs:
+        p, t = P[tri], uvs[tri]
+        J = np.c_[p[1] - p[0], p[2] - p[0]] @ np.linalg.inv(np.c_[t[1] - t[0], t[2] - t[0]])
+        dpdu = J[:, 0] / np.linalg.norm(J[:, 0])               # the Jacobian's u column
+        assert (T[tri, :3] @ dpdu > 0.5).all()
+
+
+def test_vertex_tangents_handedness_flips_on_a_mirrored_island():
+    from skinwrinkles.export.exporter import vertex_tangents
+    V = np.array([[0.0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]])
+    F = np.array([[0, 1, 2], [0, 2, 3]])
+    N = np.tile([0.0, 0, 1], (4, 1))
+    T = vertex_tangents(V, F, V[:, :2], N)
+    np.testing.assert_allclose(T, np.tile([1.0, 0, 0, 1], (4, 1)), atol=1e-12)
+    M = vertex_tangents(V, F, np.c_[1 - V[:, 0], V[:, 1]], N)     # u mirrored
+    np.testing.assert_allclose(M, np.tile([-1.0, 0, 0, -1], (4, 1)), atol=1e-12)
+    Z = vertex_tangents(V, F, np.zeros((4, 2)), N)               # no UV area: still a frame
+    np.testing.assert_allclose(np.linalg.norm(Z[:, :3], axis=1), 1.0)
+    np.testing.assert_allclose(Z[:, :3] @ [0, 0, 1.0], 0.0, atol=1e-12)
+
+
+def test_file_layout_keeps_the_files_uvs_materials_and_selection():
+    from types import SimpleNamespace as NS
+
+    from skinwrinkles.export.exporter import _file_layout
+    V, F, UV, FUV = _cube_with_seams()
+    body = NS(F=F, FUV=FUV, UV=UV, double_sided=True,
+              groups={"material:skin": np.arange(6), "material:eyes": np.arange(6, 12),
+                      "group:all": np.arange(12)})
+    scene = NS(part=NS(select=["material:skin"]))
+    lay = _file_layout(scene, NS(body=body, F=F))
+    assert sorted(lay["materials"]) == ["eyes", "skin"] and lay["wrinkled"] == ["skin"]
+    assert lay["FUV"] is not None and np.array_equal(lay["UV"], UV) and lay["double_sided"]
+    # refined: the file's corners no longer match the triangles, so none of it is used
+    refined = _file_layout(scene, NS(body=body, F=np.r_[F, F[:1]]))
+    assert "FUV" not in refined and "materials" not in refined
+    # a body of the old kind (no FUV, no groups): nothing but doubleSided off
+    assert _file_layout(NS(part=NS()), NS(body=NS(F=F, UV=None), F=F)) == {"double_sided": False}

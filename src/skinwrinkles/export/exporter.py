@@ -24,6 +24,16 @@ What is written (``skinwrinkles export SCENE --out DIR``):
   unmodulated ones;
 * ``export.json``: what was written, counts, units and conventions.
 
+The glTF has one mesh with one primitive per material of the input file
+(``"material:NAME"`` groups, names kept; the materials ``part.select`` does not
+name get no wrinkle maps), NORMAL and TANGENT (xyz along +u, w the handedness:
+:func:`vertex_tangents`), and ``doubleSided`` as the input said. When the input
+has per-corner UVs (``Mesh.FUV``) the mesh is written split at its UV seams
+(:func:`skinwrinkles.mesh.geometry.split_at_seams`), positions ``V[vertex_of]``
+and UVs ``UV[uv_of]`` exactly. The MTL names the normal map as
+``map_Bump -bm 1.0 normal.png``, which Blender's OBJ importer wires as a Normal
+Map node of strength 1 (``tests/test_blender.py`` checks both files in Blender).
+
 Textures embedded in the ``.glb`` are 8-bit PNGs (what every glTF importer
 reads); the 16-bit files lie beside it. glTF texture coordinates have v
 downward, trimesh flips them on export, so an image written with row 0 at
@@ -49,12 +59,12 @@ from skinwrinkles.core.resources import (export_bytes, frame_bytes, require_fram
 from skinwrinkles.core.units import EXPORT_UNITS, UNIT_TO_MM
 from skinwrinkles.io.meshes import write_obj as write_obj_file
 from skinwrinkles.io.output import atomic_path
-from skinwrinkles.mesh.geometry import split_seam, vertex_normals
+from skinwrinkles.mesh.geometry import split_at_seams, split_seam, vertex_normals
 from skinwrinkles.texture.uv import uv_and_wrap
 from skinwrinkles.session import Session
 
-__all__ = ["Maps", "bake_maps", "unweld_seam", "write_gltf", "write_obj", "export_scene",
-           "FORMATS", "UNIT_SCALE"]
+__all__ = ["Maps", "bake_maps", "unweld_seam", "vertex_tangents", "write_gltf", "write_mtl",
+           "write_obj", "export_scene", "FORMATS", "UNIT_SCALE"]
 
 FORMATS = ("gltf", "obj")
 UNIT_SCALE = {u: 1.0 / UNIT_TO_MM[u] for u in EXPORT_UNITS}
@@ -170,58 +180,272 @@ def _pil(img: np.ndarray):
     return Image.fromarray(to_uint8(img), mode="RGB" if img.ndim == 3 else "L")
 
 
+def vertex_tangents(V: np.ndarray, F: np.ndarray, UV: np.ndarray, N: np.ndarray) -> np.ndarray:
+    """glTF ``TANGENT`` per vertex: xyz along +u, w the handedness, from the texture coordinates.
+
+    MikkTSpace-style: each triangle's tangent dP/du and bitangent dP/dv (from its
+    corners' positions and UVs) are accumulated at its corners weighted by the corner
+    angle; at each vertex the tangent is made orthogonal to the normal and unit, and
+    ``w = +1`` when ``cross(N, T)`` points along +v (our v, up in the image), else -1,
+    so that a glTF viewer's bitangent ``cross(N, T) * w`` is the +y of the normal map
+    (a mirrored UV island gets w = -1). A vertex whose triangles have no UV area gets
+    any unit tangent orthogonal to its normal.
+
+    Parameters
+    ----------
+    V : (n, 3) ndarray
+        Vertex positions (any unit).
+    F : (m, 3) int ndarray
+        Triangles.
+    UV : (n, 2) ndarray
+        Texture coordinates per vertex, v up (split at UV seams: one UV per vertex).
+    N : (n, 3) ndarray
+        Unit vertex normals.
+
+    Returns
+    -------
+    (n, 4) float64 ndarray
+        Unit xyz tangents orthogonal to N and w in {-1, +1}.
+
+    Examples
+    --------
+    >>> V = np.array([[0., 0, 0], [1, 0, 0], [0, 1, 0]]); F = np.array([[0, 1, 2]])
+    >>> vertex_tangents(V, F, V[:, :2], np.tile([0., 0, 1], (3, 1)))[0].tolist()
+    [1.0, 0.0, 0.0, 1.0]
+    """
+    V = np.asarray(V, np.float64)
+    F = np.asarray(F, np.int64)
+    UV = np.asarray(UV, np.float64)
+    N = np.asarray(N, np.float64)
+    p0, p1, p2 = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
+    t0, t1, t2 = UV[F[:, 0]], UV[F[:, 1]], UV[F[:, 2]]
+    e1, e2 = p1 - p0, p2 - p0
+    d1, d2 = t1 - t0, t2 - t0
+    det = d1[:, 0] * d2[:, 1] - d2[:, 0] * d1[:, 1]
+    ok = np.abs(det) > 1e-20
+    r = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)[:, None]
+    tan = (e1 * d2[:, 1:2] - e2 * d1[:, 1:2]) * r        # dP/du
+    bit = (e2 * d1[:, 0:1] - e1 * d2[:, 0:1]) * r        # dP/dv
+    # unit per triangle, so a corner's weight is its angle only (as MikkTSpace)
+    tan /= np.maximum(np.linalg.norm(tan, axis=1), 1e-300)[:, None]
+    bit /= np.maximum(np.linalg.norm(bit, axis=1), 1e-300)[:, None]
+    T = np.zeros_like(V)
+    B = np.zeros_like(V)
+    P = (p0, p1, p2)
+    for k in range(3):
+        a = P[(k + 1) % 3] - P[k]
+        b = P[(k + 2) % 3] - P[k]
+        cos = np.einsum("ij,ij->i", a, b) / np.maximum(
+            np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1), 1e-300)
+        w = np.arccos(np.clip(cos, -1.0, 1.0))[:, None]
+        np.add.at(T, F[:, k], tan * w)
+        np.add.at(B, F[:, k], bit * w)
+    T -= N * np.einsum("ij,ij->i", T, N)[:, None]          # Gram-Schmidt against the normal
+    length = np.linalg.norm(T, axis=1)
+    bad = ~(length > 1e-12)
+    if bad.any():                                           # no UV area here: any tangent
+        axis = np.where(np.abs(N[bad, 0:1]) < 0.9, [[1.0, 0, 0]], [[0, 1.0, 0]])
+        T[bad] = axis - N[bad] * np.einsum("ij,ij->i", axis, N[bad])[:, None]
+        length[bad] = np.linalg.norm(T[bad], axis=1)
+    T /= np.maximum(length, 1e-300)[:, None]
+    w = np.where(np.einsum("ij,ij->i", np.cross(N, T), B) < 0.0, -1.0, 1.0)
+    return np.concatenate([T, w[:, None]], axis=1)
+
+
+def _png_bytes(img: np.ndarray) -> bytes:
+    """An 8-bit PNG of an image in [0, 1] (RGB or grey)."""
+    import io
+    buf = io.BytesIO()
+    _pil(img).save(buf, format="PNG")
+    return buf.getvalue()
+
+
+def _primitives(F: np.ndarray, materials: dict | None, name: str) -> list[tuple[str, np.ndarray]]:
+    """(material name, face ids) of each primitive: one per material, the rest under ``name``."""
+    if not materials:
+        return [(name, np.arange(len(F)))]
+    seen = np.zeros(len(F), bool)
+    out = []
+    for mname, faces in materials.items():
+        faces = np.asarray(faces, np.int64).reshape(-1)
+        if faces.size and (faces.min() < 0 or faces.max() >= len(F)):
+            raise ValueError(f"materials[{mname!r}] names faces outside 0..{len(F) - 1}")
+        faces = faces[~seen[faces]]                      # a face belongs to its first material
+        seen[faces] = True
+        if faces.size:
+            out.append((str(mname), np.unique(faces)))
+    if not seen.all():
+        rest = np.flatnonzero(~seen)
+        out.append((name if name not in dict(out) else f"{name}_rest", rest))
+    return out
+
+
 def write_gltf(path: str | Path, V: np.ndarray, F: np.ndarray, UV: np.ndarray, N: np.ndarray,
-               maps: Maps, unit: str = "m", name: str = "skin") -> Path:
-    """Write a binary glTF 2.0 (.glb) with a PBR skin material, textures embedded.
+               maps: Maps, unit: str = "m", name: str = "skin", FUV: np.ndarray | None = None,
+               materials: dict | None = None, wrinkled: list | None = None,
+               double_sided: bool = False) -> Path:
+    """Write a binary glTF 2.0 (.glb): one mesh, one primitive per material, tangents, textures.
+
+    The vertex attributes are POSITION (metres unless ``unit`` says otherwise),
+    NORMAL, TANGENT (:func:`vertex_tangents`, so validators do not warn and every
+    viewer uses the same tangent frame as the normal map) and TEXCOORD_0 (glTF's v
+    down: ``(u, 1 - v)``), shared by the primitives; each primitive has its own
+    indices. With ``FUV`` the mesh is written split at its UV seams
+    (:func:`skinwrinkles.mesh.geometry.split_at_seams`): positions ``V[vertex_of]``
+    and UVs ``UV[uv_of]`` exactly. The wrinkled materials get ``maps.base_color``
+    as ``baseColorTexture`` and ``maps.normal`` as ``normalTexture`` (scale 1);
+    the others keep their name with a plain grey material.
 
     Parameters
     ----------
     path : path-like
         The ``.glb`` to write (atomically).
     V : (n, 3) ndarray, mm
-        Vertices; written in ``unit`` (glTF's own unit is the metre).
+        Vertices (the welded surface when ``FUV`` is given).
     F : (m, 3) ndarray
         Triangles.
-    UV : (n, 2) ndarray
-        Texture coordinates, v up.
+    UV : (n, 2) or (k, 2) ndarray
+        Texture coordinates, v up: per vertex, or the rows ``FUV`` indexes.
     N : (n, 3) ndarray
-        Unit vertex normals.
+        Unit vertex normals (per row of V).
     maps : Maps
-        ``base_color`` becomes ``baseColorTexture``, ``normal`` ``normalTexture``.
+        The wrinkle images.
     unit : {'m', 'cm', 'mm'}
-        Unit of the written coordinates.
+        Unit of the written coordinates (glTF's own unit is the metre).
     name : str
-        Name of the mesh and material in the file.
+        Name of the mesh and node, and of the material of faces no material names.
+    FUV : (m, 3) int ndarray, optional
+        Per-corner UV rows (libigl's FTC): the mesh is split at UV seams.
+    materials : dict of str to (p,) int ndarray, optional
+        Material name -> its faces; one primitive each, in this order (a face
+        in two is the first's). Faces in none form a primitive of material ``name``.
+    wrinkled : list of str, optional
+        The materials that get the wrinkle maps (default: all).
+    double_sided : bool
+        The materials' ``doubleSided`` (keep the input's).
+
+    Returns
+    -------
+    Path
+        The file written.
+
+    Raises
+    ------
+    ValueError
+        For an unknown unit or faces out of range in ``materials``.
+    """
+    import pygltflib as gl
+
+    if unit not in UNIT_TO_MM:
+        raise ValueError(f"unit must be one of {', '.join(EXPORT_UNITS)}, got {unit!r}")
+    V = np.asarray(V, np.float64)
+    F = np.asarray(F, np.int64)
+    UV = np.asarray(UV, np.float64)
+    N = np.asarray(N, np.float64)
+    if FUV is not None:
+        F, vertex_of, uv_of = split_at_seams(F, FUV)
+        V, N, UV = V[vertex_of], N[vertex_of], UV[uv_of]
+    T = vertex_tangents(V, F, UV, N)
+    prims = _primitives(F, materials, name)
+    wrinkled = None if wrinkled is None else {str(w) for w in wrinkled}
+
+    blob = bytearray()
+    views: list = []
+
+    def view(data: bytes, target: int | None = None) -> int:
+        while len(blob) % 4:
+            blob.append(0)
+        views.append(gl.BufferView(buffer=0, byteOffset=len(blob), byteLength=len(data),
+                                   target=target))
+        blob.extend(data)
+        return len(views) - 1
+
+    accessors: list = []
+
+    def accessor(a: np.ndarray, kind: str, target: int, bounds: bool = False) -> int:
+        comp = gl.UNSIGNED_INT if a.dtype == np.uint32 else gl.FLOAT
+        a = np.ascontiguousarray(a.astype("<u4" if comp == gl.UNSIGNED_INT else "<f4"))
+        acc = gl.Accessor(bufferView=view(a.tobytes(), target), componentType=comp,
+                          count=len(a), type=kind)
+        if bounds:
+            flat = a.reshape(len(a), -1)
+            acc.min = flat.min(0).tolist()
+            acc.max = flat.max(0).tolist()
+        accessors.append(acc)
+        return len(accessors) - 1
+
+    pos = accessor(V / UNIT_TO_MM[unit], gl.VEC3, gl.ARRAY_BUFFER, bounds=True)
+    nrm = accessor(N, gl.VEC3, gl.ARRAY_BUFFER)
+    tan = accessor(T, gl.VEC4, gl.ARRAY_BUFFER)
+    tex = accessor(np.c_[UV[:, 0], 1.0 - UV[:, 1]], gl.VEC2, gl.ARRAY_BUFFER)
+    images = [gl.Image(bufferView=view(_png_bytes(img)), mimeType="image/png", name=n)
+              for n, img in (("base_color", maps.base_color), ("normal", maps.normal))]
+    sampler = gl.Sampler(magFilter=gl.LINEAR, minFilter=gl.LINEAR_MIPMAP_LINEAR,
+                         wrapS=gl.REPEAT, wrapT=gl.REPEAT)
+    textures = [gl.Texture(sampler=0, source=0, name="base_color"),
+                gl.Texture(sampler=0, source=1, name="normal")]
+    mats, primitives = [], []
+    for mname, faces in prims:
+        skin = wrinkled is None or mname in wrinkled
+        pbr = gl.PbrMetallicRoughness(metallicFactor=0.0, roughnessFactor=0.6)
+        mat = gl.Material(name=mname, pbrMetallicRoughness=pbr, doubleSided=bool(double_sided))
+        if skin:
+            pbr.baseColorTexture = gl.TextureInfo(index=0)
+            mat.normalTexture = gl.NormalMaterialTexture(index=1, scale=1.0)
+        else:
+            pbr.baseColorFactor = [0.8, 0.8, 0.8, 1.0]
+        mats.append(mat)
+        idx = accessor(F[faces].reshape(-1).astype(np.uint32), gl.SCALAR,
+                       gl.ELEMENT_ARRAY_BUFFER)
+        primitives.append(gl.Primitive(
+            attributes=gl.Attributes(POSITION=pos, NORMAL=nrm, TANGENT=tan, TEXCOORD_0=tex),
+            indices=idx, material=len(mats) - 1, mode=gl.TRIANGLES))
+    while len(blob) % 4:
+        blob.append(0)
+    g = gl.GLTF2(asset=gl.Asset(version="2.0", generator="skinwrinkles"),
+                 scene=0, scenes=[gl.Scene(nodes=[0])], nodes=[gl.Node(mesh=0, name=name)],
+                 meshes=[gl.Mesh(name=name, primitives=primitives)], accessors=accessors,
+                 bufferViews=views, buffers=[gl.Buffer(byteLength=len(blob))],
+                 materials=mats, textures=textures, images=images, samplers=[sampler])
+    g.set_binary_blob(bytes(blob))
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(b"".join(g.save_to_bytes()))
+    return path
+
+
+def write_mtl(path: str | Path, name: str = "skin", normal: str = "normal.png",
+              height: str = "height.png") -> Path:
+    """An MTL for material ``name`` that Blender, Maya and the others wire as meant.
+
+    ``map_Kd`` is the base colour; the wrinkle normal map is given twice:
+    ``map_Bump -bm 1.0 normal.png``, which Blender's OBJ importer wires as a
+    Normal Map node of strength 1 into the Principled BSDF's Normal (a bare
+    ``map_Bump`` would be read as a normal map of strength 0, and Blender
+    ignores ``norm``), and ``norm normal.png`` for the importers that read it.
+    The height map is named in a comment only (the importers that read
+    ``map_Bump`` would take it for a normal map).
+
+    Parameters
+    ----------
+    path : path-like
+        The ``.mtl`` to write (atomically).
+    name : str
+        The material's name (``newmtl``, the OBJ's ``usemtl``).
+    normal : str
+        The normal map's file name, beside the MTL.
+    height : str
+        The 16-bit height map's file name (named in a comment).
 
     Returns
     -------
     Path
         The file written.
     """
-    import trimesh
-    from trimesh.visual import TextureVisuals
-    from trimesh.visual.material import PBRMaterial
-
-    mat = PBRMaterial(name=name, baseColorTexture=_pil(maps.base_color),
-                      normalTexture=_pil(maps.normal), metallicFactor=0.0,
-                      roughnessFactor=0.6, doubleSided=False)
-    mesh = trimesh.Trimesh(vertices=np.asarray(V, float) / UNIT_TO_MM[unit],
-                           faces=np.asarray(F, np.int64), vertex_normals=np.asarray(N, float),
-                           visual=TextureVisuals(uv=np.asarray(UV, float), material=mat),
-                           process=False, validate=False)
-    data = trimesh.exchange.gltf.export_glb(trimesh.Scene(geometry={name: mesh}),
-                                            include_normals=True)
-    path = Path(path)
-    with atomic_path(path) as tmp:
-        tmp.write_bytes(data)
-    return path
-
-
-def write_mtl(path: str | Path, name: str = "skin", normal: str = "normal.png",
-              height: str = "height.png") -> Path:
-    """An MTL naming ``base_color.png`` (map_Kd), the normal map (norm) and the height (map_Bump)."""
-    text = (f"# skinwrinkles export\nnewmtl {name}\nKa 0 0 0\nKd 1 1 1\nKs 0.04 0.04 0.04\n"
-            f"Ns 40\nillum 2\nmap_Kd base_color.png\nnorm {normal}\nmap_Bump {height}\n")
+    text = (f"# skinwrinkles export; the height map is {height} (16-bit, 1 = untouched skin)\n"
+            f"newmtl {name}\nKa 0 0 0\nKd 1 1 1\nKs 0.04 0.04 0.04\n"
+            f"Ns 40\nillum 2\nmap_Kd base_color.png\nmap_Bump -bm 1.0 {normal}\n"
+            f"norm {normal}\n")
     with atomic_path(path) as tmp:
         tmp.write_text(text)
     return Path(path)
@@ -269,6 +493,35 @@ class ExportReport:
 
     files: list = field(default_factory=list)
     info: dict = field(default_factory=dict)
+
+
+def _file_layout(scene, model) -> dict:
+    """What the input file says about its render mesh, when the rest mesh is still its mesh.
+
+    ``FUV`` and ``UV`` (the file's per-corner UVs, written exactly), ``materials``
+    (``"material:NAME"`` groups -> faces), ``wrinkled`` (the materials ``part.select``
+    names; all when it names none) and ``double_sided``; empty when the body has no
+    FUV or the mesh was refined (its triangles are no longer the file's).
+    """
+    body = model.body
+    out: dict = {"double_sided": bool(getattr(body, "double_sided", False))}
+    groups = getattr(body, "groups", None) or {}
+    F = np.asarray(model.F)
+    same = F.shape == np.asarray(body.F).shape and np.array_equal(F, body.F)
+    if not same:
+        return out
+    mats = {k.split(":", 1)[1]: np.asarray(v) for k, v in groups.items()
+            if k.startswith("material:")}
+    if mats:
+        out["materials"] = mats
+        select = [str(s) for s in (getattr(scene.part, "select", None) or [])]
+        picked = [s.split(":", 1)[1] for s in select if s.startswith("material:")]
+        if picked:
+            out["wrinkled"] = picked
+    FUV, UV = getattr(body, "FUV", None), getattr(body, "UV", None)
+    if FUV is not None and UV is not None:
+        out["FUV"], out["UV"] = np.asarray(FUV), np.asarray(UV, np.float64)
+    return out
 
 
 def _out_folder(stage: Path) -> Path:
@@ -365,12 +618,17 @@ def export_scene(scene, path: Callable[[str], Path], fmt: str = "gltf", frames: 
     times = np.linspace(0.0, model.duration, n_frames) if n_frames > 1 else np.array([0.0])
     hm = model.height_modulator() if per_frame_maps else None
     r_fine = model.r_fine
+    layout = _file_layout(scene, model)
     n_out = None
     for i, t in enumerate(times):
         fr = model.frame(float(t))
         V = np.asarray(fr.V, float)
         N = vertex_normals(V, F)
-        V2, F2, UV2, (N2,) = unweld_seam(V, F, space, None, [N])
+        if "FUV" in layout:     # the file's own UV layout, split at its seams, UVs exact
+            F2, vertex_of, uv_of = split_at_seams(F, layout["FUV"])
+            V2, UV2, N2 = V[vertex_of], layout["UV"][uv_of], N[vertex_of]
+        else:
+            V2, F2, UV2, (N2,) = unweld_seam(V, F, space, None, [N])
         n_out = len(V2)
         stem = f"frame_{i:04d}" if n_frames > 1 else "wrinkled"
         fmaps = maps
@@ -385,7 +643,9 @@ def export_scene(scene, path: Callable[[str], Path], fmt: str = "gltf", frames: 
                 write_mtl(put(f"{stem}.mtl"), normal=f"{stem}_normal.png",
                           height=f"{stem}_height.png")
         if fmt == "gltf":
-            write_gltf(put(f"{stem}.glb"), V2, F2, UV2, N2, fmaps, unit=unit, name=scene.name)
+            write_gltf(put(f"{stem}.glb"), V2, F2, UV2, N2, fmaps, unit=unit, name=scene.name,
+                       materials=layout.get("materials"), wrinkled=layout.get("wrinkled"),
+                       double_sided=layout["double_sided"])
         else:
             write_obj(put(f"{stem}.obj"), V2, F2, UV2, N2, unit=unit,
                       mtl=f"{stem}.mtl" if hm is not None else "wrinkled.mtl")
@@ -396,6 +656,9 @@ def export_scene(scene, path: Callable[[str], Path], fmt: str = "gltf", frames: 
         "per_frame_maps": bool(per_frame_maps), "r_fine": r_fine,
         "vertices": int(len(model.V_rest)), "vertices_written": int(n_out),
         "seam_duplicates": int(n_out - len(model.V_rest)), "triangles": int(len(F)),
+        "uv_layout": "file (split at its UV seams)" if "FUV" in layout else "texture space",
+        "materials": sorted(layout.get("materials", {})) or [scene.name],
+        "tangents": fmt == "gltf",
         "texture_size": int(model.size), "texel_mm": float(texel),
         "normal_map": {"depth_px": maps.depth_px, "bump_depth_mm":
                        float(getattr(fine, "bump_depth_mm", 0.08)),
