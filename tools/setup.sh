@@ -21,3 +21,10 @@ fi
 extra=""
 [ "${1:-}" = "test" ] && extra="[test]"
 .venv/bin/python -m pip install -q --disable-pip-version-check -e ".${extra}"
+# Blender as a module for tests/test_blender.py (Python 3.11 only; ~370 MB). bpy pins numpy<2
+# but imports, reads glTF/OBJ and renders with numpy 2, so it goes in without its pins.
+if [ "${1:-}" = "test" ]; then
+  .venv/bin/python -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11))' &&
+    .venv/bin/python -m pip install -q --disable-pip-version-check --no-deps "bpy>=4.2" "zstandard>=0.22" ||
+    echo "bpy not installed (needs Python 3.11): tests/test_blender.py will be skipped" >&2
+fi

@@ -443,6 +443,8 @@ def write_mtl(path: str | Path, name: str = "skin", normal: str = "normal.png",
         The file written.
     """
     text = (f"# skinwrinkles export; the height map is {height} (16-bit, 1 = untouched skin)\n"
+            f"# {normal} holds data, not colour: Blender's OBJ importer reads it as sRGB, set its\n"
+            f"# Image Texture's Color Space to Non-Color (its glTF importer does so itself)\n"
             f"newmtl {name}\nKa 0 0 0\nKd 1 1 1\nKs 0.04 0.04 0.04\n"
             f"Ns 40\nillum 2\nmap_Kd base_color.png\nmap_Bump -bm 1.0 {normal}\n"
             f"norm {normal}\n")

@@ -1,0 +1,140 @@
+"""Import an export's mesh into Blender (bpy, headless), check its material, render a frame.
+
+    python tools/blender_check.py MESH [MESH ...] --normal normal.png --render-dir DIR
+
+For each MESH (``wrinkled.obj`` with its MTL, or ``wrinkled.glb``) in a fresh
+empty Blender scene: import it with Blender's own importer, then for every
+material of the imported objects that has a normal map, follow the node links
+back from the Principled BSDF's Normal input: it must be fed by a Normal Map
+node (its strength recorded) whose Color is an Image Texture; the image's
+pixels are compared with ``--normal`` (the export's ``normal.png``). Then one
+frame is rendered with Cycles on the CPU (8 samples, 128 x 128, a camera and a
+sun along the mesh's mean normal) to ``DIR/<mesh stem>_<suffix>.png``.
+
+Prints one JSON object (the last line of stdout): for each mesh, its
+``materials`` (name -> {"normal_input", "strength", "image", "image_matches",
+"colorspace"}), ``render`` (the PNG written) and ``seconds``. Needs ``bpy``
+(``pip install bpy``, Python 3.11); ``tests/test_blender.py`` runs it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+
+def _principled_normal(mat) -> dict:
+    """Follow the Principled BSDF's Normal input back to its Normal Map and image."""
+    out = {"normal_input": None, "strength": None, "image": None, "image_node": None,
+           "colorspace": None}
+    if not mat.use_nodes or mat.node_tree is None:
+        return out
+    bsdf = next((n for n in mat.node_tree.nodes if n.type == "BSDF_PRINCIPLED"), None)
+    if bsdf is None or not bsdf.inputs["Normal"].links:
+        return out
+    nmap = bsdf.inputs["Normal"].links[0].from_node
+    out["normal_input"] = nmap.type
+    if nmap.type != "NORMAL_MAP":
+        return out
+    out["strength"] = float(nmap.inputs["Strength"].default_value)
+    links = nmap.inputs["Color"].links
+    if links and links[0].from_node.type == "TEX_IMAGE" and links[0].from_node.image:
+        img = links[0].from_node.image
+        out["image_node"] = links[0].from_node
+        out["image"] = img.name
+        out["colorspace"] = img.colorspace_settings.name
+    return out
+
+
+def _pixels(img):
+    """The image's pixels as a list of floats, RGBA, bottom row first (Blender's order)."""
+    import numpy as np
+    a = np.empty(len(img.pixels), dtype=np.float32)
+    img.pixels.foreach_get(a)
+    return a.reshape(img.size[1], img.size[0], img.channels)
+
+
+def check(mesh: Path, normal: Path, render_dir: Path, suffix: str) -> dict:
+    """Import ``mesh``, inspect its materials' normal wiring, render one frame."""
+    import bpy
+    import numpy as np
+    from mathutils import Vector
+
+    t0 = time.perf_counter()
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    if mesh.suffix.lower() == ".obj":
+        bpy.ops.wm.obj_import(filepath=str(mesh))
+    else:
+        bpy.ops.import_scene.gltf(filepath=str(mesh))
+    objs = [o for o in bpy.context.scene.objects if o.type == "MESH"]
+    ref = bpy.data.images.load(str(normal), check_existing=False)
+    want = _pixels(ref)[..., :3]
+    mats = {}
+    for o in objs:
+        for slot in o.material_slots:
+            if slot.material is None or slot.material.name in mats:
+                continue
+            info = _principled_normal(slot.material)
+            node = info.pop("image_node")
+            if node is not None:
+                got = _pixels(node.image)[..., :3]
+                info["image_matches"] = bool(got.shape == want.shape and
+                                             float(np.abs(got - want).max()) <= 1.5 / 255)
+            mats[slot.material.name] = info
+    # camera and sun along the mesh's area-weighted mean normal, looking at its centre
+    pts, normal_sum = [], Vector((0.0, 0.0, 0.0))
+    for o in objs:
+        mw = o.matrix_world
+        pts += [mw @ v.co for v in o.data.vertices]
+        for p in o.data.polygons:
+            normal_sum += (mw.to_3x3() @ p.normal) * p.area
+    lo = Vector([min(p[i] for p in pts) for i in range(3)])
+    hi = Vector([max(p[i] for p in pts) for i in range(3)])
+    centre, size = (lo + hi) / 2, max((hi - lo).length, 1e-6)
+    view = normal_sum.normalized() if normal_sum.length > 0 else Vector((0, -1, 0))
+    scene = bpy.context.scene
+    cam_data = bpy.data.cameras.new("camera")
+    cam_data.clip_start, cam_data.clip_end = size * 1e-3, size * 100
+    cam = bpy.data.objects.new("camera", cam_data)
+    scene.collection.objects.link(cam)
+    cam.location = centre + view * size * 1.1
+    cam.rotation_euler = (centre - cam.location).to_track_quat("-Z", "Y").to_euler()
+    scene.camera = cam
+    sun = bpy.data.objects.new("sun", bpy.data.lights.new("sun", "SUN"))
+    sun.data.energy = 3.0
+    scene.collection.objects.link(sun)
+    sun.rotation_euler = (-(view + Vector((0.3, 0.2, 0.4)))).to_track_quat("-Z", "Y").to_euler()
+    scene.render.engine = "CYCLES"
+    scene.cycles.device = "CPU"
+    scene.cycles.samples = 8
+    scene.cycles.seed = 0
+    scene.render.resolution_x = scene.render.resolution_y = 128
+    scene.render.resolution_percentage = 100
+    scene.render.image_settings.file_format = "PNG"
+    out = render_dir / f"{mesh.stem}_{suffix}.png"
+    scene.render.filepath = str(out)
+    bpy.ops.render.render(write_still=True)
+    return {"objects": [o.name for o in objs], "materials": mats, "render": str(out),
+            "seconds": time.perf_counter() - t0}
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Check each mesh named on the command line; print the results as one JSON line."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("meshes", nargs="+", type=Path)
+    ap.add_argument("--normal", type=Path, required=True, help="the export's normal.png")
+    ap.add_argument("--render-dir", type=Path, required=True)
+    args = ap.parse_args(argv)
+    args.render_dir.mkdir(parents=True, exist_ok=True)
+    res = {}
+    for m in args.meshes:
+        res[str(m)] = check(m, args.normal, args.render_dir, m.suffix.lstrip(".").lower())
+    sys.stdout.write("\n" + json.dumps(res) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
