@@ -86,7 +86,13 @@ class AtlasReport:
     seconds: float = 0.0
 
     def summary(self) -> dict:
-        """The report as plain numbers (for JSON): everything but ``chart_of_face``."""
+        """The report as plain numbers (for JSON): everything but ``chart_of_face``.
+
+        Returns
+        -------
+        dict
+            The counts, sizes and scales, and the numbers of ``quality``.
+        """
         out = {k: getattr(self, k) for k in ("charts", "size", "padding", "utilization",
                                               "texel_mm", "scale_spread", "flipped",
                                               "unmapped", "seconds")}
