@@ -33,19 +33,22 @@ def _lit_share(path):
     return float((img.mean(-1) > 10).mean()), float(img.std())
 
 
+def _blender(meshes, normal, out):
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in sys.path if p)}
+    run = subprocess.run([sys.executable, str(ROOT / "tools" / "blender_check.py"),
+                          *map(str, meshes), "--normal", str(normal), "--render-dir", str(out)],
+                         capture_output=True, text=True, timeout=600, env=env, cwd=out.parent)
+    assert run.returncode == 0, run.stderr[-2000:]
+    return json.loads(run.stdout.strip().splitlines()[-1])
+
+
 def test_blender_wires_our_normal_map_and_renders(tmp_path):
     from skinwrinkles.cli import main
     for fmt in ("gltf", "obj"):
         assert main(["export", "forehead", "--out", str(tmp_path / fmt), "--format", fmt,
                      "--size", "32", "--quiet"]) == 0
     meshes = [tmp_path / "obj" / "wrinkled.obj", tmp_path / "gltf" / "wrinkled.glb"]
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in sys.path if p)}
-    run = subprocess.run([sys.executable, str(ROOT / "tools" / "blender_check.py"),
-                          *map(str, meshes), "--normal", str(tmp_path / "gltf" / "normal.png"),
-                          "--render-dir", str(tmp_path / "render")],
-                         capture_output=True, text=True, timeout=600, env=env, cwd=tmp_path)
-    assert run.returncode == 0, run.stderr[-2000:]
-    res = json.loads(run.stdout.strip().splitlines()[-1])
+    res = _blender(meshes, tmp_path / "gltf" / "normal.png", tmp_path / "render")
     for mesh in meshes:
         r = res[str(mesh)]
         assert len(r["objects"]) == 1 and len(r["materials"]) == 1, r
@@ -58,3 +61,37 @@ def test_blender_wires_our_normal_map_and_renders(tmp_path):
     # glTF says a normal texture is data; Blender's OBJ importer leaves it sRGB (the MTL
     # cannot say otherwise: its comment tells the artist)
     assert res[str(meshes[1])]["materials"]["forehead"]["colorspace"] == "Non-Color"
+
+
+def test_blender_reads_our_seams_and_materials(tmp_path):
+    """A cube of six UV islands (per-corner UVs) and two materials: Blender gets the 24 split
+    vertices, both material names, the wrinkle normal map on 'skin' only, and each
+    material's loops carry exactly our UVs (Blender's v is ours: its importer undoes glTF's)."""
+    from skinwrinkles.export.exporter import Maps, write_gltf
+    from skinwrinkles.io.output import save_png8
+    from skinwrinkles.mesh.geometry import vertex_normals
+    from test_export import _cube_with_seams
+    V, F, UV, FUV = _cube_with_seams()
+    V = V * 50.0                                              # a 10 cm cube
+    nrm = np.zeros((16, 16, 3))
+    nrm[..., 0] = 0.5 + 0.3 * np.sin(np.arange(16) / 2.0)[None, :]
+    nrm[..., 1], nrm[..., 2] = 0.5, 0.9
+    maps = Maps(heights=[np.ones((16, 16))], height=np.ones((16, 16)), normal=nrm,
+                base_color=np.full((16, 16, 3), 0.7), depth_px=1.0)
+    save_png8(tmp_path / "normal.png", nrm)
+    faces = {"skin": np.arange(6), "eyes": np.arange(6, 12)}
+    write_gltf(tmp_path / "cube.glb", V, F, UV, vertex_normals(V, F), maps, name="cube",
+               FUV=FUV, materials=faces, wrinkled=["skin"])
+    res = _blender([tmp_path / "cube.glb"], tmp_path / "normal.png", tmp_path / "render")
+    r = res[str(tmp_path / "cube.glb")]
+    assert r["vertices"] == 24 and r["triangles"] == 12
+    assert sorted(r["materials"]) == ["eyes", "skin"]
+    skin, eyes = r["materials"]["skin"], r["materials"]["eyes"]
+    assert skin["normal_input"] == "NORMAL_MAP" and skin["strength"] == pytest.approx(1.0)
+    assert skin["image_matches"] and skin["colorspace"] == "Non-Color"
+    assert eyes["normal_input"] is None
+    for name, fs in faces.items():
+        rows = lambda a: a[np.lexsort(np.round(a, 5).T[::-1])]     # noqa: E731 (as a set of rows)
+        ours = rows(UV[FUV[fs]].reshape(-1, 2))
+        got = rows(np.asarray(r["loop_uvs"][name]))
+        np.testing.assert_allclose(got, ours, atol=1e-6)

@@ -13,7 +13,9 @@ sun along the mesh's mean normal) to ``DIR/<mesh stem>_<suffix>.png``.
 
 Prints one JSON object (the last line of stdout): for each mesh, its
 ``materials`` (name -> {"normal_input", "strength", "image", "image_matches",
-"colorspace"}), ``render`` (the PNG written) and ``seconds``. Needs ``bpy``
+"colorspace"}), ``render`` (the PNG written), ``vertices``, ``triangles``,
+``loop_uvs`` (material -> its loops' UVs, for a mesh of at most 5000 loops) and
+``seconds``. Needs ``bpy``
 (``pip install bpy``, Python 3.11); ``tests/test_blender.py`` runs it.
 """
 
@@ -117,8 +119,18 @@ def check(mesh: Path, normal: Path, render_dir: Path, suffix: str) -> dict:
     out = render_dir / f"{mesh.stem}_{suffix}.png"
     scene.render.filepath = str(out)
     bpy.ops.render.render(write_still=True)
+    small = sum(len(o.data.loops) for o in objs) <= 5000
+    uvs = {}
+    for o in objs if small else []:          # the loops' texture coordinates, per material
+        layer = o.data.uv_layers.active
+        for poly in o.data.polygons:
+            name = o.material_slots[poly.material_index].material.name
+            uvs.setdefault(name, []).extend(
+                list(layer.data[i].uv) for i in poly.loop_indices)
     return {"objects": [o.name for o in objs], "materials": mats, "render": str(out),
-            "seconds": time.perf_counter() - t0}
+            "vertices": sum(len(o.data.vertices) for o in objs),
+            "triangles": sum(len(o.data.polygons) for o in objs),
+            "loop_uvs": uvs, "seconds": time.perf_counter() - t0}
 
 
 def main(argv: list[str] | None = None) -> int:
