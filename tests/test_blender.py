@@ -42,6 +42,24 @@ def _blender(meshes, normal, out):
     return json.loads(run.stdout.strip().splitlines()[-1])
 
 
+def _gltf_axes(a):
+    """Blender's Z-up coordinates back to glTF's Y-up (its importer maps (x, y, z) to (x, -z, y))."""
+    a = np.asarray(a, float)
+    return np.c_[a[:, 0], a[:, 2], -a[:, 1]]
+
+
+def _blender_tangents(npz, ours_T, ours_key, key):
+    """Blender's per-loop MikkTSpace tangents next to ours: (cosines, our w, Blender's sign)."""
+    from scipy.spatial import cKDTree
+    d = np.load(npz)
+    dist, j = cKDTree(ours_key).query(key(d))
+    assert dist.max() < 1e-5                                # every loop found its vertex
+    ours = ours_T[j]
+    bt = _gltf_axes(d["tangent"])
+    cos = np.einsum("ij,ij->i", ours[:, :3], bt) / np.linalg.norm(bt, axis=1)
+    return cos, ours[:, 3], d["sign"]
+
+
 def test_blender_wires_our_normal_map_and_renders(tmp_path):
     from skinwrinkles.cli import main
     for fmt in ("gltf", "obj"):
@@ -58,6 +76,14 @@ def test_blender_wires_our_normal_map_and_renders(tmp_path):
         assert mat["image_matches"], (mesh.name, mat)      # the pixels of our normal.png
         lit, spread = _lit_share(r["render"])
         assert 0.03 < lit < 0.97 and spread > 10, (mesh.name, lit, spread)
+    # our TANGENT is Blender's own MikkTSpace tangent of the same mesh, handedness included
+    from conftest import glb_accessor, read_glb
+    g, blob, m = read_glb(meshes[1])
+    T = glb_accessor(g, blob, g.meshes[0].primitives[0].attributes.TANGENT)
+    npz = tmp_path / "render" / "wrinkled_glb_forehead_tangents.npz"
+    cos, w, sign = _blender_tangents(npz, T, m["V"],
+                                     lambda d: _gltf_axes(d["co"])[d["vertex"]])
+    assert np.percentile(cos, 1) > 0.999 and (w == sign).all()
     # glTF says a normal texture is data; Blender's OBJ importer leaves it sRGB (the MTL
     # cannot say otherwise: its comment tells the artist)
     assert res[str(meshes[1])]["materials"]["forehead"]["colorspace"] == "Non-Color"
@@ -73,6 +99,10 @@ def test_blender_reads_our_seams_and_materials(tmp_path):
     from test_export import _cube_with_seams
     V, F, UV, FUV = _cube_with_seams()
     V = V * 50.0                                              # a 10 cm cube
+    mirrored = FUV[[0, 1]]                                    # face 0's island, u mirrored
+    UV = UV.copy()
+    rows = np.unique(mirrored)
+    UV[rows, 0] = UV[rows, 0].min() + UV[rows, 0].max() - UV[rows, 0]
     nrm = np.zeros((16, 16, 3))
     nrm[..., 0] = 0.5 + 0.3 * np.sin(np.arange(16) / 2.0)[None, :]
     nrm[..., 1], nrm[..., 2] = 0.5, 0.9
@@ -90,6 +120,14 @@ def test_blender_reads_our_seams_and_materials(tmp_path):
     assert skin["normal_input"] == "NORMAL_MAP" and skin["strength"] == pytest.approx(1.0)
     assert skin["image_matches"] and skin["colorspace"] == "Non-Color"
     assert eyes["normal_input"] is None
+    # handedness: w = -1 on the mirrored island only, as Blender's bitangent sign says
+    from skinwrinkles.export.exporter import vertex_tangents
+    from skinwrinkles.mesh.geometry import split_at_seams
+    Fs, vertex_of, uv_of = split_at_seams(F, FUV)
+    T = vertex_tangents(V[vertex_of], Fs, UV[uv_of], vertex_normals(V, F)[vertex_of])
+    cos, w, sign = _blender_tangents(tmp_path / "render" / "cube_glb_cube_tangents.npz", T,
+                                     UV[uv_of], lambda d: d["uv"])
+    assert (w == sign).all() and (sign == -1).sum() == 6 and (cos > 0.999).all()
     for name, fs in faces.items():
         rows = lambda a: a[np.lexsort(np.round(a, 5).T[::-1])]     # noqa: E731 (as a set of rows)
         ours = rows(UV[FUV[fs]].reshape(-1, 2))

@@ -119,6 +119,23 @@ def check(mesh: Path, normal: Path, render_dir: Path, suffix: str) -> dict:
     out = render_dir / f"{mesh.stem}_{suffix}.png"
     scene.render.filepath = str(out)
     bpy.ops.render.render(write_still=True)
+    for o in objs:                           # Blender's own MikkTSpace tangents, per loop
+        me = o.data
+        me.calc_tangents(uvmap=me.uv_layers.active.name)
+        nl, nv = len(me.loops), len(me.vertices)
+        co, vidx = np.empty(3 * nv, np.float32), np.empty(nl, np.int32)
+        tan, sign = np.empty(3 * nl, np.float32), np.empty(nl, np.float32)
+        me.vertices.foreach_get("co", co)
+        me.loops.foreach_get("vertex_index", vidx)
+        me.loops.foreach_get("tangent", tan)
+        me.loops.foreach_get("bitangent_sign", sign)
+        uv = np.empty(2 * nl, np.float32)
+        me.uv_layers.active.data.foreach_get("uv", uv)
+        mw = np.array(o.matrix_world, np.float64)
+        co = co.reshape(-1, 3) @ mw[:3, :3].T + mw[:3, 3]
+        np.savez(render_dir / f"{mesh.stem}_{suffix}_{o.name}_tangents.npz", co=co,
+                 vertex=vidx, tangent=tan.reshape(-1, 3) @ mw[:3, :3].T, sign=sign,
+                 uv=uv.reshape(-1, 2))
     small = sum(len(o.data.loops) for o in objs) <= 5000
     uvs = {}
     for o in objs if small else []:          # the loops' texture coordinates, per material
