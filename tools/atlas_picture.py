@@ -38,7 +38,7 @@ def main(argv: list[str] | None = None) -> int:
     rng = np.random.default_rng(0)
     palette = rng.uniform(0.25, 0.95, size=(rep.charts, 3))
     colour = palette[rep.chart_of_face]
-    fig = plt.figure(figsize=(15, 6), dpi=100)
+    fig = plt.figure(figsize=(15, 6), dpi=80)
     c = V.mean(0)
     r = np.ptp(V, 0).max() / 2
     for k, (elev, azim) in enumerate(((20, 60), (20, 240))):

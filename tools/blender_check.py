@@ -8,7 +8,7 @@ material of the imported objects that has a normal map, follow the node links
 back from the Principled BSDF's Normal input: it must be fed by a Normal Map
 node (its strength recorded) whose Color is an Image Texture; the image's
 pixels are compared with ``--normal`` (the export's ``normal.png``). Then one
-frame is rendered with Cycles on the CPU (8 samples, 128 x 128, a camera and a
+frame is rendered with Cycles on the CPU (8 samples, 128 x 128 unless told, a camera and a
 sun along the mesh's mean normal) to ``DIR/<mesh stem>_<suffix>.png``.
 
 Prints one JSON object (the last line of stdout): for each mesh, its
@@ -59,7 +59,8 @@ def _pixels(img):
     return a.reshape(img.size[1], img.size[0], img.channels)
 
 
-def check(mesh: Path, normal: Path, render_dir: Path, suffix: str) -> dict:
+def check(mesh: Path, normal: Path, render_dir: Path, suffix: str, resolution: int = 128,
+          samples: int = 8) -> dict:
     """Import ``mesh``, inspect its materials' normal wiring, render one frame."""
     import bpy
     import numpy as np
@@ -111,9 +112,9 @@ def check(mesh: Path, normal: Path, render_dir: Path, suffix: str) -> dict:
     sun.rotation_euler = (-(view + Vector((0.3, 0.2, 0.4)))).to_track_quat("-Z", "Y").to_euler()
     scene.render.engine = "CYCLES"
     scene.cycles.device = "CPU"
-    scene.cycles.samples = 8
+    scene.cycles.samples = int(samples)
     scene.cycles.seed = 0
-    scene.render.resolution_x = scene.render.resolution_y = 128
+    scene.render.resolution_x = scene.render.resolution_y = int(resolution)
     scene.render.resolution_percentage = 100
     scene.render.image_settings.file_format = "PNG"
     out = render_dir / f"{mesh.stem}_{suffix}.png"
@@ -156,11 +157,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("meshes", nargs="+", type=Path)
     ap.add_argument("--normal", type=Path, required=True, help="the export's normal.png")
     ap.add_argument("--render-dir", type=Path, required=True)
+    ap.add_argument("--resolution", type=int, default=128, help="render side, pixels")
+    ap.add_argument("--samples", type=int, default=8, help="Cycles samples")
     args = ap.parse_args(argv)
     args.render_dir.mkdir(parents=True, exist_ok=True)
     res = {}
     for m in args.meshes:
-        res[str(m)] = check(m, args.normal, args.render_dir, m.suffix.lstrip(".").lower())
+        res[str(m)] = check(m, args.normal, args.render_dir, m.suffix.lstrip(".").lower(),
+                            args.resolution, args.samples)
     sys.stdout.write("\n" + json.dumps(res) + "\n")
     return 0
 
