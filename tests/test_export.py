@@ -300,7 +300,8 @@ def test_gltf_split_at_seams_one_primitive_per_material_with_tangents(tmp_path):
     assert skin.doubleSided and eyes.doubleSided
     a = prims[0].attributes
     assert all(getattr(p.attributes, k) == getattr(a, k) for p in prims
-               for k in ("POSITION", "NORMAL", "TANGENT", "TEXCOORD_0"))
+               for k in ("POSITION", "NORMAL", "TEXCOORD_0"))
+    assert prims[1].attributes.TANGENT is None            # no normal map there: no tangents
     Fs, vertex_of, uv_of = split_at_seams(F, FUV)
     P, Nr, T, TC = (glb_accessor(g, blob, i) for i in (a.POSITION, a.NORMAL, a.TANGENT,
                                                         a.TEXCOORD_0))

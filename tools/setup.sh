@@ -28,3 +28,11 @@ if [ "${1:-}" = "test" ]; then
     .venv/bin/python -m pip install -q --disable-pip-version-check --no-deps "bpy>=4.2" "zstandard>=0.22" ||
     echo "bpy not installed (needs Python 3.11): tests/test_blender.py will be skipped" >&2
 fi
+# the Khronos glTF validator for tests/test_gltf_validator.py (npm; skipped without node)
+if [ "${1:-}" = "test" ]; then
+  if command -v npm >/dev/null 2>&1; then
+    npm install -s --no-save --no-package-lock --prefix .venv/node gltf-validator
+  else
+    echo "npm not found: tests/test_gltf_validator.py will be skipped" >&2
+  fi
+fi

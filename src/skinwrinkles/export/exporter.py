@@ -288,9 +288,9 @@ def write_gltf(path: str | Path, V: np.ndarray, F: np.ndarray, UV: np.ndarray, N
 
     The vertex attributes are POSITION (metres unless ``unit`` says otherwise),
     NORMAL, TANGENT (:func:`vertex_tangents`, so validators do not warn and every
-    viewer uses the same tangent frame as the normal map) and TEXCOORD_0 (glTF's v
-    down: ``(u, 1 - v)``), shared by the primitives; each primitive has its own
-    indices. With ``FUV`` the mesh is written split at its UV seams
+    viewer uses the same tangent frame as the normal map; on the wrinkled
+    materials' primitives) and TEXCOORD_0 (glTF's v down: ``(u, 1 - v)``), shared
+    by the primitives; each primitive has its own indices. With ``FUV`` the mesh is written split at its UV seams
     (:func:`skinwrinkles.mesh.geometry.split_at_seams`): positions ``V[vertex_of]``
     and UVs ``UV[uv_of]`` exactly. The wrinkled materials get ``maps.base_color``
     as ``baseColorTexture`` and ``maps.normal`` as ``normalTexture`` (scale 1);
@@ -397,8 +397,11 @@ def write_gltf(path: str | Path, V: np.ndarray, F: np.ndarray, UV: np.ndarray, N
         mats.append(mat)
         idx = accessor(F[faces].reshape(-1).astype(np.uint32), gl.SCALAR,
                        gl.ELEMENT_ARRAY_BUFFER)
+        # tangents serve the normal map only (a validator reports them unused elsewhere);
+        # the UVs stay on every primitive, for the artist's own textures of that material
         primitives.append(gl.Primitive(
-            attributes=gl.Attributes(POSITION=pos, NORMAL=nrm, TANGENT=tan, TEXCOORD_0=tex),
+            attributes=gl.Attributes(POSITION=pos, NORMAL=nrm, TANGENT=tan if skin else None,
+                                     TEXCOORD_0=tex),
             indices=idx, material=len(mats) - 1, mode=gl.TRIANGLES))
     while len(blob) % 4:
         blob.append(0)
