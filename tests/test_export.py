@@ -355,3 +355,28 @@ def test_file_layout_keeps_the_files_uvs_materials_and_selection():
     assert "FUV" not in refined and "materials" not in refined
     # a body of the old kind (no FUV, no groups): nothing but doubleSided off
     assert _file_layout(NS(part=NS()), NS(body=NS(F=F, UV=None), F=F)) == {"double_sided": False}
+
+
+def test_an_atlas_of_a_closed_mesh_exports_with_its_charts_exactly(tmp_path):
+    """The closed hand_arm, given an xatlas atlas (per-corner UVs), written as glTF: one
+    vertex per atlas vertex, the atlas' UVs exactly, every triangle as it was."""
+    from pygltflib import GLTF2
+
+    from conftest import glb_accessor
+    from skinwrinkles.mesh.geometry import split_at_seams, vertex_normals
+    from skinwrinkles.mesh.parts import load_part
+    from skinwrinkles.texture.atlas import atlas_map
+    p = load_part("hand_arm")
+    V, F = np.asarray(p.V, float), np.asarray(p.F, np.int64)
+    UV, FUV, rep = atlas_map(V, F, size=64, padding=1)
+    write_gltf(tmp_path / "h.glb", V, F, UV, vertex_normals(V, F), _flat_maps(), FUV=FUV)
+    g = GLTF2().load_binary(str(tmp_path / "h.glb"))
+    blob = g.binary_blob()
+    (prim,) = g.meshes[0].primitives
+    P, TC = (glb_accessor(g, blob, i) for i in (prim.attributes.POSITION,
+                                                prim.attributes.TEXCOORD_0))
+    Fg = glb_accessor(g, blob, prim.indices).reshape(-1, 3)
+    Fs, vertex_of, uv_of = split_at_seams(F, FUV)
+    assert len(P) == len(UV) and rep.charts > 1             # one vertex per atlas vertex
+    np.testing.assert_allclose(np.c_[TC[:, 0], 1 - TC[:, 1]], UV[uv_of], atol=1e-6)
+    np.testing.assert_allclose(P[Fg], V[F] * 1e-3, rtol=1e-6, atol=1e-9)
