@@ -43,7 +43,8 @@ def _blender(meshes, normal, out):
 
 
 def _gltf_axes(a):
-    """Blender's Z-up coordinates back to glTF's Y-up (its importer maps (x, y, z) to (x, -z, y))."""
+    """Blender's Z-up coordinates back to glTF's Y-up (its importer maps (x, y, z) to
+    (x, -z, y))."""
     a = np.asarray(a, float)
     return np.c_[a[:, 0], a[:, 2], -a[:, 1]]
 
