@@ -292,7 +292,8 @@ def write_gltf(path: str | Path, V: np.ndarray, F: np.ndarray, UV: np.ndarray, N
     materials' primitives) and TEXCOORD_0 (glTF's v down: ``(u, 1 - v)``), shared
     by the primitives; each primitive has its own indices. With ``FUV`` the mesh
     is written split at its UV seams
-    (:func:`skinwrinkles.mesh.geometry.split_at_seams`): positions ``V[vertex_of]`` and UVs ``UV[uv_of]`` exactly. The wrinkled materials get ``maps.base_color``
+    (:func:`skinwrinkles.mesh.geometry.split_at_seams`): positions ``V[vertex_of]``
+    and UVs ``UV[uv_of]`` exactly. The wrinkled materials get ``maps.base_color``
     as ``baseColorTexture`` and ``maps.normal`` as ``normalTexture`` (scale 1);
     the others keep their name with a plain grey material.
 
