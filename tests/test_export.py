@@ -211,12 +211,12 @@ def test_obj_export_with_mtl(tmp_path):
 
 
 @pytest.mark.slow
-def test_animated_finger_exports_one_file_per_frame(tmp_path):
+def test_animated_finger_exports_one_file_per_frame_when_asked(tmp_path):
     from skinwrinkles.cli import main
     scene = tmp_path / "finger.toml"
     scene.write_text(FINGER_SCENE)
     out = tmp_path / "out"
-    assert main(["export", str(scene), "--out", str(out), "--quiet"]) == 0
+    assert main(["export", str(scene), "--out", str(out), "--quiet", "--per-frame"]) == 0
     info = json.loads((out / "export.json").read_text())
     assert info["animated"] and info["frames"] == 3
     meshes = [_read_glb(out / f"frame_{i:04d}.glb") for i in range(3)]
@@ -380,3 +380,24 @@ def test_an_atlas_of_a_closed_mesh_exports_with_its_charts_exactly(tmp_path):
     assert len(P) == len(UV) and rep.charts > 1             # one vertex per atlas vertex
     np.testing.assert_allclose(np.c_[TC[:, 0], 1 - TC[:, 1]], UV[uv_of], atol=1e-6)
     np.testing.assert_allclose(P[Fg], V[F] * 1e-3, rtol=1e-6, atol=1e-9)
+
+
+def test_animated_finger_exports_one_animated_gltf(tmp_path):
+    """By default an animation is one glTF (skin, wrinkle maps) with the baked map sequences."""
+    from PIL import Image
+    from skinwrinkles.cli import main
+    scene = tmp_path / "finger.toml"
+    scene.write_text(FINGER_SCENE)
+    out = tmp_path / "out"
+    assert main(["export", str(scene), "--out", str(out), "--quiet"]) == 0
+    info = json.loads((out / "export.json").read_text())
+    assert info["animated_gltf"] and info["motion"] == "skin" and info["frames"] == 3
+    assert not list(out.glob("frame_*.glb"))
+    assert sorted(p.name for p in out.glob("normal.0*.png")) == [
+        "normal.0000.png", "normal.0001.png", "normal.0002.png"]
+    n0, n1, n2 = (np.asarray(Image.open(out / f"normal.{i:04d}.png")).astype(float)
+                  for i in range(3))
+    assert np.abs(n1 - n0).max() > 2 and np.array_equal(n0, n2)    # the fist, then rest
+    full = np.asarray(Image.open(out / "wrinkle_normal_1.png")).astype(float)
+    neutral = np.asarray(Image.open(out / "wrinkle_normal_neutral.png")).astype(float)
+    assert np.abs(full - neutral).max() > 2

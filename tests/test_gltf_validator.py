@@ -60,3 +60,16 @@ def test_exports_are_valid_gltf_without_warnings(tmp_path):
     assert (cube["errors"], cube["warnings"], cube["hints"]) == (0, 0, 0), cube["messages"]
     assert [m.split()[:2] for m in cube["messages"]] == [
         ["UNUSED_OBJECT", "/meshes/0/primitives/1/attributes/TEXCOORD_0:"]]
+
+
+def test_animated_exports_are_valid_gltf(tmp_path):
+    """One animated glTF per scene: a skinned hand and a face moved by muscles (baked)."""
+    from skinwrinkles.cli import main
+    for name, frames in (("hand", "4"), ("face", "3")):
+        assert main(["export", name, "--out", str(tmp_path / name), "--size", "32",
+                     "--frames", frames, "--quiet"]) == 0
+    reports = _validate(tmp_path / "hand" / "wrinkled.glb", tmp_path / "face" / "wrinkled.glb")
+    for rep in reports:
+        assert (rep["errors"], rep["warnings"], rep["hints"]) == (0, 0, 0), rep["messages"]
+        # the full-depth wrinkle maps are referenced from extras.skinwrinkles, not a material
+        assert all(m.startswith("UNUSED_OBJECT /textures/") for m in rep["messages"])

@@ -27,7 +27,8 @@ OUTPUTS = {
     "forehead": ("forehead_*.png", "forehead.json"),
     "export": ("wrinkled.glb", "wrinkled.obj", "wrinkled.mtl", "frame_*.glb", "frame_*.obj",
                "frame_*.mtl", "frame_*_height.png", "frame_*_normal.png", "base_color.png",
-               "normal.png", "normal16.png", "height.png", "height_*.png", "export.json"),
+               "normal.png", "normal16.png", "height.png", "height_*.png", "normal.*.png",
+               "height.*.png", "wrinkle_normal_*.png", "export.json"),
 }
 """Per command, the names it writes into ``--out`` (glob patterns; None: any name)."""
 

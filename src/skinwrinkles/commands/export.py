@@ -35,6 +35,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--static-maps", action="store_true",
                         help="for an animation, use the carved maps in every frame instead of "
                              "each frame's shrinkage-modulated ones")
+    parser.add_argument("--per-frame", action="store_true",
+                        help="for a glTF of an animation, one frame_NNNN.glb per frame instead "
+                             "of one animated wrinkled.glb")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
 
 
@@ -73,7 +76,8 @@ def run(args: argparse.Namespace) -> int:
     say = None if args.quiet else (lambda s: print(s, file=sys.stderr))
     with out_dir as out:
         rep = export_scene(scene, out.path, fmt=args.format, frames=args.frames, size=args.size,
-                           unit=args.unit, animate_maps=not args.static_maps, progress=say)
+                           unit=args.unit, animate_maps=not args.static_maps, progress=say,
+                           per_frame=args.per_frame)
         save_json(out.path("export.json"), timings_apart(
             {**rep.info, "files": rep.files + ["export.json"]}, "seconds"))
     i = rep.info

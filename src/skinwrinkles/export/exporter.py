@@ -59,12 +59,12 @@ from skinwrinkles.core.resources import (export_bytes, frame_bytes, require_fram
 from skinwrinkles.core.units import EXPORT_UNITS, UNIT_TO_MM
 from skinwrinkles.io.meshes import write_obj as write_obj_file
 from skinwrinkles.io.output import atomic_path
-from skinwrinkles.mesh.geometry import split_at_seams, split_seam, vertex_normals
-from skinwrinkles.texture.uv import uv_and_wrap
+from skinwrinkles.mesh.geometry import split_at_seams, vertex_normals
 from skinwrinkles.session import Session
+from skinwrinkles.export.glb import GlbBuffers, png_bytes, unweld_seam, vertex_tangents
 
-__all__ = ["Maps", "bake_maps", "unweld_seam", "vertex_tangents", "write_gltf", "write_mtl",
-           "write_obj", "export_scene", "FORMATS", "UNIT_SCALE"]
+__all__ = ["Maps", "bake_maps", "unweld_seam", "vertex_tangents", "png_bytes", "write_gltf",
+           "write_mtl", "write_obj", "export_scene", "FORMATS", "UNIT_SCALE"]
 
 FORMATS = ("gltf", "obj")
 UNIT_SCALE = {u: 1.0 / UNIT_TO_MM[u] for u in EXPORT_UNITS}
@@ -133,131 +133,6 @@ def bake_maps(heights: list, combine: str, bump_depth_mm: float, texel_mm: float
     base = np.broadcast_to(np.clip(np.asarray(base_rgb, float), 0, 1), (size, size, 3)).copy()
     return Maps(heights=[np.asarray(x, float) for x in heights], height=h, normal=nrm,
                 base_color=base, depth_px=depth_px)
-
-
-def unweld_seam(V: np.ndarray, F: np.ndarray, UV: np.ndarray, wrap_u: bool | None = None,
-                extra: list | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, list]:
-    """Duplicate the vertices of triangles that straddle a cylindrical seam.
-
-    With ``wrap_u`` a triangle across the seam has corners near u = 0 and
-    u = 1; each such corner gets a copy of its vertex with u + 1, so the
-    triangle's texture coordinates are continuous (an importer's REPEAT
-    wrapping shows the right texels). Without ``wrap_u`` nothing changes.
-
-    Parameters
-    ----------
-    V : (n, 3) ndarray
-        Vertices, mm.
-    F : (m, 3) int ndarray
-        Triangles.
-    UV : (n, 2) ndarray
-        Texture coordinates, texture space.
-    wrap_u : bool
-        Texture u is periodic.
-    extra : list of (n, ...) ndarray, optional
-        More per-vertex arrays (normals, ...) to carry to the copies.
-
-    Returns
-    -------
-    V2, F2, UV2, extra2
-        The mesh with its seam copies: (n2, 3), (m, 3), (n2, 2), and each of
-        ``extra`` with n2 rows.
-    """
-    UV, wrap_u = uv_and_wrap(UV, wrap_u)
-    extra = [] if extra is None else list(extra)
-    if not wrap_u:
-        return V, F, UV, extra
-    F2, UV2, vmap = split_seam(F, UV, True)
-    if len(vmap) == len(UV):
-        return V, F, UV, extra
-    return np.asarray(V)[vmap], F2, UV2, [np.asarray(a)[vmap] for a in extra]
-
-
-def _pil(img: np.ndarray):
-    from PIL import Image
-
-    from skinwrinkles.io.output import to_uint8
-    return Image.fromarray(to_uint8(img), mode="RGB" if img.ndim == 3 else "L")
-
-
-def vertex_tangents(V: np.ndarray, F: np.ndarray, UV: np.ndarray, N: np.ndarray) -> np.ndarray:
-    """glTF ``TANGENT`` per vertex: xyz along +u, w the handedness, from the texture coordinates.
-
-    MikkTSpace-style: each triangle's tangent dP/du and bitangent dP/dv (from its
-    corners' positions and UVs) are accumulated at its corners weighted by the corner
-    angle; at each vertex the tangent is made orthogonal to the normal and unit, and
-    ``w = +1`` when ``cross(N, T)`` points along +v (our v, up in the image), else -1,
-    so that a glTF viewer's bitangent ``cross(N, T) * w`` is the +y of the normal map
-    (a mirrored UV island gets w = -1). A vertex whose triangles have no UV area gets
-    any unit tangent orthogonal to its normal.
-
-    Parameters
-    ----------
-    V : (n, 3) ndarray
-        Vertex positions (any unit).
-    F : (m, 3) int ndarray
-        Triangles.
-    UV : (n, 2) ndarray
-        Texture coordinates per vertex, v up (split at UV seams: one UV per vertex).
-    N : (n, 3) ndarray
-        Unit vertex normals.
-
-    Returns
-    -------
-    (n, 4) float64 ndarray
-        Unit xyz tangents orthogonal to N and w in {-1, +1}.
-
-    Examples
-    --------
-    >>> V = np.array([[0., 0, 0], [1, 0, 0], [0, 1, 0]]); F = np.array([[0, 1, 2]])
-    >>> vertex_tangents(V, F, V[:, :2], np.tile([0., 0, 1], (3, 1)))[0].tolist()
-    [1.0, 0.0, 0.0, 1.0]
-    """
-    V = np.asarray(V, np.float64)
-    F = np.asarray(F, np.int64)
-    UV = np.asarray(UV, np.float64)
-    N = np.asarray(N, np.float64)
-    p0, p1, p2 = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
-    t0, t1, t2 = UV[F[:, 0]], UV[F[:, 1]], UV[F[:, 2]]
-    e1, e2 = p1 - p0, p2 - p0
-    d1, d2 = t1 - t0, t2 - t0
-    det = d1[:, 0] * d2[:, 1] - d2[:, 0] * d1[:, 1]
-    ok = np.abs(det) > 1e-20
-    r = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)[:, None]
-    tan = (e1 * d2[:, 1:2] - e2 * d1[:, 1:2]) * r        # dP/du
-    bit = (e2 * d1[:, 0:1] - e1 * d2[:, 0:1]) * r        # dP/dv
-    # unit per triangle, so a corner's weight is its angle only (as MikkTSpace)
-    tan /= np.maximum(np.linalg.norm(tan, axis=1), 1e-300)[:, None]
-    bit /= np.maximum(np.linalg.norm(bit, axis=1), 1e-300)[:, None]
-    T = np.zeros_like(V)
-    B = np.zeros_like(V)
-    P = (p0, p1, p2)
-    for k in range(3):
-        a = P[(k + 1) % 3] - P[k]
-        b = P[(k + 2) % 3] - P[k]
-        cos = np.einsum("ij,ij->i", a, b) / np.maximum(
-            np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1), 1e-300)
-        w = np.arccos(np.clip(cos, -1.0, 1.0))[:, None]
-        np.add.at(T, F[:, k], tan * w)
-        np.add.at(B, F[:, k], bit * w)
-    T -= N * np.einsum("ij,ij->i", T, N)[:, None]          # Gram-Schmidt against the normal
-    length = np.linalg.norm(T, axis=1)
-    bad = ~(length > 1e-12)
-    if bad.any():                                           # no UV area here: any tangent
-        axis = np.where(np.abs(N[bad, 0:1]) < 0.9, [[1.0, 0, 0]], [[0, 1.0, 0]])
-        T[bad] = axis - N[bad] * np.einsum("ij,ij->i", axis, N[bad])[:, None]
-        length[bad] = np.linalg.norm(T[bad], axis=1)
-    T /= np.maximum(length, 1e-300)[:, None]
-    w = np.where(np.einsum("ij,ij->i", np.cross(N, T), B) < 0.0, -1.0, 1.0)
-    return np.concatenate([T, w[:, None]], axis=1)
-
-
-def _png_bytes(img: np.ndarray) -> bytes:
-    """An 8-bit PNG of an image in [0, 1] (RGB or grey)."""
-    import io
-    buf = io.BytesIO()
-    _pil(img).save(buf, format="PNG")
-    return buf.getvalue()
 
 
 def _primitives(F: np.ndarray, materials: dict | None, name: str) -> list[tuple[str, np.ndarray]]:
@@ -350,36 +225,14 @@ def write_gltf(path: str | Path, V: np.ndarray, F: np.ndarray, UV: np.ndarray, N
     prims = _primitives(F, materials, name)
     wrinkled = None if wrinkled is None else {str(w) for w in wrinkled}
 
-    blob = bytearray()
-    views: list = []
-
-    def view(data: bytes, target: int | None = None) -> int:
-        while len(blob) % 4:
-            blob.append(0)
-        views.append(gl.BufferView(buffer=0, byteOffset=len(blob), byteLength=len(data),
-                                   target=target))
-        blob.extend(data)
-        return len(views) - 1
-
-    accessors: list = []
-
-    def accessor(a: np.ndarray, kind: str, target: int, bounds: bool = False) -> int:
-        comp = gl.UNSIGNED_INT if a.dtype == np.uint32 else gl.FLOAT
-        a = np.ascontiguousarray(a.astype("<u4" if comp == gl.UNSIGNED_INT else "<f4"))
-        acc = gl.Accessor(bufferView=view(a.tobytes(), target), componentType=comp,
-                          count=len(a), type=kind)
-        if bounds:
-            flat = a.reshape(len(a), -1)
-            acc.min = flat.min(0).tolist()
-            acc.max = flat.max(0).tolist()
-        accessors.append(acc)
-        return len(accessors) - 1
+    buf = GlbBuffers()
+    view, accessor = buf.view, buf.accessor
 
     pos = accessor(V / UNIT_TO_MM[unit], gl.VEC3, gl.ARRAY_BUFFER, bounds=True)
     nrm = accessor(N, gl.VEC3, gl.ARRAY_BUFFER)
     tan = accessor(T, gl.VEC4, gl.ARRAY_BUFFER)
     tex = accessor(np.c_[UV[:, 0], 1.0 - UV[:, 1]], gl.VEC2, gl.ARRAY_BUFFER)
-    images = [gl.Image(bufferView=view(_png_bytes(img)), mimeType="image/png", name=n)
+    images = [gl.Image(bufferView=view(png_bytes(img)), mimeType="image/png", name=n)
               for n, img in (("base_color", maps.base_color), ("normal", maps.normal))]
     sampler = gl.Sampler(magFilter=gl.LINEAR, minFilter=gl.LINEAR_MIPMAP_LINEAR,
                          wrapS=gl.REPEAT, wrapT=gl.REPEAT)
@@ -404,14 +257,13 @@ def write_gltf(path: str | Path, V: np.ndarray, F: np.ndarray, UV: np.ndarray, N
             attributes=gl.Attributes(POSITION=pos, NORMAL=nrm, TANGENT=tan if skin else None,
                                      TEXCOORD_0=tex),
             indices=idx, material=len(mats) - 1, mode=gl.TRIANGLES))
-    while len(blob) % 4:
-        blob.append(0)
+    blob = buf.blob()
     g = gl.GLTF2(asset=gl.Asset(version="2.0", generator="skinwrinkles"),
                  scene=0, scenes=[gl.Scene(nodes=[0])], nodes=[gl.Node(mesh=0, name=name)],
-                 meshes=[gl.Mesh(name=name, primitives=primitives)], accessors=accessors,
-                 bufferViews=views, buffers=[gl.Buffer(byteLength=len(blob))],
+                 meshes=[gl.Mesh(name=name, primitives=primitives)], accessors=buf.accessors,
+                 bufferViews=buf.views, buffers=[gl.Buffer(byteLength=len(blob))],
                  materials=mats, textures=textures, images=images, samplers=[sampler])
-    g.set_binary_blob(bytes(blob))
+    g.set_binary_blob(blob)
     path = Path(path)
     with atomic_path(path) as tmp:
         tmp.write_bytes(b"".join(g.save_to_bytes()))
@@ -537,7 +389,7 @@ def _out_folder(stage: Path) -> Path:
 
 def export_scene(scene, path: Callable[[str], Path], fmt: str = "gltf", frames: int | None = None,
                  size: int | None = None, unit: str = "m", animate_maps: bool = True,
-                 progress=None) -> ExportReport:
+                 progress=None, per_frame: bool = False) -> ExportReport:
     """Export a scene's wrinkled mesh and maps through ``path(name)``.
 
     Parameters
@@ -561,6 +413,12 @@ def export_scene(scene, path: Callable[[str], Path], fmt: str = "gltf", frames: 
         and 5, ``fine.r_fine``); otherwise every frame uses the carved maps.
     progress : callable, optional
         Called with a one-line message as each step starts.
+    per_frame : bool
+        For a glTF of an animation, one ``frame_NNNN.glb`` per frame (the old
+        way) instead of one animated ``wrinkled.glb``
+        (:func:`skinwrinkles.export.animated.animated_gltf`: skin or morph
+        targets, wrinkle morph targets with per-frame M(s), wrinkle maps with
+        per-frame weights) with the baked ``normal.NNNN.png`` / ``height.NNNN.png``.
 
     Returns
     -------
@@ -626,6 +484,9 @@ def export_scene(scene, path: Callable[[str], Path], fmt: str = "gltf", frames: 
     r_fine = model.r_fine
     layout = _file_layout(scene, model)
     n_out = None
+    if fmt == "gltf" and n_frames > 1 and not per_frame:
+        return _export_animated(scene, model, put, rep, maps, times, hm, unit, layout, say,
+                                t0, t_build, texel)
     for i, t in enumerate(times):
         fr = model.frame(float(t))
         V = np.asarray(fr.V, float)
@@ -674,3 +535,56 @@ def export_scene(scene, path: Callable[[str], Path], fmt: str = "gltf", frames: 
         "seconds": {"build": t_build, "total": time.perf_counter() - t0},
     }
     return rep
+
+
+def _export_animated(scene, model, put, rep, maps, times, hm, unit, layout, say, t0, t_build,
+                     texel) -> ExportReport:
+    """``export --frames N`` as one animated glTF, with the baked per-frame map sequences."""
+    from skinwrinkles.export.animated import animated_gltf
+    from skinwrinkles.io.output import save_png16, save_png8
+    from skinwrinkles.wrinkles.furrows import normal_map
+    full = []
+    if hm is not None:
+        k = len(model.fields)
+        n = len(model.V)
+        for f in range(k):     # field f at full height, the others at rest (M = r)
+            s_full = np.zeros((k, n))
+            s_full[f] = 1.0
+            nm = normal_map(hm(s_full, model.r_fine), maps.depth_px, model.rest_space.wrap_u)
+            save_png8(put(f"wrinkle_normal_{f + 1}.png"), nm)
+            full.append(nm)
+        neutral = hm(np.zeros((k, n)), model.r_fine)
+        maps = replace(maps, height=neutral,
+                       normal=normal_map(neutral, maps.depth_px, model.rest_space.wrap_u))
+        save_png8(put("wrinkle_normal_neutral.png"), maps.normal)
+    say(f"wrinkled.glb: {len(times)} frames in one animated glTF")
+    res = animated_gltf(model, put("wrinkled.glb"), times, maps, unit=unit,
+                        layout=layout if "FUV" in layout else None, fine_normals=full)
+    if hm is not None:
+        # for offline renderers: each frame's maps, exact to the per-pixel modulation
+        for i, t in enumerate(times):
+            st = model.state(float(t))
+            h = hm(np.asarray(st.s_fine), model.r_fine)
+            save_png16(put(f"height.{i:04d}.png"), h)
+            save_png8(put(f"normal.{i:04d}.png"),
+                      normal_map(h, maps.depth_px, model.rest_space.wrap_u))
+    rep.info = {
+        "scene": scene.name, "format": "gltf", "unit": unit, "frames": len(times),
+        "times_s": np.asarray(times).tolist(), "animated": True, "animated_gltf": True,
+        "per_frame_maps": hm is not None, "r_fine": model.r_fine,
+        "vertices": int(len(model.V_rest)), "vertices_written": res.info["vertices_written"],
+        "triangles": int(len(model.F)), "motion": res.motion,
+        "morph_targets": res.targets, "joints": res.info["joints"],
+        "wrinkle_weights": res.wrinkle_weights.tolist(),
+        "fine_weights": res.fine_weights.tolist(),
+        "uv_layout": "file (split at its UV seams)" if "FUV" in layout else "texture space",
+        "tangents": True, "texture_size": int(model.size), "texel_mm": float(texel),
+        "normal_map": {"depth_px": maps.depth_px, "bump_depth_mm":
+                       float(getattr(scene.fine, "bump_depth_mm", 0.08)),
+                       "convention": "tangent space, OpenGL/glTF (+x = +u, +y = +v up, +z out)"},
+        "base_color_rgb": np.asarray(scene.skin.rgb()).tolist(),
+        "large_wrinkles": len(scene.large.wrinkles), "notes": list(model.notes),
+        "seconds": {"build": t_build, "total": time.perf_counter() - t0},
+    }
+    return rep
+
