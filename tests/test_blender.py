@@ -134,3 +134,34 @@ def test_blender_reads_our_seams_and_materials(tmp_path):
         ours = rows(UV[FUV[fs]].reshape(-1, 2))
         got = rows(np.asarray(r["loop_uvs"][name]))
         np.testing.assert_allclose(got, ours, atol=1e-6)
+
+
+def test_the_addon_plays_the_wrinkles_with_the_timeline(tmp_path):
+    """The add-on, installed from the zip the command writes, imports an animated export of a
+    face, keys the wrinkle-map weights at the exported frames and the wrinkle shape keys play:
+    two frames of the expression differ in the weights, the shape keys and the forehead."""
+    from PIL import Image
+    from skinwrinkles.cli import main
+    assert main(["blender-addon", "--out", str(tmp_path / "addon")]) == 0
+    assert main(["export", "face", "--out", str(tmp_path / "exp"), "--frames", "5",
+                 "--size", "128", "--quiet"]) == 0
+    (tmp_path / "renders").mkdir()
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in sys.path if p)}
+    run = subprocess.run([sys.executable, str(ROOT / "tools" / "blender_addon_check.py"),
+                          str(tmp_path / "addon" / "skinwrinkles_wrinkles.zip"),
+                          str(tmp_path / "exp" / "wrinkled.glb"),
+                          "--render-dir", str(tmp_path / "renders")],
+                         capture_output=True, text=True, timeout=600, env=env, cwd=tmp_path)
+    assert run.returncode == 0, run.stderr[-2000:]
+    rep = json.loads(run.stdout.strip().splitlines()[-1])
+    assert rep["feeds_normal"] == "skinwrinkles normal map"
+    assert rep["weight_nodes"] == ["skinwrinkles w1", "skinwrinkles w2"]
+    (a, ra), (b, rb) = sorted(rep["frames"].items())
+    for r in (ra, rb):      # Blender plays the keyed weights: the export's, at its frames
+        np.testing.assert_allclose(r["weights"], r["exported_weights"], atol=1e-6)
+    assert max(abs(x - y) for x, y in zip(ra["weights"], rb["weights"])) > 1e-3
+    keys = [k for k in ra["wrinkle_keys"] if k.startswith("wrinkle:forehead")]
+    assert keys and all(rb["wrinkle_keys"][k] > ra["wrinkle_keys"][k] + 0.01 for k in keys)
+    img = [np.asarray(Image.open(r["render"]).convert("L")).astype(float) for r in (ra, rb)]
+    top = slice(0, img[0].shape[0] // 3)             # the forehead, in the top third
+    assert np.abs(img[1][top] - img[0][top]).mean() > 1.0

@@ -38,6 +38,7 @@ COMMANDS = {
     "compare": "distance between two meshes, both ways, with a heat map",
     "forehead": "the paper's forehead experiment on the ICT-FaceKit scans",
     "export": "export the wrinkled mesh and its maps for Blender, Unreal or Unity",
+    "blender-addon": "write the Blender add-on that imports an export and plays its wrinkles",
 }
 
 
@@ -368,9 +369,9 @@ def main(argv: list[str] | None = None) -> int:
     name = argv[0]
     numba_cache_fallback()
     try:
-        module = importlib.import_module(f"skinwrinkles.commands.{name}")
+        module = importlib.import_module(f"skinwrinkles.commands.{name.replace('-', '_')}")
     except ModuleNotFoundError as e:
-        if e.name == f"skinwrinkles.commands.{name}":
+        if e.name == f"skinwrinkles.commands.{name.replace('-', '_')}":
             print(f"skinwrinkles: error: the '{name}' command is not available in this build",
                   file=sys.stderr)
             return 2

@@ -29,6 +29,7 @@ OUTPUTS = {
                "frame_*.mtl", "frame_*_height.png", "frame_*_normal.png", "base_color.png",
                "normal.png", "normal16.png", "height.png", "height_*.png", "normal.*.png",
                "height.*.png", "wrinkle_normal_*.png", "export.json"),
+    "blender-addon": ("skinwrinkles_wrinkles.zip",),
 }
 """Per command, the names it writes into ``--out`` (glob patterns; None: any name)."""
 
