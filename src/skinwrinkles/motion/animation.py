@@ -40,7 +40,7 @@ from skinwrinkles.core.params import document_fields, param
 
 __all__ = ["Keyframe", "AnimationSpec", "PRESETS", "keyframes_of", "sample", "Rig", "rig_of",
            "check_names", "frame_times", "FINGER_CURL_DEG", "SPREAD_DEG", "CacheRig",
-           "point_cache_files", "LandmarkMuscleAdapter"]
+           "point_cache_files", "LandmarkMuscleAdapter", "GltfRig"]
 
 
 @document_fields
@@ -82,9 +82,13 @@ PRESETS = {
 class AnimationSpec:
     """The ``[animation]`` table."""
 
-    kind: str = param("none", choices=("none", "skeleton", "muscles", "blendshapes", "cache"),
-                      doc="what moves the part: bones, Waters muscles, blend shapes, or a "
-                          "point cache (one mesh file per frame)")
+    kind: str = param("none", choices=("none", "skeleton", "muscles", "blendshapes", "cache",
+                                        "file"),
+                      doc="what moves the part: bones, Waters muscles, blend shapes, a point "
+                          "cache (one mesh file per frame), or the glTF file's own animation "
+                          "(its skin and morph-target weights)")
+    clip: str = param("", doc="for kind = \"file\": the glTF animation to play, by name or "
+                              "index ('' = the first)")
     preset: str = param("", doc="a built-in animation (fist, spread, fist_spread, brow_raise, "
                                 "frown, smile, surprise); '' to use the keyframes")
     keyframes: list[Keyframe] = param([], doc="keyframes, in time order ([[animation.keyframes]])")
@@ -121,6 +125,10 @@ class AnimationSpec:
         if self.kind == "cache" and not self.cache:
             raise ValueError('animation.kind = "cache" needs animation.cache, e.g. '
                              'cache = "frames/frame_####.obj"')
+        if self.kind == "file" and (self.preset or self.keyframes):
+            raise ValueError('kind = "file" plays the file\'s own animation: remove '
+                             "animation.preset and the keyframes (or use kind = \"skeleton\" "
+                             "or \"blendshapes\" to key the file's joints or morph targets)")
         if self.kind == "cache" and self.preset:
             raise ValueError("a point cache has no presets: remove animation.preset")
         if self.landmarks:
@@ -627,6 +635,63 @@ class LandmarkMuscleAdapter(Rig):
 
     def __call__(self, key: Keyframe) -> np.ndarray:
         return self.rig(key.activations)
+
+
+class GltfRig(Rig):
+    """A glTF file's own skin and morph targets, moved by its animation or by keyframes.
+
+    Parameters
+    ----------
+    V_rest : (n, 3) ndarray
+        Rest positions to move (e.g. refined), mm.
+    motion : GltfMotion
+        The file's motion (:func:`skinwrinkles.motion.gltf_motion.read_gltf_motion`).
+    offsets : callable((p, 3) ndarray) -> (n, 3) ndarray
+        Turns the file's posed positions into offsets of ``V_rest`` (the session
+        maps them onto the welded mesh and carries them onto a refined one).
+    kind : {'file', 'skeleton', 'blendshapes'}
+        Play the file's animation ``clip``, or key its joints' rotations, or its
+        morph targets' weights.
+    clip : int
+        The animation (kind ``'file'``).
+    """
+
+    def __init__(self, V_rest: np.ndarray, motion, offsets: Callable[[np.ndarray], np.ndarray],
+                 kind: str = "file", clip: int = 0) -> None:
+        super().__init__(V_rest)
+        self.motion, self.offsets, self.kind, self.clip = motion, offsets, kind, int(clip)
+        self.names = (motion.joint_names if kind == "skeleton" else
+                      motion.target_names if kind == "blendshapes" else [])
+
+    def keyframes(self, spec: AnimationSpec) -> list[Keyframe]:
+        """The file's animation as two keys (its start and end), or the spec's own keyframes.
+
+        Parameters
+        ----------
+        spec : AnimationSpec
+            The ``[animation]`` table.
+
+        Returns
+        -------
+        list of Keyframe
+            In time order.
+        """
+        if self.kind == "file":
+            chans = self.motion.animations[self.clip][1]
+            ts = [c.times for c in chans if len(c.times)]
+            t0 = float(min(t[0] for t in ts)) if ts else 0.0
+            t1 = float(max(t[-1] for t in ts)) if ts else 0.0
+            return [Keyframe(t0), Keyframe(t1)] if t1 > t0 else [Keyframe(t0)]
+        return super().keyframes(spec)
+
+    def __call__(self, key: Keyframe) -> np.ndarray:
+        if self.kind == "file":
+            P = self.motion.positions(float(key.time), self.clip)
+        elif self.kind == "skeleton":
+            P = self.motion.positions(None, rotations=key.rotations)
+        else:
+            P = self.motion.positions(None, shapes=key.shapes)
+        return self.V_rest + self.offsets(P)
 
 
 def _ict_targets(V: np.ndarray | None) -> dict:

@@ -26,13 +26,14 @@ import numpy as np
 import scipy.sparse as sp
 
 import skinwrinkles.session.stages as stages
-from skinwrinkles.core.errors import UsageError
+from skinwrinkles.core.errors import SceneError, UsageError
 from skinwrinkles.core.units import UNIT_TO_MM
 from skinwrinkles.dynamics.frame import FrameState, FrameUpdater, HeightModulator
 from skinwrinkles.dynamics.modulation import R_FINE_DEFAULT, modulation
 from skinwrinkles.mesh.geometry import vertex_normals
-from skinwrinkles.motion.animation import (PRESETS, Rig, frame_times, point_cache_files,
-                                           rig_of, sample)
+from skinwrinkles.motion.animation import (PRESETS, GltfRig, Rig, frame_times,
+                                           point_cache_files, rig_of, sample)
+from skinwrinkles.motion.gltf_motion import gltf_fix, read_gltf_motion
 from skinwrinkles.scene import load_scene
 from skinwrinkles.session.carving import CarvedScene, carve_scene, fine_heights_of
 from skinwrinkles.wrinkles.generation import LargeResult, apply_large_wrinkles
@@ -595,11 +596,43 @@ class Session:
             scale = UNIT_TO_MM["mm" if self.scene.part.bundled else self.scene.part.unit]
             landmarks = {k: np.asarray(p, dtype=np.float64) * scale
                          for k, p in spec.landmarks.items()}
+        file_rig = self._gltf_rig()
+        if file_rig is not None:
+            self._timed("rig", t0)
+            return file_rig
         rig = rig_of(spec, part, V, weights=weights, targets=targets,
                      muscles_on=self.body.V if part is None else part.V,
                      cache=self._cache_frames(), landmarks=landmarks)
         self._timed("rig", t0)
         return rig
+
+    def _gltf_rig(self):
+        """The glTF file's own motion when the scene plays or keys it; else None."""
+        spec, part = self.scene.animation, self.body.part
+        mesh = str(getattr(self.scene.part, "mesh", "") or "")
+        gltf = part is None and mesh.lower().endswith((".gltf", ".glb"))
+        if spec.kind == "file" and not gltf:
+            raise SceneError('kind = "file" plays a glTF file\'s own animation; the part is '
+                             f"{'a bundled part' if part is not None else 'not a glTF file'}",
+                             place="animation.kind",
+                             fix='use part.mesh = "FILE.glb", or kind = "cache" / "blendshapes" '
+                                 "with animation.targets")
+        if not gltf or spec.kind not in ("file", "skeleton", "blendshapes") or spec.targets:
+            return None
+        motion = read_gltf_motion(self.scene.folder / mesh)
+        if spec.kind == "skeleton" and not motion.has_skin:
+            raise SceneError(f"{mesh} has no skin", place="animation.kind",
+                             fix=gltf_fix(motion))
+        if spec.kind == "blendshapes" and not motion.target_names:
+            raise SceneError(f"{mesh} has no morph targets", place="animation.kind",
+                             fix=gltf_fix(motion))
+        clip = motion.clip_index(spec.clip) if spec.kind == "file" else 0
+        idx = motion.on(self.body.V)
+        rest = motion.positions(None)[idx]
+
+        def offsets(P: np.ndarray) -> np.ndarray:
+            return self.carry(P[idx] - rest)
+        return GltfRig(self.V, motion, offsets, kind=spec.kind, clip=clip)
 
     def _cache_frames(self):
         """For a point cache: (offset of frame k on the rest mesh, number of files); else None."""
