@@ -1,0 +1,479 @@
+"""Large wrinkles from compression: ridge-seeded streamlines and their Bezier fit.
+
+The aggregated compression (:mod:`skinwrinkles.inference.compression`) is
+sampled on a regular texture-space grid (:class:`CompressionGrid`). Where it
+exceeds a threshold, curves are traced along the least compressed direction
+(the furrows run across the shortening), seeded at the highest compression not
+yet covered, so the first curve of each compressed region runs through its
+ridge and the next ones follow at one wavelength from it (evenly spaced
+streamlines, Jobard and Lefer 1997). Each curve is fitted with cubic Beziers,
+split where one does not fit to a tolerance in millimetres (Schneider 1990).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from skinwrinkles.inference.compression import compression_from_metrics
+from skinwrinkles.texture.raster import rasterize, sample_image
+
+__all__ = ["CompressionGrid", "compression_grid", "trace_wrinkles", "fit_beziers",
+           "bezier_error_mm", "surface_points"]
+
+
+@dataclass
+class CompressionGrid:
+    """The aggregated compression on a (size, size) texture-space grid (row 0 at v = 1).
+
+    Attributes
+    ----------
+    c : (size, size) ndarray
+        Largest compression over the poses (NaN outside the mesh).
+    rest_c : (size, size) ndarray
+        Compression of the rest pose (zeros without one).
+    t2 : (size, size, 2) ndarray
+        The wrinkle (least compressed) direction as a doubled angle
+        (cos 2a, sin 2a) weighted by c: a line field that interpolates.
+    pose : (size, size) int ndarray
+        The pose of the largest compression (-1 outside).
+    G : (size, size, 3) ndarray
+        The rest metric (g00, g01, g11), mm^2 per texture unit^2.
+    tri : (size, size) int ndarray
+        The triangle under each texel (-1 outside).
+    priority : (size, size) ndarray, optional
+        Where furrows belong: the compression times how much the skin folds
+        inward there (:func:`compression_grid`); curves are seeded at its
+        highest values and follow its ridges. None: the compression itself.
+    """
+
+    c: np.ndarray
+    rest_c: np.ndarray
+    t2: np.ndarray
+    pose: np.ndarray
+    G: np.ndarray
+    tri: np.ndarray
+    priority: np.ndarray | None = None
+
+    @property
+    def size(self) -> int:
+        return int(self.c.shape[0])
+
+    def direction(self, uv: np.ndarray) -> np.ndarray:
+        """Unit UV wrinkle directions at points (k, 2) (sign arbitrary)."""
+        t = sample_image(self.t2, uv)
+        a = 0.5 * np.arctan2(t[:, 1], t[:, 0])
+        return np.stack([np.cos(a), np.sin(a)], axis=1)
+
+    def metric(self, uv: np.ndarray) -> np.ndarray:
+        """(k, 2, 2) rest metric at points."""
+        g = sample_image(self.G, uv)
+        return np.stack([np.stack([g[:, 0], g[:, 1]], 1), np.stack([g[:, 1], g[:, 2]], 1)], 1)
+
+    def mm(self, uv: np.ndarray, d: np.ndarray) -> np.ndarray:
+        """Lengths in mm of UV offsets d (k, 2) at points uv (k, 2)."""
+        G = self.metric(uv)
+        return np.sqrt(np.maximum(np.einsum("ki,kij,kj->k", d, G, d), 0.0))
+
+
+def _smooth_nan(img: np.ndarray, sigma: float) -> np.ndarray:
+    """Gaussian smoothing that ignores NaN texels (normalised convolution)."""
+    from scipy.ndimage import gaussian_filter
+    if sigma <= 0:
+        return img
+    ok = np.isfinite(img[..., 0] if img.ndim == 3 else img)
+    w = gaussian_filter(ok.astype(float), sigma)
+    if img.ndim == 3:
+        out = np.stack([gaussian_filter(np.where(ok, img[..., k], 0.0), sigma)
+                        for k in range(img.shape[2])], axis=-1)
+        out = out / np.maximum(w, 1e-12)[..., None]
+        out[~ok] = np.nan
+    else:
+        out = gaussian_filter(np.where(ok, img, 0.0), sigma) / np.maximum(w, 1e-12)
+        out[~ok] = np.nan
+    return out
+
+
+def compression_grid(UV: np.ndarray, F: np.ndarray, G_rest: np.ndarray, G_poses: np.ndarray,
+                     size: int = 256, rest_pose: int | None = None, smooth_mm: float = 1.0,
+                     weights: np.ndarray | None = None, fold: np.ndarray | None = None
+                     ) -> CompressionGrid:
+    """Sample per-vertex metrics on the grid and aggregate the compression over poses.
+
+    Parameters
+    ----------
+    UV : (n, 2) float ndarray
+        Texture coordinates.
+    F : (m, 3) int ndarray
+        Triangles.
+    G_rest : (n, 2, 2) float ndarray
+        Per-vertex rest metric.
+    G_poses : (p, n, 2, 2) float ndarray
+        Per-vertex posed metrics.
+    size : int
+        Grid side, texels.
+    rest_pose : int, optional
+        The pose that is the animation's rest (its compression gives r).
+    smooth_mm : float
+        Gaussian smoothing of the compression, mm.
+    weights : (p,) float ndarray, optional
+        0 for poses to leave out of the maximum.
+    fold : (n,) float ndarray, optional
+        Per vertex, how much the skin bends inward in the pose of its largest
+        compression (the decrease of the mean curvature, 1/mm). The priority
+        is then ``c (0.05 + max(fold, 0) / fold_95)``, fold_95 the 95th
+        percentile of the positive folds where ``c`` is over a tenth of its
+        maximum; without it (or with no fold anywhere) the priority is ``c``.
+
+    Returns
+    -------
+    CompressionGrid
+    """
+    tri, bary = rasterize(UV, F, size)
+    inside = tri >= 0
+    corners = F[tri[inside]]
+    b = bary[inside]
+
+    def interp(x):  # per-vertex (n, c) -> texels (k, c)
+        return np.einsum("kc,kcd->kd", b, x[corners])
+
+    g0 = interp(np.stack([G_rest[:, 0, 0], G_rest[:, 0, 1], G_rest[:, 1, 1]], 1))
+    G0 = np.stack([np.stack([g0[:, 0], g0[:, 1]], 1), np.stack([g0[:, 1], g0[:, 2]], 1)], 1)
+    Gp = []
+    for Gq in G_poses:
+        g = interp(np.stack([Gq[:, 0, 0], Gq[:, 0, 1], Gq[:, 1, 1]], 1))
+        Gp.append(np.stack([np.stack([g[:, 0], g[:, 1]], 1), np.stack([g[:, 1], g[:, 2]], 1)], 1))
+    comp = compression_from_metrics(G0, np.stack(Gp))
+    cc = comp.compression
+    if weights is not None:
+        cc = cc * (np.asarray(weights, float)[:, None] > 0)
+    k = np.argmax(cc, axis=0)
+    idx = np.arange(cc.shape[1])
+    cmax = cc[k, idx]
+    t = comp.wrinkle_direction[k, idx]
+    a = np.arctan2(t[:, 1], t[:, 0])
+    c_img = np.full((size, size), np.nan)
+    c_img[inside] = cmax
+    t2 = np.full((size, size, 2), np.nan)
+    t2[inside] = np.stack([np.cos(2 * a), np.sin(2 * a)], 1) * np.maximum(cmax, 1e-6)[:, None]
+    pose = np.full((size, size), -1, dtype=np.int64)
+    pose[inside] = k
+    rest_c = np.zeros((size, size))
+    if rest_pose is not None:
+        rest_c[inside] = comp.compression[rest_pose]
+    G = np.full((size, size, 3), np.nan)
+    G[inside] = g0
+    mm_per_texel = float(np.sqrt(np.nanmedian(0.5 * (g0[:, 0] + g0[:, 2])))) / size
+    sig = smooth_mm / max(mm_per_texel, 1e-12)
+    c_img = _smooth_nan(c_img, sig)
+    t2 = _smooth_nan(t2, sig)
+    rest_c = _smooth_nan(np.where(inside, rest_c, np.nan), sig)
+    rest_c = np.where(inside, rest_c, 0.0)
+    priority = c_img
+    if fold is not None:
+        f_img = np.full((size, size), np.nan)
+        f_img[inside] = interp(np.asarray(fold, dtype=np.float64)[:, None])[:, 0]
+        f_img = _smooth_nan(f_img, sig)
+        pos = np.maximum(f_img, 0.0)
+        sel = np.isfinite(c_img) & (c_img > 0.1 * np.nanmax(c_img)) & (pos > 0)
+        if sel.any():
+            ref = float(np.percentile(pos[sel], 95))
+            if ref > 0:
+                priority = c_img * (0.05 + np.minimum(pos / ref, 1.5))
+    return CompressionGrid(c=c_img, rest_c=rest_c, t2=t2, pose=pose, G=G, tri=tri,
+                           priority=priority)
+
+
+def _ridge(grid: CompressionGrid, q: np.ndarray, d: np.ndarray, reach_mm: float,
+           most_mm: float) -> np.ndarray:
+    """q moved across the curve (perpendicular to d) half way to the priority's ridge."""
+    G = grid.metric(q[None])[0]
+    n = np.array([-(G[0, 1] * d[0] + G[1, 1] * d[1]), G[0, 0] * d[0] + G[0, 1] * d[1]])
+    nl = np.sqrt(max(float(n @ G @ n), 1e-300))           # unit in mm, G-perpendicular to d
+    if not np.isfinite(nl):
+        return q
+    n = n / nl
+    s = np.linspace(-reach_mm, reach_mm, 9)
+    P = q[None] + s[:, None] * n[None]
+    val = sample_image(grid.priority, P)
+    if not np.isfinite(val).all():
+        return q
+    k = int(np.argmax(val))
+    off = s[k]
+    if 0 < k < len(s) - 1:     # parabola through the best three
+        a, b, c = val[k - 1], val[k], val[k + 1]
+        den = a - 2 * b + c
+        if den < 0:
+            off = s[k] + 0.5 * (a - c) / den * (s[1] - s[0])
+    return q + float(np.clip(0.5 * off, -most_mm, most_mm)) * n
+
+
+def _trace_one(grid: CompressionGrid, seed: np.ndarray, threshold: float, step_mm: float,
+               max_len_mm: float, blocked, reach_mm: float = 0.0, stop: float = 0.0
+               ) -> np.ndarray:
+    """Trace both ways from seed along the line field; (k, 2) UV points."""
+    halves = []
+    d0 = grid.direction(seed[None])[0]
+    for sgn in (1.0, -1.0):
+        pts = [seed.copy()]
+        prev = sgn * d0
+        length = 0.0
+        while length < max_len_mm:
+            p = pts[-1]
+            d = grid.direction(p[None])[0]
+            if np.dot(d, prev) < 0:
+                d = -d
+            h = step_mm / max(grid.mm(p[None], d[None])[0], 1e-12)
+            mid = p + 0.5 * h * d                    # midpoint (RK2) step
+            if not (0 <= mid[0] <= 1 and 0 <= mid[1] <= 1):
+                break
+            dm = grid.direction(mid[None])[0]
+            if not np.isfinite(dm).all():
+                break
+            if np.dot(dm, d) < 0:
+                dm = -dm
+            if np.dot(dm, prev) < np.cos(np.radians(30.0)):   # too sharp a turn
+                break
+            q = p + h * dm
+            if reach_mm > 0:
+                q = _ridge(grid, q, dm, reach_mm, 0.5 * step_mm)
+                move = q - p
+                mn = np.linalg.norm(move)
+                if mn == 0 or np.dot(move / mn, prev) < np.cos(np.radians(35.0)):
+                    break
+            if not (0 <= q[0] <= 1 and 0 <= q[1] <= 1):
+                break
+            cq = sample_image(grid.c, q[None])[0]
+            if not np.isfinite(cq) or cq < threshold or blocked(q):
+                break
+            if stop > 0 and sample_image(grid.priority, q[None])[0] < stop:
+                break
+            pts.append(q)
+            prev = dm
+            length += step_mm
+        halves.append(np.array(pts))
+    return np.concatenate([halves[1][::-1], halves[0][1:]], axis=0)
+
+
+def trace_wrinkles(grid: CompressionGrid, threshold: float, wavelength_mm: float,
+                   min_length_mm: float, step_mm: float = 0.5, max_lines: int = 64,
+                   max_length_mm: float = 400.0) -> list[np.ndarray]:
+    """Evenly spaced curves along the wrinkle direction where the compression is high.
+
+    Seeds are taken at the highest compression not yet within a wavelength of a
+    traced curve; each curve runs both ways until the compression falls below
+    ``threshold``, the field turns by more than 30 degrees in one step, the
+    mesh ends, or it comes within half a wavelength of another curve.
+
+    Parameters
+    ----------
+    grid : CompressionGrid
+        The aggregated compression.
+    threshold : float
+        Least compression (1 - lambda_1) a wrinkle runs through.
+    wavelength_mm : float
+        Spacing of neighbouring wrinkles, mm.
+    min_length_mm : float
+        Shorter curves are dropped, mm.
+    step_mm : float
+        Tracing step, mm.
+    max_lines : int
+        Most curves.
+    max_length_mm : float
+        Longest half-curve, mm.
+
+    Returns
+    -------
+    list of (k, 2) float ndarray
+        UV polylines, strongest first.
+    """
+    size = grid.size
+    pr = grid.c if grid.priority is None else grid.priority
+    if grid.priority is None:
+        grid.priority = grid.c
+    ridge = pr is not grid.c
+    c = np.where(np.isfinite(grid.c) & (grid.c >= threshold), pr, -np.inf)
+    mm_tex = float(np.sqrt(np.nanmedian(0.5 * (grid.G[..., 0] + grid.G[..., 2])))) / size
+    near = np.zeros((size, size), bool)     # within half a wavelength of a curve: stops curves
+    cover = np.zeros((size, size), bool)    # within a wavelength: no seeds
+    yy, xx = np.mgrid[0:size, 0:size]
+
+    def stamp(mask, pts, radius_mm):
+        from scipy.ndimage import binary_dilation
+        img = np.zeros((size, size), bool)
+        ij = np.clip(((1.0 - pts[:, 1]) * size).astype(int), 0, size - 1), \
+            np.clip((pts[:, 0] * size).astype(int), 0, size - 1)
+        img[ij] = True
+        r = max(1, int(round(radius_mm / mm_tex)))
+        st = (xx[:2 * r + 1, :2 * r + 1] - r) ** 2 + (yy[:2 * r + 1, :2 * r + 1] - r) ** 2 <= r * r
+        mask |= binary_dilation(img, structure=st)
+
+    def blocked(q):
+        i = min(max(int((1.0 - q[1]) * size), 0), size - 1)
+        j = min(max(int(q[0] * size), 0), size - 1)
+        return bool(near[i, j])
+
+    lines: list[np.ndarray] = []
+    order = np.argsort(-c, axis=None)
+    misses = 0
+    for flat in order:
+        if len(lines) >= max_lines or misses > 20 * max_lines:
+            break
+        i, j = divmod(int(flat), size)
+        if not np.isfinite(c[i, j]):
+            break
+        if cover[i, j]:
+            continue
+        seed = np.array([(j + 0.5) / size, 1.0 - (i + 0.5) / size])
+        pts = _trace_one(grid, seed, threshold, step_mm, max_length_mm, blocked,
+                         reach_mm=0.25 * wavelength_mm if ridge else 0.0,
+                         stop=0.2 * c[i, j] if ridge else 0.0)
+        length = step_mm * (len(pts) - 1)
+        stamp(cover, pts if len(pts) else seed[None], 0.3 * wavelength_mm if length <
+              min_length_mm else (0.6 if ridge else 1.0) * wavelength_mm)
+        if length < min_length_mm:
+            misses += 1
+            continue
+        stamp(near, pts, (0.4 if ridge else 0.5) * wavelength_mm)
+        lines.append(pts)
+    return lines
+
+
+def _bezier(C: np.ndarray, t: np.ndarray) -> np.ndarray:
+    t = t[:, None]
+    return ((1 - t) ** 3) * C[0] + 3 * ((1 - t) ** 2) * t * C[1] + 3 * (1 - t) * t ** 2 * C[2] \
+        + t ** 3 * C[3]
+
+
+def _fit_one(P: np.ndarray, W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Least-squares cubic through P's end points (chord-length parameters, refined)."""
+    seg = np.sqrt(np.einsum("ki,kij,kj->k", np.diff(P, axis=0), W[:-1], np.diff(P, axis=0)))
+    t = np.concatenate([[0.0], np.cumsum(seg)])
+    t = t / max(t[-1], 1e-300)
+    C = np.array([P[0], P[0] + (P[-1] - P[0]) / 3, P[0] + 2 * (P[-1] - P[0]) / 3, P[-1]])
+    for _ in range(4):
+        b1 = 3 * (1 - t) ** 2 * t
+        b2 = 3 * (1 - t) * t ** 2
+        rhs = P - ((1 - t) ** 3)[:, None] * P[0] - (t ** 3)[:, None] * P[-1]
+        A = np.stack([b1, b2], 1)
+        sol, *_ = np.linalg.lstsq(A, rhs, rcond=None)
+        C = np.array([P[0], sol[0], sol[1], P[-1]])
+        # one Newton step per point on the parameter (Schneider's reparameterisation)
+        B = _bezier(C, t)
+        d1 = 3 * ((1 - t) ** 2)[:, None] * (C[1] - C[0]) + 6 * ((1 - t) * t)[:, None] * \
+            (C[2] - C[1]) + 3 * (t ** 2)[:, None] * (C[3] - C[2])
+        d2 = 6 * (1 - t)[:, None] * (C[2] - 2 * C[1] + C[0]) + 6 * t[:, None] * \
+            (C[3] - 2 * C[2] + C[1])
+        num = np.einsum("ki,ki->k", B - P, d1)
+        den = np.einsum("ki,ki->k", d1, d1) + np.einsum("ki,ki->k", B - P, d2)
+        t = np.clip(t - num / np.where(np.abs(den) > 1e-300, den, 1.0), 0.0, 1.0)
+        t[0], t[-1] = 0.0, 1.0
+        t = np.maximum.accumulate(t)
+    return C, t
+
+
+def bezier_error_mm(C: np.ndarray, P: np.ndarray, W: np.ndarray, samples: int = 64
+                    ) -> np.ndarray:
+    """Distance, mm, from each polyline point to the Bezier (dense samples, metric W).
+
+    Parameters
+    ----------
+    C : (4, 2) float ndarray
+        Control points, UV.
+    P : (k, 2) float ndarray
+        Polyline points, UV.
+    W : (k, 2, 2) float ndarray
+        The rest metric at the points.
+    samples : int
+        Samples of the curve.
+
+    Returns
+    -------
+    (k,) float64 ndarray
+        mm.
+    """
+    B = _bezier(C, np.linspace(0.0, 1.0, samples))
+    D = P[:, None, :] - B[None, :, :]
+    d2 = np.einsum("kni,kij,knj->kn", D, W, D)
+    return np.sqrt(np.maximum(d2.min(axis=1), 0.0))
+
+
+def fit_beziers(P: np.ndarray, W: np.ndarray, tol_mm: float = 0.2, max_pieces: int = 16
+                ) -> list[np.ndarray]:
+    """Cubic Beziers through a polyline, split where one does not fit to ``tol_mm``.
+
+    Parameters
+    ----------
+    P : (k, 2) float ndarray
+        The polyline, UV (k >= 2).
+    W : (k, 2, 2) float ndarray
+        The rest metric at its points (mm^2 per UV unit^2).
+    tol_mm : float
+        Largest distance of a point from its piece, mm.
+    max_pieces : int
+        Most pieces (the fit stops splitting there).
+
+    Returns
+    -------
+    list of (4, 2) float ndarray
+        Control points of consecutive pieces (each starts where the last ends).
+    """
+    P = np.asarray(P, dtype=np.float64)
+    if len(P) < 2:
+        raise ValueError("a polyline needs at least 2 points")
+    pieces: list[np.ndarray] = []
+    stack = [(0, len(P) - 1)]
+    while stack:
+        a, b = stack.pop()
+        C, _ = _fit_one(P[a:b + 1], W[a:b + 1])
+        err = bezier_error_mm(C, P[a:b + 1], W[a:b + 1])
+        if err.max() <= tol_mm or b - a < 4 or len(pieces) + len(stack) + 1 >= max_pieces:
+            pieces.append((a, C))
+            continue
+        k = a + int(np.clip(np.argmax(err), 2, b - a - 2))
+        stack.append((k, b))
+        stack.append((a, k))
+    pieces.sort(key=lambda x: x[0])
+    return [C for _, C in pieces]
+
+
+def surface_points(grid: CompressionGrid, uv: np.ndarray, V: np.ndarray, F: np.ndarray,
+                   UV: np.ndarray) -> np.ndarray:
+    """Points on the rest surface (k, 3), mm, at UV points (the triangle under each).
+
+    Parameters
+    ----------
+    grid : CompressionGrid
+        Gives the triangle under each point.
+    uv : (k, 2) float ndarray
+        Texture-space points.
+    V : (n, 3) float ndarray
+        Rest positions, mm.
+    F : (m, 3) int ndarray
+        Triangles.
+    UV : (n, 2) float ndarray
+        Texture coordinates.
+
+    Returns
+    -------
+    (k, 3) float64 ndarray
+        mm; barycentric in the triangle found (extrapolated a little at the boundary).
+    """
+    size = grid.size
+    i = np.clip(((1.0 - uv[:, 1]) * size).astype(int), 0, size - 1)
+    j = np.clip((uv[:, 0] * size).astype(int), 0, size - 1)
+    t = grid.tri[i, j]
+    if (t < 0).any():   # the nearest texel with a triangle
+        from scipy.ndimage import distance_transform_edt
+        _, (ii, jj) = distance_transform_edt(grid.tri < 0, return_indices=True)
+        t = np.where(t < 0, grid.tri[ii[i, j], jj[i, j]], t)
+    c = UV[F[t]]                                    # (k, 3, 2)
+    T = np.stack([c[:, 1] - c[:, 0], c[:, 2] - c[:, 0]], axis=2)   # (k, 2, 2)
+    det = T[:, 0, 0] * T[:, 1, 1] - T[:, 0, 1] * T[:, 1, 0]
+    det = np.where(np.abs(det) > 1e-300, det, 1.0)
+    r = uv - c[:, 0]
+    b1 = (r[:, 0] * T[:, 1, 1] - r[:, 1] * T[:, 0, 1]) / det
+    b2 = (T[:, 0, 0] * r[:, 1] - T[:, 1, 0] * r[:, 0]) / det
+    X = V[F[t]]
+    return X[:, 0] + b1[:, None] * (X[:, 1] - X[:, 0]) + b2[:, None] * (X[:, 2] - X[:, 0])
