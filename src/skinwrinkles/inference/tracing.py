@@ -316,19 +316,20 @@ def trace_wrinkles(grid: CompressionGrid, threshold: float, wavelength_mm: float
 
     lines: list[np.ndarray] = []
     order = np.argsort(-c, axis=None)
+    top = float(np.max(c[np.isfinite(c)])) if np.isfinite(c).any() else 0.0
     misses = 0
     for flat in order:
         if len(lines) >= max_lines or misses > 20 * max_lines:
             break
         i, j = divmod(int(flat), size)
-        if not np.isfinite(c[i, j]):
+        if not np.isfinite(c[i, j]) or (ridge and c[i, j] < 0.15 * top):
             break
         if cover[i, j]:
             continue
         seed = np.array([(j + 0.5) / size, 1.0 - (i + 0.5) / size])
         pts = _trace_one(grid, seed, threshold, step_mm, max_length_mm, blocked,
                          reach_mm=0.25 * wavelength_mm if ridge else 0.0,
-                         stop=0.2 * c[i, j] if ridge else 0.0)
+                         stop=max(0.2 * c[i, j], 0.08 * top) if ridge else 0.0)
         length = step_mm * (len(pts) - 1)
         stamp(cover, pts if len(pts) else seed[None], 0.3 * wavelength_mm if length <
               min_length_mm else (0.6 if ridge else 1.0) * wavelength_mm)

@@ -1,0 +1,147 @@
+"""Validate ``skinwrinkles infer`` on the ICT-FaceKit forehead (issue 15, item 5).
+
+For each brow expression, the shape's offsets are low-passed at a 30 mm
+cut-off (the forehead experiment's implicit Laplacian smoothing), only that
+smooth motion is given to :func:`skinwrinkles.inference.infer.infer`, and:
+
+* the mean ripple height (shape minus its low-passed self, along the normal)
+  along each inferred wrinkle's polyline is reported (furrows: negative);
+* the inferred wrinkles, displaced with M(s / s_full; r) (s the shrinkage
+  across each wrinkle, Equations 4 and 5 with the s_full gain), are compared
+  with the real scan (mean distance both ways over the forehead, as
+  ``skinwrinkles forehead`` measures it), beside the smooth motion alone and
+  the hand-placed wrinkles of ``scenes/forehead.toml``.
+
+Run: ``PYTHONPATH=src .venv/bin/python tools/validate_infer.py [--json out.json]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from dataclasses import replace
+
+import numpy as np
+
+from skinwrinkles.dynamics.modulation import modulation
+from skinwrinkles.dynamics.shrinkage import ShrinkageOperator
+from skinwrinkles.experiments.forehead import (ForeheadOptions, forehead_mask, low_pass, measure,
+                                               ripple_field)
+from skinwrinkles.inference.infer import InferOptions, infer
+from skinwrinkles.mesh.geometry import vertex_normals
+from skinwrinkles.mesh.ict import load_ict
+from skinwrinkles.scene import load_scene
+from skinwrinkles.texture.raster import rasterize_attribute, sample_image
+from skinwrinkles.wrinkles.large_scale import WrinkleSet, vertex_metric
+
+EXPRESSIONS = {
+    "brow_raise": ("browInnerUp_L", "browInnerUp_R", "browOuterUp_L", "browOuterUp_R"),
+    "frown": ("browDown_L", "browDown_R"),
+    "inner_raise": ("browInnerUp_L", "browInnerUp_R"),
+    "outer_raise": ("browOuterUp_L", "browOuterUp_R"),
+}
+
+
+def displaced(fh, wrinkles, s_full, large):
+    """The smooth pose with the wrinkles displaced by M(s / s_full; r) (no refinement)."""
+    V, F, UV = fh.V, fh.F, fh.UV
+    moved = V + fh.Ds
+    if not wrinkles:
+        return moved
+    ws = WrinkleSet(V, F, UV, wrinkles, large, metric=fh.G)
+    amp = []
+    for wr, f, sf in zip(ws.wrinkles, ws.fields, s_full):
+        if len(f.ids) == 0:
+            amp.append(1.0)
+            continue
+        s = ShrinkageOperator(UV, F, f.tangent, vertices=f.ids)(moved, V)
+        amp.append(modulation(np.asarray(s) / sf, wr.r))
+    return ws.displace(moved, vertex_normals(moved, F), amp)
+
+
+class FH:
+    pass
+
+
+def run(name, shapes_of, V, F, UV, G, o, hand, large, opts):
+    D = sum(shapes_of[k] for k in EXPRESSIONS[name] if k in shapes_of)
+    fh = FH()
+    fh.V, fh.F, fh.UV, fh.G, fh.D = V, F, UV, G, D
+    fh.Ds = low_pass(V, F, D, o.cutoff)
+    fh.r = ripple_field(V, F, D, fh.Ds)
+    fh.mask = forehead_mask(V, F, o.y_min)
+    fh.y_min = o.y_min
+    fh.target = V + D
+    t0 = time.perf_counter()
+    res = infer(V, F, UV, [V + fh.Ds], opts)
+    secs = time.perf_counter() - t0
+    rimg = rasterize_attribute(UV, F, fh.r, 512)
+    wr = res.scene_wrinkles()
+    sf = [iw.s_full for iw in res.wrinkles for _ in iw.control_points_uv]
+    per = []
+    for iw in res.wrinkles:
+        per.append({"name": iw.name, "ripple_mm": float(np.nanmean(sample_image(rimg, iw.polyline_uv))),
+                    "depth": iw.depth, "width": iw.width, "s_full": iw.s_full,
+                    "length_mm": float(np.linalg.norm(np.diff(iw.polyline, axis=0), axis=1).sum())})
+    # weighted by length: the mean ripple along all the wrinkles
+    L = np.array([p["length_mm"] for p in per]) if per else np.zeros(0)
+    mean_ripple = float(np.sum(L * [p["ripple_mm"] for p in per]) / L.sum()) if per else float("nan")
+
+    def dist(Vg):
+        return measure(fh, Vg, F, V)["forehead"]["both"]["mean"]
+
+    out = {"expression": name, "infer_seconds": secs, "wrinkles": per,
+           "mean_ripple_along_mm": mean_ripple,
+           "distance_smooth_mm": dist(V + fh.Ds),
+           "distance_inferred_mm": dist(displaced(fh, wr, sf, large))}
+    if name == "brow_raise":
+        out["distance_hand_mm"] = dist(displaced(fh, hand, [1.0] * len(hand), large))
+    return out, res, fh
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--json", help="write the figures here")
+    ap.add_argument("--figures", help="folder for the compression maps")
+    ap.add_argument("--only", nargs="*", help="expressions (default all)")
+    a = ap.parse_args(argv)
+    o = ForeheadOptions()
+    V, F, shapes, _ = load_ict("forehead")
+    sc = load_scene("forehead")
+    from skinwrinkles.experiments.forehead import forehead_uv
+    UV = forehead_uv(V, F)
+    G = vertex_metric(V, F, UV)
+    opts = InferOptions()
+    rows = []
+    for name in a.only or EXPRESSIONS:
+        if not all(k in shapes for k in EXPRESSIONS[name]):
+            print(f"{name}: shapes missing from the extract, skipped")
+            continue
+        row, res, fh = run(name, shapes, V, F, UV, G, o, sc.large.wrinkles, sc.large, opts)
+        rows.append(row)
+        extra = f", hand-placed {row['distance_hand_mm']:.4f}" if "distance_hand_mm" in row else ""
+        print(f"{name}: {len(row['wrinkles'])} wrinkles, mean ripple along them "
+              f"{row['mean_ripple_along_mm']:+.3f} mm; distance smooth {row['distance_smooth_mm']:.4f}"
+              f" -> inferred {row['distance_inferred_mm']:.4f} mm{extra}; infer {row['infer_seconds']:.2f} s")
+        if a.figures:
+            from pathlib import Path
+
+            from skinwrinkles.inference.figures import compression_figure
+            Path(a.figures).mkdir(parents=True, exist_ok=True)
+            compression_figure(Path(a.figures) / f"{name}_compression.png", UV, F,
+                               res.vertex_compression[0], res.vertex_direction[0], res.wrinkles,
+                               f"{name}: compression of the smooth motion, inferred wrinkles")
+            compression_figure(Path(a.figures) / f"{name}_ripples.png", UV, F,
+                               res.vertex_compression[0], res.vertex_direction[0], res.wrinkles,
+                               f"{name}: filtered-away ripples, inferred wrinkles",
+                               background=fh.r)
+    if a.json:
+        with open(a.json, "w") as f:
+            json.dump(rows, f, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
