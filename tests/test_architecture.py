@@ -20,7 +20,7 @@ PKG = "skinwrinkles"
 
 # the data flow, lowest first: a subpackage may import only those before it
 LAYERS = ["core", "mesh", "io", "texture", "fields", "wrinkles", "motion", "dynamics",
-          "render", "scene", "session", "export", "experiments", "viewer", "gallery",
+          "render", "scene", "session", "inference", "export", "experiments", "viewer", "gallery",
           "commands", "cli", "__main__"]
 # modules that build a scene's stages; front ends reach them only through session
 BUILDERS = {"session.stages", "wrinkles.refinement", "dynamics.frame", "viewer.worker"}
