@@ -217,8 +217,8 @@ def wrinkle_supports_s_full() -> bool:
 
 def _angle(d: np.ndarray) -> float:
     a = float(np.degrees(np.arctan2(d[1], d[0])))
-    a = (a + 90.0) % 180.0 - 90.0        # a line: (-90, 90]
-    return round(a, 3)
+    a = round((a + 90.0) % 180.0 - 90.0, 3)        # a line: (-90, 90]
+    return 90.0 if a <= -90.0 else (0.0 if a == 0 else a)
 
 
 def fields_from_compression(UV: np.ndarray, c: np.ndarray, t: np.ndarray,

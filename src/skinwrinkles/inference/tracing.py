@@ -347,36 +347,37 @@ def _bezier(C: np.ndarray, t: np.ndarray) -> np.ndarray:
         + t ** 3 * C[3]
 
 
-def _fit_one(P: np.ndarray, W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Least-squares cubic through P's end points (chord-length parameters, refined)."""
+def _fit_one(P: np.ndarray, W: np.ndarray, iterations: int = 6) -> tuple[np.ndarray, np.ndarray]:
+    """Least-squares cubic through P's end points (chord-length parameters, then each
+    point's parameter moved to its nearest point of the curve, a few times)."""
     seg = np.sqrt(np.einsum("ki,kij,kj->k", np.diff(P, axis=0), W[:-1], np.diff(P, axis=0)))
     t = np.concatenate([[0.0], np.cumsum(seg)])
     t = t / max(t[-1], 1e-300)
     C = np.array([P[0], P[0] + (P[-1] - P[0]) / 3, P[0] + 2 * (P[-1] - P[0]) / 3, P[-1]])
-    for _ in range(4):
+    for _ in range(iterations):
         b1 = 3 * (1 - t) ** 2 * t
         b2 = 3 * (1 - t) * t ** 2
         rhs = P - ((1 - t) ** 3)[:, None] * P[0] - (t ** 3)[:, None] * P[-1]
         A = np.stack([b1, b2], 1)
         sol, *_ = np.linalg.lstsq(A, rhs, rcond=None)
         C = np.array([P[0], sol[0], sol[1], P[-1]])
-        # one Newton step per point on the parameter (Schneider's reparameterisation)
-        B = _bezier(C, t)
-        d1 = 3 * ((1 - t) ** 2)[:, None] * (C[1] - C[0]) + 6 * ((1 - t) * t)[:, None] * \
-            (C[2] - C[1]) + 3 * (t ** 2)[:, None] * (C[3] - C[2])
-        d2 = 6 * (1 - t)[:, None] * (C[2] - 2 * C[1] + C[0]) + 6 * t[:, None] * \
-            (C[3] - 2 * C[2] + C[1])
-        num = np.einsum("ki,ki->k", B - P, d1)
-        den = np.einsum("ki,ki->k", d1, d1) + np.einsum("ki,ki->k", B - P, d2)
-        t = np.clip(t - num / np.where(np.abs(den) > 1e-300, den, 1.0), 0.0, 1.0)
+        # reparameterise: each point's parameter is that of its nearest curve sample
+        ts = np.linspace(0.0, 1.0, 4 * len(P) + 16)
+        B = _bezier(C, ts)
+        D = P[:, None, :] - B[None, :, :]
+        t = ts[np.argmin(np.einsum("kni,kij,knj->kn", D, W, D), axis=1)]
         t[0], t[-1] = 0.0, 1.0
         t = np.maximum.accumulate(t)
     return C, t
 
 
-def bezier_error_mm(C: np.ndarray, P: np.ndarray, W: np.ndarray, samples: int = 64
+def bezier_error_mm(C: np.ndarray, P: np.ndarray, W: np.ndarray, samples: int = 256
                     ) -> np.ndarray:
-    """Distance, mm, from each polyline point to the Bezier (dense samples, metric W).
+    """Distance, mm, from each polyline point to the Bezier, under the metric W.
+
+    The curve is sampled densely and each point's distance is taken to the
+    two sample segments beside its nearest sample (exact for a straight curve,
+    within the chord error of ``samples`` otherwise).
 
     Parameters
     ----------
@@ -394,13 +395,23 @@ def bezier_error_mm(C: np.ndarray, P: np.ndarray, W: np.ndarray, samples: int = 
     (k,) float64 ndarray
         mm.
     """
-    B = _bezier(C, np.linspace(0.0, 1.0, samples))
+    B = _bezier(C, np.linspace(0.0, 1.0, max(int(samples), 4)))
     D = P[:, None, :] - B[None, :, :]
-    d2 = np.einsum("kni,kij,knj->kn", D, W, D)
-    return np.sqrt(np.maximum(d2.min(axis=1), 0.0))
+    j = np.argmin(np.einsum("kni,kij,knj->kn", D, W, D), axis=1)
+    best = np.full(len(P), np.inf)
+    for a, b in ((j - 1, j), (j, j + 1)):
+        a = np.clip(a, 0, len(B) - 1)
+        b = np.clip(b, 0, len(B) - 1)
+        e = B[b] - B[a]
+        r = P - B[a]
+        ee = np.einsum("ki,kij,kj->k", e, W, e)
+        t = np.clip(np.einsum("ki,kij,kj->k", r, W, e) / np.where(ee > 0, ee, 1.0), 0.0, 1.0)
+        q = r - t[:, None] * e
+        best = np.minimum(best, np.einsum("ki,kij,kj->k", q, W, q))
+    return np.sqrt(np.maximum(best, 0.0))
 
 
-def fit_beziers(P: np.ndarray, W: np.ndarray, tol_mm: float = 0.2, max_pieces: int = 16
+def fit_beziers(P: np.ndarray, W: np.ndarray, tol_mm: float = 0.2, max_pieces: int = 32
                 ) -> list[np.ndarray]:
     """Cubic Beziers through a polyline, split where one does not fit to ``tol_mm``.
 

@@ -1,0 +1,216 @@
+"""Wrinkles from motion (issue 15): compression analysis, fields, traced wrinkles, the command."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from skinwrinkles.inference.compression import (aggregate, compression, principal_stretches,
+                                                stretch_along, triangle_metrics)
+from skinwrinkles.inference.infer import InferOptions, infer
+from skinwrinkles.inference.tracing import bezier_error_mm, fit_beziers
+
+
+def grid_mesh(n: int = 11, size: float = 40.0):
+    x, y = np.meshgrid(np.linspace(0, size, n), np.linspace(0, size, n))
+    V = np.stack([x.ravel(), y.ravel(), np.zeros(n * n)], 1)
+    i = (np.arange(n - 1)[:, None] * n + np.arange(n - 1)[None, :]).ravel()
+    F = np.concatenate([np.stack([i, i + 1, i + n + 1], 1), np.stack([i, i + n + 1, i + n], 1)])
+    return V, F.astype(np.int64), V[:, :2] / size
+
+
+def rotation(a: float, b: float, c: float) -> np.ndarray:
+    from scipy.spatial.transform import Rotation
+    return Rotation.from_euler("xyz", [a, b, c]).as_matrix()
+
+
+angles = st.floats(-np.pi, np.pi, allow_nan=False)
+
+
+@settings(max_examples=40, deadline=None)
+@given(k=st.floats(0.3, 1.5), phi=angles, a=angles, b=angles, c=angles)
+def test_uniform_squeeze_gives_the_exact_stretch(k, phi, a, b, c):
+    # squeeze the patch by k along an in-plane direction phi, then move it rigidly
+    V, F, UV = grid_mesh(5)
+    d = np.array([np.cos(phi), np.sin(phi), 0.0])
+    S = np.eye(3) + (k - 1.0) * np.outer(d, d)
+    P = V @ S.T @ rotation(a, b, c).T + [3.0, -2.0, 7.0]
+    comp = compression(V, F, UV, P)
+    s = comp.stretch[0]
+    assert np.allclose(s[:, 0], min(k, 1.0), atol=1e-9)
+    assert np.allclose(s[:, 1], max(k, 1.0), atol=1e-9)
+    if abs(k - 1.0) > 1e-3:     # the UV direction of the squeeze (UV is x/40, y/40: same angles)
+        j = 0 if k < 1 else 1
+        D = comp.directions[0, :, j]
+        assert np.allclose(np.abs(D @ d[:2]), 1.0, atol=1e-7)
+        assert np.allclose(comp.compression[0], max(1.0 - k, 0.0), atol=1e-9)
+
+
+@settings(max_examples=40, deadline=None)
+@given(a=angles, b=angles, c=angles, shear=st.floats(-0.5, 0.5))
+def test_a_rigid_motion_gives_no_stretch_on_any_map(a, b, c, shear):
+    V, F, UV = grid_mesh(5)
+    UV = UV @ np.array([[1.0, shear], [0.0, 1.0]]) * 0.5 + 0.1   # a skewed map: still none
+    P = V @ rotation(a, b, c).T - [1.0, 2.0, 3.0]
+    comp = compression(V, F, UV, P)
+    assert np.allclose(comp.stretch, 1.0, atol=1e-9)
+    assert np.allclose(comp.compression, 0.0, atol=1e-9)
+    assert np.allclose(comp.C, np.eye(2), atol=1e-9)
+
+
+def test_principal_stretches_solve_the_generalised_problem():
+    rng = np.random.default_rng(1)
+    A = rng.normal(size=(50, 2, 2))
+    B = rng.normal(size=(50, 2, 2))
+    G0 = A @ np.swapaxes(A, 1, 2) + 0.1 * np.eye(2)
+    G1 = B @ np.swapaxes(B, 1, 2) + 0.1 * np.eye(2)
+    s, D = principal_stretches(G0, G1)
+    assert (s[:, 0] <= s[:, 1] + 1e-12).all()
+    for k in range(2):
+        assert np.allclose(stretch_along(G0, G1, D[:, k]), s[:, k], rtol=1e-9)
+    # the extremes: no direction stretches less than lambda_1 or more than lambda_2
+    t = np.linspace(0, np.pi, 64)
+    dirs = np.stack([np.cos(t), np.sin(t)], 1)
+    all_s = np.stack([stretch_along(G0, G1, np.broadcast_to(d, (50, 2))) for d in dirs], 1)
+    assert (all_s.min(1) >= s[:, 0] - 1e-9).all() and (all_s.max(1) <= s[:, 1] + 1e-9).all()
+
+
+def test_triangle_metrics_are_per_pose():
+    V, F, UV = grid_mesh(4)
+    G = triangle_metrics(np.stack([V, 2 * V]), F, UV)
+    assert G.shape == (2, len(F), 2, 2)
+    assert np.allclose(G[1], 4 * G[0])
+    assert np.allclose(G[0], 40.0 ** 2 * np.eye(2))
+
+
+def test_aggregate_picks_the_pose_of_the_largest_compression():
+    V, F, UV = grid_mesh(4)
+    poses = [V * [0.9, 1, 1], V * [1, 0.7, 1], V * [1.1, 1, 1]]
+    ag = aggregate(compression(V, F, UV, poses))
+    assert (ag["pose"] == 1).all()
+    assert np.allclose(ag["compression"], 0.3)
+    assert np.allclose(np.abs(ag["direction"]), [0.0, 1.0], atol=1e-9)
+    assert np.allclose(np.abs(ag["wrinkle_direction"]), [1.0, 0.0], atol=1e-9)
+
+
+def test_infer_on_a_squeezed_square_runs_furrows_across_the_squeeze():
+    V, F, UV = grid_mesh(21)
+    pose = V * [1.0, 0.8, 1.0]                          # shortened by 20 % along v
+    o = InferOptions(grid=128, wavelength=8.0, min_length=1.0)
+    res = infer(V, F, UV, [pose], o)
+    assert len(res.wrinkles) >= 2
+    for iw in res.wrinkles:
+        P = iw.polyline_uv
+        assert np.ptp(P[:, 1]) < 0.02 < np.ptp(P[:, 0])             # along u
+        assert iw.r == 0.0 and abs(iw.s_full - 0.2) < 0.02
+        assert iw.control_points_uv.shape[1:] == (4, 2)
+        assert iw.polyline.shape[1] == 3
+    # spaced by the wavelength (8 mm = 0.2 in v): no two closer than half of it
+    vs = np.sort([np.median(iw.polyline_uv[:, 1]) for iw in res.wrinkles])
+    assert np.diff(vs).min() > 0.5 * 8.0 / 40.0
+    # field 1 along u with m rising with the compression, field 2 crossing at 60 degrees
+    f1, f2 = res.fields
+    assert {round(abs(v.angle), 6) for v in f1.vectors} == {0.0}
+    assert all(abs(abs(v.angle) - 60.0) < 1e-6 for v in f2.vectors)
+    m = o.m_min + (o.m_max - o.m_min) * 0.2 / o.c_full
+    assert all(abs(v.magnitude - round(m, 4)) < 1e-9 for v in f1.vectors)
+
+
+def test_infer_without_compression_falls_back_and_traces_nothing():
+    V, F, UV = grid_mesh(11)
+    fallback = [np.tile([0.0, 0.5], (len(V), 1)), np.tile([0.3, 0.0], (len(V), 1))]
+    res = infer(V, F, UV, [V * 1.1], InferOptions(grid=64), fallback_fields=fallback)
+    assert res.wrinkles == []
+    assert {v.angle for v in res.fields[0].vectors} == {90.0}
+    assert {v.magnitude for v in res.fields[0].vectors} == {0.5}
+    assert {v.angle for v in res.fields[1].vectors} == {0.0}
+
+
+def test_rest_compression_gives_r():
+    V, F, UV = grid_mesh(21)
+    poses = [V * [1.0, 0.9, 1.0], V * [1.0, 0.8, 1.0]]   # the rest pose is already squeezed
+    res = infer(V, F, UV, poses, InferOptions(grid=128, wavelength=8.0, min_length=1.0),
+                rest_pose=0)
+    assert res.wrinkles
+    for iw in res.wrinkles:
+        assert iw.pose == 1 and 0.4 < iw.r < 0.6     # 0.1 of 0.2
+
+
+def test_bezier_fit_splits_to_the_tolerance():
+    t = np.linspace(0.0, 1.0, 200)
+    P = np.stack([0.1 + 0.8 * t, 0.5 + 0.03 * np.sin(4 * np.pi * t)], 1)   # two waves, 3 mm
+    W = np.broadcast_to(100.0 ** 2 * np.eye(2), (len(P), 2, 2))           # 100 mm per unit
+    pieces = fit_beziers(P, W, tol_mm=0.2)
+    assert len(pieces) > 1
+    assert np.allclose(pieces[0][0], P[0]) and np.allclose(pieces[-1][-1], P[-1])
+    for a, b in zip(pieces[:-1], pieces[1:]):
+        assert np.allclose(a[-1], b[0])
+    err = np.min([bezier_error_mm(C, P, W) for C in pieces], axis=0)
+    assert err.max() <= 0.2 + 1e-9
+    # a straight line is one piece
+    L = np.stack([t, 0.3 + 0.2 * t], 1)
+    assert len(fit_beziers(L, W, tol_mm=0.2)) == 1
+
+
+def test_bad_poses_are_refused():
+    V, F, UV = grid_mesh(4)
+    with pytest.raises(ValueError, match="poses"):
+        compression(V, F, UV, V[:-1])
+    bad = V.copy()
+    bad[0, 0] = np.nan
+    with pytest.raises(ValueError, match="NaN"):
+        compression(V, F, UV, bad)
+
+
+@pytest.fixture(scope="module")
+def inferred(tmp_path_factory):
+    """`skinwrinkles infer --rest --pose` on the ICT forehead and its smooth brow raise."""
+    from skinwrinkles.cli import main
+    from skinwrinkles.experiments.forehead import load_forehead
+    from skinwrinkles.io.meshes import save_mesh
+    d = tmp_path_factory.mktemp("infer")
+    fh = load_forehead()
+    save_mesh(d / "rest.obj", fh.V, fh.F)
+    save_mesh(d / "pose.obj", fh.smooth, fh.F)
+    out = d / "out"
+    assert main(["infer", "--rest", str(d / "rest.obj"), "--pose", str(d / "pose.obj"),
+                 "--unit", "mm", "--out", str(out), "--set", "infer.grid=256"]) == 0
+    return out
+
+
+def test_infer_writes_the_scene_the_json_and_the_figures(inferred):
+    names = sorted(p.name for p in inferred.iterdir() if not p.name.startswith("."))
+    assert names == ["compression_00.png", "infer.json", "inferred.toml"]
+    rec = json.loads((inferred / "infer.json").read_text())
+    assert rec["wrinkles"]
+    for w in rec["wrinkles"]:
+        C = np.asarray(w["control_points_uv"])
+        assert C.ndim == 3 and C.shape[1:] == (4, 2)
+        assert np.asarray(w["polyline"]).shape[1] == 3
+        assert w["depth"] > 0 and w["width"] > 0 and 0 <= w["r"] <= 1 and w["s_full"] > 0
+        assert w["pose"].endswith("pose.obj")
+    from skinwrinkles.scene import load_scene
+    sc = load_scene(inferred / "inferred.toml")
+    assert len(sc.field) == 2 and len(sc.large.wrinkles) == sum(
+        len(w["control_points_uv"]) for w in rec["wrinkles"])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("command", [["fine", "--size", "64", "--quiet"], ["large", "--edits", "0"],
+                                     ["render", "--frames", "1", "--size", "64", "--no-video"],
+                                     ["export", "--size", "32", "--quiet"]])
+def test_the_inferred_scene_runs_through_every_command(inferred, tmp_path, command):
+    from skinwrinkles.cli import main
+    name, *rest = command
+    assert main([name, str(inferred / "inferred.toml"), "--out", str(tmp_path / name), *rest]) == 0
+
+
+def test_infer_refuses_a_scene_without_animation(tmp_path):
+    from skinwrinkles.cli import main
+    assert main(["infer", "forehead", "--out", str(tmp_path / "o")]) == 2
+    assert main(["infer", "--rest", "x.obj", "--out", str(tmp_path / "o")]) == 2
+    assert main(["infer", "--out", str(tmp_path / "o")]) == 2
