@@ -35,7 +35,7 @@ from skinwrinkles.core.errors import ArgumentError
 from skinwrinkles.mesh.geometry import corner_uv
 
 __all__ = ["triangle_metrics", "cauchy_green", "principal_stretches", "Compression",
-           "compression", "aggregate", "to_vertices", "stretch_along"]
+           "compression", "aggregate", "to_vertices", "stretch_along", "check_poses"]
 
 
 def triangle_metrics(V: np.ndarray, F: np.ndarray, UV: np.ndarray, wrap_u: bool = False
@@ -204,7 +204,25 @@ class Compression:
         return self.directions[..., 1, :]
 
 
-def _poses(V: np.ndarray, poses) -> np.ndarray:
+def check_poses(V: np.ndarray, poses) -> np.ndarray:
+    """Deformed positions as a (p, n, 3) float array, checked against the rest V.
+
+    Parameters
+    ----------
+    V : (n, 3) float ndarray
+        Rest positions.
+    poses : (p, n, 3) or (n, 3) array_like, or list of (n, 3)
+        Deformed positions.
+
+    Returns
+    -------
+    (p, n, 3) float64 ndarray
+
+    Raises
+    ------
+    ArgumentError
+        (a ValueError) another shape, NaN or infinity.
+    """
     P = np.asarray(poses, dtype=np.float64) if not isinstance(poses, list) else \
         np.stack([np.asarray(p, dtype=np.float64) for p in poses])
     if P.ndim == 2:
@@ -248,7 +266,7 @@ def compression(V: np.ndarray, F: np.ndarray, UV: np.ndarray, poses, wrap_u: boo
     V = check_V(V)
     F = check_F(F, len(V))
     UV = check_array(UV, "UV", (len(V), 2))
-    P = _poses(V, poses)
+    P = check_poses(V, poses)
     G0 = triangle_metrics(V, F, UV, wrap_u)
     Gp = triangle_metrics(P, F, UV, wrap_u)
     return compression_from_metrics(G0, Gp)

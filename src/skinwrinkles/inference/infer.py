@@ -57,7 +57,7 @@ import numpy as np
 from skinwrinkles.core.checks import check_array, check_F, check_V
 from skinwrinkles.core.params import document_fields, param
 from skinwrinkles.fields.direction_field import DirectionVector, FieldSpec
-from skinwrinkles.inference.compression import (Compression, _poses, compression_from_metrics,
+from skinwrinkles.inference.compression import (Compression, check_poses, compression_from_metrics,
                                                 triangle_metrics, to_vertices)
 from skinwrinkles.inference.tracing import (CompressionGrid, compression_grid, fit_beziers,
                                             surface_points, trace_wrinkles)
@@ -148,7 +148,14 @@ class InferredWrinkle:
     compression: float
 
     def wrinkles(self) -> list[Wrinkle]:
-        """The scene entries, one :class:`Wrinkle` per Bezier piece."""
+        """The scene entries, one per Bezier piece.
+
+        Returns
+        -------
+        list of Wrinkle
+            Named ``name-k`` when there are several pieces; the inner ends
+            have ``taper = 0`` (the pieces join), the outer ones the default.
+        """
         out = []
         n = len(self.control_points_uv)
         for k, C in enumerate(self.control_points_uv):
@@ -160,7 +167,19 @@ class InferredWrinkle:
         return out
 
     def record(self, poses: list[str] | None = None) -> dict:
-        """The JSON record (``infer.json``)."""
+        """The JSON record (an entry of ``infer.json``).
+
+        Parameters
+        ----------
+        poses : list of str, optional
+            Names of the poses (the record's ``pose``; default its index).
+
+        Returns
+        -------
+        dict
+            ``control_points_uv``, ``polyline``, ``depth``, ``width``, ``r``,
+            ``s_full``, ``pose``, ``pose_index``, ``compression``, ``length_mm``.
+        """
         return {"name": self.name,
                 "control_points_uv": np.round(self.control_points_uv, 6).tolist(),
                 "polyline": np.round(self.polyline, 4).tolist(),
@@ -201,7 +220,13 @@ class InferResult:
     seconds: dict = field(default_factory=dict)
 
     def scene_wrinkles(self) -> list[Wrinkle]:
-        """Every wrinkle's scene entries, in order."""
+        """Every wrinkle's scene entries, in order.
+
+        Returns
+        -------
+        list of Wrinkle
+            The Bezier pieces of all the wrinkles.
+        """
         return [w for iw in self.wrinkles for w in iw.wrinkles()]
 
 
@@ -416,7 +441,7 @@ def infer(V: np.ndarray, F: np.ndarray, UV: np.ndarray, poses, options: InferOpt
     V = check_V(V)
     F = check_F(F, len(V))
     UV = check_array(UV, "UV", (len(V), 2))
-    P = _poses(V, poses)
+    P = check_poses(V, poses)
     sec = {}
     G0 = triangle_metrics(V, F, UV, wrap_u)
     Gp = triangle_metrics(P, F, UV, wrap_u)

@@ -61,18 +61,53 @@ class CompressionGrid:
         return int(self.c.shape[0])
 
     def direction(self, uv: np.ndarray) -> np.ndarray:
-        """Unit UV wrinkle directions at points (k, 2) (sign arbitrary)."""
+        """Unit UV wrinkle directions at points (sign arbitrary).
+
+        Parameters
+        ----------
+        uv : (k, 2) float ndarray
+            Texture-space points.
+
+        Returns
+        -------
+        (k, 2) float64 ndarray
+            Unit UV directions (NaN outside the mesh).
+        """
         t = sample_image(self.t2, uv)
         a = 0.5 * np.arctan2(t[:, 1], t[:, 0])
         return np.stack([np.cos(a), np.sin(a)], axis=1)
 
     def metric(self, uv: np.ndarray) -> np.ndarray:
-        """(k, 2, 2) rest metric at points."""
+        """The rest metric at points.
+
+        Parameters
+        ----------
+        uv : (k, 2) float ndarray
+            Texture-space points.
+
+        Returns
+        -------
+        (k, 2, 2) float64 ndarray
+            mm^2 per texture unit^2.
+        """
         g = sample_image(self.G, uv)
         return np.stack([np.stack([g[:, 0], g[:, 1]], 1), np.stack([g[:, 1], g[:, 2]], 1)], 1)
 
     def mm(self, uv: np.ndarray, d: np.ndarray) -> np.ndarray:
-        """Lengths in mm of UV offsets d (k, 2) at points uv (k, 2)."""
+        """Lengths of UV offsets at points, under the rest metric.
+
+        Parameters
+        ----------
+        uv : (k, 2) float ndarray
+            Texture-space points.
+        d : (k, 2) float ndarray
+            UV offsets there.
+
+        Returns
+        -------
+        (k,) float64 ndarray
+            mm.
+        """
         G = self.metric(uv)
         return np.sqrt(np.maximum(np.einsum("ki,kij,kj->k", d, G, d), 0.0))
 
