@@ -101,11 +101,72 @@ def run(name, shapes_of, V, F, UV, G, o, hand, large, opts):
     return out, res, fh
 
 
+def hand_check(frames: int = 24, threshold: float = 0.08) -> dict:
+    """The hand: how much fist and spread compress the skin across each hand-placed joint wrinkle.
+
+    For each ``[[large.wrinkles]]`` of ``scenes/hand.toml`` (at its middle), the
+    stretch of the skin across the wrinkle (along the finger) in every frame of
+    the scene's fist-and-spread animation; then what ``infer`` finds with a
+    joint-sized wavelength (3 mm), and each inferred wrinkle's mean distance to
+    the nearest hand-placed one (on the rest surface).
+    """
+    import dataclasses
+
+    from skinwrinkles.inference.compression import stretch_along, to_vertices, triangle_metrics
+    from skinwrinkles.inference.scenes import infer_scene
+    from skinwrinkles.inference.tracing import surface_points
+    from skinwrinkles.session import Session
+    hand = load_scene("hand")
+    s = Session(dataclasses.replace(hand, large=dataclasses.replace(hand.large, wrinkles=[])),
+                carve=False)
+    V, F, UV = s.V, s.F, s.UV
+    times = s.times(frames)
+    P = np.stack([s.deformed(float(t)) for t in times])
+    G0 = to_vertices(triangle_metrics(V, F, UV), V, F)
+    Gp = to_vertices(triangle_metrics(P, F, UV), V, F)
+    joints = []
+    for w in hand.large.wrinkles:
+        C = np.asarray(w.control)
+        mid = 0.125 * C[0] + 0.375 * C[1] + 0.375 * C[2] + 0.125 * C[3]
+        t = C[3] - C[0]
+        v = int(np.argmin(np.linalg.norm(UV - mid, axis=1)))
+        g = G0[v]
+        n = np.array([-(g[0, 1] * t[0] + g[1, 1] * t[1]), g[0, 0] * t[0] + g[0, 1] * t[1]])
+        st = np.array([float(stretch_along(G0[v], Gp[k, v], n)) for k in range(len(P))])
+        joints.append({"name": w.name, "least_stretch_across": float(st.min()),
+                       "at_time_s": float(times[int(np.argmin(st))]),
+                       "largest_stretch_across": float(st.max()),
+                       "compressed": bool(1.0 - st.min() >= threshold)})
+    t0 = time.perf_counter()
+    _, res, info = infer_scene(hand, InferOptions(wavelength=3.0, min_length=2.0,
+                                                  threshold=threshold), frames=frames)
+    secs = time.perf_counter() - t0
+
+    def bez(C, t):
+        t = t[:, None]
+        C = np.asarray(C)
+        return ((1 - t) ** 3) * C[0] + 3 * ((1 - t) ** 2) * t * C[1] + \
+            3 * (1 - t) * t ** 2 * C[2] + t ** 3 * C[3]
+    placed = {w.name: surface_points(res.grid, bez(w.control, np.linspace(0, 1, 20)), V, F, UV)
+              for w in hand.large.wrinkles}
+    found = []
+    for iw in res.wrinkles:
+        d = {k: float(np.min(np.linalg.norm(Q[:, None] - iw.polyline[None], axis=2), axis=1).mean())
+             for k, Q in placed.items()}
+        k = min(d, key=d.get)
+        found.append({"name": iw.name, "pose_time_s": float(times[iw.pose]),
+                      "length_mm": iw.record()["length_mm"], "nearest_hand_placed": k,
+                      "mean_distance_mm": d[k]})
+    return {"joints": joints, "compressed_joints": int(sum(j["compressed"] for j in joints)),
+            "inferred": found, "infer_seconds": secs, "vertices": info["vertices"]}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", help="write the figures here")
     ap.add_argument("--figures", help="folder for the compression maps")
     ap.add_argument("--only", nargs="*", help="expressions (default all)")
+    ap.add_argument("--hand", action="store_true", help="also the hand's joint wrinkles")
     a = ap.parse_args(argv)
     o = ForeheadOptions()
     V, F, shapes, _ = load_ict("forehead")
@@ -137,6 +198,16 @@ def main(argv=None) -> int:
                                res.vertex_compression[0], res.vertex_direction[0], res.wrinkles,
                                f"{name}: filtered-away ripples, inferred wrinkles",
                                background=fh.r)
+    if a.hand:
+        h = hand_check()
+        least = min(h["joints"], key=lambda j: j["least_stretch_across"])
+        print(f"hand: {h['compressed_joints']} of {len(h['joints'])} hand-placed joint wrinkles "
+              f"are compressed across by the fist or spread (least stretch across "
+              f"{least['least_stretch_across']:.3f} at {least['name']}); infer found "
+              f"{len(h['inferred'])} wrinkles in {h['infer_seconds']:.2f} s: " +
+              ", ".join(f"{x['name']} {x['mean_distance_mm']:.1f} mm from {x['nearest_hand_placed']}"
+                        for x in h["inferred"]))
+        rows.append({"hand": h})
     if a.json:
         with open(a.json, "w") as f:
             json.dump(rows, f, indent=1)

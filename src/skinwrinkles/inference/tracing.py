@@ -389,6 +389,8 @@ def _fit_one(P: np.ndarray, W: np.ndarray, iterations: int = 6) -> tuple[np.ndar
     t = np.concatenate([[0.0], np.cumsum(seg)])
     t = t / max(t[-1], 1e-300)
     C = np.array([P[0], P[0] + (P[-1] - P[0]) / 3, P[0] + 2 * (P[-1] - P[0]) / 3, P[-1]])
+    if len(P) < 5:     # too few points to fix two inner control points: the chord
+        return C, t
     for _ in range(iterations):
         b1 = 3 * (1 - t) ** 2 * t
         b2 = 3 * (1 - t) * t ** 2
