@@ -332,17 +332,17 @@ def trace_wrinkles(grid: CompressionGrid, threshold: float, wavelength_mm: float
     mm_tex = float(np.sqrt(np.nanmedian(0.5 * (grid.G[..., 0] + grid.G[..., 2])))) / size
     near = np.zeros((size, size), bool)     # within half a wavelength of a curve: stops curves
     cover = np.zeros((size, size), bool)    # within a wavelength: no seeds
-    yy, xx = np.mgrid[0:size, 0:size]
 
     def stamp(mask, pts, radius_mm):
-        from scipy.ndimage import binary_dilation
-        img = np.zeros((size, size), bool)
+        from scipy.ndimage import distance_transform_edt
+        img = np.ones((size, size), bool)
         ij = np.clip(((1.0 - pts[:, 1]) * size).astype(int), 0, size - 1), \
             np.clip((pts[:, 0] * size).astype(int), 0, size - 1)
-        img[ij] = True
-        r = max(1, int(round(radius_mm / mm_tex)))
-        st = (xx[:2 * r + 1, :2 * r + 1] - r) ** 2 + (yy[:2 * r + 1, :2 * r + 1] - r) ** 2 <= r * r
-        mask |= binary_dilation(img, structure=st)
+        img[ij] = False
+        r = max(1.0, radius_mm / mm_tex)
+        i0, i1 = max(ij[0].min() - int(r) - 1, 0), min(ij[0].max() + int(r) + 2, size)
+        j0, j1 = max(ij[1].min() - int(r) - 1, 0), min(ij[1].max() + int(r) + 2, size)
+        mask[i0:i1, j0:j1] |= distance_transform_edt(img[i0:i1, j0:j1]) <= r
 
     def blocked(q):
         i = min(max(int((1.0 - q[1]) * size), 0), size - 1)

@@ -1,0 +1,59 @@
+"""Time ``infer`` (issue 15): compression, fields, tracing and fitting, on the face and the hand.
+
+The face is the ICT-FaceKit forehead (1,391 vertices) with its brow raise
+low-passed at 30 mm (one pose); the hand is the bundled hand scene's fist and
+spread (``--frames`` poses). Prints the median of ``--runs`` runs of the whole
+:func:`skinwrinkles.inference.infer.infer` call and of each step.
+
+    PYTHONPATH=src .venv/bin/python benchmarks/bench_infer.py [--runs 5] [--frames 12]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import statistics
+import time
+
+import numpy as np
+
+from skinwrinkles.experiments.forehead import load_forehead
+from skinwrinkles.inference.infer import InferOptions, infer
+from skinwrinkles.scene import load_scene
+from skinwrinkles.session import Session
+
+
+def cases(frames: int):
+    fh = load_forehead()
+    yield "face (ICT forehead, brow raise)", fh.V, fh.F, fh.UV, fh.smooth[None], InferOptions(), None
+    hand = load_scene("hand")
+    s = Session(dataclasses.replace(hand, large=dataclasses.replace(hand.large, wrinkles=[])),
+                carve=False)
+    P = np.stack([s.deformed(float(t)) for t in s.times(frames)])
+    yield (f"hand (fist and spread, {frames} frames)", s.V, s.F, s.UV, P,
+           InferOptions(wavelength=3.0, min_length=2.0), 0)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=5)
+    ap.add_argument("--frames", type=int, default=12)
+    a = ap.parse_args(argv)
+    for name, V, F, UV, P, o, rest in cases(a.frames):
+        infer(V, F, UV, P, o, rest_pose=rest)            # warm-up (numba, caches)
+        total, steps = [], {}
+        for _ in range(a.runs):
+            t0 = time.perf_counter()
+            res = infer(V, F, UV, P, o, rest_pose=rest)
+            total.append(time.perf_counter() - t0)
+            for k, v in res.seconds.items():
+                steps.setdefault(k, []).append(v)
+        per = ", ".join(f"{k} {statistics.median(v) * 1e3:.0f} ms" for k, v in steps.items()
+                        if k != "total")
+        print(f"{name}: infer median {statistics.median(total):.3f} s over {a.runs} runs "
+              f"({len(V)} vertices, {len(P)} poses, {len(res.wrinkles)} wrinkles); {per}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
