@@ -58,6 +58,9 @@ _API = {
     "skin_color": "render.skin_color",
     # validation (8)
     "compare_meshes": "experiments.compare:compare",
+    # wrinkles from motion (issue 15): fields and large wrinkles from the compression
+    "infer_wrinkles": "inference.infer:infer",
+    "InferOptions": "inference.infer",
     # scenes and their runtime (the one place a scene becomes arrays, a frame, a render)
     "load_scene": "scene",
     "Scene": "scene",

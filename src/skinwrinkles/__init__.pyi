@@ -17,6 +17,7 @@ from skinwrinkles.experiments.compare import compare as compare_meshes
 from skinwrinkles.fields.direction_field import (
     interpolate_direction_field as interpolate_direction_field,
 )
+from skinwrinkles.inference.infer import infer as infer_wrinkles, InferOptions as InferOptions
 from skinwrinkles.io.meshes import load_mesh as load_mesh, save_mesh as save_mesh
 from skinwrinkles.io.output import save_png16 as save_png16
 from skinwrinkles.mesh.mesh import Mesh as Mesh, validate_mesh as validate_mesh
@@ -56,6 +57,8 @@ __all__ = [
     "Wrinkle",
     "carve_furrows",
     "compare_meshes",
+    "infer_wrinkles",
+    "InferOptions",
     "interpolate_direction_field",
     "list_parts",
     "load_mesh",
