@@ -944,6 +944,44 @@ class ViewerModel:
         else:
             raise bad
 
+    # ------------------------------------------------------- inference (issue 15)
+    def infer(self, options=None, frames: int | None = None) -> int:
+        """Fill the scene's fields and large wrinkles from its current animation.
+
+        The "Infer" button: :func:`skinwrinkles.inference.scenes.infer_scene`
+        on the edited scene (its animation, preset and strength as set now);
+        the inferred ``[[field]]`` and ``[[large.wrinkles]]`` replace the
+        scene's, the mesh is rebuilt (refined around the new wrinkles) and
+        re-carved, and they are edited like any others afterwards.
+
+        Parameters
+        ----------
+        options : InferOptions, optional
+            The inference's options (default the defaults).
+        frames : int, optional
+            Animation frames used as poses (default the scene's).
+
+        Returns
+        -------
+        int
+            The number of large-wrinkle entries now in the scene.
+
+        Raises
+        ------
+        SceneError
+            The scene has no animation.
+        """
+        from skinwrinkles.inference.scenes import infer_scene
+        self.wait()
+        t0 = time.perf_counter()
+        new, _, _ = infer_scene(self.scene, options, frames=frames)
+        self.scene.field = copy.deepcopy(new.field)
+        self.scene.large = copy.deepcopy(new.large)
+        self._build()
+        self.versions["heights"] += 1
+        self.timings["infer"] = time.perf_counter() - t0
+        return len(self.scene.large.wrinkles)
+
     # --------------------------------------------------------------- saving
     def save_scene(self, path: str | Path, as_path: str | Path | None = None) -> Path:
         """Write the edited scene as TOML (atomically); it loads back equal.

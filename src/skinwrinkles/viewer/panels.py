@@ -269,6 +269,8 @@ def draw_panels(app: Any) -> None:
         changed, on = imgui.checkbox("loop", bool(spec.loop))
         if changed:
             _guarded(m.set_animation, loop=on)
+        if hasattr(m, "infer") and imgui.button("Infer fields and wrinkles from the motion"):
+            _guarded(m.infer)
 
     # look
     if _header(app, "Skin and bump", True):
