@@ -34,7 +34,7 @@ from skinwrinkles.mesh.geometry import vertex_normals
 from skinwrinkles.mesh.ict import load_ict
 from skinwrinkles.scene import load_scene
 from skinwrinkles.texture.raster import rasterize_attribute, sample_image
-from skinwrinkles.wrinkles.large_scale import WrinkleSet, vertex_metric
+from skinwrinkles.wrinkles.large_scale import LargeOptions, WrinkleSet, vertex_metric
 
 EXPRESSIONS = {
     "brow_raise": ("browInnerUp_L", "browInnerUp_R", "browOuterUp_L", "browOuterUp_R"),
@@ -161,12 +161,93 @@ def hand_check(frames: int = 24, threshold: float = 0.08) -> dict:
             "inferred": found, "infer_seconds": secs, "vertices": info["vertices"]}
 
 
+FACE_EXPRESSIONS = {
+    "nose_sneer": ("noseSneer_L", "noseSneer_R"),
+    "eye_squint": ("eyeSquint_L", "eyeSquint_R"),
+    "cheek_squint": ("cheekSquint_L", "cheekSquint_R"),
+    "smile": ("mouthSmile_L", "mouthSmile_R"),
+}
+
+
+def face_check(folder: str, names=None, cutoff: float = 30.0, figures: str | None = None) -> list:
+    """Other expressions, on the kit's whole face (9,409 vertices, eyes and mouth open).
+
+    The face is mapped as ``infer --rest`` maps a mesh file (the defaults for a
+    face with holes); each expression's offsets are low-passed at ``cutoff`` and
+    only that smooth motion is inferred from. The ripple along the wrinkles and
+    the distances (both ways, over the vertices the expression moves by more
+    than 0.5 mm, off the boundary) are measured as for the forehead.
+    """
+    from skinwrinkles.experiments.compare import vertex_to_surface
+    from skinwrinkles.mesh.ict import load_ict_full
+    from skinwrinkles.texture.space import texture_map
+    V, F, _, _ = load_ict_full(folder, shapes=(), face_only=True)
+    z = np.load(f"{folder}/expressions.npz")
+    ts = texture_map(V, F, return_space=True)
+    UV = ts.uv
+    G = vertex_metric(V, F, UV)
+    E = np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1)
+    u, cnt = np.unique(E, axis=0, return_counts=True)
+    border = np.zeros(len(V), bool)
+    border[u[cnt == 1].ravel()] = True
+    rows = []
+    for name in names or FACE_EXPRESSIONS:
+        D = np.zeros_like(V)
+        for k in FACE_EXPRESSIONS[name]:
+            idx, d = z[f"{k}__idx"], z[f"{k}__delta"].astype(np.float64) * 10.0
+            keep = idx < len(V)
+            D[idx[keep]] += d[keep]
+        fh = FH()
+        fh.V, fh.F, fh.UV, fh.G, fh.D = V, F, UV, G, D
+        fh.Ds = low_pass(V, F, D, cutoff)
+        fh.r = ripple_field(V, F, D, fh.Ds)
+        mask = (np.linalg.norm(D, axis=1) > 0.5) & ~border
+        t0 = time.perf_counter()
+        res = infer(V, F, UV, [V + fh.Ds], InferOptions())
+        secs = time.perf_counter() - t0
+        rimg = rasterize_attribute(UV, F, fh.r, 1024)
+        wr = res.scene_wrinkles()
+        sf = [iw.s_full for iw in res.wrinkles for _ in iw.control_points_uv]
+        L = np.array([np.linalg.norm(np.diff(iw.polyline, axis=0), axis=1).sum()
+                      for iw in res.wrinkles])
+        rip = np.array([np.nanmean(sample_image(rimg, iw.polyline_uv)) for iw in res.wrinkles])
+        T = V + D
+
+        def dist(Vg):
+            a = vertex_to_surface(Vg, T, F)[mask]
+            b = vertex_to_surface(T, Vg, F)[mask]
+            return float(np.mean(np.concatenate([a, b])))
+        row = {"expression": name, "wrinkles": len(res.wrinkles), "infer_seconds": secs,
+               "mean_ripple_along_mm": float(np.sum(L * rip) / L.sum()) if len(L) else None,
+               "per_wrinkle_ripple_mm": rip.tolist(),
+               "distance_smooth_mm": dist(V + fh.Ds),
+               "distance_inferred_mm": dist(displaced(fh, wr, sf, LargeOptions()))}
+        rows.append(row)
+        mr = row["mean_ripple_along_mm"]
+        print(f"face {name}: {row['wrinkles']} wrinkles, mean ripple along them "
+              f"{'-' if mr is None else f'{mr:+.3f}'} mm; distance smooth "
+              f"{row['distance_smooth_mm']:.4f} -> inferred {row['distance_inferred_mm']:.4f} mm; "
+              f"infer {secs:.2f} s ({len(V)} vertices)")
+        if figures:
+            from pathlib import Path
+
+            from skinwrinkles.inference.figures import compression_figure
+            Path(figures).mkdir(parents=True, exist_ok=True)
+            compression_figure(Path(figures) / f"face_{name}_ripples.png", UV, F,
+                               res.vertex_compression[0], res.vertex_direction[0], res.wrinkles,
+                               f"face {name}: filtered-away ripples, inferred wrinkles",
+                               background=fh.r)
+    return rows
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", help="write the figures here")
     ap.add_argument("--figures", help="folder for the compression maps")
     ap.add_argument("--only", nargs="*", help="expressions (default all)")
     ap.add_argument("--hand", action="store_true", help="also the hand's joint wrinkles")
+    ap.add_argument("--face", metavar="ICT_FOLDER", help="also other expressions on the whole "
+                    "face (the kit's folder, e.g. ../shared/data/ict-facekit)")
     a = ap.parse_args(argv)
     o = ForeheadOptions()
     V, F, shapes, _ = load_ict("forehead")
@@ -208,6 +289,8 @@ def main(argv=None) -> int:
               ", ".join(f"{x['name']} {x['mean_distance_mm']:.1f} mm from {x['nearest_hand_placed']}"
                         for x in h["inferred"]))
         rows.append({"hand": h})
+    if a.face:
+        rows.append({"face": face_check(a.face, figures=a.figures)})
     if a.json:
         with open(a.json, "w") as f:
             json.dump(rows, f, indent=1)
