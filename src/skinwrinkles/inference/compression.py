@@ -105,15 +105,17 @@ def cauchy_green(G_rest: np.ndarray, G_pose: np.ndarray) -> tuple[np.ndarray, np
     G_rest = np.asarray(G_rest, dtype=np.float64)
     G_pose = np.asarray(G_pose, dtype=np.float64)
     a, b, c, ok = _chol(G_rest)
-    Rinv = np.zeros(a.shape + (2, 2))
-    Rinv[..., 0, 0] = 1.0 / a
-    Rinv[..., 0, 1] = -b / (a * c)
-    Rinv[..., 1, 1] = 1.0 / c
-    C = np.einsum("...ji,...jk,...kl->...il", Rinv, G_pose, Rinv)
-    C = 0.5 * (C + np.swapaxes(C, -1, -2))
-    bad = ~ok
-    if np.any(bad):
-        C = np.where(bad[..., None, None], np.eye(2), C)
+    p, q, r = 1.0 / a, -b / (a * c), 1.0 / c              # R^-1 = [[p, q], [0, r]]
+    g00, g01, g11 = G_pose[..., 0, 0], G_pose[..., 0, 1], G_pose[..., 1, 1]
+    ok = np.broadcast_to(ok, np.broadcast_shapes(ok.shape, g00.shape))
+    p, q, r = (np.broadcast_to(x, ok.shape) for x in (p, q, r))
+    C = np.empty(ok.shape + (2, 2))
+    C[..., 0, 0] = p * p * g00
+    C[..., 0, 1] = C[..., 1, 0] = p * (g00 * q + g01 * r)
+    C[..., 1, 1] = g00 * q * q + 2.0 * g01 * q * r + g11 * r * r
+    C[~ok] = np.eye(2)
+    Rinv = np.zeros(ok.shape + (2, 2))
+    Rinv[..., 0, 0], Rinv[..., 0, 1], Rinv[..., 1, 1] = p, q, r
     return C, Rinv
 
 
@@ -143,10 +145,26 @@ def principal_stretches(G_rest: np.ndarray, G_pose: np.ndarray
     (array([0.8, 1. ]), array([1., 0.]))
     """
     C, Rinv = cauchy_green(G_rest, G_pose)
-    mu, W = np.linalg.eigh(C)                      # ascending, columns eigenvectors
-    D = np.einsum("...ij,...jk->...ik", Rinv, W)   # columns: UV directions
-    D = np.swapaxes(D, -1, -2)
+    s, D = _eig(C, Rinv)
+    return s, D
+
+
+def _eig(C: np.ndarray, Rinv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Closed-form eigen-decomposition of symmetric 2x2 C; vectors taken to UV by R^-1."""
+    x, y, z = C[..., 0, 0], C[..., 0, 1], C[..., 1, 1]
+    m = 0.5 * (x + z)
+    d = np.hypot(0.5 * (x - z), y)
+    th = 0.5 * np.arctan2(2.0 * y, x - z)          # direction of the larger eigenvalue
+    c, s = np.cos(th), np.sin(th)
+    W = np.empty(C.shape)
+    W[..., 0, 0], W[..., 0, 1] = -s, c             # row k: the eigenvector of mu_k
+    W[..., 1, 0], W[..., 1, 1] = c, s
+    p, q, r = Rinv[..., 0, 0, None], Rinv[..., 0, 1, None], Rinv[..., 1, 1, None]
+    D = np.empty(C.shape)                          # each row to UV: R^-1 w
+    D[..., 0] = p * W[..., 0] + q * W[..., 1]
+    D[..., 1] = r * W[..., 1]
     D /= np.maximum(np.linalg.norm(D, axis=-1, keepdims=True), 1e-300)
+    mu = np.stack([m - d, m + d], axis=-1)
     return np.sqrt(np.maximum(mu, 0.0)), D
 
 
@@ -286,8 +304,8 @@ def compression_from_metrics(G_rest: np.ndarray, G_poses: np.ndarray) -> Compres
     -------
     Compression
     """
-    C, _ = cauchy_green(G_rest[None], G_poses)
-    s, D = principal_stretches(G_rest[None], G_poses)
+    C, Rinv = cauchy_green(G_rest[None], G_poses)
+    s, D = _eig(C, Rinv)
     return Compression(stretch=s, directions=D, C=C)
 
 
