@@ -248,3 +248,17 @@ def test_infer_on_a_scene_animation(tmp_path):
     assert res.vertex_compression.max() > 0.1
     assert [f.kind for f in new.field] == ["line", "line"]
     assert all(0 <= w.r <= 1 for w in new.large.wrinkles)
+
+
+def test_infer_refuses_poses_of_another_topology(tmp_path):
+    from skinwrinkles.cli import main
+    from skinwrinkles.io.meshes import save_mesh
+    V, F, _ = grid_mesh(6)
+    save_mesh(tmp_path / "rest.obj", V, F)
+    W, G, _ = grid_mesh(5)
+    save_mesh(tmp_path / "pose.obj", W, G)
+    assert main(["infer", "--rest", str(tmp_path / "rest.obj"), "--pose",
+                 str(tmp_path / "pose.obj"), "--out", str(tmp_path / "o")]) == 3
+    assert main(["infer", "--rest", str(tmp_path / "rest.obj"), "--pose", str(tmp_path / "rest.obj"),
+                 "--set", "infer.bogus=1", "--out", str(tmp_path / "o")]) == 2
+    assert not (tmp_path / "o").exists() or not any((tmp_path / "o").iterdir())
