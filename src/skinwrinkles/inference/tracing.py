@@ -14,7 +14,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import math
+
 import numpy as np
+from numba import njit
 
 from skinwrinkles.inference.compression import compression_from_metrics
 from skinwrinkles.texture.raster import rasterize, sample_image
@@ -130,6 +133,49 @@ def _smooth_nan(img: np.ndarray, sigma: float) -> np.ndarray:
     return out
 
 
+@njit(cache=True)
+def _bilinear(img, u, v):  # pragma: no cover (compiled)
+    """Bilinear sample of an (h, w, c) image at one texture point (as sample_image does)."""
+    h, w, c = img.shape
+    x = u * w - 0.5
+    y = (1.0 - v) * h - 0.5
+    xf = math.floor(x)
+    yf = math.floor(y)
+    fx = x - xf
+    fy = y - yf
+    x0 = min(max(int(xf), 0), w - 1)
+    x1 = min(max(int(xf) + 1, 0), w - 1)
+    y0 = min(max(int(yf), 0), h - 1)
+    y1 = min(max(int(yf) + 1, 0), h - 1)
+    out = np.empty(c)
+    for k in range(c):
+        top = img[y0, x0, k] * (1 - fx) + img[y0, x1, k] * fx
+        bot = img[y1, x0, k] * (1 - fx) + img[y1, x1, k] * fx
+        out[k] = top * (1 - fy) + bot * fy
+    return out
+
+
+class _Probe:
+    """Every traced quantity at one point in one compiled sample:
+    (c, priority, t2x, t2y, g00, g01, g11)."""
+
+    def __init__(self, grid: "CompressionGrid") -> None:
+        pr = grid.c if grid.priority is None else grid.priority
+        self.img = np.ascontiguousarray(np.dstack([grid.c, pr, grid.t2, grid.G]))
+
+    def at(self, q: np.ndarray) -> np.ndarray:
+        return _bilinear(self.img, float(q[0]), float(q[1]))
+
+    @staticmethod
+    def direction(x: np.ndarray) -> np.ndarray:
+        a = 0.5 * math.atan2(x[3], x[2])
+        return np.array([math.cos(a), math.sin(a)])
+
+    @staticmethod
+    def metric(x: np.ndarray) -> np.ndarray:
+        return np.array([[x[4], x[5]], [x[5], x[6]]])
+
+
 def compression_grid(UV: np.ndarray, F: np.ndarray, G_rest: np.ndarray, G_poses: np.ndarray,
                      size: int = 256, rest_pose: int | None = None, smooth_mm: float = 1.0,
                      weights: np.ndarray | None = None, fold: np.ndarray | None = None
@@ -220,18 +266,17 @@ def compression_grid(UV: np.ndarray, F: np.ndarray, G_rest: np.ndarray, G_poses:
                            priority=priority)
 
 
-def _ridge(grid: CompressionGrid, q: np.ndarray, d: np.ndarray, reach_mm: float,
+def _ridge(probe: _Probe, q: np.ndarray, d: np.ndarray, reach_mm: float,
            most_mm: float) -> np.ndarray:
     """q moved across the curve (perpendicular to d) half way to the priority's ridge."""
-    G = grid.metric(q[None])[0]
+    G = probe.metric(probe.at(q))
     n = np.array([-(G[0, 1] * d[0] + G[1, 1] * d[1]), G[0, 0] * d[0] + G[0, 1] * d[1]])
-    nl = np.sqrt(max(float(n @ G @ n), 1e-300))           # unit in mm, G-perpendicular to d
-    if not np.isfinite(nl):
+    nl = math.sqrt(max(float(n @ G @ n), 1e-300))           # unit in mm, G-perpendicular to d
+    if not math.isfinite(nl):
         return q
     n = n / nl
     s = np.linspace(-reach_mm, reach_mm, 9)
-    P = q[None] + s[:, None] * n[None]
-    val = sample_image(grid.priority, P)
+    val = np.array([probe.at(q + x * n)[1] for x in s])
     if not np.isfinite(val).all():
         return q
     k = int(np.argmax(val))
@@ -244,45 +289,52 @@ def _ridge(grid: CompressionGrid, q: np.ndarray, d: np.ndarray, reach_mm: float,
     return q + float(np.clip(0.5 * off, -most_mm, most_mm)) * n
 
 
+def _mm(G: np.ndarray, d: np.ndarray) -> float:
+    return math.sqrt(max(float(d @ G @ d), 0.0))
+
+
 def _trace_one(grid: CompressionGrid, seed: np.ndarray, threshold: float, step_mm: float,
-               max_len_mm: float, blocked, reach_mm: float = 0.0, stop: float = 0.0
-               ) -> np.ndarray:
+               max_len_mm: float, blocked, reach_mm: float = 0.0, stop: float = 0.0,
+               probe: _Probe | None = None) -> np.ndarray:
     """Trace both ways from seed along the line field; (k, 2) UV points."""
+    probe = _Probe(grid) if probe is None else probe
     halves = []
-    d0 = grid.direction(seed[None])[0]
+    d0 = probe.direction(probe.at(seed))
+    cos30, cos35 = math.cos(math.radians(30.0)), math.cos(math.radians(35.0))
     for sgn in (1.0, -1.0):
         pts = [seed.copy()]
         prev = sgn * d0
         length = 0.0
         while length < max_len_mm:
             p = pts[-1]
-            d = grid.direction(p[None])[0]
+            xp = probe.at(p)
+            d = probe.direction(xp)
             if np.dot(d, prev) < 0:
                 d = -d
-            h = step_mm / max(grid.mm(p[None], d[None])[0], 1e-12)
+            h = step_mm / max(_mm(probe.metric(xp), d), 1e-12)
             mid = p + 0.5 * h * d                    # midpoint (RK2) step
             if not (0 <= mid[0] <= 1 and 0 <= mid[1] <= 1):
                 break
-            dm = grid.direction(mid[None])[0]
+            dm = probe.direction(probe.at(mid))
             if not np.isfinite(dm).all():
                 break
             if np.dot(dm, d) < 0:
                 dm = -dm
-            if np.dot(dm, prev) < np.cos(np.radians(30.0)):   # too sharp a turn
+            if np.dot(dm, prev) < cos30:             # too sharp a turn
                 break
             q = p + h * dm
             if reach_mm > 0:
-                q = _ridge(grid, q, dm, reach_mm, 0.5 * step_mm)
+                q = _ridge(probe, q, dm, reach_mm, 0.5 * step_mm)
                 move = q - p
                 mn = np.linalg.norm(move)
-                if mn == 0 or np.dot(move / mn, prev) < np.cos(np.radians(35.0)):
+                if mn == 0 or np.dot(move / mn, prev) < cos35:
                     break
             if not (0 <= q[0] <= 1 and 0 <= q[1] <= 1):
                 break
-            cq = sample_image(grid.c, q[None])[0]
-            if not np.isfinite(cq) or cq < threshold or blocked(q):
+            xq = probe.at(q)
+            if not math.isfinite(xq[0]) or xq[0] < threshold or blocked(q):
                 break
-            if stop > 0 and sample_image(grid.priority, q[None])[0] < stop:
+            if stop > 0 and xq[1] < stop:
                 break
             pts.append(q)
             prev = dm
@@ -350,6 +402,7 @@ def trace_wrinkles(grid: CompressionGrid, threshold: float, wavelength_mm: float
         return bool(near[i, j])
 
     lines: list[np.ndarray] = []
+    probe = _Probe(grid)
     order = np.argsort(-c, axis=None)
     top = float(np.max(c[np.isfinite(c)])) if np.isfinite(c).any() else 0.0
     misses = 0
@@ -364,7 +417,7 @@ def trace_wrinkles(grid: CompressionGrid, threshold: float, wavelength_mm: float
         seed = np.array([(j + 0.5) / size, 1.0 - (i + 0.5) / size])
         pts = _trace_one(grid, seed, threshold, step_mm, max_length_mm, blocked,
                          reach_mm=0.25 * wavelength_mm if ridge else 0.0,
-                         stop=max(0.2 * c[i, j], 0.08 * top) if ridge else 0.0)
+                         stop=max(0.2 * c[i, j], 0.08 * top) if ridge else 0.0, probe=probe)
         length = step_mm * (len(pts) - 1)
         stamp(cover, pts if len(pts) else seed[None], 0.3 * wavelength_mm if length <
               min_length_mm else (0.6 if ridge else 1.0) * wavelength_mm)
