@@ -262,3 +262,17 @@ def test_infer_refuses_poses_of_another_topology(tmp_path):
     assert main(["infer", "--rest", str(tmp_path / "rest.obj"), "--pose", str(tmp_path / "rest.obj"),
                  "--set", "infer.bogus=1", "--out", str(tmp_path / "o")]) == 2
     assert not (tmp_path / "o").exists() or not any((tmp_path / "o").iterdir())
+
+
+def test_directional_compression_per_direction_and_pose():
+    from skinwrinkles.inference.compression import directional_compression
+    V, F, UV = grid_mesh(4)
+    poses = [V * [0.8, 1, 1], V * [1, 0.7, 1]]          # u squeezed in pose 0, v in pose 1
+    G0 = triangle_metrics(V, F, UV)
+    Gp = triangle_metrics(np.stack(poses), F, UV)
+    ang, c, pose = directional_compression(G0, Gp, bins=4)
+    assert np.allclose(ang, [0, 45, 90, 135])
+    assert np.allclose(c[:, 0], 0.2) and (pose[:, 0] == 0).all()
+    assert np.allclose(c[:, 2], 0.3) and (pose[:, 2] == 1).all()
+    # at 45 degrees: 1 - sqrt((0.7^2 + 1) / 2) in pose 1, larger than pose 0's
+    assert np.allclose(c[:, 1], 1 - np.sqrt((0.49 + 1) / 2)) and (pose[:, 1] == 1).all()

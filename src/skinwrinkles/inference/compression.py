@@ -35,7 +35,8 @@ from skinwrinkles.core.errors import ArgumentError
 from skinwrinkles.mesh.geometry import corner_uv
 
 __all__ = ["triangle_metrics", "cauchy_green", "principal_stretches", "Compression",
-           "compression", "aggregate", "to_vertices", "stretch_along", "check_poses"]
+           "compression", "aggregate", "to_vertices", "stretch_along", "check_poses",
+           "directional_compression"]
 
 
 def triangle_metrics(V: np.ndarray, F: np.ndarray, UV: np.ndarray, wrap_u: bool = False
@@ -376,3 +377,44 @@ def aggregate(comp: Compression, weights: np.ndarray | None = None) -> dict:
             "direction": comp.compression_direction[k, idx],
             "wrinkle_direction": comp.wrinkle_direction[k, idx],
             "stretch": comp.stretch[k, idx]}
+
+
+def directional_compression(G_rest: np.ndarray, G_poses: np.ndarray, bins: int = 8
+                            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The largest compression along each of ``bins`` UV directions, over the poses.
+
+    Parameters
+    ----------
+    G_rest : (k, 2, 2) float ndarray
+        Rest metrics per element (triangle or vertex).
+    G_poses : (p, k, 2, 2) float ndarray
+        Posed metrics.
+    bins : int
+        Directions, at angles ``180 j / bins`` degrees from +u (a line: 0 and 180 are one).
+
+    Returns
+    -------
+    angles : (bins,) float64 ndarray
+        Degrees counter-clockwise from +u.
+    compression : (k, bins) float64 ndarray
+        ``max over poses of 1 - stretch`` along each direction, clipped at 0.
+    pose : (k, bins) int64 ndarray
+        The pose it happens in.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> a, c, p = directional_compression(np.eye(2)[None], np.diag([0.64, 1.0])[None, None], 4)
+    >>> a, c.round(3)
+    (array([  0.,  45.,  90., 135.]), array([[0.2  , 0.094, 0.   , 0.094]]))
+    """
+    bins = int(bins)
+    if bins < 1:
+        raise ArgumentError(f"bins must be 1 or more, got {bins}", place="bins", fix="give 8")
+    ang = np.arange(bins) * 180.0 / bins
+    d = np.stack([np.cos(np.radians(ang)), np.sin(np.radians(ang))], 1)      # (bins, 2)
+    num = np.einsum("bi,pkij,bj->pkb", d, np.asarray(G_poses, float), d)
+    den = np.einsum("bi,kij,bj->kb", d, np.asarray(G_rest, float), d)
+    c = 1.0 - np.sqrt(np.maximum(num, 0.0) / np.maximum(den, 1e-300)[None])
+    k = np.argmax(c, axis=0)
+    return ang, np.maximum(np.take_along_axis(c, k[None], 0)[0], 0.0), k.astype(np.int64)
