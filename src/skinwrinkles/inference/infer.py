@@ -466,7 +466,7 @@ def infer(V: np.ndarray, F: np.ndarray, UV: np.ndarray, poses, options: InferOpt
     t2 = time.perf_counter()
     fold = fold_of(V, F, P, kv) if o.fold else None
     grid = compression_grid(UV, F, Gv0, Gvp, size=o.grid, rest_pose=rest_pose,
-                            smooth_mm=o.smooth, weights=w, fold=fold)
+                            smooth_mm=o.smooth, weights=w, fold=fold, wrap_u=wrap_u)
     sec["grid"] = time.perf_counter() - t2
     t2 = time.perf_counter()
     lines = trace_wrinkles(grid, o.threshold, o.wavelength, o.min_length * o.wavelength,

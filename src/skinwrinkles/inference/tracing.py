@@ -178,8 +178,8 @@ class _Probe:
 
 def compression_grid(UV: np.ndarray, F: np.ndarray, G_rest: np.ndarray, G_poses: np.ndarray,
                      size: int = 256, rest_pose: int | None = None, smooth_mm: float = 1.0,
-                     weights: np.ndarray | None = None, fold: np.ndarray | None = None
-                     ) -> CompressionGrid:
+                     weights: np.ndarray | None = None, fold: np.ndarray | None = None,
+                     wrap_u: bool = False) -> CompressionGrid:
     """Sample per-vertex metrics on the grid and aggregate the compression over poses.
 
     Parameters
@@ -206,12 +206,15 @@ def compression_grid(UV: np.ndarray, F: np.ndarray, G_rest: np.ndarray, G_poses:
         is then ``c (0.05 + max(fold, 0) / fold_95)``, fold_95 the 95th
         percentile of the positive folds where ``c`` is over a tenth of its
         maximum; without it (or with no fold anywhere) the priority is ``c``.
+    wrap_u : bool
+        u is periodic: triangles across the seam are drawn wrapped (the
+        tracing itself stops at the seam).
 
     Returns
     -------
     CompressionGrid
     """
-    tri, bary = rasterize(UV, F, size)
+    tri, bary = rasterize(UV, F, size, wrap_u)
     inside = tri >= 0
     corners = F[tri[inside]]
     b = bary[inside]
