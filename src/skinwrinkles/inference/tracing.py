@@ -224,18 +224,26 @@ def compression_grid(UV: np.ndarray, F: np.ndarray, G_rest: np.ndarray, G_poses:
 
     g0 = interp(np.stack([G_rest[:, 0, 0], G_rest[:, 0, 1], G_rest[:, 1, 1]], 1))
     G0 = np.stack([np.stack([g0[:, 0], g0[:, 1]], 1), np.stack([g0[:, 1], g0[:, 2]], 1)], 1)
-    Gp = []
-    for Gq in G_poses:
-        g = interp(np.stack([Gq[:, 0, 0], Gq[:, 0, 1], Gq[:, 1, 1]], 1))
-        Gp.append(np.stack([np.stack([g[:, 0], g[:, 1]], 1), np.stack([g[:, 1], g[:, 2]], 1)], 1))
-    comp = compression_from_metrics(G0, np.stack(Gp))
-    cc = comp.compression
-    if weights is not None:
-        cc = cc * (np.asarray(weights, float)[:, None] > 0)
-    k = np.argmax(cc, axis=0)
+    G_poses = np.asarray(G_poses, dtype=np.float64)
+    wmask = None if weights is None else (np.asarray(weights, float) > 0)
+
+    def texel_metrics(poses_kc):   # (k, j) pose per texel and candidate -> (j, k, 2, 2)
+        g = np.einsum("kc,kjcab->jkab", b, G_poses[poses_kc[:, :, None], corners[:, None, :]])
+        return 0.5 * (g + np.swapaxes(g, -1, -2))
+
+    # the candidates of each texel: the poses of its corners' largest compression (each
+    # vertex's over all poses), so that p poses cost 3 evaluations per texel, not p
+    vc = compression_from_metrics(G_rest, G_poses).compression          # (p, n)
+    if wmask is not None:
+        vc = vc * wmask[:, None]
+    cand = np.argmax(vc, axis=0)[corners]                                 # (k, 3)
+    comp = compression_from_metrics(G0, texel_metrics(cand))
+    cc = comp.compression                                                 # (3, k)
+    j = np.argmax(cc, axis=0)
     idx = np.arange(cc.shape[1])
-    cmax = cc[k, idx]
-    t = comp.wrinkle_direction[k, idx]
+    k = cand[idx, j]
+    cmax = cc[j, idx]
+    t = comp.wrinkle_direction[j, idx]
     a = np.arctan2(t[:, 1], t[:, 0])
     c_img = np.full((size, size), np.nan)
     c_img[inside] = cmax
@@ -245,7 +253,8 @@ def compression_grid(UV: np.ndarray, F: np.ndarray, G_rest: np.ndarray, G_poses:
     pose[inside] = k
     rest_c = np.zeros((size, size))
     if rest_pose is not None:
-        rest_c[inside] = comp.compression[rest_pose]
+        rp = np.full((len(idx), 1), int(rest_pose))
+        rest_c[inside] = compression_from_metrics(G0, texel_metrics(rp)).compression[0]
     G = np.full((size, size, 3), np.nan)
     G[inside] = g0
     mm_per_texel = float(np.sqrt(np.nanmedian(0.5 * (g0[:, 0] + g0[:, 2])))) / size
