@@ -39,6 +39,7 @@ COMMANDS = {
     "forehead": "the paper's forehead experiment on the ICT-FaceKit scans",
     "export": "export the wrinkled mesh and its maps for Blender, Unreal or Unity",
     "blender-addon": "write the Blender add-on that imports an export and plays its wrinkles",
+    "infer": "infer direction fields and large wrinkles from how the animation compresses the skin",
 }
 
 

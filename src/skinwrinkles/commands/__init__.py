@@ -30,6 +30,7 @@ OUTPUTS = {
                "normal.png", "normal16.png", "height.png", "height_*.png", "normal.*.png",
                "height.*.png", "wrinkle_normal_*.png", "export.json"),
     "blender-addon": ("skinwrinkles_wrinkles.zip",),
+    "infer": ("inferred.toml", "compression_*.png", "infer.json"),
 }
 """Per command, the names it writes into ``--out`` (glob patterns; None: any name)."""
 
