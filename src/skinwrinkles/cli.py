@@ -38,6 +38,7 @@ COMMANDS = {
     "compare": "distance between two meshes, both ways, with a heat map",
     "forehead": "the paper's forehead experiment on the ICT-FaceKit scans",
     "export": "export the wrinkled mesh and its maps for Blender, Unreal or Unity",
+    "batch": "run a jobs file of scenes, shots and outputs as Dask tasks (reruns skip what is done)",
 }
 
 

@@ -28,6 +28,7 @@ OUTPUTS = {
     "export": ("wrinkled.glb", "wrinkled.obj", "wrinkled.mtl", "frame_*.glb", "frame_*.obj",
                "frame_*.mtl", "frame_*_height.png", "frame_*_normal.png", "base_color.png",
                "normal.png", "normal16.png", "height.png", "height_*.png", "export.json"),
+    "batch": ("batch.json",),   # and each task's folder, <job>/<output>/, of its own
 }
 """Per command, the names it writes into ``--out`` (glob patterns; None: any name)."""
 
