@@ -18,7 +18,8 @@ and the session API:
 Every task writes through :class:`~skinwrinkles.io.output.OutputDir` (one
 transaction), then a **stamp**, ``batch-<output>[-<first>-<last>].json`` in
 the same folder and also through an OutputDir: the task's table and the
-sha256 of each file it wrote. A task is complete when its stamp is in the
+sha256 of each file it wrote (of a JSON record, its content less its
+timings: :func:`content_sha256`). A task is complete when its stamp is in the
 folder's verified manifest, holds the same table and every file still has
 its hash; :func:`run_task` then skips it. A worker killed part-way leaves no
 stamp (and a staging folder the next run clears): the task is redone.
@@ -37,7 +38,8 @@ import traceback
 from pathlib import Path
 from typing import Any
 
-__all__ = ["run_task", "task_complete", "stamp_name", "file_sha256", "TASK_OUTPUTS"]
+__all__ = ["run_task", "task_complete", "stamp_name", "file_sha256", "content_sha256",
+           "TASK_OUTPUTS"]
 
 TASK_OUTPUTS = ("map", "fine", "animate", "render", "export")
 """The outputs a job can ask for, in the order its tasks are planned."""
@@ -99,6 +101,36 @@ def file_sha256(path: str | Path) -> str:
     return h.hexdigest()
 
 
+def content_sha256(path: str | Path) -> str:
+    """The sha256 of what a file says: its bytes, a JSON record's without its timings.
+
+    A command's JSON record keeps its run's timings under ``"timings"``
+    (:func:`skinwrinkles.commands.timings_apart`); two runs differ only there,
+    so a stamp hashes the rest (the keys sorted, as ``save_json`` writes them).
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+
+    Returns
+    -------
+    str
+        64 hexadecimal digits.
+    """
+    path = Path(path)
+    if path.suffix == ".json":
+        try:
+            data = json.loads(path.read_text())
+        except (ValueError, UnicodeDecodeError):
+            data = None
+        if isinstance(data, dict):
+            data.pop("timings", None)
+            text = json.dumps(data, indent=2, sort_keys=True) + "\n"
+            return hashlib.sha256(text.encode()).hexdigest()
+    return file_sha256(path)
+
+
 def _spec(task: dict) -> dict:
     return {k: task.get(k) for k in _SPEC_KEYS}
 
@@ -142,7 +174,7 @@ def task_complete(task: dict, out_root: str | Path) -> list[str] | None:
         if f not in written or p.is_symlink() or not p.is_file():
             return None
         try:
-            if file_sha256(p) != sha:
+            if content_sha256(p) != sha:
                 return None
         except OSError:
             return None
@@ -227,7 +259,7 @@ def run_task(task: dict, out_root: str) -> dict:
 def _write_stamp(task: dict, folder: Path, names: list[str]) -> list[str]:
     """Hash the task's files and write its stamp (its own transaction); all its names."""
     from skinwrinkles.io.output import OutputDir, save_json
-    files = {n: file_sha256(folder / n) for n in sorted(names)}
+    files = {n: content_sha256(folder / n) for n in sorted(names)}
     name = stamp_name(task)
     with OutputDir(folder, _stamp_key(task), owns=(name,)) as out:
         save_json(out.path(name), {"task": _spec(task), "files": files})
