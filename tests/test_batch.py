@@ -176,10 +176,10 @@ def test_animate_chunks_are_the_animate_commands_frames(tmp_path):
 # ----------------------------------------------------------------------------- on Dask
 
 def test_killed_worker_is_reported_and_the_rerun_completes_identical_bytes(tmp_path):
-    """2 workers; one is killed (SIGKILL) while it runs a task: that task is reported as
-    failed (one line, exit 4, no traceback) and the others complete; the rerun, on a new
-    local cluster of 2 workers, skips the complete tasks, redoes the rest, and every
-    output has the bytes of a one-process run (--workers 0)."""
+    """A cluster of 2 workers; one is killed (SIGKILL) while it runs a task: that task is
+    reported as failed (one line, exit 4, no traceback) and the others complete; the rerun
+    skips the complete tasks, redoes the rest, and every output has the bytes of a
+    one-process run (--workers 0)."""
     import dask
     from distributed import Client, LocalCluster
     jobs = write_jobs(tmp_path)
@@ -203,25 +203,25 @@ def test_killed_worker_is_reported_and_the_rerun_completes_identical_bytes(tmp_p
                 killed = busy[0]
             time.sleep(0.02)
         stdout, stderr = proc.communicate(timeout=120)
-    assert killed is not None, "no task was seen running"
-    assert proc.returncode == 4, stderr
-    assert "Traceback" not in stderr, stderr
-    lines = [ln for ln in stderr.splitlines() if ln.strip()]
-    failed = [ln for ln in lines if "failed: the worker running it died" in ln]
-    assert failed and lines[-1].startswith("skinwrinkles batch: error: "), stderr
-    assert f"{len(failed)} of 10 tasks failed" in lines[-1] and "rerun" in lines[-1]
-    s = summary(out)
-    assert s["failed"] == len(failed) and 0 < len(failed) < 10
-    assert {t["id"] for t in s["tasks"] if t["status"] == "failed"} == \
-        {ln.split("task ", 1)[1].split(" failed")[0] for ln in failed}
+        assert killed is not None, "no task was seen running"
+        assert proc.returncode == 4, stderr
+        assert "Traceback" not in stderr, stderr
+        lines = [ln for ln in stderr.splitlines() if ln.strip()]
+        failed = [ln for ln in lines if "failed: the worker running it died" in ln]
+        assert failed and lines[-1].startswith("skinwrinkles batch: error: "), stderr
+        assert f"{len(failed)} of 10 tasks failed" in lines[-1] and "rerun" in lines[-1]
+        s = summary(out)
+        assert s["failed"] == len(failed) and 0 < len(failed) < 10
+        assert {t["id"] for t in s["tasks"] if t["status"] == "failed"} == \
+            {ln.split("task ", 1)[1].split(" failed")[0] for ln in failed}
 
-    r = cli(["batch", str(jobs), "--workers", "2", "--out", str(out), "--quiet"])
+        r = cli(["batch", str(jobs), "--scheduler", cluster.scheduler_address, "--out",
+                 str(out), "--quiet"])
     assert r.returncode == 0, r.stderr
     s = summary(out)
     assert s["failed"] == 0
     ran = s["timings"]["tasks[].ran"]
     assert sum(ran) >= len(failed) and not all(ran)       # the complete ones were skipped
-    assert len(set(s["timings"]["tasks[].worker"])) == 2
 
     code, _, err = run_cli(["batch", str(jobs), "--workers", "0", "--out", str(ref), "--quiet"])
     assert code == 0, err
@@ -230,3 +230,17 @@ def test_killed_worker_is_reported_and_the_rerun_completes_identical_bytes(tmp_p
     for name in want:
         assert got[name] == want[name], name
     assert not list(out.rglob(".staging-*"))
+
+
+@pytest.mark.slow
+def test_local_cluster_gives_the_bytes_of_one_process(tmp_path):
+    """--workers 2 (a LocalCluster the command starts) and --workers 0: the same outputs."""
+    jobs = write_jobs(tmp_path, JOB.replace('"fine", "animate", "render", "export"',
+                                            '"map", "render"'))
+    r = cli(["batch", str(jobs), "--workers", "2", "--out", str(tmp_path / "w2"), "--quiet"])
+    assert r.returncode == 0, r.stderr
+    assert len(set(summary(tmp_path / "w2")["timings"]["tasks[].worker"])) == 2
+    code, _, err = run_cli(["batch", str(jobs), "--workers", "0", "--out",
+                            str(tmp_path / "w0"), "--quiet"])
+    assert code == 0, err
+    assert contents(tmp_path / "w2") == contents(tmp_path / "w0")
