@@ -157,20 +157,26 @@ def test_rerun_skips_complete_tasks_and_redoes_a_damaged_one(tmp_path):
     assert contents(out) == first
 
 
-def test_animate_chunks_are_the_animate_commands_frames(tmp_path):
-    """The chunked baked sequence has the bytes the animate command writes in one go."""
+def test_chunks_are_the_animate_and_render_commands_frames(tmp_path):
+    """Baked sequence and render in chunks: the bytes the commands write in one go."""
     jobs = write_jobs(tmp_path, JOB.replace('"fine", "animate", "render", "export"',
-                                            '"animate"'))
+                                            '"animate", "render"'))
     out = tmp_path / "out"
     code, _, err = run_cli(["batch", str(jobs), "--workers", "0", "--out", str(out), "--quiet"])
     assert code == 0, err
     code, _, err = run_cli(["animate", "finger", "--out", str(tmp_path / "a"), "--frames", "4",
                             "--size", "64", "--quiet"])
     assert code == 0, err
+    code, _, err = run_cli(["render", "finger", "--out", str(tmp_path / "r"), "--frames", "4",
+                            "--size", "64", "--texture-size", "64", "--no-video"])
+    assert code == 0, err
     for i in range(4):
         for name in (f"frame_{i:04d}.obj", f"height_{i:04d}.png"):
             assert (out / "finger" / "animate" / name).read_bytes() == \
                 (tmp_path / "a" / name).read_bytes(), name
+        name = f"frame_{i:04d}.png"
+        assert (out / "finger" / "render" / name).read_bytes() == \
+            (tmp_path / "r" / name).read_bytes(), name
 
 
 # ----------------------------------------------------------------------------- on Dask

@@ -272,6 +272,30 @@ def _scene(task: dict):
     return with_preset(load_scene(task["scene"]), task.get("preset") or None)
 
 
+_SESSIONS: dict[tuple, Any] = {}
+SESSIONS_KEPT = 2
+"""Prepared sessions a worker process keeps for the next chunks of the same job."""
+
+
+def _session(task: dict):
+    """The job's prepared Session, built once per worker process (for its next chunks).
+
+    Keyed by everything it is made of (the scene file, the hashes of its inputs, the
+    preset, the texture size); the per-frame update keeps no state between frames, so
+    a chunk gives the same bytes on a fresh session or a reused one.
+    """
+    from skinwrinkles.session import build_animation
+    key = (task["scene"], json.dumps(task["scene_sha256"], sort_keys=True),
+           task.get("preset") or "", task["size"] or 0)
+    s = _SESSIONS.pop(key, None)
+    if s is None:
+        s = build_animation(_scene(task), size=task["size"] or None, carve=True)
+    _SESSIONS[key] = s                      # the most recently used last
+    while len(_SESSIONS) > SESSIONS_KEPT:
+        del _SESSIONS[next(iter(_SESSIONS))]
+    return s
+
+
 def _manifest_files(folder: Path, command: str) -> list[str]:
     from skinwrinkles.io.output import read_manifest
     return list(read_manifest(folder)[0].get(command, []))
@@ -313,9 +337,8 @@ def _run_animate(task: dict, folder: Path) -> list[str]:
     from skinwrinkles.commands import scene_inputs
     from skinwrinkles.io.meshes import save_mesh
     from skinwrinkles.io.output import OutputDir, save_png16
-    from skinwrinkles.session import build_animation
-    scene = _scene(task)
-    anim = build_animation(scene, size=task["size"] or None, carve=True)
+    anim = _session(task)
+    scene = anim.scene
     times = anim.times(task["frames"])
     hm = anim.height_modulator()
     owns = _chunk_names(task, ("frame_{:04d}.obj", "height_{:04d}.png"))
@@ -333,10 +356,10 @@ def _run_render(task: dict, folder: Path) -> list[str]:
     """``render_scene`` at the times of frames ``first`` to ``stop - 1`` (PNG frames)."""
     from skinwrinkles.commands import scene_inputs
     from skinwrinkles.io.output import OutputDir, save_png8
-    from skinwrinkles.session import Session, render_scene
-    scene = _scene(task)
+    from skinwrinkles.session import render_scene
+    model = _session(task)
+    scene = model.scene
     size = task["size"] or None
-    model = Session(scene, size=size)
     first = task["first"]
     times = model.times(task["frames"])[first:task["stop"]]
     owns = _chunk_names(task, ("frame_{:04d}.png",))
