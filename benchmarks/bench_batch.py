@@ -1,7 +1,7 @@
 """Time one batch (``skinwrinkles batch``) on a local Dask cluster of 1 and of 2 workers.
 
 The batch: the bundled hand, its fine maps, a baked sequence and a render of
-``--frames`` frames in chunks of ``--chunk``, and a glTF export (13 tasks with
+``--frames`` frames in chunks of ``--chunk``, and a glTF export (10 tasks with
 the defaults). For each worker count a ``distributed.LocalCluster`` of that
 many processes (one thread each) is started and warmed up by one run (imports,
 numba's cache, the GL driver), then the batch is run ``--runs`` times into
@@ -18,6 +18,8 @@ command as a user runs it (``--workers N``, the cluster's start included).
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import json
 import statistics
 import subprocess
@@ -44,7 +46,8 @@ def run_batch(jobs: Path, out: Path, scheduler: str) -> tuple[float, float]:
     """(wall seconds, sum of the tasks' seconds) of one batch on a running cluster."""
     from skinwrinkles.cli import main
     t0 = time.perf_counter()
-    code = main(["batch", str(jobs), "--scheduler", scheduler, "--out", str(out), "--quiet"])
+    with contextlib.redirect_stdout(io.StringIO()):
+        code = main(["batch", str(jobs), "--scheduler", scheduler, "--out", str(out), "--quiet"])
     wall = time.perf_counter() - t0
     if code != 0:
         raise SystemExit(f"the batch failed (exit {code})")

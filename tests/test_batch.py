@@ -119,6 +119,24 @@ def test_bad_jobs_file_is_one_line_exit_2(tmp_path):
     assert "Traceback" not in err and not (tmp_path / "batch-jobs").exists()
 
 
+def test_guide_documents_every_key():
+    """docs/guide.md's Batches section names every key of [batch] and [[job]]."""
+    import dataclasses
+
+    from skinwrinkles.commands.batch import BatchSpec, JobSpec
+    guide = (Path(__file__).resolve().parents[1] / "docs" / "guide.md").read_text()
+    section = guide.split("## Batches", 1)[1].split("\n## ", 1)[0]
+    for cls in (BatchSpec, JobSpec):
+        for f in dataclasses.fields(cls):
+            assert f"\n{f.name} = " in section, f.name
+
+
+def test_example_batch_is_valid():
+    """examples/batch.toml loads, and plans into tasks of every output."""
+    jobs = load_jobs(Path(__file__).resolve().parents[1] / "examples" / "batch.toml")
+    assert {t["output"] for t in plan(jobs)} == {"map", "fine", "animate", "render", "export"}
+
+
 def test_plan_splits_frames_into_chunks(tmp_path):
     """One task per output, animate and render in chunks of frames_per_task frames."""
     jobs = load_jobs(write_jobs(tmp_path, JOB.replace("frames_per_task = 1",

@@ -343,7 +343,6 @@ def run(args: argparse.Namespace) -> int:
     tasks = plan(jobs)
     root = _out_root(args, jobs)
     out_dir = OutputDir(root, "batch", owns=OUTPUTS["batch"], inputs=[jobs.path]).check()
-    root.mkdir(parents=True, exist_ok=True)
     root_abs = str(root.resolve())
     t0 = time.perf_counter()
     bar = tqdm(total=len(tasks), desc="batch", unit="task", file=sys.stderr,
