@@ -5,14 +5,15 @@ The batch: the bundled hand, its fine maps, a baked sequence and a render of
 the defaults). For each worker count a ``distributed.LocalCluster`` of that
 many processes (one thread each) is started and warmed up by one run (imports,
 numba's cache, the GL driver), then the batch is run ``--runs`` times into
-fresh folders through ``--scheduler``; the medians, the speedup of 2 workers
+fresh folders through ``--scheduler``, the workers' kept sessions dropped
+before each run (so each prepares its sessions as a first run does); the medians, the speedup of 2 workers
 over 1 and the efficiency (speedup / 2) are printed. Also printed: the sum of
 the tasks' own times (from ``batch.json``) and the share of the workers' time
 they fill (sum / (wall x workers)), which says how much of the wall time the
 tasks are, whatever else runs on the machine; and once per count the whole
 command as a user runs it (``--workers N``, the cluster's start included).
 
-    .venv/bin/python benchmarks/bench_batch.py [--runs 3] [--frames 8] [--chunk 2]
+    .venv/bin/python benchmarks/bench_batch.py [--runs 3] [--frames 16] [--chunk 4]
 """
 
 from __future__ import annotations
@@ -55,11 +56,17 @@ def run_batch(jobs: Path, out: Path, scheduler: str) -> tuple[float, float]:
     return wall, float(sum(s["timings"]["tasks[].seconds"]))
 
 
+def forget_sessions() -> None:
+    """On a worker: drop the sessions it keeps for a job's next chunks."""
+    from skinwrinkles.commands import batch_tasks
+    batch_tasks.forget_sessions()
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=3)
-    ap.add_argument("--frames", type=int, default=8)
-    ap.add_argument("--chunk", type=int, default=2)
+    ap.add_argument("--frames", type=int, default=16)
+    ap.add_argument("--chunk", type=int, default=4)
     ap.add_argument("--size", type=int, default=256, help="texture side of every output")
     ap.add_argument("--render-size", type=int, default=128)
     ap.add_argument("--workers", type=int, nargs="+", default=[1, 2])
@@ -81,6 +88,7 @@ def main() -> None:
             run_batch(jobs, tmp / f"warm-{n}", cluster.scheduler_address)
             walls, sums = [], []
             for r in range(a.runs):
+                client.run(forget_sessions)       # each run prepares its sessions anew
                 w, s = run_batch(jobs, tmp / f"w{n}-{r}", cluster.scheduler_address)
                 walls.append(w)
                 sums.append(s)

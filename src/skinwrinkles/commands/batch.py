@@ -363,7 +363,7 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         if args.workers == 0:
-            where = "this process"
+            where = "this process (no Dask)"
             for task in tasks:
                 done(task, run_task(task, root_abs))
         else:
@@ -388,7 +388,8 @@ def run(args: argparse.Namespace) -> int:
         }, "tasks[].seconds", "tasks[].worker", "tasks[].ran", "wall_s", "where"))
     ran = sum(1 for e in entries if results[e["id"]].get("ran"))
     print(f"batch {jobs.path.name}: {len(tasks)} tasks of {len(jobs.jobs)} jobs "
-          f"({ran} run, {len(tasks) - ran} complete already) on {where} in {wall:.1f} s; "
+          f"({ran} run, {len(tasks) - ran} complete already) "
+          f"{'in' if in_process else 'on'} {where} in {wall:.1f} s; "
           f"{len(failed)} failed; wrote {root / 'batch.json'}")
     if failed:
         codes = [results[e["id"]]["code"] or 1 for e in failed]

@@ -23,6 +23,11 @@ timings: :func:`content_sha256`). A task is complete when its stamp is in the
 folder's verified manifest, holds the same table and every file still has
 its hash; :func:`run_task` then skips it. A worker killed part-way leaves no
 stamp (and a staging folder the next run clears): the task is redone.
+
+A worker process keeps the last :data:`SESSIONS_KEPT` sessions it prepared for
+``animate`` and ``render`` (keyed by the scene file, the hashes of its inputs,
+the preset and the texture size), so the next chunks of a job skip the
+preparation (refinement, large wrinkles, rig, carving).
 """
 
 from __future__ import annotations
@@ -39,7 +44,7 @@ from pathlib import Path
 from typing import Any
 
 __all__ = ["run_task", "task_complete", "stamp_name", "file_sha256", "content_sha256",
-           "TASK_OUTPUTS"]
+           "forget_sessions", "TASK_OUTPUTS", "SESSIONS_KEPT"]
 
 TASK_OUTPUTS = ("map", "fine", "animate", "render", "export")
 """The outputs a job can ask for, in the order its tasks are planned."""
@@ -294,6 +299,16 @@ def _session(task: dict):
     while len(_SESSIONS) > SESSIONS_KEPT:
         del _SESSIONS[next(iter(_SESSIONS))]
     return s
+
+
+def forget_sessions() -> None:
+    """Drop the sessions this process keeps for the next chunks of a job.
+
+    Returns
+    -------
+    None
+    """
+    _SESSIONS.clear()
 
 
 def _manifest_files(folder: Path, command: str) -> list[str]:
