@@ -6,12 +6,13 @@ the defaults). For each worker count a ``distributed.LocalCluster`` of that
 many processes (one thread each) is started and warmed up by one run (imports,
 numba's cache, the GL driver), then the batch is run ``--runs`` times into
 fresh folders through ``--scheduler``, the workers' kept sessions dropped
-before each run (so each prepares its sessions as a first run does); the medians, the speedup of 2 workers
-over 1 and the efficiency (speedup / 2) are printed. Also printed: the sum of
-the tasks' own times (from ``batch.json``) and the share of the workers' time
-they fill (sum / (wall x workers)), which says how much of the wall time the
-tasks are, whatever else runs on the machine; and once per count the whole
-command as a user runs it (``--workers N``, the cluster's start included).
+before each run (so each prepares its sessions as a first run does); the
+medians, the speedup of 2 workers over 1 and the efficiency (speedup / 2) are
+printed. Also printed: the sum of the tasks' own times (from ``batch.json``)
+and the share of the workers' time they fill (sum / (wall x workers)), which
+says how much of the wall time the tasks are, whatever else runs on the
+machine; and once per count the whole command as a user runs it (``--workers
+N``, the cluster's start included).
 
     .venv/bin/python benchmarks/bench_batch.py [--runs 3] [--frames 16] [--chunk 4]
 """
@@ -94,7 +95,8 @@ def main() -> None:
                 sums.append(s)
         med[n] = statistics.median(walls)
         ms = statistics.median(sums)
-        print(f"  {n} worker(s): median {med[n]:.2f} s (runs {', '.join(f'{w:.2f}' for w in walls)}); "
+        runs = ", ".join(f"{w:.2f}" for w in walls)
+        print(f"  {n} worker(s): median {med[n]:.2f} s (runs {runs}); "
               f"tasks' own time {ms:.2f} s, filling {ms / (med[n] * n):.0%} of the workers' time")
         t0 = time.perf_counter()
         subprocess.run([sys.executable, "-m", "skinwrinkles", "batch", str(jobs), "--workers",
