@@ -11,7 +11,10 @@ medians, the speedup of 2 workers over 1 and the efficiency (speedup / 2) are
 printed. Also printed: the sum of the tasks' own times (from ``batch.json``)
 and the share of the workers' time they fill (sum / (wall x workers)), which
 says how much of the wall time the tasks are, whatever else runs on the
-machine; and once per count the whole command as a user runs it (``--workers
+machine; and from the tasks' CPU times (``time.process_time`` of the worker,
+less sensitive to other load than wall times) how much more work 2 workers do
+(each prepares its own sessions) and the speedup the busiest worker's CPU
+time allows; and once per count the whole command as a user runs it (``--workers
 N``, the cluster's start included).
 
     .venv/bin/python benchmarks/bench_batch.py [--runs 3] [--frames 16] [--chunk 4]
@@ -44,8 +47,9 @@ render_size = {render_size}
 """
 
 
-def run_batch(jobs: Path, out: Path, scheduler: str) -> tuple[float, float]:
-    """(wall seconds, sum of the tasks' seconds) of one batch on a running cluster."""
+def run_batch(jobs: Path, out: Path, scheduler: str) -> tuple[float, float, float, float]:
+    """Wall seconds of one batch on a running cluster, and of its tasks: the sum of their
+    wall seconds, of their CPU seconds, and the largest sum of CPU seconds of one worker."""
     from skinwrinkles.cli import main
     t0 = time.perf_counter()
     with contextlib.redirect_stdout(io.StringIO()):
@@ -53,8 +57,12 @@ def run_batch(jobs: Path, out: Path, scheduler: str) -> tuple[float, float]:
     wall = time.perf_counter() - t0
     if code != 0:
         raise SystemExit(f"the batch failed (exit {code})")
-    s = json.loads((out / "batch.json").read_text())
-    return wall, float(sum(s["timings"]["tasks[].seconds"]))
+    t = json.loads((out / "batch.json").read_text())["timings"]
+    per: dict[str, float] = {}
+    for w, c in zip(t["tasks[].worker"], t["tasks[].cpu_seconds"]):
+        per[w] = per.get(w, 0.0) + c
+    return (wall, float(sum(t["tasks[].seconds"])), float(sum(t["tasks[].cpu_seconds"])),
+            max(per.values()))
 
 
 def forget_sessions() -> None:
@@ -82,22 +90,29 @@ def main() -> None:
           f"{a.chunk}, maps {a.size}, renders {a.render_size}: {n_tasks} tasks; "
           f"{a.runs} runs per worker count")
     med: dict[int, float] = {}
+    cpu: dict[int, float] = {}
+    cpu_busiest: dict[int, float] = {}
     for n in a.workers:
         with LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                           dashboard_address=None) as cluster, Client(cluster) as client:
             client.wait_for_workers(n)
             run_batch(jobs, tmp / f"warm-{n}", cluster.scheduler_address)
-            walls, sums = [], []
+            walls, sums, cpus, busiest = [], [], [], []
             for r in range(a.runs):
                 client.run(forget_sessions)       # each run prepares its sessions anew
-                w, s = run_batch(jobs, tmp / f"w{n}-{r}", cluster.scheduler_address)
+                w, s, c, b = run_batch(jobs, tmp / f"w{n}-{r}", cluster.scheduler_address)
                 walls.append(w)
                 sums.append(s)
+                cpus.append(c)
+                busiest.append(b)
         med[n] = statistics.median(walls)
+        cpu[n] = statistics.median(cpus)
+        cpu_busiest[n] = statistics.median(busiest)
         ms = statistics.median(sums)
         runs = ", ".join(f"{w:.2f}" for w in walls)
         print(f"  {n} worker(s): median {med[n]:.2f} s (runs {runs}); "
-              f"tasks' own time {ms:.2f} s, filling {ms / (med[n] * n):.0%} of the workers' time")
+              f"tasks' own time {ms:.2f} s, filling {ms / (med[n] * n):.0%} of the workers' time; "
+              f"CPU time {cpu[n]:.2f} s, {cpu_busiest[n]:.2f} s on the busiest worker")
         t0 = time.perf_counter()
         subprocess.run([sys.executable, "-m", "skinwrinkles", "batch", str(jobs), "--workers",
                         str(n), "--out", str(tmp / f"cold-{n}"), "--quiet"], check=True,
@@ -107,6 +122,11 @@ def main() -> None:
     if 1 in med and 2 in med:
         sp = med[1] / med[2]
         print(f"speedup of 2 workers over 1: {sp:.2f}x, efficiency {sp / 2:.0%}")
+        est = cpu[1] / cpu_busiest[2]
+        print(f"from CPU times (less sensitive to other load): 2 workers do "
+              f"{cpu[2] / cpu[1]:.2f}x the work of 1; with a core each the batch would take the "
+              f"busiest worker's {cpu_busiest[2]:.2f} s: speedup {est:.2f}x, "
+              f"efficiency {est / 2:.0%}")
     print(f"(outputs in {tmp})")
 
 

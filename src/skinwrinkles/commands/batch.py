@@ -376,6 +376,7 @@ def run(args: argparse.Namespace) -> int:
                 "status": results[t["id"]]["status"], "files": results[t["id"]]["files"],
                 "error": results[t["id"]]["error"],
                 "seconds": results[t["id"]].get("seconds"),
+                "cpu_seconds": results[t["id"]].get("cpu_seconds"),
                 "worker": results[t["id"]].get("worker"),
                 "ran": results[t["id"]].get("ran")} for t in tasks]
     failed = [e for e in entries if e["status"] == "failed"]
@@ -385,7 +386,8 @@ def run(args: argparse.Namespace) -> int:
             "wall_s": wall, "where": where,
             "note": "a task is complete when its stamp (batch-*.json in its folder) lists "
                     "files that still have the hashes it gives; a rerun skips those",
-        }, "tasks[].seconds", "tasks[].worker", "tasks[].ran", "wall_s", "where"))
+        }, "tasks[].seconds", "tasks[].cpu_seconds", "tasks[].worker", "tasks[].ran", "wall_s",
+            "where"))
     ran = sum(1 for e in entries if results[e["id"]].get("ran"))
     print(f"batch {jobs.path.name}: {len(tasks)} tasks of {len(jobs.jobs)} jobs "
           f"({ran} run, {len(tasks) - ran} complete already) "

@@ -224,10 +224,11 @@ def run_task(task: dict, out_root: str) -> dict:
         ``id``; ``status`` (``"done"`` or ``"failed"``); ``ran`` (False: it was
         complete already); ``files`` (names relative to ``out_root``, sorted);
         ``error`` (one line), ``code`` (its exit code) and, for a bug,
-        ``traceback``; ``seconds``, ``worker`` and ``stdout`` and ``messages``
+        ``traceback``; ``seconds`` (wall), ``cpu_seconds`` (of the worker's
+        process, all its threads), ``worker``, and ``stdout`` and ``messages``
         (what the command printed and logged).
     """
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     out = {"id": task["id"], "worker": _worker(), "status": "done", "ran": False,
            "files": [], "error": None, "code": 0, "stdout": "", "messages": []}
     folder = Path(out_root) / task["folder"]
@@ -258,6 +259,7 @@ def run_task(task: dict, out_root: str) -> dict:
         out["messages"] = handler.lines
     out["files"] = sorted(f"{task['folder']}/{n}" for n in done)
     out["seconds"] = time.perf_counter() - t0
+    out["cpu_seconds"] = time.process_time() - c0
     return out
 
 
