@@ -40,6 +40,7 @@ COMMANDS = {
     "export": "export the wrinkled mesh and its maps for Blender, Unreal or Unity",
     "blender-addon": "write the Blender add-on that imports an export and plays its wrinkles",
     "infer": "infer direction fields and large wrinkles from how the animation compresses the skin",
+    "batch": "run a jobs file of scenes, shots and outputs as Dask tasks (reruns skip what is done)",
 }
 
 

@@ -31,6 +31,7 @@ OUTPUTS = {
                "height.*.png", "wrinkle_normal_*.png", "export.json"),
     "blender-addon": ("skinwrinkles_wrinkles.zip",),
     "infer": ("inferred.toml", "compression_*.png", "infer.json"),
+    "batch": ("batch.json",),   # and each task's folder, <job>/<output>/, of its own
 }
 """Per command, the names it writes into ``--out`` (glob patterns; None: any name)."""
 
