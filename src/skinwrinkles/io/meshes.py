@@ -1,7 +1,8 @@
-"""Reading and writing meshes: OBJ, PLY, glTF and GLB, through trimesh.
+"""Reading and writing meshes: OBJ, PLY, STL, glTF and GLB.
 
-Quads and polygons are triangulated, per-vertex UVs are kept when the file
-has them, and lengths are scaled from the file's unit to millimetres.
+OBJ and glTF/GLB are read as the file says (per-corner UVs, materials, groups,
+nodes; :mod:`skinwrinkles.io.obj`, :mod:`skinwrinkles.io.gltf`); PLY and STL
+through trimesh. Lengths are scaled from the file's unit to millimetres.
 """
 
 from __future__ import annotations
@@ -19,9 +20,9 @@ from skinwrinkles.mesh.mesh import Mesh, validate_mesh
 from skinwrinkles.io.output import atomic_path
 
 __all__ = ["load_mesh", "save_mesh", "write_obj", "obj_text", "FORMATS", "GLTF_LIMITS",
-           "LOAD_BYTES_PER_FILE_BYTE", "SNIFF_BYTES", "MAX_LINE"]
+           "LOAD_BYTES_PER_FILE_BYTE", "SNIFF_BYTES", "MAX_LINE", "mesh_format"]
 
-FORMATS = {".obj": "obj", ".ply": "ply", ".gltf": "gltf", ".glb": "glb"}
+FORMATS = {".obj": "obj", ".ply": "ply", ".stl": "stl", ".gltf": "gltf", ".glb": "glb"}
 
 OBJ_DIGITS = {"v": "%.8g", "vt": "%.8g", "vn": "%.6g"}
 """How every OBJ line is written: significant digits of positions, UVs and normals."""
@@ -29,10 +30,9 @@ OBJ_DIGITS = {"v": "%.8g", "vt": "%.8g", "vn": "%.6g"}
 SNIFF_BYTES = 4096
 """How much of a mesh file is read to tell what it is (never the whole file)."""
 
-MAX_LINE = 1 << 20
-"""The longest line of a text OBJ read (a longer one is refused, not read into memory)."""
+from skinwrinkles.io.obj import MAX_LINE  # noqa: E402 (the longest OBJ line read)
 
-LOAD_BYTES_PER_FILE_BYTE = {".obj": 12, ".ply": 8, ".gltf": 8, ".glb": 6}
+LOAD_BYTES_PER_FILE_BYTE = {".obj": 12, ".ply": 8, ".stl": 8, ".gltf": 8, ".glb": 6}
 """Peak memory of loading a mesh through trimesh, per byte of the file (measured by
 ``benchmarks/bench_estimates.py``, rounded up): checked before the file is read. A text
 OBJ is checked against :func:`~skinwrinkles.core.resources.obj_load_bytes` instead (a
@@ -45,15 +45,45 @@ from the scene's roots to meshes are counted), so a hostile file cannot make loa
 take minutes."""
 
 
-def load_mesh(path: str | os.PathLike, unit: str = "mm", validate: bool = True) -> Mesh:
-    """Load a triangle mesh from OBJ, PLY, glTF or GLB.
+def mesh_format(path: str | os.PathLike) -> str:
+    """The extension that picks a mesh file's format: ``.obj`` also for ``.obj.gz``.
+
+    Parameters
+    ----------
+    path : path-like
+        The file.
+
+    Returns
+    -------
+    str
+        The lower-case extension, e.g. ``'.obj'``, ``'.glb'``.
+
+    Examples
+    --------
+    >>> mesh_format("head.OBJ.gz"), mesh_format("a.glb")
+    ('.obj', '.glb')
+    """
+    name = Path(path).name.lower()
+    if name.endswith(".obj.gz"):
+        return ".obj"
+    return Path(name).suffix
+
+
+def load_mesh(path: str | os.PathLike, unit: str | None = None, validate: bool = True) -> Mesh:
+    """Load a triangle mesh from OBJ (or .obj.gz), PLY, STL, glTF or GLB, as the file says.
+
+    OBJ, glTF and GLB are read here (:mod:`skinwrinkles.io.obj`,
+    :mod:`skinwrinkles.io.gltf`): per-corner UVs survive quads, n-gons and UV
+    seams (``Mesh.FUV``), materials, groups, meshes and nodes become
+    ``Mesh.groups``, and positions are welded. PLY and STL go through trimesh.
 
     Parameters
     ----------
     path : path-like
         The file. Its extension chooses the format.
-    unit : {'mm', 'cm', 'dm', 'm', 'in'}
+    unit : {'mm', 'cm', 'dm', 'm', 'in'}, optional
         The unit the file's coordinates are in; they are scaled to millimetres.
+        Default: metres for glTF/GLB (its specification's unit), mm otherwise.
     validate : bool
         Run :func:`~skinwrinkles.mesh.mesh.validate_mesh` (raises on unusable data).
 
@@ -66,11 +96,9 @@ def load_mesh(path: str | os.PathLike, unit: str = "mm", validate: bool = True) 
     MeshError
         A missing, empty or malformed file, or a mesh that fails validation.
     """
-    import trimesh
-
     path = Path(path)
     src = str(path)
-    ext = path.suffix.lower()
+    ext = mesh_format(path)
     if ext not in FORMATS:
         raise MeshError(f"unknown mesh format '{ext or '(none)'}'", file=src,
                         fix=f"use one of {', '.join(FORMATS)}")
@@ -78,38 +106,66 @@ def load_mesh(path: str | os.PathLike, unit: str = "mm", validate: bool = True) 
                        "a scene are relative to the scene file)")
     if path.stat().st_size == 0:
         raise MeshError("the file is empty", file=src, fix="export the mesh again")
+    if unit is None:
+        unit = "m" if ext in (".gltf", ".glb") else "mm"
     factor = mm_per(unit, src)
     size = path.stat().st_size
-    _sniff(path, ext)
-    if ext == ".obj":
-        _check_obj_text(path)
-    elif ext in (".gltf", ".glb"):
+    gz = path.name.lower().endswith(".gz")
+    if not gz:
+        _sniff(path, ext)
+    if ext in (".gltf", ".glb"):
         _check_gltf_nodes(path, ext)
-    need = obj_load_bytes(size) if ext == ".obj" else LOAD_BYTES_PER_FILE_BYTE[ext] * size
+    need = obj_load_bytes(size * (8 if gz else 1)) if ext == ".obj" else \
+        LOAD_BYTES_PER_FILE_BYTE[ext] * size
     require_memory(need,
                    f"reading a {size / 2**20:,.0f} MiB {FORMATS[ext].upper()} file", file=src,
                    fix="decimate the mesh or free some memory")
-    try:
-        loaded = trimesh.load(src, force="mesh", process=False, maintain_order=True)
-    except Exception as e:
-        raise MeshError(f"cannot be read as {FORMATS[ext].upper()} ({type(e).__name__}: {e})",
-                        file=src, fix="re-export it from the modelling tool") from None
-    if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
-        raise MeshError("the file holds no triangles", file=src,
-                        fix="export the surface with faces, not points or lines")
-    V = np.asarray(loaded.vertices, dtype=np.float64) * factor
-    F = np.asarray(loaded.faces, dtype=np.int64)
-    if ext == ".ply":
-        _check_ply_counts(path, len(V), len(F))
-    UV = None
-    visual = getattr(loaded, "visual", None)
-    uv = getattr(visual, "uv", None)
-    if uv is not None:
-        uv = np.asarray(uv, dtype=np.float64)
-        if uv.ndim == 2 and uv.shape[1] >= 2 and len(uv) == len(V):
-            UV = uv[:, :2].copy()
-    warnings = validate_mesh(V, F, source=src) if validate else []
-    return Mesh(V=V, F=F, UV=UV, unit=unit, source=src, warnings=warnings)
+    FUV, groups, info, warnings = None, {}, {}, []
+    if ext in (".obj", ".gltf", ".glb"):
+        if ext == ".obj":
+            from skinwrinkles.io.obj import read_obj
+            r = read_obj(path, factor)
+        else:
+            from skinwrinkles.io.gltf import read_gltf
+            try:
+                r = read_gltf(path, factor)
+            except MeshError:
+                raise
+            except (KeyError, TypeError, ValueError, IndexError, AttributeError) as e:
+                raise MeshError(f"cannot be read as {FORMATS[ext].upper()} ({type(e).__name__}: "
+                                f"{str(e)[:80]})", file=src,
+                                fix="re-export it from the modelling tool") from None
+            info = r.get("info", {})
+        V, F, UV, FUV, groups = r["V"], r["F"], r["UV"], r["FUV"], r["groups"]
+        warnings = list(r["warnings"])
+        if len(F) == 0:
+            raise MeshError("the file holds no triangles", file=src,
+                            fix="export the surface with faces, not points or lines")
+    else:
+        import trimesh
+        try:
+            loaded = trimesh.load(src, force="mesh", process=False, maintain_order=True)
+        except Exception as e:
+            raise MeshError(f"cannot be read as {FORMATS[ext].upper()} ({type(e).__name__}: {e})",
+                            file=src, fix="re-export it from the modelling tool") from None
+        if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
+            raise MeshError("the file holds no triangles", file=src,
+                            fix="export the surface with faces, not points or lines")
+        V = np.asarray(loaded.vertices, dtype=np.float64) * factor
+        F = np.asarray(loaded.faces, dtype=np.int64)
+        if ext == ".ply":
+            _check_ply_counts(path, len(V), len(F))
+        UV = None
+        visual = getattr(loaded, "visual", None)
+        uv = getattr(visual, "uv", None)
+        if uv is not None:
+            uv = np.asarray(uv, dtype=np.float64)
+            if uv.ndim == 2 and uv.shape[1] >= 2 and len(uv) == len(V):
+                UV = uv[:, :2].copy()
+    if validate:
+        warnings += validate_mesh(V, F, source=src)
+    return Mesh(V=V, F=F, UV=UV, unit=unit, source=src, warnings=warnings, FUV=FUV,
+                groups=groups, info=info)
 
 
 def _sniff(path: Path, ext: str) -> None:
@@ -253,58 +309,6 @@ def _check_ply_counts(path: Path, n_vertices: int, n_faces: int) -> None:
                         "read", file=str(path), place="header",
                         fix="the file is cut off, or has faces of fewer than 3 corners: "
                             "export it again")
-
-
-def _check_obj_text(path: Path) -> None:
-    """Catch what trimesh silently drops: faces of fewer than 3 corners, bad numbers."""
-    src = str(path)
-    nv = 0
-    with open(path, "rb") as fh:
-        for lineno, raw in enumerate(iter(lambda: fh.readline(MAX_LINE + 1), b""), 1):
-            if b"\x00" in raw:
-                raise MeshError("this is a binary file, not a text OBJ", file=src,
-                                place=f"line {lineno}",
-                                fix="export the mesh as Wavefront OBJ (text)")
-            if len(raw) > MAX_LINE:
-                raise MeshError(f"a line longer than {MAX_LINE // 2**20} MiB", file=src,
-                                place=f"line {lineno}", fix="this is not a text OBJ: "
-                                "export the mesh as Wavefront OBJ again")
-            line = raw.decode("utf-8", "replace")
-            parts = line.split()
-            if not parts:
-                continue
-            if parts[0] == "v":
-                try:
-                    [float(x) for x in parts[1:4]]
-                except ValueError:
-                    raise MeshError(f"vertex line '{line.strip()[:40]}' is not numeric", file=src,
-                                    place=f"line {lineno}", fix="repair or re-export the file") from None
-                if len(parts) < 4:
-                    raise MeshError("a vertex needs three coordinates", file=src,
-                                    place=f"line {lineno}", fix="repair or re-export the file")
-                nv += 1
-            elif parts[0] == "vt":
-                try:
-                    [float(x) for x in parts[1:3]]
-                except ValueError:
-                    raise MeshError(f"texture coordinate line '{line.strip()[:40]}' is not "
-                                    "numeric", file=src, place=f"line {lineno}",
-                                    fix="repair or re-export the file") from None
-            elif parts[0] == "f":
-                if len(parts) < 4:
-                    raise MeshError(f"a face with {len(parts) - 1} corner(s)", file=src,
-                                    place=f"line {lineno}",
-                                    fix="faces need at least 3 corners; remove points and lines")
-                for tok in parts[1:]:
-                    try:
-                        idx = int(tok.split("/")[0])
-                    except ValueError:
-                        raise MeshError(f"face index '{tok}' is not an integer", file=src,
-                                        place=f"line {lineno}", fix="repair or re-export the file") from None
-                    if idx == 0 or idx > nv or idx < -nv:
-                        raise MeshError(f"face index {idx} is out of range (vertices so far: {nv})",
-                                        file=src, place=f"line {lineno}",
-                                        fix="re-export the mesh; its face indices are out of range")
 
 
 def save_mesh(path: str | os.PathLike, V: np.ndarray, F: np.ndarray,

@@ -46,6 +46,10 @@ class Mesh:
         Named sets of triangles the file defines, keyed ``"material:NAME"``,
         ``"group:NAME"``, ``"object:NAME"``, ``"mesh:NAME"``, ``"node:NAME"``
         (what ``part.select`` picks from).
+    info : dict
+        What else the file holds that is not geometry, for ``skinwrinkles
+        inspect``: ``morph_targets`` (mesh name -> target names), ``skins``
+        (count), ``nodes`` (names); empty for files that have none.
     unit : str
         The unit the file was written in (its lengths were scaled to mm).
     source : str
@@ -75,6 +79,7 @@ class Mesh:
     warnings: list[str] = field(default_factory=list)
     FUV: np.ndarray | None = None
     groups: dict = field(default_factory=dict)
+    info: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         V = check_array(self.V, "V", finite=False)
