@@ -165,27 +165,26 @@ class _Reader:
         mode, filt = ext.get("mode", "ATTRIBUTES"), ext.get("filter", "NONE")
         try:
             if mode == "ATTRIBUTES":
-                out = mo.decode_vertex_buffer(count, stride, src, dtype=np.uint8)
-                out = np.ascontiguousarray(out).view(np.uint8)
+                # (its dtype= mode allocates count elements, not count * stride bytes: not used)
+                out = np.ascontiguousarray(mo.decode_vertex_buffer(count, stride, src)).view(np.uint8)
                 if filt == "OCTAHEDRAL":
                     out = mo.decode_filter_oct(out, count, stride)
                 elif filt == "QUATERNION":
                     out = mo.decode_filter_quat(out, count, stride)
                 elif filt == "EXPONENTIAL":
                     out = mo.decode_filter_exp(out, count, stride)
-            elif mode == "TRIANGLES":
-                out = mo.decode_index_buffer(count, stride, src)
-            elif mode == "INDICES":
-                out = mo.decode_index_sequence(count, stride, src)
+            elif mode in ("TRIANGLES", "INDICES"):
+                if stride not in (2, 4):
+                    raise _bad(self.src, f"EXT_meshopt_compression indices of {stride} bytes", place)
+                dec = mo.decode_index_buffer if mode == "TRIANGLES" else mo.decode_index_sequence
+                # the wrapper decodes into count uint32s, packed at the view's index size
+                out = np.ascontiguousarray(dec(count, stride, src)).view(np.uint8)[:count * stride]
             else:
                 raise _bad(self.src, f"unknown EXT_meshopt_compression mode '{mode}'", place)
         except (ValueError, RuntimeError) as e:
             raise _bad(self.src, f"EXT_meshopt_compression data cannot be decoded ({e})",
                        place) from None
-        out = np.ascontiguousarray(out)
-        if mode != "ATTRIBUTES":                # decoded as integers of the view's index size
-            out = out.astype({2: np.uint16, 4: np.uint32}[stride])
-        b = out.tobytes()
+        b = np.ascontiguousarray(out).tobytes()
         if len(b) != count * stride:
             raise _bad(self.src, "EXT_meshopt_compression data decodes to the wrong size", place)
         return b

@@ -140,7 +140,8 @@ def triangle_areas(V: np.ndarray, F: np.ndarray) -> np.ndarray:
     """
     a, b, c = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
     if V.shape[1] == 2:
-        return 0.5 * np.abs(np.cross(b - a, c - a))
+        e, f = b - a, c - a
+        return 0.5 * np.abs(e[:, 0] * f[:, 1] - e[:, 1] * f[:, 0])
     return 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
 
 
