@@ -115,6 +115,9 @@ def load_mesh(path: str | os.PathLike, unit: str | None = None, validate: bool =
         _sniff(path, ext)
     if ext in (".gltf", ".glb"):
         _check_gltf_nodes(path, ext)
+    if ext == ".obj":
+        from skinwrinkles.io.obj import check_obj_stream
+        check_obj_stream(path)
     need = obj_load_bytes(size * (8 if gz else 1)) if ext == ".obj" else \
         LOAD_BYTES_PER_FILE_BYTE[ext] * size
     require_memory(need,

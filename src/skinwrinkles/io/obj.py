@@ -20,12 +20,65 @@ import numpy as np
 from skinwrinkles.core.errors import MeshError
 from skinwrinkles.mesh.polygons import per_vertex_uv, triangulate_faces
 
-__all__ = ["read_obj", "decode_text", "MAX_LINE"]
+__all__ = ["read_obj", "decode_text", "check_obj_stream", "MAX_LINE", "CHUNK"]
 
 MAX_LINE = 1 << 20
 """The longest line of a text OBJ read (a longer one is refused)."""
 
 _FIX = "repair or re-export the file"
+
+CHUNK = 1 << 22
+"""Bytes read at a time by :func:`check_obj_stream`."""
+
+
+def check_obj_stream(path: str | Path) -> None:
+    """Refuse a file that is not OBJ text before its size is trusted: NUL bytes, a huge line.
+
+    Reads :data:`CHUNK` bytes at a time and stops at the first problem, so a
+    12 GiB file of zeros behind a few lines of text is refused after a few MiB.
+
+    Parameters
+    ----------
+    path : path-like
+        The ``.obj`` (or ``.obj.gz``).
+
+    Raises
+    ------
+    MeshError
+        NUL bytes (a binary file) or a line longer than :data:`MAX_LINE`, naming the line.
+    """
+    path = Path(path)
+    src = str(path)
+    opener = gzip.open if path.name.lower().endswith(".gz") else open
+    lineno, run = 1, 0
+    try:
+        with opener(path, "rb") as fh:
+            while True:
+                chunk = fh.read(CHUNK)
+                if not chunk:
+                    return
+                z = chunk.find(b"\x00")
+                if z >= 0:
+                    at = lineno + chunk.count(b"\n", 0, z)
+                    raise MeshError("this is a binary file, not a text OBJ", file=src,
+                                    place=f"line {at}",
+                                    fix="export the mesh as Wavefront OBJ (text)")
+                last = chunk.rfind(b"\n")
+                longest = run + (chunk.find(b"\n") if last >= 0 else len(chunk))
+                if last >= 0:
+                    longest = max(longest, max(map(len, chunk[:last].split(b"\n"))))
+                    run = len(chunk) - last - 1
+                else:
+                    run = longest
+                if max(longest, run) > MAX_LINE:
+                    at = lineno + (chunk.count(b"\n") if run > MAX_LINE else 0)
+                    raise MeshError(f"a line longer than {MAX_LINE // 2**20} MiB", file=src,
+                                    place=f"line {at}",
+                                    fix="this is not a text OBJ: export the mesh as Wavefront OBJ again")
+                lineno += chunk.count(b"\n")
+    except (OSError, EOFError) as e:
+        raise MeshError(f"cannot be read ({type(e).__name__}: {e})", file=src,
+                        fix="export the mesh as Wavefront OBJ again") from None
 
 
 def decode_text(raw: bytes) -> str:
