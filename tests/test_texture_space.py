@@ -275,9 +275,46 @@ def test_uv_method_needs_uvs_and_uses_them():
     V, F = rect()
     with pytest.raises(MappingError, match="no texture coordinates"):
         map_mesh(V, F, MappingOptions(method="uv"))
-    uv = V[:, :2] * 0.01 + 3.0                         # outside the square: fitted in
-    ts = map_mesh(V, F, MappingOptions(method="uv", minimize="none", margin=0.0), uv=uv)
-    assert ts.uv.min() == pytest.approx(0.0) and ts.uv.max() == pytest.approx(1.0)
+    uv = V[:, :2] * 0.01 + [3.0, 0.25]                  # in UDIM tile 1004: used unchanged
+    for opt in (MappingOptions(method="uv", minimize="none", margin=0.0),
+                MappingOptions(method="uv")):                      # minimize/margin: no effect
+        ts = map_mesh(V, F, opt, uv=uv)
+        np.testing.assert_array_equal(ts.uv + [3.0, 0.0], uv)     # only the tile's offset
+        assert ts.report["udim_tile"] == 1004 and ts.report["uv_offset"] == [3.0, 0.0]
+    with pytest.raises(MappingError, match="span tiles 1001, 1002"):
+        map_mesh(V, F, MappingOptions(method="uv"), uv=V[:, :2] * 0.01 + [0.5, 0.0])
+    with pytest.raises(MappingError, match="outside the UDIM tiles"):
+        map_mesh(V, F, MappingOptions(method="uv"), uv=V[:, :2] * 0.01 - 0.5)
+
+
+def test_uv_method_skips_a_few_bad_triangles_and_handles_mirrored_islands():
+    V, F = rect()
+    uv = V[:, :2] / np.ptp(V[:, :2], axis=0).max() * 0.9 + 0.05
+    # two copies of the rectangle side by side, the second mirrored (u -> 1 - u)
+    V2 = np.r_[V, V + [0.0, 0.0, 50.0]]
+    F2 = np.r_[F, F + len(V)]
+    uv2 = np.r_[uv * [0.5, 1.0], np.c_[1.0 - 0.5 * uv[:, 0], uv[:, 1]]]
+    ts = map_mesh(V2, F2, MappingOptions(method="uv"), uv=uv2)
+    assert ts.report["flipped"] == 0 and ts.report["mirrored_islands"] == 1
+    # one zero-area UV triangle of many: reported and skipped, not fatal
+    bad = uv2.copy()
+    a, b, c = F2[0]
+    bad[c] = 0.5 * (bad[a] + bad[b])
+    if len(F2) * 0.01 >= 4:
+        ts = map_mesh(V2, F2, MappingOptions(method="uv"), uv=bad)
+        assert 1 <= ts.report["skipped_triangles"] <= 0.01 * len(F2)
+
+
+def test_texel_centres_follow_opengl_convention():
+    """Texel centre (i, j) (column i, row j) of an N x N map is ((i + .5) / N, 1 - (j + .5) / N),
+    and the rasteriser finds the triangle of the file's UV under exactly those centres."""
+    from skinwrinkles.texture.raster import pixel_to_uv, rasterize
+    N = 8
+    np.testing.assert_allclose(pixel_to_uv([2.5, 0.5], N), [2.5 / N, 1 - 0.5 / N])
+    # one triangle covering the top-left corner half-texel-exactly: texel (0, 0) is in
+    uv = np.array([[0.0, 1.0], [0.2, 1.0], [0.0, 0.8]])
+    tri, _ = rasterize(uv, np.array([[0, 1, 2]]), N)
+    assert tri[0, 0] == 0 and tri[N - 1, 0] == -1 and tri[0, N - 1] == -1
 
 
 def test_harmonic_of_a_closed_mesh_is_refused():

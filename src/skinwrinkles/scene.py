@@ -74,7 +74,12 @@ class PartSpec:
     bundled: str = param("", doc="name of a bundled body part (skinwrinkles parts)")
     mesh: str = param("", doc="mesh file (OBJ, PLY, glTF, GLB), relative to the scene file")
     unit: str = param("mm", choices=UNITS,
-                      doc="the unit of the mesh file's coordinates")
+                      doc="the unit of the mesh file's coordinates (glTF/GLB: metres, its "
+                          "specification's unit, unless set to another than mm)")
+    select: list[str] = param([], doc="what of the mesh file to wrinkle: \"material:NAME\", "
+                              "\"group:NAME\", \"object:NAME\", \"mesh:NAME\", \"node:NAME\" "
+                              "(skinwrinkles inspect FILE lists them); the rest is carried "
+                              "through render and export unwrinkled; empty = all of it")
 
     def validate(self) -> None:
         """Check that exactly one of ``bundled`` and ``mesh`` is given.

@@ -20,7 +20,7 @@ from skinwrinkles.core.errors import MeshError, SceneError
 
 log = logging.getLogger(__name__)
 
-__all__ = ["Body", "load_body", "texture_space_of", "direction_fields_of",
+__all__ = ["Body", "load_body", "select_faces", "weld_moved", "texture_space_of", "direction_fields_of",
            "wrinkle_set_of", "Prepared", "prepare"]
 
 
@@ -45,6 +45,25 @@ class Body:
         weights, targets, groups, base ids), None for a mesh file.
     warnings : list of str
         What loading the mesh repaired or found doubtful.
+    mesh : Mesh or None
+        The whole file as loaded (welded V, F, per-corner UV/FUV, groups), None for a
+        bundled part.
+    faces : (p,) int ndarray or None
+        The file's triangles ``part.select`` picked (rows of ``mesh.F``), in the order
+        of this body's F; None when the whole file is wrinkled.
+    vertex_ids : (n,) int ndarray or None
+        The file's (welded) vertex of each of this body's vertices.
+    weld : (n,) int ndarray or None
+        When the file's UVs have seams and ``mapping.method = "uv"``, this body is the
+        render mesh split at its UV seams (so each vertex has one UV, the file's): the
+        welded vertex (an index into the selection's welded vertices) of each vertex, so
+        that positions moved on the split copies can be made one again
+        (:func:`weld_moved`); None otherwise.
+    carried : dict or None
+        What ``part.select`` left out, to be rendered and exported unwrinkled:
+        ``V`` (k, 3) mm, ``F`` (q, 3), ``UV`` (k, 2) or None (split at its UV seams),
+        ``vertex_ids`` (k,) the file's vertex of each, ``groups`` (names); None when
+        nothing was left out.
     """
 
     name: str
@@ -54,6 +73,11 @@ class Body:
     source: str
     part: Any = None
     warnings: list[str] = field(default_factory=list)
+    mesh: Any = None
+    faces: np.ndarray | None = None
+    vertex_ids: np.ndarray | None = None
+    weld: np.ndarray | None = None
+    carried: dict | None = None
 
 
 def load_body(scene) -> Body:
@@ -80,9 +104,11 @@ def load_body(scene) -> Body:
         part = load_part(spec.bundled)
         return Body(name=spec.bundled, V=part.V, F=part.F, UV=part.UV,
                     source=f"bundled part '{spec.bundled}'", part=part)
-    from skinwrinkles.io.meshes import load_mesh
+    from skinwrinkles.io.meshes import load_mesh, mesh_format
     path = (scene.folder / spec.mesh)
-    mesh = load_mesh(path, unit=spec.unit)
+    # glTF is metres by its specification: part.unit applies only when set to another unit
+    gltf = mesh_format(path) in (".gltf", ".glb")
+    mesh = load_mesh(path, unit=None if gltf and spec.unit == "mm" else spec.unit)
     across = float(np.linalg.norm(np.ptp(mesh.V, axis=0)))
     if across < 0.01:   # wrinkles 0.1 to 12 mm deep on a part under 10 micrometres: meaningless
         raise MeshError(f"the part is {across:.3g} mm across; wrinkles in millimetres on it "
@@ -94,8 +120,131 @@ def load_body(scene) -> Body:
                              f"= \"{spec.unit}\" the unit of the file?")
     for w in mesh.warnings:  # reported, not silently repaired (see docs/guide.md)
         log.warning(w)
-    return Body(name=path.stem, V=mesh.V, F=mesh.F, UV=mesh.UV, source=str(path),
-                warnings=list(mesh.warnings))
+    faces = select_faces(mesh, list(getattr(spec, "select", []) or []),
+                         file=str(scene.path) if scene.path else None)
+    use_uv = getattr(scene.mapping, "method", "") == "uv"
+    return _body_of(path.stem, mesh, faces, use_uv)
+
+
+def select_faces(mesh, selectors: list[str], file: str | None = None) -> np.ndarray | None:
+    """The triangles of ``mesh`` that ``part.select`` names (their union, sorted).
+
+    Parameters
+    ----------
+    mesh : Mesh
+        The loaded file (its ``groups``).
+    selectors : list of str
+        ``"material:NAME"``, ``"group:NAME"``, ``"object:NAME"``, ``"mesh:NAME"``,
+        ``"node:NAME"``; empty selects everything.
+    file : str, optional
+        The scene file, for messages.
+
+    Returns
+    -------
+    (p,) int64 ndarray or None
+        The selected triangles; None for an empty selection (all of the mesh).
+
+    Raises
+    ------
+    SceneError
+        An unknown selector (the line lists what the file has) or an empty selection.
+    """
+    if not selectors:
+        return None
+    have = sorted(mesh.groups)
+    out = []
+    for i, sel in enumerate(selectors):
+        if sel not in mesh.groups:
+            listing = ", ".join(have) if have else "no named parts (no materials, groups, nodes)"
+            raise SceneError(f"'{sel}' is not in {mesh.source}; it has {listing}", file=file,
+                             place=f"part.select[{i}]",
+                             fix="use one of those names (skinwrinkles inspect FILE lists them)")
+        out.append(np.asarray(mesh.groups[sel], dtype=np.int64))
+    faces = np.unique(np.concatenate(out))
+    if len(faces) == 0:
+        raise SceneError("part.select picks no triangles", file=file, place="part.select",
+                         fix="select a material or group that has faces")
+    return faces
+
+
+def _compact(F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(used vertex ids sorted, F renumbered onto them)."""
+    used, inv = np.unique(F, return_inverse=True)
+    return used, inv.reshape(F.shape).astype(np.int64)
+
+
+def _render_mesh(V, F, UV, FUV):
+    """A mesh split at its UV seams, one UV per vertex: (V, F, UV or None, vertex ids)."""
+    from skinwrinkles.mesh.geometry import split_at_seams
+    if FUV is None:
+        used, Fc = _compact(F)
+        return V[used], Fc, None if UV is None else UV[used], used
+    Fs, vertex_of, uv_of = split_at_seams(F, FUV)
+    return V[vertex_of], Fs, UV[uv_of], vertex_of
+
+
+def _body_of(name: str, mesh, faces, use_uv: bool) -> Body:
+    """The body of a loaded file: the selected triangles (all without a selection)."""
+    V, F, UV, FUV = mesh.V, mesh.F, mesh.UV, mesh.FUV
+    sel = np.arange(len(F)) if faces is None else faces
+    carried = None
+    if faces is not None and len(faces) < len(F):
+        rest = np.setdiff1d(np.arange(len(F)), faces)
+        Vr, Fr, UVr, ids = _render_mesh(V, F[rest], UV, None if FUV is None else FUV[rest])
+        names = sorted(k for k, g in mesh.groups.items() if np.isin(g, rest).any())
+        carried = {"V": Vr, "F": Fr, "UV": UVr, "vertex_ids": ids, "groups": names}
+    Fsel = F[sel]
+    used, Fc = _compact(Fsel)
+    weld = None
+    if FUV is None:
+        Vb, Fb = V[used], Fc
+        UVb = None if UV is None else UV[used]
+        ids = used
+    elif use_uv:                       # the file's UVs exactly: the split render mesh
+        from skinwrinkles.mesh.geometry import split_at_seams
+        Fb, vertex_of, uv_of = split_at_seams(Fc, FUV[sel])
+        Vb, UVb = V[used][vertex_of], UV[uv_of]
+        ids, weld = used[vertex_of], vertex_of
+    else:                              # a projection: the welded surface, UVs computed
+        Vb, Fb, UVb, ids = V[used], Fc, None, used
+    return Body(name=name, V=Vb, F=Fb, UV=UVb, source=mesh.source,
+                warnings=list(mesh.warnings), mesh=mesh,
+                faces=None if faces is None else sel, vertex_ids=ids, weld=weld,
+                carried=carried)
+
+
+def weld_moved(V: np.ndarray, weld: np.ndarray | None) -> np.ndarray:
+    """Positions moved on a mesh split at UV seams, made one again at every seam.
+
+    Each group of split copies of one welded vertex gets the mean of their
+    positions, so the seam has no gap (the copies were one point before they
+    were displaced).
+
+    Parameters
+    ----------
+    V : (n, 3) float ndarray
+        Positions of the split mesh's vertices (e.g. displaced).
+    weld : (n,) int ndarray or None
+        The welded vertex of each split vertex (:attr:`Body.weld`); None returns ``V``.
+
+    Returns
+    -------
+    (n, 3) float64 ndarray
+        Copies of one welded vertex at one position.
+
+    Examples
+    --------
+    >>> weld_moved(np.array([[0., 0, 0], [2, 0, 0], [5, 5, 5]]), np.array([0, 0, 1])).tolist()
+    [[1.0, 0.0, 0.0], [1.0, 0.0, 0.0], [5.0, 5.0, 5.0]]
+    """
+    V = np.asarray(V, dtype=np.float64)
+    if weld is None:
+        return V
+    weld = np.asarray(weld, dtype=np.int64)
+    k = int(weld.max()) + 1 if len(weld) else 0
+    cnt = np.bincount(weld, minlength=k).astype(np.float64)
+    mean = np.stack([np.bincount(weld, V[:, d], minlength=k) for d in range(3)], axis=1)
+    return (mean / cnt[:, None])[weld]
 
 
 def texture_space_of(scene, body: Body):

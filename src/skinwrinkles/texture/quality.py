@@ -8,7 +8,7 @@ import igl
 import numpy as np
 
 from skinwrinkles.core.checks import check_F, check_UV, check_V, old_keywords
-from skinwrinkles.mesh.geometry import corner_uv, used_vertices
+from skinwrinkles.mesh.geometry import corner_uv, used_vertices, vertex_components
 from skinwrinkles.texture.crossings import boundary_crossing_faces
 from skinwrinkles.texture.uv import uv_and_wrap
 
@@ -149,7 +149,10 @@ def mapping_report(V: np.ndarray, F: np.ndarray, UV: np.ndarray, wrap_u: bool = 
     Returns
     -------
     dict with
-      ``flipped``: triangles whose texture-space orientation is opposite to the majority;
+      ``flipped``: triangles whose texture-space orientation is opposite to the majority
+      of their connected piece (UV island);
+      ``mirrored_islands``: pieces, of several, whose majority is clockwise (mirrored
+      UVs: handled, not flipped);
       ``degenerate``: triangles of (relatively) zero texture area;
       ``overlapping``: triangles known to overlap others: the flipped ones and the
       owners of boundary edges that cross other boundary edges (a map with
@@ -174,7 +177,16 @@ def mapping_report(V: np.ndarray, F: np.ndarray, UV: np.ndarray, wrap_u: bool = 
     a3 = triangle_areas(V, F)
     tiny = 1e-12 * max(np.abs(sa).mean() if len(sa) else 0.0, 1e-300)
     degenerate = np.abs(sa) <= tiny
-    majority = 1.0 if (sa > tiny).sum() >= (sa < -tiny).sum() else -1.0
+    # orientation is judged per connected piece (a UV island): a mirrored island, common
+    # in production atlases (one half of a face mirrored onto the other), is not flipped
+    _, lab = vertex_components(F, len(V)) if len(F) else (0, np.zeros(len(V), np.int64))
+    comp = lab[F[:, 0]] if len(F) else np.zeros(0, np.int64)
+    k = int(comp.max()) + 1 if len(comp) else 0
+    pos = np.bincount(comp, weights=(sa > tiny).astype(float), minlength=k)
+    neg = np.bincount(comp, weights=(sa < -tiny).astype(float), minlength=k)
+    maj = np.where(pos >= neg, 1.0, -1.0)
+    mirrored = int(((maj < 0) & (neg > 0)).sum()) if k > 1 else 0
+    majority = maj[comp] if len(comp) else 1.0
     flipped = (sa * majority < -tiny)
     E, bface, bcorner = boundary_edges(F)
     crossing = boundary_crossing_faces(C, bface, bcorner, E, wrap_u)
@@ -198,6 +210,7 @@ def mapping_report(V: np.ndarray, F: np.ndarray, UV: np.ndarray, wrap_u: bool = 
         "n_vertices": int(len(V)),
         "n_faces": int(len(F)),
         "flipped": int(flipped.sum()),
+        "mirrored_islands": mirrored,
         "first_flipped": int(np.flatnonzero(flipped)[0]) if flipped.any() else -1,
         "degenerate": int(degenerate.sum()),
         "first_degenerate": int(np.flatnonzero(degenerate)[0]) if degenerate.any() else -1,

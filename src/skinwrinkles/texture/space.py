@@ -57,7 +57,7 @@ __all__ = ["MappingOptions", "TextureSpace", "as_texture_space", "uv_and_wrap", 
            "texture_map", "mapping_report",
            "corner_uv", "jacobian_scale", "convexify_boundary", "boundary_edges",
            "project_planar", "project_cylindrical", "harmonic_map", "lscm_map",
-           "split_loops", "fit_unit_square", "dirichlet_solve", "cotangent_matrix"]
+           "split_loops", "fit_unit_square", "udim_tile", "UV_SKIP_FRACTION", "dirichlet_solve", "cotangent_matrix"]
 
 
 @document_fields
@@ -177,6 +177,9 @@ def _fold_error(rep: dict, source: str, opt: "MappingOptions | None" = None) -> 
         what = (f"its boundary crosses itself at {rep['boundary_crossings']} triangles "
                 f"(first: face {rep['first_overlapping']})")
     fix = 'use minimize = "harmonic" or "lscm", or a different axis'
+    if opt is not None and opt.method == "uv":
+        fix = ('repair the UVs in the modelling tool (they are used unchanged), or use '
+               'method = "planar" with minimize = "harmonic"')
     if opt is not None and opt.method == "cylindrical":   # lscm needs a cut mesh
         fitted = rep.get("projection", {}).get("axis")
         fix = ('give mapping.axis along the part' + (f" (the fitted one was "
@@ -221,20 +224,8 @@ def map_mesh(V: np.ndarray, F: np.ndarray, options: MappingOptions | None = None
 
     t0 = time.perf_counter()
     if opt.method == "uv":
-        if uv is None:
-            raise MappingError("the mesh has no texture coordinates", file=source or None,
-                               place="mapping.method",
-                               fix='use method = "planar" or "cylindrical"')
-        raw = np.asarray(uv, dtype=np.float64).reshape(-1, 2).copy()
-        bad = ~np.isfinite(raw).all(axis=1)
-        if bad.any():   # NaN would pass every fold test and poison every later stage
-            i = int(np.flatnonzero(bad)[0])
-            raise MappingError(f"texture coordinate of vertex {i} is NaN or infinite "
-                               f"({int(bad.sum())} such vertices)", file=source or None,
-                               place=f"vertex {i}",
-                               fix='repair the UVs, or use method = "planar" or "cylindrical"')
-        name_a = "mesh UVs"
-    elif opt.method == "planar":
+        return _file_uv_space(V, F, uv, source, check)
+    if opt.method == "planar":
         raw, info = project_planar(V, F, opt.axis, opt.up)
         name_a = "planar projection"
     else:
@@ -284,6 +275,110 @@ def map_mesh(V: np.ndarray, F: np.ndarray, options: MappingOptions | None = None
     ts = TextureSpace(uv=cur, wrap_u=wrap, stages=stages, report=rep)
     if check and not rep["one_to_one"]:
         raise _fold_error(rep, source, opt)
+    return ts
+
+
+UV_SKIP_FRACTION = 0.01
+"""With ``method = "uv"``, up to this fraction of the triangles may be zero-area or
+overlapping in the file's UVs (common in production atlases): reported and skipped
+(nothing is carved or drawn into them), not fatal."""
+
+
+def udim_tile(UV: np.ndarray) -> int:
+    """The UDIM tile (1001, 1002, ...) that texture coordinates lie in, or 0 for none.
+
+    Tile ``1001 + t`` holds u in [t, t + 1), v in [0, 1] (tiles are 10 to a row; rows
+    above the first hold v in [1, 2) and so on). A coordinate exactly on a tile's
+    right edge (u = t + 1) counts as that tile.
+
+    Parameters
+    ----------
+    UV : (k, 2) float ndarray
+        Texture coordinates (OpenGL convention, v up).
+
+    Returns
+    -------
+    int
+        The one tile all of them lie in; 0 when they span several or leave the grid.
+
+    Examples
+    --------
+    >>> udim_tile(np.array([[1.2, 0.5], [1.9, 0.1]])), udim_tile(np.array([[0.5, 0.5], [1.5, 0.5]]))
+    (1002, 0)
+    """
+    UV = np.asarray(UV, dtype=np.float64)
+    if len(UV) == 0:
+        return 1001
+    lo, hi = UV.min(axis=0), UV.max(axis=0)
+    if lo[0] < 0 or lo[1] < 0:
+        return 0
+    tu, tv = int(np.floor(lo[0])), int(np.floor(lo[1]))
+    if hi[0] > tu + 1 or hi[1] > tv + 1 or tu > 9:
+        return 0
+    return 1001 + tu + 10 * tv
+
+
+def _file_uv_space(V: np.ndarray, F: np.ndarray, uv, source: str, check: bool) -> TextureSpace:
+    """``method = "uv"``: the file's own UVs, unchanged (moved by their whole tile only).
+
+    The texel centre (i, j) of an N x N map is UV ((i + 0.5) / N, 1 - (j + 0.5) / N)
+    in the tile (row 0 at the top, OpenGL's convention); texture space is the UVs
+    less the tile's integer offset (exact in floating point), recorded as
+    ``report["udim_tile"]`` and ``report["uv_offset"]`` so that outputs are named
+    ``height.1001.png`` and exports add the offset back.
+    """
+    if uv is None:
+        raise MappingError("the mesh has no texture coordinates", file=source or None,
+                           place="mapping.method",
+                           fix='use method = "planar" or "cylindrical"')
+    raw = np.asarray(uv, dtype=np.float64).reshape(-1, 2).copy()
+    bad = ~np.isfinite(raw).all(axis=1)
+    if bad.any():   # NaN would pass every fold test and poison every later stage
+        i = int(np.flatnonzero(bad)[0])
+        raise MappingError(f"texture coordinate of vertex {i} is NaN or infinite "
+                           f"({int(bad.sum())} such vertices)", file=source or None,
+                           place=f"vertex {i}",
+                           fix='repair the UVs, or use method = "planar" or "cylindrical"')
+    used = used_vertices(F, len(V))
+    tile = udim_tile(raw[used])
+    if tile == 0:
+        tiles = sorted({1001 + int(a) + 10 * int(b) for a, b in
+                        np.floor(raw[used]).astype(int) if a >= 0 and b >= 0 and a <= 9})
+        where = (f"tiles {', '.join(map(str, tiles))}" if tiles and raw[used].min() >= 0
+                 else "outside the UDIM tiles (u or v below 0)")
+        raise MappingError(f"the UVs of the wrinkled part span {where}", file=source or None,
+                           place="part.select",
+                           fix="select the materials of one tile (skinwrinkles inspect FILE "
+                               "lists each material's tile), or use method = \"planar\"")
+    t = tile - 1001
+    off = np.array([float(t % 10), float(t // 10)])
+    cur = raw - off
+    cur[~used] = np.clip(cur[~used], 0.0, 1.0)
+    t0 = time.perf_counter()
+    rep = mapping_report(V, F, cur, False)
+    rep["timings_s"] = {"report": time.perf_counter() - t0}
+    rep["method"] = "uv"
+    rep["minimize"] = "none"
+    rep["projection"] = {}
+    rep["udim_tile"] = tile
+    rep["uv_offset"] = off.tolist()
+    skipped = int(rep["degenerate"]) + int(rep["overlapping"])
+    rep["skipped_triangles"] = 0
+    if not rep["one_to_one"] and skipped <= UV_SKIP_FRACTION * max(len(F), 1):
+        rep["skipped_triangles"] = skipped
+        rep["one_to_one"] = True
+        import logging
+        logging.getLogger(__name__).warning(
+            f"{source or 'the mesh'}: {rep['degenerate']} zero-area and {rep['overlapping']} "
+            "overlapping UV triangle(s) in the file's UVs; skipped (nothing carved into them)")
+    if rep.get("mirrored_islands"):
+        import logging
+        logging.getLogger(__name__).info(
+            f"{source or 'the mesh'}: {rep['mirrored_islands']} mirrored UV island(s); "
+            "handled (their furrows are carved as on the others)")
+    ts = TextureSpace(uv=cur, wrap_u=False, stages=[("mesh UVs (unchanged)", cur)], report=rep)
+    if check and not rep["one_to_one"]:
+        raise _fold_error(rep, source, MappingOptions(method="uv", minimize="none"))
     return ts
 
 
