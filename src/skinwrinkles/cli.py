@@ -29,6 +29,7 @@ __all__ = ["main", "COMMANDS", "report", "numba_cache_fallback"]
 COMMANDS = {
     "demo": "make every figure of the paper from the bundled body parts, with an index.html",
     "parts": "list the bundled body parts and scenes",
+    "inspect": "list what a mesh file holds (materials, nodes, UV islands and tiles) for part.select",
     "map": "map a body part into texture space and write the Figure 3/4 pictures",
     "fine": "carve fine-scale wrinkles: two height fields, their sum and a normal map",
     "large": "generate large-scale wrinkles: refined and wrinkled meshes",
