@@ -38,7 +38,7 @@ from skinwrinkles.wrinkles.large_scale import LargeOptions
 from skinwrinkles.wrinkles.refinement import RefineReport, carry, refine_mesh
 from skinwrinkles.texture.uv import TextureSpace
 
-__all__ = ["Session", "FrameInputs", "Animator", "Refined", "fine_job", "r_fine_of",
+__all__ = ["weld_seams", "Session", "FrameInputs", "Animator", "Refined", "fine_job", "r_fine_of",
            "with_preset", "build_animation", "FrameState", "snapshot_wrinkles"]
 
 
@@ -565,9 +565,12 @@ class Session:
         LargeResult
             The refined mesh, its displacement (mm) and the refinement report.
         """
-        return apply_large_wrinkles(self.body.V, self.body.F, self.texture_space.with_UV(self.uv0),
-                                    self.scene.large if options is None else options,
-                                    attributes=self.body_attributes)
+        res = apply_large_wrinkles(self.body.V, self.body.F, self.texture_space.with_UV(self.uv0),
+                                   self.scene.large if options is None else options,
+                                   attributes=self.body_attributes)
+        if getattr(self.body, "weld", None) is not None:
+            res = weld_seams(res)
+        return res
 
     # ---------------------------------------------------------------- animation
     @property
@@ -764,6 +767,31 @@ class Session:
             self.heights()
         _ = self.mesh_fields, self.attributes, self.wrinkles, self.keys, self.updater
         return self
+
+
+def weld_seams(res: LargeResult) -> LargeResult:
+    """A large-wrinkle result on a mesh split at UV seams, made whole again at the seams.
+
+    The split copies of one surface point (equal rest positions, refined or not) get one
+    displaced position, their mean, and one normal, the normalised mean: the welded
+    surface's, so the seams of ``wrinkled`` have no gap and their normals agree.
+
+    Parameters
+    ----------
+    res : LargeResult
+        As :func:`~skinwrinkles.wrinkles.generation.apply_large_wrinkles` gives it.
+
+    Returns
+    -------
+    LargeResult
+        The same, with ``wrinkled`` and ``normals`` equal on every seam's copies.
+    """
+    _, inv = np.unique(np.asarray(res.V, dtype=np.float64), axis=0, return_inverse=True)
+    inv = inv.reshape(-1)
+    W = stages.weld_moved(res.wrinkled, inv)
+    N = stages.weld_moved(res.normals, inv)
+    N /= np.maximum(np.linalg.norm(N, axis=1, keepdims=True), 1e-300)
+    return dataclasses.replace(res, wrinkled=W, normals=N)
 
 
 def snapshot_wrinkles(ws):
