@@ -233,3 +233,35 @@ def _driver_max_samples(monkeypatch, n: int) -> None:
     info = dict(ctx.info)
     info["GL_MAX_SAMPLES"] = min(n, int(info.get("GL_MAX_SAMPLES", n) or n))
     monkeypatch.setattr(type(ctx), "info", property(lambda self: info), raising=False)
+
+
+# --- issue 12: mesh files read as they say (OBJ encodings and indices, part.select, glTF)
+def _glb_json(doc: dict) -> bytes:
+    """A GLB of one JSON chunk (no binary chunk)."""
+    import json
+    import struct
+    js = json.dumps(doc).encode()
+    js += b" " * (-len(js) % 4)
+    body = struct.pack("<I4s", len(js), b"JSON") + js
+    return struct.pack("<4sII", b"glTF", 2, 12 + len(body)) + body
+
+
+_DRACO = {"asset": {"version": "2.0"}, "extensionsUsed": ["KHR_draco_mesh_compression"],
+          "extensionsRequired": ["KHR_draco_mesh_compression"], "meshes": [], "nodes": []}
+
+CASES += [
+    Case("obj-vt-out-of-range", "an OBJ face naming texture coordinate 999 of 64", 3,
+         mesh=lambda: GOOD_OBJ + "f 1/999 2/1 3/1\n",
+         expect=("texture coordinate index 999 is out of range",),
+         place=f"line {GOOD_OBJ.count(chr(10)) + 1}"),
+    Case("obj-latin1-comment", "an OBJ with a latin-1 comment (not UTF-8): read", 0,
+         mesh=lambda: "# modelé par Hélène\n".encode("latin-1") + GOOD_OBJ.encode()),
+    Case("obj-bom", "an OBJ starting with a UTF-8 byte-order mark: read", 0,
+         mesh=lambda: b"\xef\xbb\xbf" + GOOD_OBJ.encode()),
+    Case("select-unknown", "part.select names a material the file does not have", 2,
+         scene=scene_text().replace('mesh = "m.obj"', 'mesh = "m.obj"\nselect = ["material:Nope"]'),
+         expect=("'material:Nope' is not in", "no named parts"), place="part.select[0]"),
+    Case("gltf-draco", "a GLB that needs KHR_draco_mesh_compression", 3, mesh_name="m.glb",
+         mesh=lambda: _glb_json(_DRACO), scene=scene_text(mesh="m.glb"),
+         expect=("KHR_draco_mesh_compression", "without Draco"), place="extensionsRequired"),
+]
