@@ -134,6 +134,63 @@ def _floats(rows: list, lines: list, n: int, what: str, src: str) -> np.ndarray:
         raise
 
 
+def _fast_corners(rows: list, k: int, counts: np.ndarray):
+    """The corners of faces of ``k`` corners parsed in one vectorised pass, or None.
+
+    Only when every corner has the same ``v``, ``v/t``, ``v//n`` or ``v/t/n`` form and
+    every index is in range; anything else (and every error) goes the slow, line-naming
+    way.
+    """
+    if not rows:
+        return None
+    first = rows[0][1][0]
+    form = tuple(bool(x) for x in first.split("/"))
+    if not form[0] or len(form) > 3:
+        return None
+    nsl = len(form) - 1
+    toks = [t for _, tt, _ in rows for t in tt]
+    flat = " ".join(toks)
+    if flat.count("/") != nsl * len(toks):
+        return None
+    if len(form) == 3 and not form[1]:
+        if flat.count("//") != len(toks):
+            return None
+        flat = flat.replace("//", "/")
+        form = (True, False, True)
+    elif not all(form) and flat.count("//"):
+        return None
+    width = sum(form)
+    try:
+        a = np.array(flat.replace("/", " ").split(), dtype=np.int64)
+    except ValueError:
+        return None
+    if len(a) != width * len(toks):
+        return None
+    a = a.reshape(len(rows), k, width)
+    ids = np.array([fid for _, _, fid in rows], dtype=np.int64)
+    cv, ct, cn = counts[ids, 0][:, None], counts[ids, 1][:, None], counts[ids, 2][:, None]
+
+    def fix(x, c):
+        if (x == 0).any() or (x > c).any() or (x < -c).any():
+            return None
+        return np.where(x > 0, x - 1, c + x)
+
+    vi = fix(a[..., 0], cv)
+    if vi is None:
+        return None
+    col = 1
+    ti = np.zeros_like(vi)
+    has_t = len(form) > 1 and form[1]
+    if has_t:
+        ti = fix(a[..., col], ct)
+        if ti is None:
+            return None
+        col += 1
+    if len(form) == 3 and form[2] and fix(a[..., col], cn) is None:
+        return None
+    return vi, ti, ids, bool(has_t), bool(has_t)
+
+
 def read_obj(path: str | Path, factor: float = 1.0) -> dict:
     """Read an OBJ's triangles, per-corner UVs and named face sets.
 
@@ -223,8 +280,18 @@ def read_obj(path: str | Path, factor: float = 1.0) -> dict:
     # corners, grouped by corner count; faces renumbered in that grouped order
     groups_v, groups_t, face_ids = [], [], []
     has_t_all, has_t_any = True, False
+    counts = np.array(counts_at, dtype=np.int64).reshape(-1, 3)
     for k in sorted(faces):
         rows = faces[k]
+        fast = _fast_corners(rows, k, counts)
+        if fast is not None:
+            vi, ti, ids, t_all, t_any = fast
+            has_t_all &= t_all
+            has_t_any |= t_any
+            groups_v.append(vi)
+            groups_t.append(ti)
+            face_ids.append(ids)
+            continue
         vi = np.zeros((len(rows), k), np.int64)
         ti = np.full((len(rows), k), 0, np.int64)
         ids = np.zeros(len(rows), np.int64)
