@@ -80,3 +80,45 @@ def test_split_seam_copies_only_moved_corners_and_keeps_the_others():
     np.testing.assert_allclose(UV2[F2], corner_uv(UV, F, True))
     assert len(vmap) == 5 and vmap[4] == 1                  # vertex 1 once more, at u 1.05
     assert geometry.split_seam(F, UV, False)[1].shape == UV.shape
+
+
+def _split_sheet(n=8, size=40.0):
+    """A flat n x n grid split down x = size / 2 (its middle column of vertices doubled, the
+    right half using the copies), with continuous UVs: a mesh split at a UV seam."""
+    from conftest import grid
+    V, F = grid(n, size)
+    UV = V[:, :2] / size
+    mid = np.flatnonzero(np.isclose(V[:, 0], size / 2))
+    copy = np.arange(len(V))
+    copy[mid] = len(V) + np.arange(len(mid))
+    right = V[F].mean(axis=1)[:, 0] > size / 2
+    F2 = F.copy()
+    F2[right] = copy[F[right]]
+    return np.r_[V, V[mid]], F2, np.r_[UV, UV[mid]]
+
+
+def test_refinement_splits_both_sides_of_a_uv_seam_alike():
+    """A wrinkle whose band reaches a UV seam from one side: the seam's edges are split on
+    both sides (twins), so the welded surface has no T-junction and no gap."""
+    from skinwrinkles.wrinkles import refinement
+    from skinwrinkles.wrinkles.large_scale import LargeOptions, Wrinkle
+    V, F, UV = _split_sheet()
+    w = Wrinkle(control=[[0.42, 0.1], [0.42, 0.4], [0.42, 0.6], [0.42, 0.9]], depth=0.5,
+                width=1.0)
+    opt = LargeOptions(wrinkles=[w], refine=True, band=3.0, refine_fraction=0.25)
+
+    def welded_t_junctions(V2, F2):
+        Vw, inv = np.unique(V2, axis=0, return_inverse=True)
+        return refinement.t_junctions(Vw, inv.reshape(-1)[F2])
+
+    V2, F2, UV2, _ = refinement.refine_mesh(V, F, UV, [w], opt)
+    assert len(F2) > len(F)
+    assert welded_t_junctions(V2, F2) == 0
+    # without the seam rule the one-sided split leaves T-junctions (the cracks of issue 12)
+    orig = refinement._seam_ids
+    try:
+        refinement._seam_ids = lambda V: None
+        V3, F3, _, _ = refinement.refine_mesh(V, F, UV, [w], opt)
+    finally:
+        refinement._seam_ids = orig
+    assert welded_t_junctions(V3, F3) > 0

@@ -113,6 +113,38 @@ def _interpolate(a: np.ndarray, E: np.ndarray) -> np.ndarray:
     return 0.5 * (a[E[:, 0]] + a[E[:, 1]])
 
 
+def _seam_ids(V: np.ndarray) -> np.ndarray | None:
+    """One id per surface point: vertices at exactly one position (the copies of a mesh
+    split at its UV seams) share it; None when every vertex is alone."""
+    _, inv = np.unique(V, axis=0, return_inverse=True)
+    inv = inv.reshape(-1).astype(np.int64)
+    return None if inv.max(initial=-1) + 1 == len(V) else inv
+
+
+def _mark_twins(marked: np.ndarray, E: np.ndarray, FE: np.ndarray, elen: np.ndarray,
+                weld: np.ndarray) -> np.ndarray:
+    """Marked edges closed over seams: an edge is split on one side of a UV seam only if
+    its twin (the same two surface points) is split on the other, so no T-junction opens."""
+    w = np.sort(weld[E], axis=1)
+    _, key = np.unique(w[:, 0] * (int(weld.max()) + 1) + w[:, 1], return_inverse=True)
+    key = key.reshape(-1)
+    while True:
+        any_k = np.zeros(int(key.max()) + 1 if len(key) else 0, bool)
+        np.logical_or.at(any_k, key, marked)
+        twins = any_k[key]
+        if (twins == marked).all():
+            return marked
+        marked = _close(twins, FE, elen)
+
+
+def _weld_mean(V: np.ndarray, weld: np.ndarray) -> np.ndarray:
+    """Positions made equal within each group of ``weld`` (their mean)."""
+    k = int(weld.max()) + 1
+    cnt = np.bincount(weld, minlength=k).astype(np.float64)
+    mean = np.stack([np.bincount(weld, V[:, d], minlength=k) for d in range(V.shape[1])], 1)
+    return (mean / cnt[:, None])[weld]
+
+
 def split_edges(F: np.ndarray, FE: np.ndarray, marked: np.ndarray, lengths: np.ndarray,
                 n_vertices: int, return_parent: bool = False):
     """Split the marked edges at their midpoints and the triangles that hold them.
@@ -454,6 +486,9 @@ def refine_mesh(V: np.ndarray, F: np.ndarray, UV: np.ndarray, wrinkles: list[Wri
     attrs0 = dict(attrs)
     P = sp.identity(len(V0), dtype=np.float64, format="csr")
     origin = np.arange(len(F))            # the input triangle each triangle lies in
+    # a body split at its UV seams (its copies at one position): split seam edges on both
+    # sides alike and keep the copies at one point, so the seams never open
+    weld = _seam_ids(V) if (options.refine and wrinkles) else None
     if options.refine and wrinkles:
         for _ in range(max_levels):
             E, FE = _edges(F)
@@ -467,6 +502,8 @@ def refine_mesh(V: np.ndarray, F: np.ndarray, UV: np.ndarray, wrinkles: list[Wri
             too_long = tl > target[:, None]
             marked[FE[coarse][too_long[coarse]]] = True
             marked = _close(marked, FE, elen)
+            if weld is not None:
+                marked = _mark_twins(marked, E, FE, elen, weld)
             n_children = 1 + marked[FE].sum(axis=1)
             predicted = int(n_children.sum())
             if predicted > options.max_triangles:
@@ -479,6 +516,10 @@ def refine_mesh(V: np.ndarray, F: np.ndarray, UV: np.ndarray, wrinkles: list[Wri
             F, mids, parent = split_edges(F, FE, marked, elen, len(V), return_parent=True)
             origin = origin[parent]
             Em = E[mids]
+            if weld is not None:            # twin midpoints: one new surface point
+                w = np.sort(weld[Em], axis=1)
+                _, wk = np.unique(w[:, 0] * (int(weld.max()) + 1) + w[:, 1], return_inverse=True)
+                weld = np.concatenate([weld, int(weld.max()) + 1 + wk.reshape(-1)])
             V = np.concatenate([V, _interpolate(V, Em)])
             d = UV[Em[:, 1]] - UV[Em[:, 0]]
             if wrap_u:
@@ -495,6 +536,8 @@ def refine_mesh(V: np.ndarray, F: np.ndarray, UV: np.ndarray, wrinkles: list[Wri
                 V, F, ts0.with_UV(UV), P, origin, V0, F0, UV0, wrinkles, options)
         if options.curved > 0.0 and len(V) > len(V0):
             V = curve_new_vertices(V, F, ts0.with_UV(UV), origin, V0, F0, UV0, options.curved)
+        if weld is not None and len(V) > len(V0):   # snapping and curving work per side
+            V = _weld_mean(V, weld)
     P.sum_duplicates()
     P.eliminate_zeros()
     attrs = {k: carry(P, a) for k, a in attrs0.items()}
