@@ -347,7 +347,7 @@ def _file_uv_space(V: np.ndarray, F: np.ndarray, uv, source: str, check: bool) -
         where = (f"tiles {', '.join(map(str, tiles))}" if tiles and raw[used].min() >= 0
                  else "outside the UDIM tiles (u or v below 0)")
         raise MappingError(f"the UVs of the wrinkled part span {where}", file=source or None,
-                           place="part.select",
+                           place="mapping.method",
                            fix="select the materials of one tile (skinwrinkles inspect FILE "
                                "lists each material's tile), or use method = \"planar\"")
     t = tile - 1001
