@@ -578,3 +578,19 @@ def test_hole_fan_from_libigl_equals_the_old_fan_and_the_map_is_the_same():
     uv2 = np.r_[uv, [uv[holes[0]].mean(axis=0)]]
     ref = dirichlet_solve(cotangent_matrix(V2, np.r_[F, old]), fixed, uv2)[:len(V)]
     np.testing.assert_allclose(harmonic_map(V, F, uv), ref, rtol=0, atol=1e-14)
+
+
+def test_raster_takes_per_corner_uvs():
+    """A welded quad whose two triangles sit on different UV islands (a seam down its
+    diagonal): with FUV each triangle is drawn at its own corners' UVs."""
+    from skinwrinkles.texture.raster import rasterize_attribute, triangle_index_image
+    F = np.array([[0, 1, 2], [0, 2, 3]])
+    UV = np.array([[0.05, 0.05], [0.45, 0.05], [0.45, 0.45],        # island A (bottom left)
+                   [0.55, 0.55], [0.95, 0.55], [0.95, 0.95]])        # island B (top right)
+    FUV = np.array([[0, 1, 2], [3, 4, 5]])
+    tri = triangle_index_image(UV, F, 32, FUV=FUV)
+    assert set(np.unique(tri)) == {-1, 0, 1}
+    rows, cols = np.nonzero(tri == 1)
+    assert cols.min() >= 16 and rows.max() < 16                      # B: right half, top rows
+    vals = rasterize_attribute(UV, F, np.array([0.0, 1.0, 2.0, 3.0]), 32, FUV=FUV)
+    assert np.nanmax(vals[tri == 1]) <= 3.0 and np.nanmin(vals[tri == 1]) >= 0.0

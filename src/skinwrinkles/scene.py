@@ -78,8 +78,8 @@ class PartSpec:
                           "specification's unit, unless set to another than mm)")
     select: list[str] = param([], doc="what of the mesh file to wrinkle: \"material:NAME\", "
                               "\"group:NAME\", \"object:NAME\", \"mesh:NAME\", \"node:NAME\" "
-                              "(skinwrinkles inspect FILE lists them); the rest is carried "
-                              "through render and export unwrinkled; empty = all of it")
+                              "(skinwrinkles inspect FILE lists them); the rest is kept aside, "
+                              "unwrinkled; empty = all of it")
 
     def validate(self) -> None:
         """Check that exactly one of ``bundled`` and ``mesh`` is given.

@@ -111,7 +111,8 @@ def _rasterize_kernel(cxy, size, wrap, want_bary):
 
 
 def rasterize(uv: np.ndarray, F: np.ndarray, size: int,
-              wrap_u: bool | None = None) -> tuple[np.ndarray, np.ndarray]:
+              wrap_u: bool | None = None, FUV: np.ndarray | None = None
+              ) -> tuple[np.ndarray, np.ndarray]:
     """The triangle under each texel centre and the centre's barycentric coordinates.
 
     Parameters
@@ -124,6 +125,9 @@ def rasterize(uv: np.ndarray, F: np.ndarray, size: int,
         Image side in texels.
     wrap_u : bool
         u is periodic (cylindrical mapping).
+    FUV : (m, 3) int, optional
+        Per-corner rows of ``uv`` (libigl's FTC; a mesh with UV seams): corner j of
+        triangle i is at ``uv[FUV[i, j]]``. Default: ``F`` (one UV per vertex).
 
     Returns
     -------
@@ -134,12 +138,13 @@ def rasterize(uv: np.ndarray, F: np.ndarray, size: int,
     """
     uv, wrap_u = uv_and_wrap(uv, wrap_u)
     size = int(size)
-    cxy = uv_to_pixel(corner_uv(uv, F, wrap_u), size)
+    cxy = uv_to_pixel(corner_uv(uv, F if FUV is None else np.asarray(FUV, dtype=np.int64),
+                                wrap_u), size)
     return _rasterize_kernel(np.ascontiguousarray(cxy), size, bool(wrap_u), True)
 
 
 def triangle_index_image(uv: np.ndarray, F: np.ndarray, size: int,
-                         wrap_u: bool | None = None) -> np.ndarray:
+                         wrap_u: bool | None = None, FUV: np.ndarray | None = None) -> np.ndarray:
     """(size, size) int32 image of the triangle under each texel centre (-1 outside).
 
     See :func:`rasterize` for the parameters (this one allocates no barycentric image).
@@ -154,6 +159,8 @@ def triangle_index_image(uv: np.ndarray, F: np.ndarray, size: int,
         Image side, pixels.
     wrap_u : bool, optional
         u is periodic (a cylindrical map); default False, or the TextureSpace's.
+    FUV : (m, 3) int ndarray, optional
+        Per-corner rows of ``uv`` (see :func:`rasterize`).
 
     Returns
     -------
@@ -162,21 +169,24 @@ def triangle_index_image(uv: np.ndarray, F: np.ndarray, size: int,
     """
     uv, wrap_u = uv_and_wrap(uv, wrap_u)
     size = int(size)
-    cxy = uv_to_pixel(corner_uv(uv, F, wrap_u), size)
+    cxy = uv_to_pixel(corner_uv(uv, F if FUV is None else np.asarray(FUV, dtype=np.int64),
+                                wrap_u), size)
     return _rasterize_kernel(np.ascontiguousarray(cxy), size, bool(wrap_u), False)[0]
 
 
 def rasterize_attribute(uv: np.ndarray, F: np.ndarray, values: np.ndarray, size: int,
-                        wrap_u: bool | None = None) -> np.ndarray:
+                        wrap_u: bool | None = None, FUV: np.ndarray | None = None) -> np.ndarray:
     """Per-vertex values interpolated over the texture (barycentric; NaN outside the mesh).
 
     Parameters
     ----------
-    uv : (n, 2) float
+    uv : (n, 2) float, or (k, 2) with ``FUV``
     F : (m, 3) int
-    values : (n,) or (n, c) float
+    values : (n,) or (n, c) float, per vertex of ``F``
     size : int
     wrap_u : bool
+    FUV : (m, 3) int, optional
+        Per-corner rows of ``uv`` (a mesh with UV seams; see :func:`rasterize`).
 
     Returns
     -------
@@ -185,7 +195,7 @@ def rasterize_attribute(uv: np.ndarray, F: np.ndarray, values: np.ndarray, size:
     uv, wrap_u = uv_and_wrap(uv, wrap_u)
     values = np.asarray(values, dtype=np.float64)
     F = np.asarray(F, dtype=np.int64)
-    tri, bary = rasterize(uv, F, size, wrap_u)   # (uv, wrap_u) unpacked above
+    tri, bary = rasterize(uv, F, size, wrap_u, FUV)   # (uv, wrap_u) unpacked above
     inside = tri >= 0
     vals = values.reshape(len(values), -1)
     out = np.full((size, size, vals.shape[1]), np.nan)
