@@ -127,3 +127,26 @@ def test_ict_head_end_to_end_map_large_seams():
         assert np.ptp(res.wrinkled[g], axis=0).max() == 0.0
         assert np.ptp(res.normals[g], axis=0).max() == 0.0
     assert "material:M_Teeth" in b.carried["groups"] and len(b.carried["F"]) == 52220 - 18460
+
+
+@pytest.mark.slow
+def test_carried_mesh_is_drawn_beside_the_body(tmp_path):
+    """A render of a selection draws the rest too (unwrinkled): more pixels are covered than
+    with the selection alone."""
+    pytest.importorskip("moderngl")
+    from skinwrinkles.session.rendering import render_scene
+    from skinwrinkles.session.runtime import Session
+    sc = _scene(tmp_path, ["material:Left"], method="planar")
+    sc.field = []
+    s = Session(sc, carve=False)
+    assert s.carried_mesh is not None and len(s.carried_mesh.F) == 16
+    try:
+        with_rest = render_scene(sc, frames=1, size=64, model=s, keep_images=True).images[0]
+    except Exception as e:            # no GL context on this machine
+        pytest.skip(f"no OpenGL: {e}")
+    s2 = Session(_scene(tmp_path, ["material:Left"], method="planar"), carve=False)
+    s2.__dict__["carried_mesh"] = None
+    alone = render_scene(s2.scene, frames=1, size=64, model=s2, keep_images=True).images[0]
+    bg = with_rest[0, 0]
+    covered = lambda img: int((np.abs(img.astype(int) - bg.astype(int)).sum(axis=-1) > 30).sum())  # noqa
+    assert covered(with_rest) > covered(alone) * 1.3

@@ -125,14 +125,24 @@ def render_scene(scene, frames: int | None = None, size: int | None = None,
     rend = Renderer(size=params.size) if own else renderer
     try:
         space = getattr(model, "rest_space", None)   # a Session's or a ViewerModel's
-        rend.set_mesh(model.F, as_texture_space(model.UV, model.wrap_u) if space is None else space)
+        space = as_texture_space(model.UV, model.wrap_u) if space is None else space
+        # what part.select left out (eyes, teeth...): drawn beside the body, unwrinkled (its
+        # UVs sit off the height maps, where they are flat; shrinkage 0)
+        carried = getattr(model, "carried_mesh", None)
+        n_body = len(model.V_rest)
+        if carried is not None:
+            rend.set_mesh(np.r_[model.F, carried.F + n_body],
+                          space.with_UV(np.r_[space.uv, np.full((len(carried.V), 2), -1.0)]))
+        else:
+            rend.set_mesh(model.F, space)
         # r of the fine wrinkles: [fine] r_fine (as the frame updater uses), else [animation]
         r_fine = float(getattr(model.scene.fine, "r_fine",
                                getattr(model.scene.animation, "r_fine", 0.5)))
         combine = getattr(model.scene.fine, "combine", "sum")
         rend.set_heights(h[0], h[1] if len(h) > 1 else None, r=r_fine,
                          combine=combine if combine in ("sum", "min") else "sum")
-        cam = OrbitCamera.from_params(params, model.V_rest)
+        cam = OrbitCamera.from_params(params, model.V_rest if carried is None
+                                      else np.r_[model.V_rest, carried.V])
         it = res.times
         bar = None
         if progress:
@@ -140,7 +150,17 @@ def render_scene(scene, frames: int | None = None, size: int | None = None,
         for k, t in enumerate(it):
             t1 = time.perf_counter()
             fr = model.frame_at(float(t))
-            rend.update(fr.V, fr.N, fr.s_fine)
+            if carried is None:
+                rend.update(fr.V, fr.N, fr.s_fine)
+            else:
+                s = None if fr.s_fine is None else np.asarray(fr.s_fine, dtype=np.float64)
+                if s is not None:
+                    ax = 1 if (s.ndim == 2 and s.shape[0] != n_body) else 0
+                    pad = list(s.shape)
+                    pad[ax] = len(carried.V)
+                    s = np.concatenate([s, np.zeros(pad)], axis=ax)
+                rend.update(np.r_[fr.V, carried.V],
+                            None if fr.N is None else np.r_[fr.N, carried.N], s)
             t2 = time.perf_counter()
             rend.draw(params, cam, model.scene.skin)
             img = rend.read()

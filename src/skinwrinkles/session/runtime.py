@@ -508,6 +508,24 @@ class Session:
         return carry(self.P, a)
 
     @cached_property
+    def carried_mesh(self) -> SimpleNamespace | None:
+        """What ``part.select`` left out, drawn as it is (unwrinkled, at rest), or None.
+
+        A namespace of ``V`` (k, 3) mm, ``F`` (q, 3), ``UV`` (k, 2) or None (the file's,
+        split at its seams) and ``N`` (k, 3): normals of the file's welded surface, so
+        the border with the wrinkled part shades smoothly. Renderers draw it beside the
+        body (eyes, teeth and the back of the head with a selected face).
+        """
+        c = getattr(self.body, "carried", None)
+        if not c:
+            return None
+        mesh = self.body.mesh
+        N = vertex_normals(mesh.V, mesh.F)[np.asarray(c["vertex_ids"], dtype=np.int64)]
+        return SimpleNamespace(V=np.asarray(c["V"], dtype=np.float64),
+                               F=np.asarray(c["F"], dtype=np.int64), UV=c["UV"], N=N,
+                               groups=list(c["groups"]))
+
+    @cached_property
     def mesh_fields(self) -> list[np.ndarray]:
         """The direction fields on the rest mesh, (n, 2) each."""
         return [self.carry(f) for f in self.fields]
