@@ -355,3 +355,21 @@ def test_ict_head_loads_as_the_file_says():
     a = triangle_areas(m.UV, m.FUV)
     assert (a > 0).mean() > 0.999
     assert set(np.floor(m.UV[:, 0]).astype(int)) <= set(range(7))
+
+
+def test_gltf_morph_targets_and_several_meshes_are_listed(tmp_path):
+    from skinwrinkles.commands.inspect import inspect_mesh
+    V, F = _grid(2)
+    d = _Doc()
+    pos = d.accessor(V.astype(np.float32))
+    idx = d.accessor(F.ravel().astype(np.uint16))
+    delta = d.accessor(np.tile(np.float32([0, 0, 0.01]), (len(V), 1)))
+    head = _prim(pos, idx, targets=[pygltflib.Attributes(POSITION=delta)])
+    d.mesh([head], name="head", node_name="Head")
+    d.g.meshes[0].extras = {"targetNames": ["browRaise"]}
+    d.mesh([_prim(pos, idx)], name="eyes", node_name="Eyes", translation=[0, 0, 0.5])
+    r = inspect_mesh(d.save(tmp_path / "m.glb"))
+    assert r["morph_targets"] == {"head": ["browRaise"], "eyes": []}
+    names = {p["select"] for p in r["parts"]}
+    assert {"mesh:head", "mesh:eyes", "node:Head", "node:Eyes"} <= names
+    assert r["triangles"] == 2 * len(F) and r["vertices"] == 2 * len(V)   # eyes not welded on
