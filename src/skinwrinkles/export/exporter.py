@@ -24,6 +24,16 @@ What is written (``skinwrinkles export SCENE --out DIR``):
   unmodulated ones;
 * ``export.json``: what was written, counts, units and conventions.
 
+The glTF has one mesh with one primitive per material of the input file
+(``"material:NAME"`` groups, names kept; the materials ``part.select`` does not
+name get no wrinkle maps), NORMAL and TANGENT (xyz along +u, w the handedness:
+:func:`vertex_tangents`), and ``doubleSided`` as the input said. When the input
+has per-corner UVs (``Mesh.FUV``) the mesh is written split at its UV seams
+(:func:`skinwrinkles.mesh.geometry.split_at_seams`), positions ``V[vertex_of]``
+and UVs ``UV[uv_of]`` exactly. The MTL names the normal map as
+``map_Bump -bm 1.0 normal.png``, which Blender's OBJ importer wires as a Normal
+Map node of strength 1 (``tests/test_blender.py`` checks both files in Blender).
+
 Textures embedded in the ``.glb`` are 8-bit PNGs (what every glTF importer
 reads); the 16-bit files lie beside it. glTF texture coordinates have v
 downward, trimesh flips them on export, so an image written with row 0 at
@@ -49,12 +59,12 @@ from skinwrinkles.core.resources import (export_bytes, frame_bytes, require_fram
 from skinwrinkles.core.units import EXPORT_UNITS, UNIT_TO_MM
 from skinwrinkles.io.meshes import write_obj as write_obj_file
 from skinwrinkles.io.output import atomic_path
-from skinwrinkles.mesh.geometry import split_seam, vertex_normals
-from skinwrinkles.texture.uv import uv_and_wrap
+from skinwrinkles.mesh.geometry import split_at_seams, vertex_normals
 from skinwrinkles.session import Session
+from skinwrinkles.export.glb import GlbBuffers, png_bytes, unweld_seam, vertex_tangents
 
-__all__ = ["Maps", "bake_maps", "unweld_seam", "write_gltf", "write_obj", "export_scene",
-           "FORMATS", "UNIT_SCALE"]
+__all__ = ["Maps", "bake_maps", "unweld_seam", "vertex_tangents", "png_bytes", "write_gltf",
+           "write_mtl", "write_obj", "export_scene", "FORMATS", "UNIT_SCALE"]
 
 FORMATS = ("gltf", "obj")
 UNIT_SCALE = {u: 1.0 / UNIT_TO_MM[u] for u in EXPORT_UNITS}
@@ -125,103 +135,175 @@ def bake_maps(heights: list, combine: str, bump_depth_mm: float, texel_mm: float
                 base_color=base, depth_px=depth_px)
 
 
-def unweld_seam(V: np.ndarray, F: np.ndarray, UV: np.ndarray, wrap_u: bool | None = None,
-                extra: list | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, list]:
-    """Duplicate the vertices of triangles that straddle a cylindrical seam.
-
-    With ``wrap_u`` a triangle across the seam has corners near u = 0 and
-    u = 1; each such corner gets a copy of its vertex with u + 1, so the
-    triangle's texture coordinates are continuous (an importer's REPEAT
-    wrapping shows the right texels). Without ``wrap_u`` nothing changes.
-
-    Parameters
-    ----------
-    V : (n, 3) ndarray
-        Vertices, mm.
-    F : (m, 3) int ndarray
-        Triangles.
-    UV : (n, 2) ndarray
-        Texture coordinates, texture space.
-    wrap_u : bool
-        Texture u is periodic.
-    extra : list of (n, ...) ndarray, optional
-        More per-vertex arrays (normals, ...) to carry to the copies.
-
-    Returns
-    -------
-    V2, F2, UV2, extra2
-        The mesh with its seam copies: (n2, 3), (m, 3), (n2, 2), and each of
-        ``extra`` with n2 rows.
-    """
-    UV, wrap_u = uv_and_wrap(UV, wrap_u)
-    extra = [] if extra is None else list(extra)
-    if not wrap_u:
-        return V, F, UV, extra
-    F2, UV2, vmap = split_seam(F, UV, True)
-    if len(vmap) == len(UV):
-        return V, F, UV, extra
-    return np.asarray(V)[vmap], F2, UV2, [np.asarray(a)[vmap] for a in extra]
-
-
-def _pil(img: np.ndarray):
-    from PIL import Image
-
-    from skinwrinkles.io.output import to_uint8
-    return Image.fromarray(to_uint8(img), mode="RGB" if img.ndim == 3 else "L")
+def _primitives(F: np.ndarray, materials: dict | None, name: str) -> list[tuple[str, np.ndarray]]:
+    """(material name, face ids) of each primitive: one per material, the rest under ``name``."""
+    if not materials:
+        return [(name, np.arange(len(F)))]
+    seen = np.zeros(len(F), bool)
+    out = []
+    for mname, faces in materials.items():
+        faces = np.asarray(faces, np.int64).reshape(-1)
+        if faces.size and (faces.min() < 0 or faces.max() >= len(F)):
+            raise ValueError(f"materials[{mname!r}] names faces outside 0..{len(F) - 1}")
+        faces = faces[~seen[faces]]                      # a face belongs to its first material
+        seen[faces] = True
+        if faces.size:
+            out.append((str(mname), np.unique(faces)))
+    if not seen.all():
+        rest = np.flatnonzero(~seen)
+        out.append((name if name not in dict(out) else f"{name}_rest", rest))
+    return out
 
 
 def write_gltf(path: str | Path, V: np.ndarray, F: np.ndarray, UV: np.ndarray, N: np.ndarray,
-               maps: Maps, unit: str = "m", name: str = "skin") -> Path:
-    """Write a binary glTF 2.0 (.glb) with a PBR skin material, textures embedded.
+               maps: Maps, unit: str = "m", name: str = "skin", FUV: np.ndarray | None = None,
+               materials: dict | None = None, wrinkled: list | None = None,
+               double_sided: bool = False) -> Path:
+    """Write a binary glTF 2.0 (.glb): one mesh, one primitive per material, tangents, textures.
+
+    The vertex attributes are POSITION (metres unless ``unit`` says otherwise),
+    NORMAL, TANGENT (:func:`vertex_tangents`, so validators do not warn and every
+    viewer uses the same tangent frame as the normal map; on the wrinkled
+    materials' primitives) and TEXCOORD_0 (glTF's v down: ``(u, 1 - v)``), shared
+    by the primitives; each primitive has its own indices. With ``FUV`` the mesh
+    is written split at its UV seams
+    (:func:`skinwrinkles.mesh.geometry.split_at_seams`): positions ``V[vertex_of]``
+    and UVs ``UV[uv_of]`` exactly. The wrinkled materials get ``maps.base_color``
+    as ``baseColorTexture`` and ``maps.normal`` as ``normalTexture`` (scale 1);
+    the others keep their name with a plain grey material.
 
     Parameters
     ----------
     path : path-like
         The ``.glb`` to write (atomically).
     V : (n, 3) ndarray, mm
-        Vertices; written in ``unit`` (glTF's own unit is the metre).
+        Vertices (the welded surface when ``FUV`` is given).
     F : (m, 3) ndarray
         Triangles.
-    UV : (n, 2) ndarray
-        Texture coordinates, v up.
+    UV : (n, 2) or (k, 2) ndarray
+        Texture coordinates, v up: per vertex, or the rows ``FUV`` indexes.
     N : (n, 3) ndarray
-        Unit vertex normals.
+        Unit vertex normals (per row of V).
     maps : Maps
-        ``base_color`` becomes ``baseColorTexture``, ``normal`` ``normalTexture``.
+        The wrinkle images.
     unit : {'m', 'cm', 'mm'}
-        Unit of the written coordinates.
+        Unit of the written coordinates (glTF's own unit is the metre).
     name : str
-        Name of the mesh and material in the file.
+        Name of the mesh and node, and of the material of faces no material names.
+    FUV : (m, 3) int ndarray, optional
+        Per-corner UV rows (libigl's FTC): the mesh is split at UV seams.
+    materials : dict of str to (p,) int ndarray, optional
+        Material name -> its faces; one primitive each, in this order (a face
+        in two is the first's). Faces in none form a primitive of material ``name``.
+    wrinkled : list of str, optional
+        The materials that get the wrinkle maps (default: all).
+    double_sided : bool
+        The materials' ``doubleSided`` (keep the input's).
+
+    Returns
+    -------
+    Path
+        The file written.
+
+    Raises
+    ------
+    ValueError
+        For an unknown unit or faces out of range in ``materials``.
+    """
+    import pygltflib as gl
+
+    if unit not in UNIT_TO_MM:
+        raise ValueError(f"unit must be one of {', '.join(EXPORT_UNITS)}, got {unit!r}")
+    V = np.asarray(V, np.float64)
+    F = np.asarray(F, np.int64)
+    UV = np.asarray(UV, np.float64)
+    N = np.asarray(N, np.float64)
+    if FUV is not None:
+        F, vertex_of, uv_of = split_at_seams(F, FUV)
+        V, N, UV = V[vertex_of], N[vertex_of], UV[uv_of]
+    T = vertex_tangents(V, F, UV, N)
+    prims = _primitives(F, materials, name)
+    wrinkled = None if wrinkled is None else {str(w) for w in wrinkled}
+
+    buf = GlbBuffers()
+    view, accessor = buf.view, buf.accessor
+
+    pos = accessor(V / UNIT_TO_MM[unit], gl.VEC3, gl.ARRAY_BUFFER, bounds=True)
+    nrm = accessor(N, gl.VEC3, gl.ARRAY_BUFFER)
+    tan = accessor(T, gl.VEC4, gl.ARRAY_BUFFER)
+    tex = accessor(np.c_[UV[:, 0], 1.0 - UV[:, 1]], gl.VEC2, gl.ARRAY_BUFFER)
+    images = [gl.Image(bufferView=view(png_bytes(img)), mimeType="image/png", name=n)
+              for n, img in (("base_color", maps.base_color), ("normal", maps.normal))]
+    sampler = gl.Sampler(magFilter=gl.LINEAR, minFilter=gl.LINEAR_MIPMAP_LINEAR,
+                         wrapS=gl.REPEAT, wrapT=gl.REPEAT)
+    textures = [gl.Texture(sampler=0, source=0, name="base_color"),
+                gl.Texture(sampler=0, source=1, name="normal")]
+    mats, primitives = [], []
+    for mname, faces in prims:
+        skin = wrinkled is None or mname in wrinkled
+        pbr = gl.PbrMetallicRoughness(metallicFactor=0.0, roughnessFactor=0.6)
+        mat = gl.Material(name=mname, pbrMetallicRoughness=pbr, doubleSided=bool(double_sided))
+        if skin:
+            pbr.baseColorTexture = gl.TextureInfo(index=0)
+            mat.normalTexture = gl.NormalMaterialTexture(index=1, scale=1.0)
+        else:
+            pbr.baseColorFactor = [0.8, 0.8, 0.8, 1.0]
+        mats.append(mat)
+        idx = accessor(F[faces].reshape(-1).astype(np.uint32), gl.SCALAR,
+                       gl.ELEMENT_ARRAY_BUFFER)
+        # tangents serve the normal map only (a validator reports them unused elsewhere);
+        # the UVs stay on every primitive, for the artist's own textures of that material
+        primitives.append(gl.Primitive(
+            attributes=gl.Attributes(POSITION=pos, NORMAL=nrm, TANGENT=tan if skin else None,
+                                     TEXCOORD_0=tex),
+            indices=idx, material=len(mats) - 1, mode=gl.TRIANGLES))
+    blob = buf.blob()
+    g = gl.GLTF2(asset=gl.Asset(version="2.0", generator="skinwrinkles"),
+                 scene=0, scenes=[gl.Scene(nodes=[0])], nodes=[gl.Node(mesh=0, name=name)],
+                 meshes=[gl.Mesh(name=name, primitives=primitives)], accessors=buf.accessors,
+                 bufferViews=buf.views, buffers=[gl.Buffer(byteLength=len(blob))],
+                 materials=mats, textures=textures, images=images, samplers=[sampler])
+    g.set_binary_blob(blob)
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(b"".join(g.save_to_bytes()))
+    return path
+
+
+def write_mtl(path: str | Path, name: str = "skin", normal: str = "normal.png",
+              height: str = "height.png") -> Path:
+    """An MTL for material ``name`` that Blender, Maya and the others wire as meant.
+
+    ``map_Kd`` is the base colour; the wrinkle normal map is given twice:
+    ``map_Bump -bm 1.0 normal.png``, which Blender's OBJ importer wires as a
+    Normal Map node of strength 1 into the Principled BSDF's Normal (a bare
+    ``map_Bump`` would be read as a normal map of strength 0, and Blender
+    ignores ``norm``), and ``norm normal.png`` for the importers that read it.
+    The height map is named in a comment only (the importers that read
+    ``map_Bump`` would take it for a normal map).
+
+    Parameters
+    ----------
+    path : path-like
+        The ``.mtl`` to write (atomically).
+    name : str
+        The material's name (``newmtl``, the OBJ's ``usemtl``).
+    normal : str
+        The normal map's file name, beside the MTL.
+    height : str
+        The 16-bit height map's file name (named in a comment).
 
     Returns
     -------
     Path
         The file written.
     """
-    import trimesh
-    from trimesh.visual import TextureVisuals
-    from trimesh.visual.material import PBRMaterial
-
-    mat = PBRMaterial(name=name, baseColorTexture=_pil(maps.base_color),
-                      normalTexture=_pil(maps.normal), metallicFactor=0.0,
-                      roughnessFactor=0.6, doubleSided=False)
-    mesh = trimesh.Trimesh(vertices=np.asarray(V, float) / UNIT_TO_MM[unit],
-                           faces=np.asarray(F, np.int64), vertex_normals=np.asarray(N, float),
-                           visual=TextureVisuals(uv=np.asarray(UV, float), material=mat),
-                           process=False, validate=False)
-    data = trimesh.exchange.gltf.export_glb(trimesh.Scene(geometry={name: mesh}),
-                                            include_normals=True)
-    path = Path(path)
-    with atomic_path(path) as tmp:
-        tmp.write_bytes(data)
-    return path
-
-
-def write_mtl(path: str | Path, name: str = "skin", normal: str = "normal.png",
-              height: str = "height.png") -> Path:
-    """An MTL naming ``base_color.png`` (map_Kd), the normal map (norm) and the height (map_Bump)."""
-    text = (f"# skinwrinkles export\nnewmtl {name}\nKa 0 0 0\nKd 1 1 1\nKs 0.04 0.04 0.04\n"
-            f"Ns 40\nillum 2\nmap_Kd base_color.png\nnorm {normal}\nmap_Bump {height}\n")
+    text = (f"# skinwrinkles export; the height map is {height} (16-bit, 1 = untouched skin)\n"
+            f"# {normal} holds data, not colour: Blender's OBJ importer reads it as sRGB, set its\n"
+            f"# Image Texture's Color Space to Non-Color (its glTF importer does so itself)\n"
+            f"newmtl {name}\nKa 0 0 0\nKd 1 1 1\nKs 0.04 0.04 0.04\n"
+            f"Ns 40\nillum 2\nmap_Kd base_color.png\nmap_Bump -bm 1.0 {normal}\n"
+            f"norm {normal}\n")
     with atomic_path(path) as tmp:
         tmp.write_text(text)
     return Path(path)
@@ -271,6 +353,35 @@ class ExportReport:
     info: dict = field(default_factory=dict)
 
 
+def _file_layout(scene, model) -> dict:
+    """What the input file says about its render mesh, when the rest mesh is still its mesh.
+
+    ``FUV`` and ``UV`` (the file's per-corner UVs, written exactly), ``materials``
+    (``"material:NAME"`` groups -> faces), ``wrinkled`` (the materials ``part.select``
+    names; all when it names none) and ``double_sided``; empty when the body has no
+    FUV or the mesh was refined (its triangles are no longer the file's).
+    """
+    body = model.body
+    out: dict = {"double_sided": bool(getattr(body, "double_sided", False))}
+    groups = getattr(body, "groups", None) or {}
+    F = np.asarray(model.F)
+    same = F.shape == np.asarray(body.F).shape and np.array_equal(F, body.F)
+    if not same:
+        return out
+    mats = {k.split(":", 1)[1]: np.asarray(v) for k, v in groups.items()
+            if k.startswith("material:")}
+    if mats:
+        out["materials"] = mats
+        select = [str(s) for s in (getattr(scene.part, "select", None) or [])]
+        picked = [s.split(":", 1)[1] for s in select if s.startswith("material:")]
+        if picked:
+            out["wrinkled"] = picked
+    FUV, UV = getattr(body, "FUV", None), getattr(body, "UV", None)
+    if FUV is not None and UV is not None:
+        out["FUV"], out["UV"] = np.asarray(FUV), np.asarray(UV, np.float64)
+    return out
+
+
 def _out_folder(stage: Path) -> Path:
     """The output folder an OutputDir's staging folder will be committed to (for messages)."""
     return stage.parent if stage.name.startswith(".staging-") else stage
@@ -278,7 +389,7 @@ def _out_folder(stage: Path) -> Path:
 
 def export_scene(scene, path: Callable[[str], Path], fmt: str = "gltf", frames: int | None = None,
                  size: int | None = None, unit: str = "m", animate_maps: bool = True,
-                 progress=None) -> ExportReport:
+                 progress=None, per_frame: bool = False) -> ExportReport:
     """Export a scene's wrinkled mesh and maps through ``path(name)``.
 
     Parameters
@@ -302,6 +413,12 @@ def export_scene(scene, path: Callable[[str], Path], fmt: str = "gltf", frames: 
         and 5, ``fine.r_fine``); otherwise every frame uses the carved maps.
     progress : callable, optional
         Called with a one-line message as each step starts.
+    per_frame : bool
+        For a glTF of an animation, one ``frame_NNNN.glb`` per frame (the old
+        way) instead of one animated ``wrinkled.glb``
+        (:func:`skinwrinkles.export.animated.animated_gltf`: skin or morph
+        targets, wrinkle morph targets with per-frame M(s), wrinkle maps with
+        per-frame weights) with the baked ``normal.NNNN.png`` / ``height.NNNN.png``.
 
     Returns
     -------
@@ -365,12 +482,20 @@ def export_scene(scene, path: Callable[[str], Path], fmt: str = "gltf", frames: 
     times = np.linspace(0.0, model.duration, n_frames) if n_frames > 1 else np.array([0.0])
     hm = model.height_modulator() if per_frame_maps else None
     r_fine = model.r_fine
+    layout = _file_layout(scene, model)
     n_out = None
+    if fmt == "gltf" and n_frames > 1 and not per_frame:
+        return _export_animated(scene, model, put, rep, maps, times, hm, unit, layout, say,
+                                t0, t_build, texel)
     for i, t in enumerate(times):
         fr = model.frame(float(t))
         V = np.asarray(fr.V, float)
         N = vertex_normals(V, F)
-        V2, F2, UV2, (N2,) = unweld_seam(V, F, space, None, [N])
+        if "FUV" in layout:     # the file's own UV layout, split at its seams, UVs exact
+            F2, vertex_of, uv_of = split_at_seams(F, layout["FUV"])
+            V2, UV2, N2 = V[vertex_of], layout["UV"][uv_of], N[vertex_of]
+        else:
+            V2, F2, UV2, (N2,) = unweld_seam(V, F, space, None, [N])
         n_out = len(V2)
         stem = f"frame_{i:04d}" if n_frames > 1 else "wrinkled"
         fmaps = maps
@@ -385,7 +510,9 @@ def export_scene(scene, path: Callable[[str], Path], fmt: str = "gltf", frames: 
                 write_mtl(put(f"{stem}.mtl"), normal=f"{stem}_normal.png",
                           height=f"{stem}_height.png")
         if fmt == "gltf":
-            write_gltf(put(f"{stem}.glb"), V2, F2, UV2, N2, fmaps, unit=unit, name=scene.name)
+            write_gltf(put(f"{stem}.glb"), V2, F2, UV2, N2, fmaps, unit=unit, name=scene.name,
+                       materials=layout.get("materials"), wrinkled=layout.get("wrinkled"),
+                       double_sided=layout["double_sided"])
         else:
             write_obj(put(f"{stem}.obj"), V2, F2, UV2, N2, unit=unit,
                       mtl=f"{stem}.mtl" if hm is not None else "wrinkled.mtl")
@@ -396,6 +523,9 @@ def export_scene(scene, path: Callable[[str], Path], fmt: str = "gltf", frames: 
         "per_frame_maps": bool(per_frame_maps), "r_fine": r_fine,
         "vertices": int(len(model.V_rest)), "vertices_written": int(n_out),
         "seam_duplicates": int(n_out - len(model.V_rest)), "triangles": int(len(F)),
+        "uv_layout": "file (split at its UV seams)" if "FUV" in layout else "texture space",
+        "materials": sorted(layout.get("materials", {})) or [scene.name],
+        "tangents": fmt == "gltf",
         "texture_size": int(model.size), "texel_mm": float(texel),
         "normal_map": {"depth_px": maps.depth_px, "bump_depth_mm":
                        float(getattr(fine, "bump_depth_mm", 0.08)),
@@ -405,3 +535,56 @@ def export_scene(scene, path: Callable[[str], Path], fmt: str = "gltf", frames: 
         "seconds": {"build": t_build, "total": time.perf_counter() - t0},
     }
     return rep
+
+
+def _export_animated(scene, model, put, rep, maps, times, hm, unit, layout, say, t0, t_build,
+                     texel) -> ExportReport:
+    """``export --frames N`` as one animated glTF, with the baked per-frame map sequences."""
+    from skinwrinkles.export.animated import animated_gltf
+    from skinwrinkles.io.output import save_png16, save_png8
+    from skinwrinkles.wrinkles.furrows import normal_map
+    full = []
+    if hm is not None:
+        k = len(model.fields)
+        n = len(model.V)
+        for f in range(k):     # field f at full height, the others at rest (M = r)
+            s_full = np.zeros((k, n))
+            s_full[f] = 1.0
+            nm = normal_map(hm(s_full, model.r_fine), maps.depth_px, model.rest_space.wrap_u)
+            save_png8(put(f"wrinkle_normal_{f + 1}.png"), nm)
+            full.append(nm)
+        neutral = hm(np.zeros((k, n)), model.r_fine)
+        maps = replace(maps, height=neutral,
+                       normal=normal_map(neutral, maps.depth_px, model.rest_space.wrap_u))
+        save_png8(put("wrinkle_normal_neutral.png"), maps.normal)
+    say(f"wrinkled.glb: {len(times)} frames in one animated glTF")
+    res = animated_gltf(model, put("wrinkled.glb"), times, maps, unit=unit,
+                        layout=layout if "FUV" in layout else None, fine_normals=full)
+    if hm is not None:
+        # for offline renderers: each frame's maps, exact to the per-pixel modulation
+        for i, t in enumerate(times):
+            st = model.state(float(t))
+            h = hm(np.asarray(st.s_fine), model.r_fine)
+            save_png16(put(f"height.{i:04d}.png"), h)
+            save_png8(put(f"normal.{i:04d}.png"),
+                      normal_map(h, maps.depth_px, model.rest_space.wrap_u))
+    rep.info = {
+        "scene": scene.name, "format": "gltf", "unit": unit, "frames": len(times),
+        "times_s": np.asarray(times).tolist(), "animated": True, "animated_gltf": True,
+        "per_frame_maps": hm is not None, "r_fine": model.r_fine,
+        "vertices": int(len(model.V_rest)), "vertices_written": res.info["vertices_written"],
+        "triangles": int(len(model.F)), "motion": res.motion,
+        "morph_targets": res.targets, "joints": res.info["joints"],
+        "wrinkle_weights": res.wrinkle_weights.tolist(),
+        "fine_weights": res.fine_weights.tolist(),
+        "uv_layout": "file (split at its UV seams)" if "FUV" in layout else "texture space",
+        "tangents": True, "texture_size": int(model.size), "texel_mm": float(texel),
+        "normal_map": {"depth_px": maps.depth_px, "bump_depth_mm":
+                       float(getattr(scene.fine, "bump_depth_mm", 0.08)),
+                       "convention": "tangent space, OpenGL/glTF (+x = +u, +y = +v up, +z out)"},
+        "base_color_rgb": np.asarray(scene.skin.rgb()).tolist(),
+        "large_wrinkles": len(scene.large.wrinkles), "notes": list(model.notes),
+        "seconds": {"build": t_build, "total": time.perf_counter() - t0},
+    }
+    return rep
+

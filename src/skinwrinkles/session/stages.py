@@ -12,6 +12,7 @@ from __future__ import annotations
 import logging
 
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -20,8 +21,8 @@ from skinwrinkles.core.errors import MeshError, SceneError
 
 log = logging.getLogger(__name__)
 
-__all__ = ["Body", "load_body", "select_faces", "weld_moved", "texture_space_of", "direction_fields_of",
-           "wrinkle_set_of", "Prepared", "prepare"]
+__all__ = ["Body", "load_body", "select_faces", "weld_moved", "texture_space_of",
+           "direction_fields_of", "wrinkle_set_of", "Prepared", "prepare", "shape_of"]
 
 
 @dataclass
@@ -245,6 +246,54 @@ def weld_moved(V: np.ndarray, weld: np.ndarray | None) -> np.ndarray:
     cnt = np.bincount(weld, minlength=k).astype(np.float64)
     mean = np.stack([np.bincount(weld, V[:, d], minlength=k) for d in range(3)], axis=1)
     return (mean / cnt[:, None])[weld]
+
+
+def shape_of(scene, body: Body, name: str, place: str) -> np.ndarray:
+    """Another pose of the body read from a mesh file of its topology (a target, a cache frame).
+
+    Parameters
+    ----------
+    scene : Scene
+        The scene (relative paths are relative to its folder; lengths in ``part.unit``).
+    body : Body
+        The body part the file must match vertex for vertex.
+    name : str
+        The file, as the scene gives it.
+    place : str
+        The scene key it came from, for messages (``animation.targets.smile``).
+
+    Returns
+    -------
+    (n, 3) float64 ndarray
+        The file's vertices, mm, in the body's vertex order.
+
+    Raises
+    ------
+    MeshError
+        The file is missing, unreadable, or has another vertex or triangle count.
+    """
+    from skinwrinkles.io.meshes import load_mesh
+    path = Path(name) if Path(name).is_absolute() else scene.folder / name
+    unit = "mm" if scene.part.bundled else scene.part.unit
+    mesh = load_mesh(path, unit=unit, validate=False)
+    whole = getattr(body, "mesh", None)
+    ids = getattr(body, "vertex_ids", None)
+    if (whole is not None and ids is not None and len(mesh.V) == len(whole.V)
+            and len(mesh.F) == len(whole.F)):
+        # a pose of the whole file: its vertices of the body (a selection, split at seams)
+        mesh.V = np.asarray(mesh.V)[np.asarray(ids, dtype=np.int64)]
+        if not np.isfinite(mesh.V).all():
+            raise MeshError("has NaN or infinite coordinates", file=str(path), place=place,
+                            fix="re-export the pose from the tool that made it")
+        return np.asarray(mesh.V, dtype=np.float64)
+    if len(mesh.V) != len(body.V) or len(mesh.F) != len(body.F):
+        raise MeshError(f"has {len(mesh.V)} vertices and {len(mesh.F)} triangles; the part has "
+                        f"{len(body.V)} and {len(body.F)}", file=str(path), place=place,
+                        fix="give a pose of the part's own mesh (same vertices, same order)")
+    if not np.isfinite(mesh.V).all():
+        raise MeshError("has NaN or infinite coordinates", file=str(path), place=place,
+                        fix="re-export the pose from the tool that made it")
+    return np.asarray(mesh.V, dtype=np.float64)
 
 
 def texture_space_of(scene, body: Body):
