@@ -46,6 +46,10 @@ class Mesh:
         Named sets of triangles the file defines, keyed ``"material:NAME"``,
         ``"group:NAME"``, ``"object:NAME"``, ``"mesh:NAME"``, ``"node:NAME"``
         (what ``part.select`` picks from).
+    info : dict
+        What else the file holds that is not geometry, for ``skinwrinkles
+        inspect``: ``morph_targets`` (mesh name -> target names), ``skins``
+        (count), ``nodes`` (names); empty for files that have none.
     unit : str
         The unit the file was written in (its lengths were scaled to mm).
     source : str
@@ -75,6 +79,7 @@ class Mesh:
     warnings: list[str] = field(default_factory=list)
     FUV: np.ndarray | None = None
     groups: dict = field(default_factory=dict)
+    info: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         V = check_array(self.V, "V", finite=False)
@@ -135,7 +140,8 @@ def triangle_areas(V: np.ndarray, F: np.ndarray) -> np.ndarray:
     """
     a, b, c = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
     if V.shape[1] == 2:
-        return 0.5 * np.abs(np.cross(b - a, c - a))
+        e, f = b - a, c - a
+        return 0.5 * np.abs(e[:, 0] * f[:, 1] - e[:, 1] * f[:, 0])
     return 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
 
 

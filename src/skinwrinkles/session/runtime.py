@@ -41,7 +41,7 @@ from skinwrinkles.wrinkles.large_scale import LargeOptions
 from skinwrinkles.wrinkles.refinement import RefineReport, carry, refine_mesh
 from skinwrinkles.texture.uv import TextureSpace
 
-__all__ = ["Session", "FrameInputs", "Animator", "Refined", "fine_job", "r_fine_of",
+__all__ = ["weld_seams", "Session", "FrameInputs", "Animator", "Refined", "fine_job", "r_fine_of",
            "with_preset", "build_animation", "FrameState", "snapshot_wrinkles"]
 
 
@@ -511,6 +511,24 @@ class Session:
         return carry(self.P, a)
 
     @cached_property
+    def carried_mesh(self) -> SimpleNamespace | None:
+        """What ``part.select`` left out, drawn as it is (unwrinkled, at rest), or None.
+
+        A namespace of ``V`` (k, 3) mm, ``F`` (q, 3), ``UV`` (k, 2) or None (the file's,
+        split at its seams) and ``N`` (k, 3): normals of the file's welded surface, so
+        the border with the wrinkled part shades smoothly. Renderers draw it beside the
+        body (eyes, teeth and the back of the head with a selected face).
+        """
+        c = getattr(self.body, "carried", None)
+        if not c:
+            return None
+        mesh = self.body.mesh
+        N = vertex_normals(mesh.V, mesh.F)[np.asarray(c["vertex_ids"], dtype=np.int64)]
+        return SimpleNamespace(V=np.asarray(c["V"], dtype=np.float64),
+                               F=np.asarray(c["F"], dtype=np.int64), UV=c["UV"], N=N,
+                               groups=list(c["groups"]))
+
+    @cached_property
     def mesh_fields(self) -> list[np.ndarray]:
         """The direction fields on the rest mesh, (n, 2) each."""
         return [self.carry(f) for f in self.fields]
@@ -572,9 +590,12 @@ class Session:
         LargeResult
             The refined mesh, its displacement (mm) and the refinement report.
         """
-        return apply_large_wrinkles(self.body.V, self.body.F, self.texture_space.with_UV(self.uv0),
-                                    self.scene.large if options is None else options,
-                                    attributes=self.body_attributes)
+        res = apply_large_wrinkles(self.body.V, self.body.F, self.texture_space.with_UV(self.uv0),
+                                   self.scene.large if options is None else options,
+                                   attributes=self.body_attributes)
+        if getattr(self.body, "weld", None) is not None:
+            res = weld_seams(res)
+        return res
 
     # ---------------------------------------------------------------- animation
     @property
@@ -824,6 +845,31 @@ class Session:
             self.heights()
         _ = self.mesh_fields, self.attributes, self.wrinkles, self.keys, self.updater
         return self
+
+
+def weld_seams(res: LargeResult) -> LargeResult:
+    """A large-wrinkle result on a mesh split at UV seams, made whole again at the seams.
+
+    The split copies of one surface point (equal rest positions, refined or not) get one
+    displaced position, their mean, and one normal, the normalised mean: the welded
+    surface's, so the seams of ``wrinkled`` have no gap and their normals agree.
+
+    Parameters
+    ----------
+    res : LargeResult
+        As :func:`~skinwrinkles.wrinkles.generation.apply_large_wrinkles` gives it.
+
+    Returns
+    -------
+    LargeResult
+        The same, with ``wrinkled`` and ``normals`` equal on every seam's copies.
+    """
+    _, inv = np.unique(np.asarray(res.V, dtype=np.float64), axis=0, return_inverse=True)
+    inv = inv.reshape(-1)
+    W = stages.weld_moved(res.wrinkled, inv)
+    N = stages.weld_moved(res.normals, inv)
+    N /= np.maximum(np.linalg.norm(N, axis=1, keepdims=True), 1e-300)
+    return dataclasses.replace(res, wrinkled=W, normals=N)
 
 
 def snapshot_wrinkles(ws):
