@@ -110,6 +110,10 @@ class AnimationSpec:
                                     "mouth_right, and optionally brow_left, brow_right } in "
                                     "part.unit ('left' is the face's own left); Waters' "
                                     "muscles are placed by them")
+    target_set: str = param("", doc="blend shapes as one .npz shape set: for each shape NAME, "
+                                    "NAME__idx (vertex indices of the mesh file) and "
+                                    "NAME__delta (their offsets, in part.unit), as the "
+                                    "ICT-FaceKit expressions.npz")
     cache: str = param("", doc="a point cache: one mesh file per frame of the part's "
                                "topology, e.g. \"frames/frame_####.obj\" (#### stands for "
                                "the frame number; file k plays at k / fps seconds)")
@@ -146,7 +150,7 @@ class AnimationSpec:
             if missing:
                 raise ValueError(f"animation.landmarks lacks {', '.join(missing)} (give "
                                  f"{', '.join(LANDMARKS)})")
-        if self.targets and self.kind != "blendshapes":
+        if (self.targets or self.target_set) and self.kind != "blendshapes":
             raise ValueError('animation.targets are blend shapes: use kind = "blendshapes"')
         for name, f in self.targets.items():
             if not isinstance(f, str) or not f:
@@ -220,9 +224,11 @@ _SHAPE_PRESETS = {
         "brow_raise": {"browInnerUp_L": 1.0, "browInnerUp_R": 1.0,
                        "browOuterUp_L": 1.0, "browOuterUp_R": 1.0},
         "surprise": {"browInnerUp_L": 1.0, "browInnerUp_R": 1.0,
-                     "browOuterUp_L": 1.0, "browOuterUp_R": 1.0},
+                     "browOuterUp_L": 1.0, "browOuterUp_R": 1.0,
+                     "eyeWide_L": 1.0, "eyeWide_R": 1.0, "jawOpen": 0.6},
         "frown": {"browDown_L": 1.0, "browDown_R": 1.0},
-        "smile": {},
+        "smile": {"mouthSmile_L": 1.0, "mouthSmile_R": 1.0, "cheekSquint_L": 1.0,
+                  "cheekSquint_R": 1.0, "eyeSquint_L": 0.6, "eyeSquint_R": 0.6},
     },
 }
 
@@ -269,7 +275,10 @@ def keyframes_of(spec: AnimationSpec, bones: list[str] | None = None,
         acts = {m: min(1.0, a * k) for m, a in _MUSCLE_PRESETS[spec.preset].items()
                 if muscles is None or m in muscles}
         return [rest, Keyframe(T / 2, activations=acts), Keyframe(T)]
-    table = _SHAPE_PRESETS[spec.shape_source][spec.preset]
+    source = spec.shape_source
+    if shapes and source == "part" and "browInnerUp_L" in shapes:
+        source = "ict"       # ARKit-named shapes (ICT-FaceKit, most face captures)
+    table = _SHAPE_PRESETS[source][spec.preset]
     w = {s: a * k for s, a in table.items() if shapes is None or s in shapes}
     return [rest, Keyframe(T / 2, shapes=w), Keyframe(T)]
 

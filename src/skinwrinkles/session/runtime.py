@@ -543,6 +543,10 @@ class Session:
             att["weights"] = np.asarray(W, dtype=np.float64)
         for name, d in (getattr(part, "targets", None) or {}).items():
             att[f"target:{name}"] = np.asarray(d, dtype=np.float64)
+        if getattr(self.scene.animation, "target_set", ""):
+            for name, d in stages.shape_set_of(self.scene, self.body,
+                                               self.scene.animation.target_set).items():
+                att[f"target:{name}"] = d
         for name, file in (getattr(self.scene.animation, "targets", None) or {}).items():
             # target shapes as files: their offsets from the body, carried like the part's own
             V = stages.shape_of(self.scene, self.body, file, f"animation.targets.{name}")
@@ -610,8 +614,8 @@ class Session:
         t0 = time.perf_counter()
         kind = spec.kind
         weights = self.weights if (part is not None and kind == "skeleton") else None
-        targets = self.targets if (kind == "blendshapes" and (part is not None or spec.targets)) \
-            else None
+        targets = self.targets if (kind == "blendshapes" and
+                                   (part is not None or spec.targets or spec.target_set)) else None
         landmarks = None
         if spec.landmarks:   # points in the file's unit; the body is in mm
             scale = UNIT_TO_MM["mm" if self.scene.part.bundled else self.scene.part.unit]
@@ -638,7 +642,8 @@ class Session:
                              place="animation.kind",
                              fix='use part.mesh = "FILE.glb", or kind = "cache" / "blendshapes" '
                                  "with animation.targets")
-        if not gltf or spec.kind not in ("file", "skeleton", "blendshapes") or spec.targets:
+        if (not gltf or spec.kind not in ("file", "skeleton", "blendshapes") or spec.targets
+                or spec.target_set):
             return None
         motion = read_gltf_motion(self.scene.folder / mesh)
         if spec.kind == "skeleton" and not motion.has_skin:

@@ -22,7 +22,8 @@ from skinwrinkles.core.errors import MeshError, SceneError
 log = logging.getLogger(__name__)
 
 __all__ = ["Body", "load_body", "select_faces", "weld_moved", "texture_space_of",
-           "direction_fields_of", "wrinkle_set_of", "Prepared", "prepare", "shape_of"]
+           "direction_fields_of", "wrinkle_set_of", "Prepared", "prepare", "shape_of",
+           "shape_set_of"]
 
 
 @dataclass
@@ -294,6 +295,62 @@ def shape_of(scene, body: Body, name: str, place: str) -> np.ndarray:
         raise MeshError("has NaN or infinite coordinates", file=str(path), place=place,
                         fix="re-export the pose from the tool that made it")
     return np.asarray(mesh.V, dtype=np.float64)
+
+
+def shape_set_of(scene, body: Body, name: str) -> dict[str, np.ndarray]:
+    """Blend shapes from one ``.npz`` shape set, as offsets of the body's vertices, mm.
+
+    Parameters
+    ----------
+    scene : Scene
+        The scene (the set's path is relative to its folder; offsets in ``part.unit``).
+    body : Body
+        The body part; the set's indices are vertices of its mesh file.
+    name : str
+        The ``.npz``: for each shape NAME, ``NAME__idx`` (int, the file's vertices it
+        moves) and ``NAME__delta`` (float, those vertices' offsets).
+
+    Returns
+    -------
+    dict of str to (n, 3) float64 ndarray
+        Shape name -> offset of every body vertex (0 where the shape does not move it).
+
+    Raises
+    ------
+    MeshError
+        The file is missing or not such a set, or an index is out of the file's range.
+    """
+    from skinwrinkles.core.units import UNIT_TO_MM
+    path = Path(name) if Path(name).is_absolute() else scene.folder / name
+    try:
+        data = np.load(path)
+        keys = list(data.keys())
+    except (OSError, ValueError) as e:
+        raise MeshError(f"cannot be read as a .npz shape set ({e})", file=str(path),
+                        place="animation.target_set",
+                        fix="give an .npz with NAME__idx and NAME__delta arrays") from None
+    names = sorted(k[:-5] for k in keys if k.endswith("__idx") and k[:-5] + "__delta" in keys)
+    if not names:
+        raise MeshError("holds no NAME__idx / NAME__delta pairs", file=str(path),
+                        place="animation.target_set",
+                        fix="give an .npz with NAME__idx and NAME__delta arrays")
+    whole = getattr(body, "mesh", None)
+    ids = getattr(body, "vertex_ids", None)
+    n_file = len(whole.V) if whole is not None else len(body.V)
+    scale = UNIT_TO_MM["mm" if scene.part.bundled else scene.part.unit]
+    out = {}
+    for k in names:
+        idx = np.asarray(data[k + "__idx"], dtype=np.int64).reshape(-1)
+        delta = np.asarray(data[k + "__delta"], dtype=np.float64).reshape(-1, 3) * scale
+        if len(idx) != len(delta) or (len(idx) and (idx.min() < 0 or idx.max() >= n_file)):
+            raise MeshError(f"shape '{k}' has indices outside the mesh file's {n_file} vertices "
+                            "or a delta of another length", file=str(path),
+                            place="animation.target_set",
+                            fix="give the shape set of this mesh file")
+        full = np.zeros((n_file, 3))
+        full[idx] = delta
+        out[k] = full[np.asarray(ids, dtype=np.int64)] if ids is not None else full
+    return out
 
 
 def texture_space_of(scene, body: Body):
