@@ -435,26 +435,50 @@ def _grow(sx, sy, tri, cxy, fc, height, fid, occ, own, prm, state, segs, nseg, W
 
 
 @njit(cache=True, nogil=True)
-def _carve_kernel(tri, cxy, fc, height, fid, occ, inside, prm, state, ctl, segs, starts,
+def _kth_mapped(tri, rowcum, k):
+    """Row and column of the k-th mapped texel in row-major order (rowcum: mapped
+    texels before each row), without a (size^2) list of the mapped texels."""
+    lo = 0
+    hi = rowcum.shape[0] - 1            # rowcum[lo] <= k < rowcum[hi]
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if rowcum[mid] <= k:
+            lo = mid
+        else:
+            hi = mid
+    i = lo
+    left = k - rowcum[i]
+    W = tri.shape[1]
+    for j in range(W):
+        if tri[i, j] >= 0:
+            if left == 0:
+                return i, j
+            left -= 1
+    return i, W - 1                     # (not reached: rowcum counts this row)
+
+
+@njit(cache=True, nogil=True)
+def _carve_kernel(tri, cxy, fc, height, fid, occ, rowcum, prm, state, ctl, segs, starts,
                   max_new):
     """Carve up to ``max_new`` furrows, resuming from ``ctl``.
 
-    ctl: [phase (0 random, 1 scan, 2 done), failures in a row, scan position,
-    segments used, furrows started, furrows started at random].
+    ctl: [phase (0 random, 1 scan, 2 done), failures in a row, scan position (a
+    row-major texel index), segments used, furrows started, furrows started at random].
+    The random draws pick the k-th mapped texel (rowcum: mapped texels before each
+    row); the scan visits the mapped texels in row-major order.
     """
     H, W = tri.shape
     max_failures = int(prm[12])
     new = 0
-    k = inside.shape[0]
+    k = rowcum[H]
+    n_tex = H * W
     while new < max_new and ctl[0] < 2:
         if ctl[0] == 0:
             if k == 0:
                 ctl[0] = 1
                 ctl[5] = ctl[4]
                 continue
-            idx = inside[min(int(_rand(state) * k), k - 1)]
-            i = idx // W
-            j = idx % W
+            i, j = _kth_mapped(tri, rowcum, min(int(_rand(state) * k), k - 1))
             if occ[i, j] != 0:
                 ctl[1] += 1
                 if ctl[1] >= max_failures:
@@ -466,12 +490,12 @@ def _carve_kernel(tri, cxy, fc, height, fid, occ, inside, prm, state, ctl, segs,
             sy = i + _rand(state)
         else:
             found = False
-            while ctl[2] < k:
-                idx = inside[ctl[2]]
+            while ctl[2] < n_tex:
+                idx = ctl[2]
                 ctl[2] += 1
                 i = idx // W
                 j = idx % W
-                if occ[i, j] == 0:
+                if tri[i, j] >= 0 and occ[i, j] == 0:
                     found = True
                     break
             if not found:
@@ -590,7 +614,7 @@ def _seed_state(seed: int, k: int = 0) -> np.ndarray:
 def carve(uv: np.ndarray, faces: np.ndarray, field: np.ndarray, size: int, seed: int = 0,
           params: FurrowParams | None = None, wrap_u: bool | None = None,
           init: InitialState | None = None, progress: Callable[[float], None] | None = None,
-          stream: int = 0, raster=None) -> CarveResult:
+          stream: int = 0, raster=None, mask=None) -> CarveResult:
     """Carve the furrows of one direction field (Section 5.2); all the details.
 
     Parameters
@@ -616,6 +640,8 @@ def carve(uv: np.ndarray, faces: np.ndarray, field: np.ndarray, size: int, seed:
         Which random stream of ``seed`` to use (the field's index).
     raster : (size, size) int32, optional
         A precomputed :func:`skinwrinkles.texture.raster.triangle_index_image` of (uv, faces, size).
+    mask : (size, size) bool, optional
+        ``raster >= 0``, precomputed (several fields share one; it is the result's ``mask``).
 
     Returns
     -------
@@ -637,7 +663,7 @@ def carve(uv: np.ndarray, faces: np.ndarray, field: np.ndarray, size: int, seed:
     cxy = np.ascontiguousarray(uv_to_pixel(corner_uv(uv, F, wrap_u), size))
     # directions in pixel axes: x = +u, y = -v (rows go down)
     fc = np.ascontiguousarray(np.stack([fv[:, 0], -fv[:, 1]], 1)[F])
-    mask = tri >= 0
+    mask = (tri >= 0) if mask is None else mask
     if init is None:
         height = np.ones((size, size))
         occ = (~mask).astype(np.uint8)
@@ -646,12 +672,17 @@ def carve(uv: np.ndarray, faces: np.ndarray, field: np.ndarray, size: int, seed:
         height = np.array(init.height, dtype=np.float64, copy=True)
         occ = (np.asarray(init.occupancy, bool) | ~mask).astype(np.uint8)
         fid = np.where(np.asarray(init.carved, bool), -2, -1).astype(np.int32)
-    inside = np.flatnonzero(mask).astype(np.int64)
+    # mapped texels before each row: the k-th mapped texel is found from it (the
+    # kernel needs no list of the mapped texels, which cost 8 bytes a texel)
+    rowcum = np.zeros(size + 1, np.int64)
+    np.cumsum(np.count_nonzero(mask, axis=1), out=rowcum[1:])
+    n_mapped = int(rowcum[-1])
+    n_unmapped = size * size - n_mapped
     prm = _param_vector(p, size, wrap_u)
     state = _seed_state(seed, stream)
     ctl = np.zeros(6, np.int64)
     per_furrow = 2 * (int(p.n_max) + 2)
-    chunk = 256
+    chunk = 64
     segs = np.zeros((4096, 5))
     starts = np.zeros((1024, 2))
     t_report = t0
@@ -668,11 +699,13 @@ def carve(uv: np.ndarray, faces: np.ndarray, field: np.ndarray, size: int, seed:
             segs = np.concatenate([segs, np.zeros((max(need, 2 * len(segs)) - len(segs), 5))])
         if ctl[4] + chunk > len(starts):
             starts = np.concatenate([starts, np.zeros((len(starts) + chunk, 2))])
-        _carve_kernel(tri, cxy, fc, height, fid, occ, inside, prm, state, ctl, segs, starts, chunk)
+        _carve_kernel(tri, cxy, fc, height, fid, occ, rowcum, prm, state, ctl, segs, starts, chunk)
         now = time.perf_counter()
         if progress is not None and (now - t_report > 0.1 or ctl[0] == 2):
             t_report = now     # (counting occupied texels costs a pass over the image)
-            progress(float(occ.ravel()[inside].mean()) if len(inside) else 1.0)
+            # every unmapped texel is occupied: the rest are the mapped ones taken
+            taken = np.count_nonzero(occ) - n_unmapped
+            progress(taken / n_mapped if n_mapped else 1.0)
     n = int(ctl[4])
     return CarveResult(height=height, occupancy=occ.view(np.bool_), furrow_id=fid,
                        segments=segs[:ctl[3]].copy(), starts=starts[:n].copy(), mask=mask,
@@ -753,16 +786,27 @@ def _check_carve_args(UV, F, field, size, seed, params):
     return uv, F, fv, size, seed, p
 
 
+def _carve_in_process(args: tuple) -> CarveResult:
+    """One field's :func:`carve`, in a worker process (``carve_all(pool="processes")``)."""
+    ts, F, field, size, seed, params, init, k, raster = args
+    r = carve(ts, F, field, size, seed=seed, params=params, init=init, stream=k, raster=raster)
+    r.mask = None               # the parent has it (and need not unpickle one per field)
+    return r
+
+
 def carve_all(uv: np.ndarray, F: np.ndarray, fields: Sequence[np.ndarray], size: int,
               seed: int = 0, params: FurrowParams | None = None, wrap_u: bool | None = None,
               progress: Callable[[float], None] | None = None,
               inits: Sequence[InitialState | None] | None = None,
-              workers: int | None = None) -> list[CarveResult]:
+              workers: int | None = None, pool: str = "threads") -> list[CarveResult]:
     """Carve each field independently (field k uses random stream k of ``seed``).
 
-    The fields are carved in parallel threads (the compiled kernel releases the
-    GIL), ``workers`` of them (default: one per field, at most the CPU count);
-    the results do not depend on it.
+    The fields are carved concurrently, ``workers`` at a time (default: one per
+    field, at most the CPU count): in threads (the compiled kernel releases the
+    GIL; the fields share the triangle-id image and the mask) or in processes
+    (each worker gets a copy of the triangle-id image and sends its images back).
+    Each field's carving is sequential and uses its own random stream, so the
+    results are the same bytes whatever ``workers`` and ``pool``.
 
     Parameters
     ----------
@@ -781,41 +825,63 @@ def carve_all(uv: np.ndarray, F: np.ndarray, fields: Sequence[np.ndarray], size:
     wrap_u : bool
         u wraps around (cylindrical mapping).
     progress : callable, optional
-        Called with the fraction of the whole job done.
+        Called with the fraction of the whole job done (with ``pool="processes"``
+        only as each field ends).
     inits : sequence of InitialState or None, optional
         A starting state per field (multi-part carving).
     workers : int, optional
-        Threads to use.
+        Threads (or processes) to use.
+    pool : {'threads', 'processes'}
+        Where the fields are carved concurrently.
 
     Returns
     -------
     list of CarveResult
-        One per field, in order.
+        One per field, in order; their ``mask`` is one shared array.
     """
+    check_choice(pool, "pool", ("threads", "processes"))
     ts = as_texture_space(uv, wrap_u)
     raster = triangle_index_image(ts, F, int(size))
+    mask = raster >= 0
     k_all = len(fields)
     if k_all == 0:
         return []
     done = [0.0] * k_all
     lock = threading.Lock()
 
-    def job(k: int) -> CarveResult:
-        cb = None
+    def report(k: int, f: float) -> None:
         if progress is not None:
-            def cb(f: float, k: int = k) -> None:
-                with lock:
-                    done[k] = f
-                    progress(sum(done) / k_all)
+            with lock:
+                done[k] = f
+                progress(sum(done) / k_all)
+
+    def job(k: int) -> CarveResult:
+        cb = None if progress is None else (lambda f, k=k: report(k, f))
         init = None if inits is None else inits[k]
         return carve(ts, F, fields[k], size, seed=seed, params=params,
-                     init=init, progress=cb, stream=k, raster=raster)
+                     init=init, progress=cb, stream=k, raster=raster, mask=mask)
 
     n = workers if workers is not None else min(k_all, os.cpu_count() or 1)
     if n <= 1 or k_all == 1:
         return [job(k) for k in range(k_all)]
-    with ThreadPoolExecutor(max_workers=n) as pool:
-        return list(pool.map(job, range(k_all)))
+    if pool == "processes":
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+        args = [(ts, F, fields[k], size, seed, params, None if inits is None else inits[k], k,
+                 raster) for k in range(k_all)]
+        out: list = [None] * k_all
+        with ProcessPoolExecutor(max_workers=n,
+                                 mp_context=multiprocessing.get_context("fork")) as ex:
+            futs = {ex.submit(_carve_in_process, a): k for k, a in enumerate(args)}
+            from concurrent.futures import as_completed
+            for fut in as_completed(futs):
+                k = futs[fut]
+                out[k] = fut.result()
+                out[k].mask = mask
+                report(k, 1.0)
+        return out
+    with ThreadPoolExecutor(max_workers=n) as ex:
+        return list(ex.map(job, range(k_all)))
 
 
 def carve_fields(uv: np.ndarray, F: np.ndarray, fields: Sequence[np.ndarray], size: int,
