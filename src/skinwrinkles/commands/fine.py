@@ -17,10 +17,91 @@ Writes, through :class:`~skinwrinkles.io.output.OutputDir`:
 from __future__ import annotations
 
 import argparse
+import os
 import time
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
 
 from skinwrinkles.commands import timings_apart
 
+
+
+def _carved_fraction(r) -> float:
+    """The fraction of a field's mapped texels that a furrow lowered (below 0.999)."""
+    n = int(np.count_nonzero(r.mask))
+    if n == 0:
+        return 0.0
+    return float(np.count_nonzero((r.height < 0.999) & r.mask) / n)
+
+
+def _rows(H: int, W: int, channels: int = 1):
+    """Row ranges (r0, r1) of strips of about 4 MiB of float64."""
+    step = max(1, (1 << 22) // (8 * W * channels))
+    return [(r0, min(r0 + step, H)) for r0 in range(0, H, step)]
+
+
+def _write_maps(out, heights, combine: str, depth_px: float, wrap_u: bool, exr: bool) -> None:
+    """Write the height, normal and preview images, strip by strip, several at once.
+
+    Nothing of the whole image's size is made (the superimposition and the normal map
+    are computed per strip of rows, from the kept per-field heights), and the PNGs
+    are compressed concurrently in threads (zlib releases the GIL); each file's
+    bytes are those of writing the whole image at once.
+    """
+    from skinwrinkles.io.output import save_exr, save_png_rows
+    from skinwrinkles.wrinkles.furrows import combined_rows, normal_map_rows
+
+    H, W = heights[0].shape
+
+    def field(h):
+        return lambda: (h[r0:r1] for r0, r1 in _rows(H, W))
+
+    def combo():
+        return (combined_rows(heights, combine, r0, r1) for r0, r1 in _rows(H, W))
+
+    def normals():
+        return (normal_map_rows(heights, combine, r0, r1, depth_px, wrap_u)
+                for r0, r1 in _rows(H, W, 3))
+
+    jobs = []       # (name, shape, strips, bits), the biggest first
+    jobs.append(("normal.png", (H, W, 3), normals, 16))
+    for k, h in enumerate(heights):
+        jobs.append((f"height_{k + 1}.png", (H, W), field(h), 16))
+    jobs.append(("height.png", (H, W), combo, 16))
+    jobs.append(("preview_normal.png", (H, W, 3), normals, 8))
+    for k, h in enumerate(heights):
+        jobs.append((f"preview_height_{k + 1}.png", (H, W), field(h), 8))
+    jobs.append(("preview_height.png", (H, W), combo, 8))
+    order = [n for k in range(len(heights)) for n in (f"height_{k + 1}.png",
+                                                      f"preview_height_{k + 1}.png")]
+    order += ["height.png", "preview_height.png", "normal.png", "preview_normal.png"]
+    paths = {name: out.path(name) for name in order}      # (in the order they are listed)
+
+    def write(job) -> None:
+        name, shape, strips, bits = job
+        save_png_rows(paths[name], shape, strips(), bits)
+
+    n = max(1, min(len(jobs), os.cpu_count() or 1))
+    if n == 1:
+        for job in jobs:
+            write(job)
+    else:
+        with ThreadPoolExecutor(max_workers=n) as pool:
+            for f in [pool.submit(write, job) for job in jobs]:
+                f.result()
+    if exr:
+        for k, h in enumerate(heights):
+            save_exr(out.path(f"height_{k + 1}.exr"), h)
+        img = np.empty((H, W), np.float32)
+        for r0, r1 in _rows(H, W):
+            img[r0:r1] = combined_rows(heights, combine, r0, r1)
+        save_exr(out.path("height.exr"), img)
+        del img
+        img = np.empty((H, W, 3), np.float32)
+        for r0, r1 in _rows(H, W, 3):
+            img[r0:r1] = normal_map_rows(heights, combine, r0, r1, depth_px, wrap_u)
+        save_exr(out.path("normal.exr"), img)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -59,9 +140,8 @@ def run(args: argparse.Namespace) -> int:
     """
     from skinwrinkles.commands import OUTPUTS, scene_inputs
     from skinwrinkles.core.errors import UsageError
-    from skinwrinkles.wrinkles.furrows import normal_map
     from skinwrinkles.session import Session
-    from skinwrinkles.io.output import OutputDir, save_exr, save_json, save_png8, save_png16
+    from skinwrinkles.io.output import OutputDir, save_json
     from skinwrinkles.core.params import to_mapping
     from skinwrinkles.scene import load_scene
 
@@ -97,26 +177,13 @@ def run(args: argparse.Namespace) -> int:
     p = part.params
     t0 = time.perf_counter()
     heights = part.heights()
-    combined = part.combined()
     depth_px = p.bump_depth_mm / cs.texel_mm if cs.texel_mm > 0 else 1.0
-    normals = normal_map(combined, depth_px=depth_px, wrap_u=part.wrap_u)
     t_post = time.perf_counter() - t0
     t0 = time.perf_counter()
     with out_dir as out:
-        for k, h in enumerate(heights):
-            save_png16(out.path(f"height_{k + 1}.png"), h)
-            save_png8(out.path(f"preview_height_{k + 1}.png"), h)
-        save_png16(out.path("height.png"), combined)
-        save_png8(out.path("preview_height.png"), combined)
-        save_png16(out.path("normal.png"), normals)
-        save_png8(out.path("preview_normal.png"), normals)
-        if args.exr:
-            for k, h in enumerate(heights):
-                save_exr(out.path(f"height_{k + 1}.exr"), h)
-            save_exr(out.path("height.exr"), combined)
-            save_exr(out.path("normal.exr"), normals)
+        _write_maps(out, heights, p.combine, depth_px, part.wrap_u, args.exr)
         timings = dict(cs.timings)
-        timings["superimpose_normal_map_s"] = t_post
+        timings["superimpose_normal_map_s"] = t_post    # (now made strip by strip in write_s)
         record = {
             "scene": scene.name, "scene_file": str(scene.path) if scene.path else None,
             "seed": scene.seed if args.seed is None else args.seed,
@@ -127,8 +194,7 @@ def run(args: argparse.Namespace) -> int:
             "fields": [{"furrows": r.n_furrows, "random_start_furrows": r.random_furrows,
                         "seeded_furrows": r.seeded_furrows,
                         "segments": int(len(r.segments)), "seconds": r.seconds,
-                        "carved_fraction": float((r.height < 0.999)[r.mask].mean())
-                        if r.mask.any() else 0.0} for r in part.results],
+                        "carved_fraction": _carved_fraction(r)} for r in part.results],
             "furrows": sum(r.n_furrows for r in part.results),
             "timings_s": timings,
         }

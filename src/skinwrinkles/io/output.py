@@ -40,6 +40,7 @@ import logging
 import os
 import shutil
 import tempfile
+import threading
 import time
 from pathlib import Path
 from typing import Any, Iterator
@@ -50,7 +51,7 @@ import png
 
 from skinwrinkles.core.checks import check_image
 
-__all__ = ["atomic_path", "OutputDir", "save_png16", "save_png8", "save_json",
+__all__ = ["atomic_path", "OutputDir", "save_png16", "save_png8", "save_png_rows", "save_json",
            "save_exr", "exr_bytes", "png_bytes", "to_uint16", "to_uint8", "read_manifest",
            "repair", "check_out_root", "MANIFEST", "JOURNAL"]
 
@@ -167,8 +168,112 @@ def png_bytes(a: np.ndarray) -> bytes:
     return buf.getvalue()
 
 
+_COMMIT_LOCK = threading.Lock()
+# (atomic_path reads the umask by setting it: writers in threads commit one at a time)
+
+_STRIP_BYTES = 1 << 22
+"""About how many bytes of float64 a strip of rows of an image holds while it is written."""
+
+
+def _strips_of(img: np.ndarray) -> Iterator[np.ndarray]:
+    h = img.shape[0]
+    step = max(1, _STRIP_BYTES // max(1, 8 * img[0].size))
+    for r0 in range(0, h, step):
+        yield img[r0:r0 + step]
+
+
+def save_png_rows(path: str | os.PathLike, shape: tuple, strips, bits: int = 16) -> Path:
+    """Save an image given as strips of rows as a PNG, streaming, atomically.
+
+    The whole image is never held: each strip is converted and compressed as it
+    comes (pypng takes the rows one by one), so an image of any size is written in
+    the memory of one strip. The bytes are those :func:`save_png16` /
+    :func:`save_png8` write for the whole image. Safe to call from several threads
+    at once (zlib compresses without the GIL).
+
+    Parameters
+    ----------
+    path : str or PathLike
+        The file to write (replaced as one step: never half written).
+    shape : tuple of int
+        (H, W) or (H, W, C) with C in 1..4: the whole image's shape.
+    strips : iterable of ndarray
+        Consecutive strips of rows, top first, each (k, W) or (k, W, C): floats
+        in [0, 1] (clipped, rounded), or already uint16 (``bits=16``) or uint8
+        (``bits=8``); their rows add up to H.
+    bits : {8, 16}
+        Bits a sample.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    ArgumentError
+        (a ValueError) for NaN (16 bits), a strip of the wrong width or channels, or rows
+        that do not add up to H.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> f = pathlib.Path(tempfile.mkdtemp()) / "a.png"
+    >>> img = np.linspace(0, 1, 12).reshape(3, 4)
+    >>> _ = save_png_rows(f, img.shape, [img[:2], img[2:]])
+    >>> f.read_bytes() == png_bytes(to_uint16(img))
+    True
+    """
+    from skinwrinkles.core.errors import ArgumentError
+    if bits not in (8, 16):
+        raise ArgumentError(f"bits must be 8 or 16, got {bits!r}", place="bits", fix="give 8 or 16")
+    h, w = int(shape[0]), int(shape[1])
+    c = int(shape[2]) if len(shape) == 3 else 1
+    if len(shape) not in (2, 3) or c not in (1, 2, 3, 4) or h <= 0 or w <= 0:
+        raise ArgumentError(f"expected an image shape (H, W) or (H, W, 1-4), got {tuple(shape)}",
+                            place="shape", fix="give the whole image's shape")
+    dtype = np.uint16 if bits == 16 else np.uint8
+    writer = png.Writer(width=w, height=h, greyscale=c <= 2, alpha=c in (2, 4), bitdepth=bits,
+                        compression=PNG_COMPRESSION)
+
+    def rows() -> Iterator[np.ndarray]:
+        seen = 0
+        for strip in strips:
+            a = np.asarray(strip)
+            if a.ndim == 2 and c == 1:
+                a = a[:, :, None]
+            if a.ndim != 3 or a.shape[1:] != (w, c):
+                raise ArgumentError(f"a strip of shape {a.shape} in an image of shape "
+                                    f"{tuple(shape)}", place="strips",
+                                    fix="give strips (k, W) or (k, W, C) of the image")
+            if a.dtype != dtype:
+                if bits == 16 and not np.isfinite(a).all():
+                    raise ArgumentError("the image contains NaN or infinity", place="img",
+                                        fix="give finite values in [0, 1]")
+                a = to_uint16(a) if bits == 16 else to_uint8(a)
+            seen += len(a)
+            if seen > h:
+                break
+            packed = a.astype(">u2" if bits == 16 else np.uint8).reshape(len(a), -1).view(np.uint8)
+            yield from packed
+        if seen != h:
+            raise ArgumentError(f"the strips hold {seen} rows, the image {h}", place="strips",
+                                fix="give strips that add up to the image's height")
+
+    with contextlib.ExitStack() as stack:
+        tmp = stack.enter_context(atomic_path(path))
+        with open(tmp, "wb") as fh:
+            writer.write_packed(fh, rows())
+        with _COMMIT_LOCK:
+            stack.close()
+    return Path(path)
+
+
 def save_png16(path: str | os.PathLike, img: np.ndarray) -> Path:
     """Save an image as a 16-bit PNG, atomically.
+
+    Written in strips of rows (:func:`save_png_rows`): no 16-bit or float64 copy
+    of the whole image is made.
 
     Parameters
     ----------
@@ -188,14 +293,13 @@ def save_png16(path: str | os.PathLike, img: np.ndarray) -> Path:
         (a ValueError) for NaN or an array that is not an image.
     """
     img = check_image(img)
-    data = png_bytes(to_uint16(img))
-    with atomic_path(path) as tmp:
-        tmp.write_bytes(data)
-    return Path(path)
+    return save_png_rows(path, img.shape, _strips_of(img), 16)
 
 
 def save_png8(path: str | os.PathLike, img: np.ndarray) -> Path:
     """Save ``img`` (floats in [0, 1] or uint8) as an 8-bit PNG, atomically.
+
+    Written in strips of rows (:func:`save_png_rows`).
 
     Parameters
     ----------
@@ -210,10 +314,9 @@ def save_png8(path: str | os.PathLike, img: np.ndarray) -> Path:
         ``path``.
     """
     img = np.asarray(img)
-    data = png_bytes(img if img.dtype == np.uint8 else to_uint8(img))
-    with atomic_path(path) as tmp:
-        tmp.write_bytes(data)
-    return Path(path)
+    if img.ndim == 3 and img.shape[2] == 1:
+        img = img[:, :, 0]
+    return save_png_rows(path, img.shape, _strips_of(img), 8)
 
 
 def _exr_file(img: np.ndarray) -> "OpenEXR.File":

@@ -78,6 +78,7 @@ from skinwrinkles.texture.uv import as_texture_space, uv_and_wrap
 
 __all__ = ["FurrowParams", "CarveResult", "InitialState", "equation1", "carve_furrows",
            "carve", "carve_fields", "carve_all", "superimpose", "normal_map",
+           "combined_rows", "normal_map_rows",
            "texel_size_mm", "dominant_orientation"]
 
 
@@ -971,6 +972,85 @@ def normal_map(height: np.ndarray, depth_px: float = 1.0, wrap_u: bool = False) 
     n = np.stack([-dx, -dy, np.ones_like(h)], axis=-1)
     n /= np.linalg.norm(n, axis=-1, keepdims=True)
     return 0.5 * (n + 1.0)
+
+
+def combined_rows(heights: Sequence[np.ndarray], combine: str, r0: int, r1: int) -> np.ndarray:
+    """Rows ``r0:r1`` of the heights superimposed in turn (:func:`superimpose`).
+
+    The same values as superimposing the whole images and slicing, without a
+    whole-size superimposed image.
+
+    Parameters
+    ----------
+    heights : sequence of (H, W) float ndarray
+        Height images of one shape (at least one).
+    combine : {'sum', 'min'}
+        As for :func:`superimpose`.
+    r0, r1 : int
+        The rows, ``0 <= r0 < r1 <= H``.
+
+    Returns
+    -------
+    (r1 - r0, W) float64 ndarray
+
+    Examples
+    --------
+    >>> h = [np.full((4, 2), 0.8), np.full((4, 2), 0.7)]
+    >>> combined_rows(h, "sum", 1, 3).round(6).tolist()
+    [[0.5, 0.5], [0.5, 0.5]]
+    """
+    if len(heights) == 0:
+        raise ArgumentError("no height images to superimpose", place="heights",
+                            fix="give at least one height image")
+    H = heights[0].shape[0]
+    if not 0 <= r0 < r1 <= H:
+        raise ArgumentError(f"rows {r0}:{r1} of an image of {H} rows", place="r0, r1",
+                            fix="give 0 <= r0 < r1 <= H")
+    h = np.asarray(heights[0][r0:r1], dtype=np.float64)
+    for other in heights[1:]:
+        h = superimpose(h, np.asarray(other[r0:r1], dtype=np.float64), combine)
+    return h
+
+
+def normal_map_rows(heights: Sequence[np.ndarray], combine: str, r0: int, r1: int,
+                    depth_px: float = 1.0, wrap_u: bool = False) -> np.ndarray:
+    """Rows ``r0:r1`` of the normal map of the superimposed heights, from a strip.
+
+    The values are those of ``normal_map(superimposition)[r0:r1]`` (the strip
+    carries a row of halo on each side, so its differences are the whole image's),
+    so a map of any size is made strip by strip in the memory of one strip.
+
+    Parameters
+    ----------
+    heights : sequence of (H, W) float ndarray
+        Height images of one shape, superimposed with :func:`combined_rows`.
+    combine : {'sum', 'min'}
+        As for :func:`superimpose`.
+    r0, r1 : int
+        The rows, ``0 <= r0 < r1 <= H`` (H at least 2).
+    depth_px : float
+        As for :func:`normal_map`.
+    wrap_u : bool
+        As for :func:`normal_map`.
+
+    Returns
+    -------
+    (r1 - r0, W, 3) float64 ndarray
+        In [0, 1], as :func:`normal_map`.
+
+    Examples
+    --------
+    >>> h = [np.ones((6, 5))]
+    >>> normal_map_rows(h, "sum", 2, 4)[0, 0].tolist()
+    [0.5, 0.5, 1.0]
+    """
+    H = heights[0].shape[0] if len(heights) else 0
+    a = max(r0 - 1, 0)
+    b = min(r1 + 1, H)
+    if b - a < 2:                  # a one-row strip at an image edge: take one more row
+        a, b = max(b - 2, 0), min(a + 2, H)
+    strip = combined_rows(heights, combine, a, b)
+    return normal_map(strip, depth_px=depth_px, wrap_u=wrap_u)[r0 - a:r1 - a]
 
 
 def texel_size_mm(V: np.ndarray, F: np.ndarray, uv: np.ndarray, size: int,
