@@ -45,9 +45,12 @@ import time
 from pathlib import Path
 from typing import Any, Iterator
 
+import math
+
 import numpy as np
 import OpenEXR
 import png
+from numba import njit
 
 from skinwrinkles.core.checks import check_image
 
@@ -101,6 +104,32 @@ def _umask() -> int:
     return mask
 
 
+@njit(cache=True, nogil=True)
+def _quantize(a, top, out):
+    """``round(clip(a, 0, 1) * top)`` (round half to even, as np.round) into ``out``."""
+    n = a.size
+    for k in range(n):
+        v = a[k]
+        if v < 0.0:
+            v = 0.0
+        elif v > 1.0:
+            v = 1.0
+        v = v * top
+        r = math.floor(v)
+        d = v - r
+        if d > 0.5 or (d == 0.5 and r % 2.0 == 1.0):
+            r += 1.0
+        out[k] = r
+
+
+def _to_uint(a: np.ndarray, bits: int) -> np.ndarray:
+    """:func:`to_uint16` / :func:`to_uint8` of a strip, compiled (the same values)."""
+    a = np.ascontiguousarray(a, dtype=np.float64)
+    out = np.empty(a.shape, np.uint16 if bits == 16 else np.uint8)
+    _quantize(a.reshape(-1), 65535.0 if bits == 16 else 255.0, out.reshape(-1))
+    return out
+
+
 def to_uint16(img: np.ndarray) -> np.ndarray:
     """Values in [0, 1] to uint16, clipped and rounded.
 
@@ -134,7 +163,43 @@ def to_uint8(img: np.ndarray) -> np.ndarray:
 
 
 PNG_COMPRESSION = 6
-"""zlib level of every PNG written (the same bytes for the same image)."""
+"""zlib level of every PNG of at most :data:`PNG_FAST_TEXELS` texels (the same bytes for
+the same image)."""
+
+PNG_FAST_TEXELS = 2048 * 2048
+"""Images of more texels than this are deflated with ISA-L's level 1 (``isal``), about ten
+times faster than zlib's level 6 and as small within a few per cent: film-size maps
+(4K to 16K) would otherwise spend most of their time in zlib. Its bytes are the same
+run after run (and on every x86-64 with SSE4.2); smaller images keep zlib's bytes."""
+
+
+def _write_png(fh, writer: "png.Writer", rows, texels: int) -> int:
+    """pypng's ``write_packed`` (rows with filter type 0, IDAT chunks of about
+    ``writer.chunk_limit`` bytes), with the deflater chosen by :data:`PNG_FAST_TEXELS`."""
+    if texels > PNG_FAST_TEXELS:
+        from isal import isal_zlib
+        compressor = isal_zlib.compressobj(1)
+    else:
+        import zlib
+        compressor = zlib.compressobj(PNG_COMPRESSION)
+    writer.write_preamble(fh)
+    data = bytearray()
+    n = 0
+    for row in rows:
+        data.append(0)
+        data.extend(row)
+        n += 1
+        if len(data) > writer.chunk_limit:
+            compressed = compressor.compress(data)
+            if len(compressed):
+                png.write_chunk(fh, b"IDAT", compressed)
+            data = bytearray()
+    compressed = compressor.compress(bytes(data))
+    flushed = compressor.flush()
+    if len(compressed) or len(flushed):
+        png.write_chunk(fh, b"IDAT", compressed + flushed)
+    png.write_chunk(fh, b"IEND")
+    return n
 
 
 def png_bytes(a: np.ndarray) -> bytes:
@@ -164,7 +229,7 @@ def png_bytes(a: np.ndarray) -> bytes:
     # rows handed over already packed (big-endian samples), which pypng takes as they are
     rows = a.astype(">u2" if a.dtype == np.uint16 else np.uint8).reshape(h, -1).view(np.uint8)
     buf = io.BytesIO()
-    writer.write_packed(buf, rows)
+    _write_png(buf, writer, rows, h * w)
     return buf.getvalue()
 
 
@@ -250,7 +315,7 @@ def save_png_rows(path: str | os.PathLike, shape: tuple, strips, bits: int = 16)
                 if bits == 16 and not np.isfinite(a).all():
                     raise ArgumentError("the image contains NaN or infinity", place="img",
                                         fix="give finite values in [0, 1]")
-                a = to_uint16(a) if bits == 16 else to_uint8(a)
+                a = _to_uint(a, bits)
             seen += len(a)
             if seen > h:
                 break
@@ -263,7 +328,7 @@ def save_png_rows(path: str | os.PathLike, shape: tuple, strips, bits: int = 16)
     with contextlib.ExitStack() as stack:
         tmp = stack.enter_context(atomic_path(path))
         with open(tmp, "wb") as fh:
-            writer.write_packed(fh, rows())
+            _write_png(fh, writer, rows(), h * w)
         with _COMMIT_LOCK:
             stack.close()
     return Path(path)

@@ -974,6 +974,37 @@ def normal_map(height: np.ndarray, depth_px: float = 1.0, wrap_u: bool = False) 
     return 0.5 * (n + 1.0)
 
 
+@njit(cache=True, nogil=True)
+def _normal_strip(c, r0, r1, depth, wrap, out):
+    """Rows r0:r1 of strip ``c`` (a superimposed height's rows, with its halo) as
+    :func:`normal_map` makes them: the same float64 operations in the same order
+    (np.gradient's central and one-sided differences, the norm's sum), so the same bits."""
+    K, W = c.shape
+    for ii in range(r1 - r0):
+        i = r0 + ii
+        for j in range(W):
+            if i == 0:
+                gy = c[1, j] * depth - c[0, j] * depth
+            elif i == K - 1:
+                gy = c[K - 1, j] * depth - c[K - 2, j] * depth
+            else:
+                gy = (c[i + 1, j] * depth - c[i - 1, j] * depth) / 2.0
+            if wrap:
+                gx = 0.5 * (c[i, (j + 1) % W] * depth - c[i, (j - 1) % W] * depth)
+            elif j == 0:
+                gx = c[i, 1] * depth - c[i, 0] * depth
+            elif j == W - 1:
+                gx = c[i, W - 1] * depth - c[i, W - 2] * depth
+            else:
+                gx = (c[i, j + 1] * depth - c[i, j - 1] * depth) / 2.0
+            nx = -gx
+            ny = gy                        # -(dy) with dy = -gy
+            nrm = math.sqrt((nx * nx + ny * ny) + 1.0)
+            out[ii, j, 0] = 0.5 * (nx / nrm + 1.0)
+            out[ii, j, 1] = 0.5 * (ny / nrm + 1.0)
+            out[ii, j, 2] = 0.5 * (1.0 / nrm + 1.0)
+
+
 def combined_rows(heights: Sequence[np.ndarray], combine: str, r0: int, r1: int) -> np.ndarray:
     """Rows ``r0:r1`` of the heights superimposed in turn (:func:`superimpose`).
 
@@ -1050,7 +1081,12 @@ def normal_map_rows(heights: Sequence[np.ndarray], combine: str, r0: int, r1: in
     if b - a < 2:                  # a one-row strip at an image edge: take one more row
         a, b = max(b - 2, 0), min(a + 2, H)
     strip = combined_rows(heights, combine, a, b)
-    return normal_map(strip, depth_px=depth_px, wrap_u=wrap_u)[r0 - a:r1 - a]
+    depth = check_number(depth_px, "depth_px", 0.0)
+    out = np.empty((r1 - r0, strip.shape[1], 3))
+    if strip.shape[1] < 2:
+        return normal_map(strip, depth_px=depth, wrap_u=wrap_u)[r0 - a:r1 - a]   # (refuses it)
+    _normal_strip(strip, r0 - a, r1 - a, float(depth), bool(wrap_u), out)
+    return out
 
 
 def texel_size_mm(V: np.ndarray, F: np.ndarray, uv: np.ndarray, size: int,
