@@ -89,21 +89,24 @@ def carving_bytes(size: int, n_fields: int = 2) -> int:
     """Peak bytes of carving ``n_fields`` height fields of ``size`` x ``size`` and writing them.
 
     What ``skinwrinkles fine`` checks (:func:`~skinwrinkles.session.carving.carve_scene`).
-    A line ``a * texels + b`` fitted to ``skinwrinkles fine hand --size S``
-    (``benchmarks/bench_estimates.py table``: peak RSS under ``/usr/bin/time -v`` less
-    the same command's peak at 64 x 64) gives 124 bytes a texel and 6.8 MiB for two
-    fields (the height as float64, occupancy, furrow ids, mask and the kept results
-    per field; triangle ids, the superimposed height, the normal map with its
-    float64 temporaries and the 16-bit PNG encoding shared); the estimate carries a
-    10 % margin, 24 bytes a texel a field, 88 shared and 7.5 MiB:
+    The carving holds per field its height (float64), occupancy (uint8) and furrow
+    ids (int32), 13 bytes a texel, and shared by the fields the triangle-id image
+    (int32) and the mask, 5 more; the start points are drawn through per-row counts
+    (no list of the mapped texels), and the superimposition, the normal map and the
+    PNGs are made and written strip by strip (``commands/fine.py``), so nothing else
+    of the image's size is held. Measured (``benchmarks/bench_estimates.py table``:
+    ``skinwrinkles fine hand --size S``, peak RSS under ``/usr/bin/time -v`` less the
+    same command's peak at 64 x 64): 31.0 bytes a texel at 4096 and 8192, with about
+    30 MiB more at the small sizes (the strips and the PNG writers of two threads);
+    the estimate is ``1.08 x (S^2 (13 fields + 5) + 30 MiB)``:
 
     ====  =============  ============  ===========
     size  measured MiB   estimate MiB  ratio
     ====  =============  ============  ===========
-    1024  131            143           1.10
-    2048  498 - 499      552           1.10 - 1.11
-    4096  2,006          2,184         1.09
-    8192  7,935 - 7,950  8,712         1.10
+    1024  62.0           65.9          1.06
+    2048  149.8          166.3         1.11
+    4096  495.0          568.1         1.15
+    8192  1,983.3        2,175.1       1.10
     ====  =============  ============  ===========
 
     Parameters
@@ -118,7 +121,7 @@ def carving_bytes(size: int, n_fields: int = 2) -> int:
     int
     """
     texels = int(size) * int(size)
-    return texels * (24 * int(n_fields) + 88) + int(7.5 * 2**20)
+    return int(1.08 * (texels * (13 * int(n_fields) + 5) + 30 * 2**20))
 
 
 def heights_bytes(size: int, n_fields: int = 2) -> int:
