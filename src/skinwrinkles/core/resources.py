@@ -135,8 +135,11 @@ def heights_bytes(size: int, n_fields: int = 2) -> int:
     64 x 64), the peak grows by less than carving's: the carving first fills what
     the earlier stages freed (about 110 MiB), and it holds no normal map or PNG.
     Fitted ``a S^2 + c S + b`` (two fields: 64.2 bytes a texel, 0.097 MiB a row,
-    -111 MiB), with an 8 % margin; at most :func:`carving_bytes`, at least 16 MiB
-    (below about 850 x 850, not measured):
+    -111 MiB), with an 8 % margin, at least 16 MiB (below about 850 x 850, not
+    measured). Since ``fine`` carves in 31 bytes a texel (:func:`carving_bytes`) this
+    peak is no longer the carving's but the run's own (re-measured after that change:
+    51.8, 333, 1,252 MiB at 1024, 2048, 4096 and the 8192 row below), so it is above
+    :func:`carving_bytes`:
 
     ====  =============  ============  ===========
     size  measured MiB   estimate MiB  ratio
@@ -160,8 +163,7 @@ def heights_bytes(size: int, n_fields: int = 2) -> int:
     """
     S = int(size)
     two = 1.08 * (64.2156 * S * S + 101_888 * S - 111.383 * 2**20)
-    est = max(int(two * (24 * int(n_fields) + 88) / 136), 16 << 20)
-    return min(est, carving_bytes(size, n_fields))
+    return max(int(two * (24 * int(n_fields) + 88) / 136), 16 << 20)
 
 
 def require_memory(nbytes: int, what: str, file: str | None = None,
@@ -199,19 +201,19 @@ def export_bytes(size: int, n_fields: int = 2) -> int:
 
     Measured (``benchmarks/bench_estimates.py table``: ``skinwrinkles export hand
     --size S --frames 1``, peak RSS under ``/usr/bin/time -v`` less the same
-    command's peak at 64 x 64), a line ``124.5 bytes a texel + 14.9 MiB``: the peak is
-    carving's (baking the combined height, the float64 normal map, the 16- and 8-bit
-    maps and the base colour holds less than carving did, after its temporaries are
-    freed) and a few MiB of the exporter's own. The estimate is :func:`carving_bytes`
-    (10 % above carving's line) and 9 MiB:
+    command's peak at 64 x 64), a line ``123.7 bytes a texel - 21 MiB``: the peak is
+    the baking's (the combined height, the float64 normal map, the 16- and 8-bit maps
+    and the base colour), no longer the carving's (:func:`carving_bytes`, 31 bytes a
+    texel since the carving is compact). The estimate is that line with an 8 % margin
+    (at least 16 MiB), scaled by the fields as :func:`carving_bytes` was:
 
     ====  ============  ============  ===========
     size  measured MiB  estimate MiB  ratio
     ====  ============  ============  ===========
-    1024  139           153           1.10
-    2048  518 - 535     561           1.05 - 1.08
-    4096  1,998         2,193         1.10
-    8192  7,950         8,721         1.10
+    1024  94.7          110.9         1.17
+    2048  473.2         511.7         1.08
+    4096  1,958.2       2,115.2       1.08
+    8192  7,895.9       8,527.5       1.08
     ====  ============  ============  ===========
 
     Parameters
@@ -225,7 +227,9 @@ def export_bytes(size: int, n_fields: int = 2) -> int:
     -------
     int
     """
-    return carving_bytes(size, n_fields) + 9 * 2**20
+    texels = int(size) * int(size)
+    two = 1.08 * (123.7 * texels - 21 * 2**20)
+    return max(int(two * (24 * int(n_fields) + 88) / 136), 16 << 20)
 
 
 def frame_bytes(n_vertices: int, n_faces: int, fmt: str = "obj", png16_texels: int = 0,
