@@ -376,9 +376,9 @@ CASES = [
          scene=_hand(append='\n[multipart]\nfrom_scene = "nosuch"\n'),
          expect=("neither a scene file nor a bundled scene",), place="multipart.from_scene"),
     # --- memory
-    Case("too-much-memory", "fine --size 8192 with 3 GiB available", 4, command="fine",
-         mesh=None, scene="hand", args=("--size", "8192", "--quiet"),
-         expect=("8.5 GiB", "3.0 GiB is available"), place="fine.size",
+    Case("too-much-memory", "fine --size 16384 with 3 GiB available", 4, command="fine",
+         mesh=None, scene="hand", args=("--size", "16384", "--quiet"),
+         expect=("8.4 GiB", "3.0 GiB is available"), place="fine.size",
          setup=_little_memory),
     Case("mesh-too-large", "a mesh to map with 1 GiB available (estimate 12.6 MiB)", 4,
          mesh=lambda: _with(), setup=lambda mp: _little_memory(mp, 2**30 + 2**17),
@@ -524,18 +524,18 @@ def test_bad_input(case: Case, tmp_path, monkeypatch):
 
 
 def test_refused_before_allocating(tmp_path, monkeypatch):
-    """The 8192 x 8192 carve is refused with its estimate before any large array exists."""
+    """The 16384 x 16384 carve is refused with its estimate before any large array exists."""
     import tracemalloc
     _little_memory(monkeypatch)
     tracemalloc.start()
     try:
-        code, _, err = run_cli(["fine", "hand", "--size", "8192", "--out", str(tmp_path / "o"),
+        code, _, err = run_cli(["fine", "hand", "--size", "16384", "--out", str(tmp_path / "o"),
                                 "--quiet"])
         _, peak = tracemalloc.get_traced_memory()
     finally:
         tracemalloc.stop()
     assert code == 4, err
-    assert peak < 200 * 2**20, peak / 2**20     # one 8192^2 float64 image alone is 512 MiB
+    assert peak < 200 * 2**20, peak / 2**20     # one 16384^2 float64 image alone is 2 GiB
 
 
 def test_estimate_covers_the_measured_peak(tmp_path):
