@@ -249,6 +249,7 @@ MEASURED = [
     # fine and export re-measured after the compact carving (issue 17): 31 bytes a texel
     ("carving_bytes", 1024, 62.0), ("carving_bytes", 2048, 149.8),
     ("carving_bytes", 4096, 495.0), ("carving_bytes", 8192, 1983.3),
+    ("carving_bytes", 16384, 7935),
     ("export_bytes", 1024, 94.7), ("export_bytes", 2048, 473.2),
     ("export_bytes", 4096, 1958.2), ("export_bytes", 8192, 7895.9),
     ("heights_bytes", 1024, 52.2), ("heights_bytes", 2048, 358),
