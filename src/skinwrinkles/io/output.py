@@ -45,8 +45,6 @@ import time
 from pathlib import Path
 from typing import Any, Iterator
 
-import math
-
 import numpy as np
 import OpenEXR
 import png
@@ -114,12 +112,7 @@ def _quantize(a, top, out):
             v = 0.0
         elif v > 1.0:
             v = 1.0
-        v = v * top
-        r = math.floor(v)
-        d = v - r
-        if d > 0.5 or (d == 0.5 and r % 2.0 == 1.0):
-            r += 1.0
-        out[k] = r
+        out[k] = np.rint(v * top)        # half to even, as np.round
 
 
 def _to_uint(a: np.ndarray, bits: int) -> np.ndarray:

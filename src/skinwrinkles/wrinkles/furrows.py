@@ -1037,9 +1037,12 @@ def combined_rows(heights: Sequence[np.ndarray], combine: str, r0: int, r1: int)
     if not 0 <= r0 < r1 <= H:
         raise ArgumentError(f"rows {r0}:{r1} of an image of {H} rows", place="r0, r1",
                             fix="give 0 <= r0 < r1 <= H")
+    check_choice(combine, "combine", ("sum", "min"))
     h = np.asarray(heights[0][r0:r1], dtype=np.float64)
     for other in heights[1:]:
-        h = superimpose(h, np.asarray(other[r0:r1], dtype=np.float64), combine)
+        o = np.asarray(other[r0:r1], dtype=np.float64)
+        # superimpose's formulas, without its checks of every strip
+        h = np.minimum(h, o) if combine == "min" else np.clip(h + o - 1.0, 0.0, 1.0)
     return h
 
 
