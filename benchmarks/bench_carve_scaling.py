@@ -66,7 +66,7 @@ def median_of(runs: list[dict]) -> dict:
     return {k: statistics.median(r[k] for r in runs) for k in runs[0]}
 
 
-def plot(results: dict, sizes: list[int], path: Path) -> None:
+def plot(results: dict, sizes: list[int], path: Path, repeat: int = 1, note: str = "") -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -103,7 +103,8 @@ def plot(results: dict, sizes: list[int], path: Path) -> None:
                label="proportional to S^2")
     a.legend(fontsize=8)
     b.legend(fontsize=8)
-    fig.suptitle("skinwrinkles fine: cost against map size (medians; 2 shared cores, loaded)",
+    runs = "1 run" if repeat == 1 else f"median of {repeat} runs"
+    fig.suptitle(f"skinwrinkles fine hand: cost against map size ({runs} each){note}",
                  fontsize=10)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -119,7 +120,15 @@ def main() -> None:
                     help="another source tree to run with threads, for a ratio")
     ap.add_argument("--figure", type=Path, default=ROOT / "docs/images/scaling_size.png")
     ap.add_argument("--json", type=Path, default=None)
+    ap.add_argument("--replot", type=Path, default=None,
+                    help="only draw the figure again from a --json file")
+    ap.add_argument("--note", default="", help="added to the figure's title")
     a = ap.parse_args()
+    if a.replot is not None:
+        d = json.loads(a.replot.read_text())
+        plot(d["results"], d["sizes"], a.figure, d["repeat"], a.note)
+        print(f"wrote {a.figure}")
+        return
     src = ROOT / "src"
     variants = [(pool, src, pool) for pool in a.pools]
     if a.baseline is not None:
@@ -149,7 +158,7 @@ def main() -> None:
     if a.json is not None:
         a.json.write_text(json.dumps({"sizes": a.sizes, "repeat": a.repeat, "results": results},
                                      indent=1))
-    plot(results, a.sizes, a.figure)
+    plot(results, a.sizes, a.figure, a.repeat, a.note)
     print(f"wrote {a.figure}")
 
 
