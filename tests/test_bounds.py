@@ -168,12 +168,22 @@ def test_available_memory_takes_the_address_space_limit(tmp_path):
 
 
 def test_a_real_ulimit_refuses_a_large_carve(tmp_path):
-    """fine --size 4096 under 3 GiB of address space: refused up front (exit 4), not a
-    MemoryError half-way."""
-    rc, dt, err = _limited([EXE, "fine", "hand", "--size", "4096", "--out", "o", "--quiet"],
+    """fine --size 8192 under 3 GiB of address space: refused up front (exit 4), not a
+    MemoryError half-way (4096 fits there since the carving is compact, issue 17)."""
+    rc, dt, err = _limited([EXE, "fine", "hand", "--size", "8192", "--out", "o", "--quiet"],
                            3 * 2**30, tmp_path)
     assert rc == 4, err[-2000:]
     assert "address-space limit" in err.splitlines()[-1]
+
+
+@pytest.mark.slow
+def test_a_4096_carve_runs_under_3_gib_of_address_space(tmp_path):
+    """fine --size 4096 (about 0.55 GiB at its peak) runs under a 3 GiB address-space
+    limit: before issue 17 it needed 2.2 GiB and was refused."""
+    rc, dt, err = _limited([EXE, "fine", "hand", "--size", "4096", "--out", "o", "--quiet"],
+                           3 * 2**30, tmp_path, timeout=600)
+    assert rc == 0, err[-2000:]
+    assert (tmp_path / "o" / "normal.png").stat().st_size > 0
 
 
 # ----------------------------------------------------------------- glTF node graphs
