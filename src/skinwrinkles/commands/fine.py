@@ -88,8 +88,14 @@ def _write_maps(out, heights, combine: str, depth_px: float, wrap_u: bool, exr: 
             write(job)
     else:
         with ThreadPoolExecutor(max_workers=n) as pool:
-            for f in [pool.submit(write, job) for job in jobs]:
-                f.result()
+            futures = [pool.submit(write, job) for job in jobs]
+            try:
+                for f in futures:
+                    f.result()
+            except BaseException:           # an error or an interrupt: start no more files
+                for f in futures:
+                    f.cancel()
+                raise
     if exr:
         for k, h in enumerate(heights):
             save_exr(out.path(f"height_{k + 1}.exr"), h)
