@@ -12,6 +12,14 @@ Writes, through :class:`~skinwrinkles.io.output.OutputDir`:
   the texel size on the skin and the time of each phase; for a scene with
   ``[multipart]`` also the part carved first and the seam measurement;
 * with ``--exr``: ``height_1.exr``, ``height_2.exr``, ``height.exr``, ``normal.exr``.
+
+Memory (issue 17): the carving holds about 31 bytes a texel for two fields
+(:func:`~skinwrinkles.core.resources.carving_bytes`); the superimposition and the
+normal map are made strip by strip from the kept per-field heights and every PNG
+is streamed row by row (:func:`~skinwrinkles.io.output.save_png_rows`), several
+compressed at once in threads, so no other full-size image is held (``--exr``
+still builds each float32 EXR image whole, up to 12 bytes a texel more). The
+files are the same bytes whatever the strips and the thread count.
 """
 
 from __future__ import annotations
