@@ -168,12 +168,22 @@ def test_available_memory_takes_the_address_space_limit(tmp_path):
 
 
 def test_a_real_ulimit_refuses_a_large_carve(tmp_path):
-    """fine --size 4096 under 3 GiB of address space: refused up front (exit 4), not a
-    MemoryError half-way."""
-    rc, dt, err = _limited([EXE, "fine", "hand", "--size", "4096", "--out", "o", "--quiet"],
+    """fine --size 8192 under 3 GiB of address space: refused up front (exit 4), not a
+    MemoryError half-way (4096 fits there since the carving is compact, issue 17)."""
+    rc, dt, err = _limited([EXE, "fine", "hand", "--size", "8192", "--out", "o", "--quiet"],
                            3 * 2**30, tmp_path)
     assert rc == 4, err[-2000:]
     assert "address-space limit" in err.splitlines()[-1]
+
+
+@pytest.mark.slow
+def test_a_4096_carve_runs_under_3_gib_of_address_space(tmp_path):
+    """fine --size 4096 (about 0.55 GiB at its peak) runs under a 3 GiB address-space
+    limit: before issue 17 it needed 2.2 GiB and was refused."""
+    rc, dt, err = _limited([EXE, "fine", "hand", "--size", "4096", "--out", "o", "--quiet"],
+                           3 * 2**30, tmp_path, timeout=600)
+    assert rc == 0, err[-2000:]
+    assert (tmp_path / "o" / "normal.png").stat().st_size > 0
 
 
 # ----------------------------------------------------------------- glTF node graphs
@@ -246,10 +256,12 @@ MEASURED = [
     ("obj_load_bytes", int(16.25 * 2**20), 104.5), ("obj_load_bytes", int(69.32 * 2**20), 412),
     ("mapping_bytes", 16_080, 23), ("mapping_bytes", 64_320, 77),
     ("mapping_bytes", 257_280, 352), ("mapping_bytes", 1_029_120, 1691),
-    ("carving_bytes", 1024, 131), ("carving_bytes", 2048, 499),
-    ("carving_bytes", 4096, 2006), ("carving_bytes", 8192, 7950),
-    ("export_bytes", 1024, 139), ("export_bytes", 2048, 535),
-    ("export_bytes", 4096, 1998), ("export_bytes", 8192, 7951),
+    # fine and export re-measured after the compact carving (issue 17): 31 bytes a texel
+    ("carving_bytes", 1024, 62.0), ("carving_bytes", 2048, 149.8),
+    ("carving_bytes", 4096, 495.0), ("carving_bytes", 8192, 1983.3),
+    ("carving_bytes", 16384, 7935),
+    ("export_bytes", 1024, 94.7), ("export_bytes", 2048, 473.2),
+    ("export_bytes", 4096, 1958.2), ("export_bytes", 8192, 7895.9),
     ("heights_bytes", 1024, 52.2), ("heights_bytes", 2048, 358),
     ("heights_bytes", 4096, 1252), ("heights_bytes", 8192, 4947),
 ]
@@ -270,5 +282,7 @@ def test_estimates_grow_past_the_sizes_measured():
     for f in (resources.carving_bytes, resources.export_bytes):
         assert f(16384) >= 3.9 * f(8192)
     assert resources.heights_bytes(16384) >= 3.5 * resources.heights_bytes(8192)  # + c S
-    assert resources.heights_bytes(8192) <= resources.carving_bytes(8192) \
-        <= resources.export_bytes(8192)
+    # fine's carving is compact (31 bytes a texel): animate and export hold more than it
+    assert resources.carving_bytes(8192) <= min(resources.heights_bytes(8192),
+                                                resources.export_bytes(8192))
+    assert resources.carving_bytes(8192, 2) <= 40 * 8192 * 8192       # issue 17: <= 40 B/texel
