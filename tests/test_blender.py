@@ -165,3 +165,46 @@ def test_the_addon_plays_the_wrinkles_with_the_timeline(tmp_path):
     img = [np.asarray(Image.open(r["render"]).convert("L")).astype(float) for r in (ra, rb)]
     top = slice(0, img[0].shape[0] // 3)             # the forehead, in the top third
     assert np.abs(img[1][top] - img[0][top]).mean() > 1.0
+
+
+def test_files_written_by_blenders_exporter_drive_the_wrinkles(tmp_path):
+    """A bending finger (two bones, weights) and a patch with two shape keys, written by
+    Blender's own glTF exporter (tools/blender_make_rig.py), played with kind = "file":
+    s > 0 on the inner side of the bent joint, < 0 on the outer side; the shape keys'
+    weights squeeze (s > 0) and then stretch (s < 0) the patch across its wrinkles."""
+    from skinwrinkles.scene import load_scene
+    from skinwrinkles.session import Session
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in sys.path if p)}
+    run = subprocess.run([sys.executable, str(ROOT / "tools" / "blender_make_rig.py"),
+                          str(tmp_path)], capture_output=True, text=True, timeout=600, env=env)
+    assert run.returncode == 0, run.stderr[-2000:]
+    field = ('[[field]]\nname = "across"\nkind = "vector"\n[[field.vectors]]\n'
+             'near_uv = [0.5, 0.5]\nangle = 90.0\nmagnitude = 0.5\n'
+             '[[field]]\nname = "b"\nkind = "vector"\n[[field.vectors]]\n'
+             'near_uv = [0.5, 0.5]\nangle = 90.0\nmagnitude = 0.5\n')
+
+    def session(mesh):
+        (tmp_path / f"{mesh}.toml").write_text(
+            f'[scene]\nname = "{mesh}"\n[part]\nmesh = "{mesh}.glb"\nunit = "m"\n'
+            # Blender's z up is glTF's y: the strip lies in glTF's xz plane; u along x
+            f'[mapping]\nmethod = "planar"\naxis = [0.0, 1.0, 0.0]\nup = [0.0, 0.0, 1.0]\n'
+            f'{field}[fine]\nsize = 32\n'
+            '[animation]\nkind = "file"\nframes = 25\n')
+        return Session(load_scene(tmp_path / f"{mesh}.toml"), size=32)
+
+    s = session("finger")
+    assert s.rig.kind == "file"
+    V, P = s.V, s.deformed(0.5)
+    c = V[np.argmin(np.abs(V[:, 0] - 20.0) + np.abs(V[:, 1:]).sum(1))]    # the joint (x = 20 mm)
+    tip = np.argmax(V[:, 0])
+    d = P[tip] - V[tip]
+    d -= d @ (V[tip] - c) / np.linalg.norm(V[tip] - c) ** 2 * (V[tip] - c)
+    side = (V - c) @ (d / np.linalg.norm(d))           # > 0: the side the finger bends to
+    joint = np.abs(V[:, 0] - 20.0) < 3.0
+    s1 = s.state(0.5).s_fine[0]
+    assert np.median(s1[joint & (side > 3.0)]) > 0.05
+    assert np.median(s1[joint & (side < -3.0)]) < -0.05
+    p = session("patch")
+    mid = np.abs(p.V[:, 0] - 10.0) < 8.0
+    assert np.median(p.state(0.5).s_fine[0][mid]) == pytest.approx(0.2, abs=0.02)
+    assert np.median(p.state(1.0).s_fine[0][mid]) == pytest.approx(-0.2, abs=0.02)
