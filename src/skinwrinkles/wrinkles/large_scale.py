@@ -12,6 +12,26 @@ which is ``-d`` at the furrow, zero at ``l = w`` and peaks at ``l = 2w`` with
 extracted text): the skin pressed down at the furrow makes up the bulges.
 Where wrinkles overlap, their displacements add.
 
+Equation 2 has a kink at the furrow (its slope is ``2d/w`` on either side), so a
+refined mesh shows a sharp engraved line with a highlight along it. The default
+of new scenes, ``[large] profile = "fold"``, is a buckle instead
+(:func:`fold_function`)::
+
+    S(l) = -d (1 - (l/w)^2) exp(-(l/w)^2 / 2)
+
+smooth everywhere (a rounded groove, curvature ``3d/w^2`` at its bottom), zero at
+``l = w`` as Equation 2, with bulges peaking at ``l = sqrt(3) w`` and the same zero
+volume (Equation 3). Its width follows the local depth, ``w (depth factor)^follow``,
+so a fold narrows as it fades out at its ends, as a buckle of skin does.
+``profile = "paper"`` keeps Equation 2 exactly.
+
+Natural variation (``[large] vary_depth``, ``vary_width``, ``wave``, ``vary_length``,
+``seed``; all off by default): the depth and width of each wrinkle and a sideways
+offset of its furrow vary along its length as smooth noise (a cubic B-spline
+through seeded random values ``vary_length`` mm apart along the curve, seeded by
+``seed`` and the wrinkle's name), so the same scene gives the same wrinkles.
+The two ends may taper over different lengths (``taper`` and ``taper_end``).
+
 What the paper leaves open, and what is done here:
 
 * ``l`` is measured in texture space and converted to millimetres with the
@@ -38,6 +58,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
+import zlib
+
 import numpy as np
 
 from numba import njit
@@ -47,9 +69,10 @@ from skinwrinkles.core.params import document_fields, param
 from skinwrinkles.mesh.geometry import vertex_normals, wrap_du  # noqa: F401 (vertex_normals: re-exported)
 from skinwrinkles.texture.uv import TextureSpace, as_texture_space, uv_and_wrap
 
-__all__ = ["shape_function", "Wrinkle", "LargeOptions", "WrinkleSet", "WrinkleField", "VertexGrid",
-           "vertex_metric", "vertex_normals", "displaced_normals", "wrinkle_field", "bezier_points",
-           "control_points", "nearest_on_curve"]
+__all__ = ["shape_function", "fold_function", "PROFILES", "Wrinkle", "LargeOptions", "WrinkleSet",
+           "WrinkleField", "VertexGrid", "vertex_metric", "vertex_normals", "displaced_normals",
+           "wrinkle_field", "wrinkle_variation", "bezier_points", "control_points",
+           "nearest_on_curve"]
 
 
 def shape_function(l: np.ndarray | float, depth: float, width: float) -> np.ndarray:
@@ -86,6 +109,49 @@ def shape_function(l: np.ndarray | float, depth: float, width: float) -> np.ndar
     return depth * (x - 1.0) * np.exp(-x)
 
 
+#: the cross-section profiles of a large wrinkle: the soft fold, and Equation 2
+PROFILES = ("fold", "paper")
+
+
+def fold_function(l: np.ndarray | float, depth: float, width: float) -> np.ndarray:
+    """The soft fold profile of a large wrinkle, in millimetres.
+
+    ``S(l) = -d (1 - x^2) exp(-x^2 / 2)`` with ``x = l / w``: a rounded groove
+    (smooth at the furrow, curvature ``3 d / w^2`` there) with a bulge on each side
+    peaking at ``l = sqrt(3) w`` with height ``2 d exp(-3/2)`` (0.45 d). Like
+    Equation 2 it is -d at the furrow and zero at ``l = w``, and its integral over
+    ``[0, inf)`` is zero (Equation 3: the groove's volume makes the bulges).
+
+    Parameters
+    ----------
+    l : array_like
+        Distances from the furrow, mm (the profile is even in l).
+    depth, width : float
+        Depth d and width w of the wrinkle, mm (> 0).
+
+    Returns
+    -------
+    ndarray, the shape of ``l``
+        S(l), mm.
+
+    Raises
+    ------
+    ArgumentError
+        (a ValueError) for NaN or infinite ``l``, or a depth or width that is
+        not a finite number > 0.
+
+    Examples
+    --------
+    >>> np.round(fold_function([0.0, 3 ** 0.5], depth=1.0, width=1.0), 3)
+    array([-1.   ,  0.446])
+    """
+    l = check_array(l, "l")
+    depth = check_number(depth, "depth", 0.0, lo_open=True)
+    width = check_number(width, "width", 0.0, lo_open=True)
+    x2 = (l / width) ** 2
+    return -depth * (1.0 - x2) * np.exp(-0.5 * x2)
+
+
 @document_fields
 @dataclass
 class Wrinkle:
@@ -103,6 +169,13 @@ class Wrinkle:
     taper: float | None = param(None, lo=0.0, hi=1000.0,
                                 doc="length past each end over which the wrinkle fades out, "
                                     "mm (default 2 * width; 0 = abrupt end)")
+    taper_end: float | None = param(None, lo=0.0, hi=1000.0,
+                                    doc="the same past the last control point only, mm "
+                                        "(default: taper); the refinement reaches the "
+                                        "first end's taper past both ends")
+    profile: str | None = param(None, choices=PROFILES,
+                                doc="cross-section: 'fold' (soft, smooth) or 'paper' "
+                                    "(Equation 2); default the [large] table's profile")
 
     def __post_init__(self) -> None:
         # the numbers at construction (a scene file's ranges are checked before it)
@@ -111,6 +184,11 @@ class Wrinkle:
         self.r = check_number(self.r, "r", 0.0, 1.0)
         if self.taper is not None:
             self.taper = check_number(self.taper, "taper", 0.0)
+        if self.taper_end is not None:
+            self.taper_end = check_number(self.taper_end, "taper_end", 0.0)
+        if self.profile is not None and self.profile not in PROFILES:
+            raise ValueError(f"wrinkle '{self.name}': profile {self.profile!r} is not one "
+                             f"of {', '.join(PROFILES)}")
 
     def validate(self) -> None:
         """Raise ValueError for a wrong number of control points or points outside [0,1]^2."""
@@ -130,6 +208,11 @@ class Wrinkle:
     def taper_mm(self) -> float:
         """The taper length in mm (``taper``, or 2 * width when not given)."""
         return 2.0 * self.width if self.taper is None else float(self.taper)
+
+    @property
+    def taper_end_mm(self) -> float:
+        """The taper length past the last control point in mm (``taper_end``, or :attr:`taper_mm`)."""
+        return self.taper_mm if self.taper_end is None else float(self.taper_end)
 
 
 @document_fields
@@ -161,6 +244,29 @@ class LargeOptions:
                               "shades without facets. 0 = flat, as midpoints")
     max_triangles: int = param(2_000_000, lo=1, hi=100_000_000,
                                doc="refuse a refinement that would make more triangles")
+    profile: str = param("fold", choices=PROFILES,
+                         doc="cross-section of the wrinkles: 'fold', a soft buckle smooth "
+                             "everywhere, or 'paper', Equation 2 exactly (a kink at the "
+                             "furrow)")
+    follow: float = param(0.5, lo=0.0, hi=1.0,
+                          doc="a fold's width follows its local depth as "
+                              "w * (depth factor) ** follow, so it narrows where it fades "
+                              "(0: constant width; 'fold' only)")
+    vary_depth: float = param(0.0, lo=0.0, hi=0.9,
+                              doc="depth varies along each wrinkle by up to this fraction "
+                                  "of d (smooth seeded noise; 0 = constant)")
+    vary_width: float = param(0.0, lo=0.0, hi=0.9,
+                              doc="width varies along each wrinkle by up to this fraction "
+                                  "of w")
+    wave: float = param(0.0, lo=0.0, hi=10.0,
+                        doc="the furrow wanders sideways by up to this many mm along its "
+                            "length (0 = on the Bezier curve)")
+    vary_length: float = param(6.0, lo=0.5, hi=200.0,
+                               doc="distance along a wrinkle over which its variation "
+                                   "changes, mm (the noise's knot spacing)")
+    seed: int = param(0, lo=0, hi=2**32 - 1,
+                      doc="seed of the variation (with each wrinkle's name): the same "
+                          "seed gives the same wrinkles")
     wrinkles: list[Wrinkle] = param([], doc="the wrinkles, each a [[large.wrinkles]] table")
 
     def validate(self) -> None:
@@ -792,14 +898,15 @@ def _grid_gather(start, ids, r, lo_u, lo_v, hi_u, hi_v, u0, v0, cu, cv, nu, nv, 
 def wrinkle_field(UV: np.ndarray, G: np.ndarray, wrinkle: Wrinkle, band: float,
                   wrap_u: bool | None = None, reach: float | None = None,
                   ids: np.ndarray | None = None,
-                  grid: VertexGrid | None = None) -> WrinkleField:
+                  grid: VertexGrid | None = None,
+                  options: LargeOptions | None = None) -> WrinkleField:
     """The touched vertices of one wrinkle and its profile there (compiled).
 
     Parameters as :func:`wrinkle_field_numpy`, which computes the same in numpy.
 
     Parameters
     ----------
-    UV, G, wrinkle, band, wrap_u, reach, ids
+    UV, G, wrinkle, band, wrap_u, reach, ids, options
         As for :func:`wrinkle_field_numpy`.
     grid : VertexGrid, optional
         Built over these UV and G: finds the candidate vertices without scanning
@@ -823,11 +930,15 @@ def wrinkle_field(UV: np.ndarray, G: np.ndarray, wrinkle: Wrinkle, band: float,
         cand = grid.candidates(C, reach)
     else:
         cand = _candidates(TextureSpace(UV, wrap_u), G, C, reach)
-    t, l, past, fade, profile, tangent, keep = _field_kernel(
-        UV, G, cand, C, bool(wrap_u), w, float(wrinkle.depth), limit, reach,
-        float(wrinkle.taper_mm), 33, 6)
-    return WrinkleField(ids=cand[keep], distance=l[keep], past_end=past[keep], t=t[keep],
-                        tangent=tangent[keep], fade=fade[keep], profile=profile[keep])
+    t, l, past, efade, win, side, tangent, keep = _field_kernel(
+        UV, G, cand, C, bool(wrap_u), w, limit, reach,
+        float(wrinkle.taper_mm), float(wrinkle.taper_end_mm), 33, 6)
+    ids = cand[keep]
+    t, l, past, efade, win, side = t[keep], l[keep], past[keep], efade[keep], win[keep], side[keep]
+    fade = efade * win
+    profile = _profile(wrinkle, options, C, G[ids], t, l, past, side, efade, win, fade)
+    return WrinkleField(ids=ids, distance=l, past_end=past, t=t, tangent=tangent[keep],
+                        fade=fade, profile=profile)
 
 
 @njit(cache=True)
@@ -837,13 +948,14 @@ def _smooth1(x):
 
 
 @njit(cache=True)
-def _field_kernel(UV, G, cand, C, wrap_u, w, depth, limit, reach, taper, samples, iterations):
+def _field_kernel(UV, G, cand, C, wrap_u, w, limit, reach, taper0, taper1, samples, iterations):
     k = cand.shape[0]
     t_out = np.empty(k)
     l_out = np.empty(k)
     past_out = np.zeros(k)
-    fade_out = np.empty(k)
-    prof = np.empty(k)
+    efade_out = np.empty(k)
+    win_out = np.empty(k)
+    side_out = np.empty(k)
     tang = np.empty((k, 2))
     keep = np.zeros(k, np.bool_)
     a, b, c, d, Bu, Bv = _power_basis(C, samples)
@@ -868,6 +980,7 @@ def _field_kernel(UV, G, cand, C, wrap_u, w, depth, limit, reach, taper, samples
             gsv = g01 * su + g11 * sv
             norm = np.sqrt(max(su * gsu + sv * gsv, 1e-300))
             past = max(sign * (eu * gsu + ev * gsv) / norm, 0.0)
+        taper = taper1 if t == 1.0 else taper0
         if taper > 0.0:
             fade = 1.0 - _smooth1(past / taper)
         else:
@@ -875,25 +988,112 @@ def _field_kernel(UV, G, cand, C, wrap_u, w, depth, limit, reach, taper, samples
         ok = l < reach
         if reach <= limit:
             ok = ok and fade > 0.0
-        fade *= 1.0 - _smooth1((l - (limit - edge)) / edge)
-        x = l / w
         tn = np.sqrt(su * su + sv * sv)
         if tn <= 0.0:
             tn = 1.0
         t_out[i] = t
         l_out[i] = l
         past_out[i] = past
-        fade_out[i] = fade
-        prof[i] = depth * (x - 1.0) * np.exp(-x) * fade
+        efade_out[i] = fade
+        win_out[i] = 1.0 - _smooth1((l - (limit - edge)) / edge)
+        side_out[i] = -1.0 if su * ev - sv * eu < 0.0 else 1.0
         tang[i, 0] = su / tn
         tang[i, 1] = sv / tn
         keep[i] = ok
-    return t_out, l_out, past_out, fade_out, prof, tang, keep
+    return t_out, l_out, past_out, efade_out, win_out, side_out, tang, keep
+
+
+def _bspline_noise(rng: np.random.Generator, s: np.ndarray, length: float,
+                   spacing: float) -> np.ndarray:
+    """Smooth noise in [-1, 1] at arc lengths ``s`` (mm) of a curve ``length`` mm long:
+    a uniform cubic B-spline (C2) through random values ``spacing`` mm apart."""
+    n = int(np.ceil(length / spacing)) + 6
+    phase = rng.uniform(0.0, 1.0)
+    c = rng.uniform(-1.0, 1.0, n)
+    u = np.clip(s, 0.0, length) / spacing + phase
+    i = np.floor(u).astype(np.int64)
+    f = u - i
+    f2, f3 = f * f, f * f * f
+    return (c[i] * (1.0 - f) ** 3 + c[i + 1] * (3.0 * f3 - 6.0 * f2 + 4.0)
+            + c[i + 2] * (-3.0 * f3 + 3.0 * f2 + 3.0 * f + 1.0) + c[i + 3] * f3) / 6.0
+
+
+def wrinkle_variation(wrinkle: Wrinkle, options: LargeOptions, C: np.ndarray, G: np.ndarray,
+                      t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The smooth seeded variation along one wrinkle at curve parameters ``t``.
+
+    Arc length along the curve is measured in mm with the mean metric ``G`` of the
+    touched vertices; each of the three noises is a cubic B-spline through random
+    values ``options.vary_length`` mm apart, drawn from a generator seeded with
+    ``options.seed`` and the wrinkle's name (so every wrinkle varies its own way,
+    and the same seed gives the same wrinkles).
+
+    Parameters
+    ----------
+    wrinkle : Wrinkle
+        The wrinkle (its name seeds the noise).
+    options : LargeOptions
+        ``seed`` and ``vary_length``.
+    C : (4, 2) float ndarray
+        Its control points (:func:`control_points`).
+    G : (k, 2, 2) float ndarray
+        The metric at its touched vertices (mm^2 per texture unit^2).
+    t : (k,) float ndarray
+        Their curve parameters.
+
+    Returns
+    -------
+    depth, width, offset : (k,) float64 ndarray
+        Noises in [-1, 1] for the relative depth, the relative width and the
+        sideways offset of the furrow.
+    """
+    t = np.asarray(t, dtype=np.float64)
+    Gm = np.asarray(G, dtype=np.float64).reshape(-1, 2, 2).mean(0) if len(G) else np.eye(2)
+    ts = np.linspace(0.0, 1.0, 257)
+    B1 = bezier_points(C, ts, 1)
+    speed = np.sqrt(np.maximum(_quad(np.broadcast_to(Gm, (len(ts), 2, 2)), B1, B1), 0.0))
+    arc = np.r_[0.0, np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(ts))]
+    s = np.interp(t, ts, arc)
+    rng = np.random.default_rng([int(options.seed), zlib.crc32(wrinkle.name.encode("utf-8"))])
+    length, spacing = float(arc[-1]), float(options.vary_length)
+    return tuple(_bspline_noise(rng, s, length, spacing) for _ in range(3))
+
+
+def _profile(wrinkle: Wrinkle, options: LargeOptions | None, C: np.ndarray, G: np.ndarray,
+             t: np.ndarray, l: np.ndarray, past: np.ndarray, side: np.ndarray,
+             efade: np.ndarray, win: np.ndarray, fade: np.ndarray) -> np.ndarray:
+    """S at the touched vertices (unit amplitude): the wrinkle's profile (its own, the
+    table's, or Equation 2 without a table), its variation and its end taper."""
+    kind = wrinkle.profile or (options.profile if options is not None else "paper")
+    d, w = float(wrinkle.depth), float(wrinkle.width)
+    varied = options is not None and len(t) > 0 and \
+        (options.vary_depth > 0 or options.vary_width > 0 or options.wave > 0)
+    if not varied and kind == "paper":
+        x = l / w
+        return d * (x - 1.0) * np.exp(-x) * fade          # Equation 2, exactly as ever
+    amp, wl, le = efade, np.full(len(l), w), l
+    if varied:
+        nd, nw, nv = wrinkle_variation(wrinkle, options, C, G, t)
+        amp = efade * (1.0 + options.vary_depth * nd)
+        wl = w * (1.0 + options.vary_width * nw)
+        # the furrow moves sideways by wave * nv: the signed distance across, shifted
+        lat = side * np.sqrt(np.maximum(l * l - past * past, 0.0))
+        le = np.sqrt((lat - options.wave * nv) ** 2 + past * past)
+    if kind == "paper":
+        x = le / wl
+        return d * amp * (x - 1.0) * np.exp(-x) * win
+    follow = 0.5 if options is None else float(options.follow)
+    if follow > 0.0:
+        # a buckle's width follows its depth: the fold narrows where it fades
+        wl = wl * np.maximum(amp, 1e-6) ** follow
+    x2 = (le / wl) ** 2
+    return -d * amp * (1.0 - x2) * np.exp(-0.5 * x2) * win
 
 
 def wrinkle_field_numpy(UV: np.ndarray, G: np.ndarray, wrinkle: Wrinkle, band: float,
                         wrap_u: bool | None = None, reach: float | None = None,
-                        ids: np.ndarray | None = None) -> WrinkleField:
+                        ids: np.ndarray | None = None,
+                        options: LargeOptions | None = None) -> WrinkleField:
     """The touched vertices of one wrinkle and its profile there.
 
     Parameters
@@ -913,6 +1113,10 @@ def wrinkle_field_numpy(UV: np.ndarray, G: np.ndarray, wrinkle: Wrinkle, band: f
         those the wrinkle leaves still (used by the refinement).
     ids : (k,) int, optional
         Consider only these vertices.
+    options : LargeOptions, optional
+        The ``[large]`` table: the profile of wrinkles without their own, and the
+        variation along them. Without it, a wrinkle without its own profile has
+        Equation 2's and none varies.
 
     Returns
     -------
@@ -941,21 +1145,24 @@ def wrinkle_field_numpy(UV: np.ndarray, G: np.ndarray, wrinkle: Wrinkle, band: f
             norm = np.sqrt(np.maximum(_quad(Gc[at], tg, tg), 1e-300))
             past[at] = np.maximum(sign * _quad(Gc[at], delta[at], tg) / norm, 0.0)
     keep = l < reach
-    taper = wrinkle.taper_mm
-    if taper > 0:
-        fade = 1.0 - _smoothstep(past / taper)
-    else:
-        fade = (past <= 1e-9 * w).astype(np.float64)
+    taper = np.where(t == 1.0, wrinkle.taper_end_mm, wrinkle.taper_mm)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        efade = np.where(taper > 0, 1.0 - _smoothstep(past / np.where(taper > 0, taper, 1.0)),
+                         (past <= 1e-9 * w).astype(np.float64))
     if reach <= limit:
-        keep &= fade > 0
+        keep &= efade > 0
     # fade S to zero over the band's outermost w so its edge leaves no step
     edge = min(w, 0.5 * limit)
-    fade = fade * (1.0 - _smoothstep((l - (limit - edge)) / edge))
+    win = 1.0 - _smoothstep((l - (limit - edge)) / edge)
+    side = np.where(b1[:, 0] * delta[:, 1] - b1[:, 1] * delta[:, 0] < 0.0, -1.0, 1.0)
     tn = np.linalg.norm(b1, axis=1)
     tangent = b1 / np.where(tn > 0, tn, 1.0)[:, None]
-    profile = shape_function(l, wrinkle.depth, w) * fade
-    return WrinkleField(ids=cand[keep], distance=l[keep], past_end=past[keep], t=t[keep],
-                        tangent=tangent[keep], fade=fade[keep], profile=profile[keep])
+    ids = cand[keep]
+    t, l, past, efade, win, side = t[keep], l[keep], past[keep], efade[keep], win[keep], side[keep]
+    fade = efade * win
+    profile = _profile(wrinkle, options, C, G[ids], t, l, past, side, efade, win, fade)
+    return WrinkleField(ids=ids, distance=l, past_end=past, t=t, tangent=tangent[keep],
+                        fade=fade, profile=profile)
 
 
 # ----------------------------------------------------------------------------- the set
@@ -974,7 +1181,10 @@ class WrinkleSet:
     wrinkles : list of Wrinkle
         The wrinkles.
     options : LargeOptions, optional
-        Its ``band`` is used.
+        The ``[large]`` table: its ``band``, the ``profile`` of wrinkles without
+        their own and the variation along them. Without it the band is the
+        default one, and wrinkles without their own profile have Equation 2's and
+        do not vary (as :func:`wrinkle_field` without options).
     wrap_u : bool, optional
         u is periodic (default False, or the TextureSpace's).
     metric : (n, 2, 2) float ndarray, optional
@@ -993,6 +1203,7 @@ class WrinkleSet:
                  options: LargeOptions | None = None, wrap_u: bool | None = None,
                  metric: np.ndarray | None = None) -> None:
         self.options = LargeOptions() if options is None else options
+        self._shape_options = options          # None: Equation 2, no variation
         ts = as_texture_space(UV, wrap_u)
         self.UV = np.asarray(ts.uv, dtype=np.float64)
         self.n = len(self.UV)
@@ -1012,7 +1223,7 @@ class WrinkleSet:
 
     def _field(self, wrinkle: Wrinkle) -> WrinkleField:
         return wrinkle_field(self.texture_space, self.G, wrinkle, self.options.band,
-                             grid=self.grid)
+                             grid=self.grid, options=self._shape_options)
 
     @property
     def ids(self) -> list[np.ndarray]:
