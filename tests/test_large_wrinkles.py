@@ -11,8 +11,9 @@ from scipy.spatial import cKDTree
 
 from skinwrinkles import shape_function
 from skinwrinkles.core.errors import SceneError
-from skinwrinkles.wrinkles.large_scale import (LargeOptions, Wrinkle, WrinkleSet, bezier_points, 
-                                         control_points, vertex_metric, vertex_normals)
+from skinwrinkles.wrinkles.large_scale import (LargeOptions, Wrinkle, WrinkleSet, bezier_points,
+                                               control_points, fold_function, vertex_metric,
+                                               vertex_normals)
 from skinwrinkles.core.params import from_mapping
 
 
@@ -92,17 +93,19 @@ def test_shape_function_landmarks(d, w):
 
 # ---------------------------------------------------------------- the displaced surface
 
-def test_straight_wrinkle_profile_and_volume():
+@pytest.mark.parametrize("profile", ["paper", "fold"])
+def test_straight_wrinkle_profile_and_volume(profile):
     # 40 x 40 mm patch, 0.2 mm spacing; furrow across it at y = 20.3 mm (between rows)
     V, F, UV = patch(200, 40.0)
     d, w = 1.0, 1.0
     y0 = 20.3
     wr = straight(0.0, y0 / 40, 1.0, y0 / 40, depth=d, width=w, taper=0.0)
-    opts = LargeOptions(band=6.0)
+    opts = LargeOptions(band=6.0, profile=profile)
     ws = WrinkleSet(V, F, UV, [wr], opts)
     disp = ws.displacement()
     l = np.abs(V[:, 1] - y0)
-    assert np.max(np.abs(disp - shape_function(l, d, w))) <= 0.02 * d
+    expect = shape_function(l, d, w) if profile == "paper" else fold_function(l, d, w)
+    assert np.max(np.abs(disp - expect)) <= 0.02 * d
     # no net volume: within 1 % of d times the area of influence
     A = lumped_areas(V, F)
     influence = 2 * opts.band * w * 40.0

@@ -5,9 +5,18 @@ e.g. after the scene's mapping has changed::
 
     .venv/bin/python tools/place_wrinkles.py place hand
 
-The hand's come from its skeleton (a plane cut across each finger joint,
-:func:`skinwrinkles.wrinkles.placement.finger_joint_wrinkles`); the face's
-from its vertex groups and eye landmarks (:func:`face_wrinkles`).
+The hand's come from its skeleton: a cluster of 3 to 7 curved furrows of
+different lengths and depths across each finger joint, the longest in the middle
+(:func:`skinwrinkles.wrinkles.placement.finger_joint_clusters`, seeded by the
+scene's seed and each joint's name); ``place-rings HAND`` gives the former
+parallel plane cuts (:func:`~skinwrinkles.wrinkles.placement.finger_joint_wrinkles`).
+The face's come from its vertex groups and eye landmarks (:func:`face_wrinkles`).
+
+The clusters are written out as ordinary ``[[large.wrinkles]]`` entries rather
+than expanded from a scene key at load: a joint's axis and centre come from the
+part's skeleton and a plane cut of its 3D mesh, which the scene loader does not
+have, and as plain Bezier entries every furrow can be edited, animated and
+reported on by name like any other wrinkle.
 """
 
 from __future__ import annotations
@@ -22,14 +31,32 @@ import numpy as np
 from skinwrinkles.scene import load_scene
 from skinwrinkles.session import Session
 from skinwrinkles.wrinkles.large_scale import Wrinkle
-from skinwrinkles.wrinkles.placement import finger_joint_wrinkles, fit_bezier, plane_cut_wrinkle
+from skinwrinkles.wrinkles.placement import (finger_joint_clusters, finger_joint_wrinkles,
+                                             fit_bezier, plane_cut_wrinkle)
+
+#: the aged hand's clusters: more, longer, deeper and wider furrows (Figure 13)
+AGED_CLUSTERS = {
+    "mcp": {"count": (4, 6), "spacing": 2.1, "depth": (0.35, 0.7), "width": (0.9, 1.3),
+            "length": (0.4, 0.9)},
+    "pip": {"count": (5, 7), "spacing": 1.7, "depth": (0.4, 0.8), "width": (0.8, 1.15),
+            "length": (0.4, 0.92)},
+    "dip": {"count": (3, 5), "spacing": 1.5, "depth": (0.35, 0.6), "width": (0.7, 0.95),
+            "length": (0.45, 0.85)},
+    "thumb_mcp": {"count": (3, 4), "spacing": 2.0, "depth": (0.35, 0.65), "width": (0.9, 1.2),
+                  "length": (0.4, 0.85)},
+    "thumb_ip": {"count": (4, 6), "spacing": 1.7, "depth": (0.35, 0.65), "width": (0.8, 1.05),
+                 "length": (0.45, 0.9)},
+}
 
 
-def place_wrinkles(name: str) -> list:
+def place_wrinkles(name: str, rings: bool = False) -> list:
     """Wrinkles for a bundled scene from its part's landmarks, in the scene's texture space.
 
-    hand: across the fingers at the knuckles, PIP and DIP joints (and the
-    thumb's), from the skeleton (:func:`~skinwrinkles.wrinkles.placement.finger_joint_wrinkles`).
+    hand: a cluster of curved furrows at each knuckle, PIP and DIP joint (and the
+    thumb's) from the skeleton, seeded by the scene's seed
+    (:func:`~skinwrinkles.wrinkles.placement.finger_joint_clusters`); with
+    ``rings`` the former parallel cuts
+    (:func:`~skinwrinkles.wrinkles.placement.finger_joint_wrinkles`).
     face: forehead, glabella, crow's feet and nasolabial folds from the part's
     vertex groups and eye landmarks (:func:`face_wrinkles`).
     """
@@ -39,8 +66,11 @@ def place_wrinkles(name: str) -> list:
     if body.part is None:
         raise ValueError(f"scene '{name}' has no bundled part to place wrinkles on")
     aged = name.endswith("_aged")
-    if name.startswith("hand"):
+    if name.startswith("hand") and not rings:
         # aged: more, deeper and wider creases at every joint (Figure 13)
+        return finger_joint_clusters(body.part, ts.uv, layout=AGED_CLUSTERS if aged else None,
+                                     wrap_u=ts.wrap_u, seed=scene.scene.seed)
+    if name.startswith("hand"):
         layout = None if not aged else {
             "mcp": {"offsets": [-2.4, 0.0, 2.4], "depth": 0.8, "width": 0.9},
             "pip": {"offsets": [-3.6, -1.8, 0.0, 1.8, 3.6], "depth": 1.0, "width": 0.7},
@@ -184,17 +214,21 @@ def wrinkles_toml(wrinkles) -> str:
                   f"depth = {w.depth:g}", f"width = {w.width:g}", f"r = {w.r:g}"]
         if w.taper is not None:
             lines.append(f"taper = {w.taper:g}")
+        if getattr(w, "taper_end", None) is not None:
+            lines.append(f"taper_end = {w.taper_end:g}")
+        if getattr(w, "profile", None) is not None:
+            lines.append(f'profile = "{w.profile}"')
         lines.append("")
     return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
-    if len(argv) != 2 or argv[0] != "place":
-        print("usage: python -m skinwrinkles.gallery.large place SCENE", file=sys.stderr)
+    if len(argv) != 2 or argv[0] not in ("place", "place-rings"):
+        print("usage: python tools/place_wrinkles.py place|place-rings SCENE", file=sys.stderr)
         return 2
     t0 = time.perf_counter()
-    ws = place_wrinkles(argv[1])
+    ws = place_wrinkles(argv[1], rings=argv[0] == "place-rings")
     print(f"# {len(ws)} wrinkles placed by tools/place_wrinkles.py "
           f"('{argv[1]}') in {time.perf_counter() - t0:.1f} s")
     print(wrinkles_toml(ws))

@@ -20,7 +20,8 @@ import numpy as np
 from skinwrinkles.gallery import Figure, Timing
 from skinwrinkles.texture.uv import as_texture_space
 
-__all__ = ["make", "figure7", "figure8b", "before_after", "run_scene"]
+__all__ = ["make", "figure7", "figure8b", "before_after", "run_scene", "cross_sections",
+           "paper_setting", "closeup", "knuckle_closeups"]
 
 PAPER_7 = "The wrinkle locations specified around the finger joints of the hand."
 PAPER_8 = ("(a) A cubic Bezier curve representing the location of a wrinkle furrow in the "
@@ -253,6 +254,200 @@ def refined_wireframe(path: Path, res, zoom: tuple, wrap_u: bool | None = None) 
     fig.tight_layout()
     fig.savefig(path, dpi=130)
     plt.close(fig)
+
+
+def cross_sections(path: Path, depth: float = 1.0, width: float = 1.0) -> None:
+    """Cross-sections of a large wrinkle: Equation 2 beside the fold, and the fold's
+    width following its depth, and a varied wrinkle's height across it at five places.
+
+    Left: S(l) of Equation 2 (``profile = "paper"``, a kink at the furrow) and the
+    fold (:func:`~skinwrinkles.wrinkles.large_scale.fold_function`). Middle: the
+    fold at depth factors 1, 0.5 and 0.25 with ``follow = 0.5`` (it narrows as it
+    fades, so its curvature stays the same). Right: the displacement along lines
+    across a wrinkle with ``vary_depth``, ``vary_width`` and ``wave`` on a 40 mm
+    patch sampled every 0.1 mm, at five places along it.
+
+    Parameters
+    ----------
+    path : Path
+        The PNG to write.
+    depth, width : float
+        d and w, mm.
+    """
+    from skinwrinkles.wrinkles.large_scale import (LargeOptions, Wrinkle, WrinkleSet,
+                                                   fold_function, shape_function)
+    plt = _plt()
+    l = np.linspace(-6 * width, 6 * width, 1201)
+    fig, axes = plt.subplots(1, 3, figsize=(13.5, 3.6))
+    ax = axes[0]
+    ax.axhline(0.0, color="0.7", lw=0.6)
+    ax.plot(l, shape_function(l, depth, width), color="0.45", lw=1.4, ls="--",
+            label="paper (Eq. 2): kink at the furrow")
+    ax.plot(l, fold_function(l, depth, width), color="#d62728", lw=1.8,
+            label="fold: $-d(1-x^2)e^{-x^2/2}$")
+    ax.set_title("profile: Equation 2 and the soft fold (same d, w, zero volume)", fontsize=9)
+    ax.set_xlabel("l (mm)")
+    ax.set_ylabel("height (mm)")
+    ax.legend(fontsize=7, loc="lower right")
+    ax = axes[1]
+    ax.axhline(0.0, color="0.7", lw=0.6)
+    for a, c in ((1.0, "#d62728"), (0.5, "#ff7f0e"), (0.25, "#bcbd22")):
+        ax.plot(l, fold_function(l, a * depth, width * a ** 0.5), color=c, lw=1.5,
+                label=f"depth x {a:g}: width x {a ** 0.5:.2f}")
+    ax.set_title("the fold's width follows its depth (follow = 0.5)", fontsize=9)
+    ax.set_xlabel("l (mm)")
+    ax.legend(fontsize=7, loc="lower right")
+    # a varied wrinkle on a flat patch, 0.1 mm grid
+    n, size = 400, 40.0
+    t = np.linspace(0.0, 1.0, n + 1)
+    U, W = np.meshgrid(t, t)
+    UV = np.stack([U.ravel(), W.ravel()], 1)
+    V = np.stack([UV[:, 0] * size, UV[:, 1] * size, np.zeros(len(UV))], 1)
+    idx = np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
+    a0, b0, c0, d0 = idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, :-1].ravel(), \
+        idx[1:, 1:].ravel()
+    F = np.concatenate([np.stack([a0, b0, d0], 1), np.stack([a0, d0, c0], 1)])
+    wr = Wrinkle(name="varied", control=[[0.1, 0.5], [0.37, 0.53], [0.63, 0.47], [0.9, 0.5]],
+                 depth=depth, width=width, taper=3.0 * width, taper_end=1.0 * width)
+    opts = LargeOptions(band=5.0, vary_depth=0.35, vary_width=0.25, wave=0.3 * width,
+                        vary_length=6.0 * width)
+    disp = WrinkleSet(V, F, UV, [wr], opts).displacement().reshape(n + 1, n + 1)
+    ax = axes[2]
+    ax.axhline(0.0, color="0.7", lw=0.6)
+    y = t * size - 0.5 * size
+    for col, c in zip((60, 120, 200, 280, 340), plt.cm.viridis(np.linspace(0, 0.9, 5))):
+        ax.plot(y, disp[:, col], color=c, lw=1.3, label=f"x = {t[col] * size:.0f} mm")
+    ax.set_xlim(-6 * width, 6 * width)
+    ax.set_title("one varied fold across, at five places along it", fontsize=9)
+    ax.set_xlabel("across (mm)")
+    ax.legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def paper_setting(scene, body, ts):
+    """The hand scene as the paper has it: parallel rings at the joints, Equation 2.
+
+    Parameters
+    ----------
+    scene : Scene
+        A hand scene.
+    body : Body
+        Its body (with the part's skeleton).
+    ts : TextureSpace
+        Its texture space.
+
+    Returns
+    -------
+    Scene
+        A copy with ``[large]`` profile 'paper', no variation and the plane-cut
+        rings of :func:`~skinwrinkles.wrinkles.placement.finger_joint_wrinkles`.
+    """
+    import copy
+    from dataclasses import replace
+
+    from skinwrinkles.wrinkles.placement import finger_joint_wrinkles
+    rings = finger_joint_wrinkles(body.part, ts.uv, wrap_u=ts.wrap_u)
+    out = copy.deepcopy(scene)
+    out.large = replace(scene.large, profile="paper", vary_depth=0.0, vary_width=0.0, wave=0.0,
+                        refine_core=0.8, wrinkles=rings)
+    return out
+
+
+def closeup(res, camera, params, label: str = "") -> np.ndarray:
+    """One displaced LargeResult rendered offscreen (no fine wrinkles), RGB (S, S, 3) uint8.
+
+    Parameters
+    ----------
+    res : LargeResult
+        The refined, displaced mesh.
+    camera : OrbitCamera
+        The view.
+    params : RenderParams
+        Size and light.
+    label : str
+        Written in the top left corner.
+
+    Returns
+    -------
+    (S, S, 3) uint8 ndarray
+        The image.
+    """
+    from PIL import Image, ImageDraw
+
+    from skinwrinkles.render.renderer import render_offscreen
+    from skinwrinkles.wrinkles.large_scale import displaced_normals
+    Nw = displaced_normals(res.V, res.wrinkled, res.F, res.normals)
+    img = render_offscreen(res.wrinkled, res.F, res.UV, N=Nw, params=params, camera=camera)
+    if label:
+        im = Image.fromarray(img)
+        ImageDraw.Draw(im).text((8, 6), label, fill=(235, 235, 235))
+        img = np.asarray(im)
+    return img
+
+
+def knuckle_closeups(path: Path, name: str = "hand", size: int = 512,
+                     joints: tuple = ("finger3-2", "finger4-2"),
+                     light: tuple = (0.0, 0.94, 0.34)) -> dict:
+    """Knuckles under grazing light: the paper's setting (left) and the fold clusters (right).
+
+    Both are the scene's hand refined and displaced by its large wrinkles and
+    rendered from the same camera, framed on the given joints, lit from along
+    the fingers almost in the skin's plane so that relief shows. Left: the
+    paper's parallel rings with Equation 2 (:func:`paper_setting`); right: the
+    scene as it is (clusters of soft folds varying along their length).
+
+    Parameters
+    ----------
+    path : Path
+        The PNG to write (two panels side by side).
+    name : str
+        A bundled hand scene.
+    size : int
+        Side of each panel, pixels.
+    joints : tuple of str
+        Bone name stems whose wrinkles are framed.
+    light : (3,) float
+        Direction towards the light in camera space (y up the image).
+
+    Returns
+    -------
+    dict
+        ``triangles`` (before, after) and ``wrinkles`` (before, after) counts.
+    """
+    from dataclasses import replace
+
+    from PIL import Image
+
+    from skinwrinkles.render.camera import OrbitCamera
+    from skinwrinkles.scene import load_scene
+    from skinwrinkles.session import Session
+    scene = load_scene(name)
+    after = Session(scene)
+    body, ts = after.body, after.texture_space
+    before = Session(paper_setting(scene, body, ts))
+    res_b, res_a = before.large_result(), after.large_result()
+    sel = [k for k, w in enumerate(res_a.wrinkles.wrinkles) if w.name.startswith(joints)]
+    ids = np.unique(np.concatenate([res_a.wrinkles.fields[k].ids for k in sel]))
+    focus = res_a.V[ids]
+    p = replace(scene.render, size=size, bump_enabled=False, light_dir=list(light),
+                shadows=False, ambient=0.12, light_intensity=1.0)
+    cam = OrbitCamera.from_params(p, body.V)
+    cam.fit(focus, margin=0.75)
+    cam.radius = max(cam.radius, float(np.ptp(body.V, axis=0).max()))    # keep the hand in depth
+    # turn the image so that the first joint's bone points up, and light from along it
+    names = list(body.part.bone_names)
+    bi = names.index(f"{joints[0]}.L")
+    bone = np.asarray(body.part.bone_tails[bi]) - np.asarray(body.part.bone_heads[bi])
+    x, y = (cam.view_matrix()[:3, :3] @ bone)[:2]
+    cam.roll += math.degrees(math.atan2(x, y))
+    p = replace(p, roll=cam.roll)
+    imgs = [closeup(res_b, cam, p, f"paper: rings, Eq. 2 ({len(res_b.wrinkles.wrinkles)})"),
+            closeup(res_a, cam, p, f"folds: clusters, varied ({len(res_a.wrinkles.wrinkles)})")]
+    Image.fromarray(np.concatenate(imgs, axis=1)).save(path)
+    return {"triangles": (len(res_b.F), len(res_a.F)),
+            "wrinkles": (len(res_b.wrinkles.wrinkles), len(res_a.wrinkles.wrinkles))}
 
 
 # ----------------------------------------------------------------------------- scenes
