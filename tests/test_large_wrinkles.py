@@ -364,7 +364,7 @@ def _surface_points(V, F, UV, uv_points):
 @pytest.mark.parametrize("name", ["hand", "hand_aged"])
 def test_hand_scene_wrinkles_lie_across_the_finger_joints(name):
     # the control points are numbers in the scene file, in its texture space: if the
-    # mapping changes they must be placed again (python -m skinwrinkles.gallery.large place)
+    # mapping changes they must be placed again (python tools/place_wrinkles.py place hand)
     from skinwrinkles.session.stages import load_body, texture_space_of
     from skinwrinkles.scene import load_scene
     scene = load_scene(name)
@@ -374,7 +374,8 @@ def test_hand_scene_wrinkles_lie_across_the_finger_joints(name):
     part = body.part
     names = list(part.bone_names)
     for wr in scene.large.wrinkles:
-        assert 0.5 <= wr.depth <= 1.0 and 0.5 <= wr.width <= 1.0 and wr.r == 1.0
+        # folds: shallower and wider than the paper's d and w of 0.5 to 1 mm
+        assert 0.25 <= wr.depth <= 0.8 and 0.6 <= wr.width <= 1.3 and wr.r == 1.0
         bone = names.index(wr.name.split("-")[0] + "-" + wr.name.split("-")[1] + ".L")
         head, tail = part.bone_heads[bone], part.bone_tails[bone]
         axis = (tail - head) / np.linalg.norm(tail - head)

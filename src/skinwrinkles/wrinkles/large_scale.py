@@ -21,8 +21,10 @@ of new scenes, ``[large] profile = "fold"``, is a buckle instead
 
 smooth everywhere (a rounded groove, curvature ``3d/w^2`` at its bottom), zero at
 ``l = w`` as Equation 2, with bulges peaking at ``l = sqrt(3) w`` and the same zero
-volume (Equation 3). Its width follows the local depth, ``w (depth factor)^follow``,
-so a fold narrows as it fades out at its ends, as a buckle of skin does.
+volume (Equation 3). Its width follows the local depth a (the end taper times the
+variation), ``w ((a + 0.25) / 1.25)^follow``, so a fold narrows as it fades out at its
+ends, as a buckle of skin does, and runs on along its end tangents for the taper
+length: a pointed end rather than Equation 2's round cap.
 ``profile = "paper"`` keeps Equation 2 exactly.
 
 Natural variation (``[large] vary_depth``, ``vary_width``, ``wave``, ``vary_length``,
@@ -249,9 +251,9 @@ class LargeOptions:
                              "everywhere, or 'paper', Equation 2 exactly (a kink at the "
                              "furrow)")
     follow: float = param(0.5, lo=0.0, hi=1.0,
-                          doc="a fold's width follows its local depth as "
-                              "w * (depth factor) ** follow, so it narrows where it fades "
-                              "(0: constant width; 'fold' only)")
+                          doc="a fold's width follows its local depth factor a as "
+                              "w * ((a + 0.25) / 1.25) ** follow, so it narrows where it "
+                              "fades (0: constant width; 'fold' only)")
     vary_depth: float = param(0.0, lo=0.0, hi=0.9,
                               doc="depth varies along each wrinkle by up to this fraction "
                                   "of d (smooth seeded noise; 0 = constant)")
@@ -1003,14 +1005,14 @@ def _field_kernel(UV, G, cand, C, wrap_u, w, limit, reach, taper0, taper1, sampl
     return t_out, l_out, past_out, efade_out, win_out, side_out, tang, keep
 
 
-def _bspline_noise(rng: np.random.Generator, s: np.ndarray, length: float,
+def _bspline_noise(rng: np.random.Generator, s: np.ndarray, lo: float, hi: float,
                    spacing: float) -> np.ndarray:
-    """Smooth noise in [-1, 1] at arc lengths ``s`` (mm) of a curve ``length`` mm long:
-    a uniform cubic B-spline (C2) through random values ``spacing`` mm apart."""
-    n = int(np.ceil(length / spacing)) + 6
+    """Smooth noise in [-1, 1] at arc lengths ``s`` (mm) within [lo, hi]: a uniform cubic
+    B-spline (C2) through random values ``spacing`` mm apart."""
+    n = int(np.ceil((hi - lo) / spacing)) + 6
     phase = rng.uniform(0.0, 1.0)
     c = rng.uniform(-1.0, 1.0, n)
-    u = np.clip(s, 0.0, length) / spacing + phase
+    u = (np.clip(s, lo, hi) - lo) / spacing + phase
     i = np.floor(u).astype(np.int64)
     f = u - i
     f2, f3 = f * f, f * f * f
@@ -1019,13 +1021,16 @@ def _bspline_noise(rng: np.random.Generator, s: np.ndarray, length: float,
 
 
 def wrinkle_variation(wrinkle: Wrinkle, options: LargeOptions, C: np.ndarray, G: np.ndarray,
-                      t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                      t: np.ndarray,
+                      past: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The smooth seeded variation along one wrinkle at curve parameters ``t``.
 
     Arc length along the curve is measured in mm with the mean metric ``G`` of the
-    touched vertices; each of the three noises is a cubic B-spline through random
-    values ``options.vary_length`` mm apart, drawn from a generator seeded with
-    ``options.seed`` and the wrinkle's name (so every wrinkle varies its own way,
+    touched vertices, and continues past the ends by the distance past them (over
+    the taper, where the wrinkle runs on along its end tangents), so the variation
+    has no kink at an end. Each of the three noises is a cubic B-spline through
+    random values ``options.vary_length`` mm apart, drawn from a generator seeded
+    with ``options.seed`` and the wrinkle's name (every wrinkle varies its own way,
     and the same seed gives the same wrinkles).
 
     Parameters
@@ -1040,6 +1045,8 @@ def wrinkle_variation(wrinkle: Wrinkle, options: LargeOptions, C: np.ndarray, G:
         The metric at its touched vertices (mm^2 per texture unit^2).
     t : (k,) float ndarray
         Their curve parameters.
+    past : (k,) float ndarray, optional
+        Their distances past the nearest end, mm (default 0).
 
     Returns
     -------
@@ -1054,9 +1061,14 @@ def wrinkle_variation(wrinkle: Wrinkle, options: LargeOptions, C: np.ndarray, G:
     speed = np.sqrt(np.maximum(_quad(np.broadcast_to(Gm, (len(ts), 2, 2)), B1, B1), 0.0))
     arc = np.r_[0.0, np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(ts))]
     s = np.interp(t, ts, arc)
+    if past is not None:
+        past = np.asarray(past, dtype=np.float64)
+        s = s + np.where(t >= 1.0, past, 0.0) - np.where(t <= 0.0, past, 0.0)
     rng = np.random.default_rng([int(options.seed), zlib.crc32(wrinkle.name.encode("utf-8"))])
-    length, spacing = float(arc[-1]), float(options.vary_length)
-    return tuple(_bspline_noise(rng, s, length, spacing) for _ in range(3))
+    # past the tapers the wrinkle is flat: the noise is held there
+    lo = -wrinkle.taper_mm
+    hi = float(arc[-1]) + wrinkle.taper_end_mm
+    return tuple(_bspline_noise(rng, s, lo, hi, float(options.vary_length)) for _ in range(3))
 
 
 def _profile(wrinkle: Wrinkle, options: LargeOptions | None, C: np.ndarray, G: np.ndarray,
@@ -1071,21 +1083,35 @@ def _profile(wrinkle: Wrinkle, options: LargeOptions | None, C: np.ndarray, G: n
     if not varied and kind == "paper":
         x = l / w
         return d * (x - 1.0) * np.exp(-x) * fade          # Equation 2, exactly as ever
+    if kind == "fold":
+        # the fold fades past its ends with a C2 step (6x^5 - 15x^4 + 10x^3): no jump in
+        # the curvature where the taper begins (Equation 2 keeps the C1 smoothstep)
+        taper = np.where(t == 1.0, wrinkle.taper_end_mm, wrinkle.taper_mm)
+        pos = taper > 0
+        x = np.clip(past / np.where(pos, taper, 1.0), 0.0, 1.0)
+        efade = np.where(pos, 1.0 - x * x * x * (x * (6.0 * x - 15.0) + 10.0), efade)
     amp, wl, le = efade, np.full(len(l), w), l
+    # the signed distance across the furrow (past an end: across its end tangent)
+    lat = side * np.sqrt(np.maximum(l * l - past * past, 0.0))
     if varied:
-        nd, nw, nv = wrinkle_variation(wrinkle, options, C, G, t)
+        nd, nw, nv = wrinkle_variation(wrinkle, options, C, G, t, past)
         amp = efade * (1.0 + options.vary_depth * nd)
         wl = w * (1.0 + options.vary_width * nw)
-        # the furrow moves sideways by wave * nv: the signed distance across, shifted
-        lat = side * np.sqrt(np.maximum(l * l - past * past, 0.0))
-        le = np.sqrt((lat - options.wave * nv) ** 2 + past * past)
+        # the furrow moves sideways by wave * nv
+        lat = lat - options.wave * nv
+        le = np.sqrt(lat * lat + past * past)
     if kind == "paper":
         x = le / wl
         return d * amp * (x - 1.0) * np.exp(-x) * win
+    # the fold runs on past its ends along their tangents, fading and narrowing over the
+    # taper: a pointed end, not Equation 2's round cap of radius w
+    le = np.abs(lat)
     follow = 0.5 if options is None else float(options.follow)
     if follow > 0.0:
-        # a buckle's width follows its depth: the fold narrows where it fades
-        wl = wl * np.maximum(amp, 1e-6) ** follow
+        # a buckle's width follows its depth: the fold narrows where it fades, to at most
+        # (0.25 / 1.25) ** follow of its width at the tip (the 0.25 keeps its curvature
+        # d a / w_a^2 at most d / w^2 and its change along the taper bounded)
+        wl = wl * ((np.maximum(amp, 0.0) + 0.25) / 1.25) ** follow
     x2 = (le / wl) ** 2
     return -d * amp * (1.0 - x2) * np.exp(-0.5 * x2) * win
 

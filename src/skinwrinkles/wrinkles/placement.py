@@ -55,9 +55,17 @@ def fit_bezier(points: np.ndarray, s: np.ndarray | None = None) -> np.ndarray:
     return np.vstack([P[0], inner, P[-1]])
 
 
-def _cut_points(V, F, UV, origin, normal, mask, radius, wrap_u):
+def _edges(F):
+    """Unique edges (e, 2) and each triangle's three edge ids (m, 3)."""
+    half = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
+    E, inv = np.unique(np.sort(half, axis=1), axis=0, return_inverse=True)
+    return E, inv.reshape(3, len(F)).T
+
+
+def _cut_points(V, F, UV, origin, normal, mask, radius, wrap_u, edges=None):
     """The crossings (X (k, 3) mm, U (k, 2) uv) of the plane with the surface's edges, the
-    piece through the crossing nearest ``origin``; None when it has fewer than 4."""
+    piece through the crossing nearest ``origin``; None when it has fewer than 4.
+    ``edges``: :func:`_edges` of F, when already made."""
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 
@@ -70,9 +78,7 @@ def _cut_points(V, F, UV, origin, normal, mask, radius, wrap_u):
     sd = np.where(sd == 0.0, 1e-12, sd)              # no vertex exactly on the plane
     ok = np.ones(len(V), bool) if mask is None else np.asarray(mask, bool).copy()
     ok &= np.linalg.norm(V - o, axis=1) <= radius
-    half = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
-    E, inv = np.unique(np.sort(half, axis=1), axis=0, return_inverse=True)
-    FE = inv.reshape(3, len(F)).T
+    E, FE = _edges(F) if edges is None else edges
     a, b = E[:, 0], E[:, 1]
     cross = ok[a] & ok[b] & (np.sign(sd[a]) != np.sign(sd[b]))
     # the cut is a polyline: each triangle with two crossing edges links them
@@ -253,14 +259,14 @@ def finger_joint_wrinkles(part, UV: np.ndarray, layout: dict | None = None,
 
 # ----------------------------------------------------------------------------- joint clusters
 
-def _joint_chart(V, F, UV, centre, axis, across, offsets, mask, radius, wrap_u):
+def _joint_chart(V, F, UV, centre, axis, across, offsets, mask, radius, wrap_u, edges):
     """Plane cuts perpendicular to ``axis`` at ``offsets`` (mm, sorted) from ``centre``:
     per cut the crossings' across coordinate tau (mm, along ``across``) and their uv,
     sorted by tau; cuts that miss are left out. Returns (offsets, taus, uvs)."""
     out_o, out_t, out_u = [], [], []
     ref_u = None
     for o in offsets:
-        cut = _cut_points(V, F, UV, centre + o * axis, axis, mask, radius, wrap_u)
+        cut = _cut_points(V, F, UV, centre + o * axis, axis, mask, radius, wrap_u, edges)
         if cut is None:
             continue
         X, U = cut
@@ -383,7 +389,9 @@ def joint_cluster(V: np.ndarray, F: np.ndarray, UV: np.ndarray, centre: np.ndarr
     ax = np.asarray(axis, dtype=np.float64)
     ax = ax / np.linalg.norm(ax)
     # the direction across: the main direction of the cut through the centre
-    mid = _cut_points(V, F, UV, c, ax, mask, radius, wrap_u)
+    F = np.asarray(F, dtype=np.int64)
+    edges = _edges(F)
+    mid = _cut_points(V, F, UV, c, ax, mask, radius, wrap_u, edges)
     if mid is None:
         return []
     Xc = mid[0] - mid[0].mean(0)
@@ -396,7 +404,7 @@ def joint_cluster(V: np.ndarray, F: np.ndarray, UV: np.ndarray, centre: np.ndarr
     offs = offs - 0.5 * (offs[0] + offs[-1]) + rng.uniform(-0.15, 0.15) * spacing
     reach = bow + 1.0 + 0.2 * spacing
     grid = np.arange(offs[0] - reach, offs[-1] + reach + 0.125, 0.25)
-    chart = _joint_chart(V, F, UV, c, ax, e, grid, mask, radius, wrap_u)
+    chart = _joint_chart(V, F, UV, c, ax, e, grid, mask, radius, wrap_u, edges)
     if len(chart[0]) < 2:
         return []
     lo = max(t[0] for t in chart[1])
@@ -434,7 +442,7 @@ def joint_cluster(V: np.ndarray, F: np.ndarray, UV: np.ndarray, centre: np.ndarr
                           * rng.uniform(0.9, 1.1), width[0], width[1]))
         # the two ends taper over their own lengths; the longer first (the
         # refinement reaches the first end's taper past both ends)
-        t_long, t_short = w * rng.uniform(2.0, 4.0), w * rng.uniform(0.8, 1.6)
+        t_long, t_short = w * rng.uniform(2.5, 4.5), w * rng.uniform(1.4, 2.2)
         if rng.uniform() < 0.5:
             P = P[::-1]
         C = fit_bezier(P)
