@@ -558,7 +558,7 @@ def fit_wrinkles(fh: Forehead, n: int, large=None, max_nfev: int = 40,
 
     def one(xk, w):
         # the displacement of one wrinkle over the measured forehead, unit amplitude
-        f = wrinkle_field(fh.UV, fh.G, _unpack(xk, [w])[0], band)
+        f = wrinkle_field(fh.UV, fh.G, _unpack(xk, [w])[0], band, options=large)
         h = np.zeros(len(fh.V))
         np.add.at(h, f.ids, f.profile)
         return h[m]

@@ -262,8 +262,8 @@ def cross_sections(path: Path, depth: float = 1.0, width: float = 1.0) -> None:
 
     Left: S(l) of Equation 2 (``profile = "paper"``, a kink at the furrow) and the
     fold (:func:`~skinwrinkles.wrinkles.large_scale.fold_function`). Middle: the
-    fold at depth factors 1, 0.5 and 0.25 with ``follow = 0.5`` (it narrows as it
-    fades, so its curvature stays the same). Right: the displacement along lines
+    fold at depth factors a = 1, 0.5 and 0.25 with ``follow = 0.5`` (it narrows as it
+    fades, as ``((a + 0.25) / 1.25) ** 0.5``). Right: the displacement along lines
     across a wrinkle with ``vary_depth``, ``vary_width`` and ``wave`` on a 40 mm
     patch sampled every 0.1 mm, at five places along it.
 
@@ -341,8 +341,10 @@ def paper_setting(scene, body, ts):
     Returns
     -------
     Scene
-        A copy with ``[large]`` profile 'paper', no variation and the plane-cut
-        rings of :func:`~skinwrinkles.wrinkles.placement.finger_joint_wrinkles`.
+        A copy with ``[large]`` profile 'paper', no variation, the plane-cut rings
+        of :func:`~skinwrinkles.wrinkles.placement.finger_joint_wrinkles` and the
+        refinement the hand scene had for them (band 5 w, edges 1.5 w, 0.8 of
+        that where a furrow crosses: about the paper's 34,000 triangles).
     """
     import copy
     from dataclasses import replace
@@ -351,7 +353,8 @@ def paper_setting(scene, body, ts):
     rings = finger_joint_wrinkles(body.part, ts.uv, wrap_u=ts.wrap_u)
     out = copy.deepcopy(scene)
     out.large = replace(scene.large, profile="paper", vary_depth=0.0, vary_width=0.0, wave=0.0,
-                        refine_core=0.8, wrinkles=rings)
+                        band=5.0, refine_fraction=1.5, refine_core=0.8, refine_grading=1.0,
+                        wrinkles=rings)
     return out
 
 
@@ -521,6 +524,22 @@ def make(out: Path, quick: bool) -> tuple[list[Figure], list[Timing]]:
     figure8a(out / "fig8a_bezier_distance.png")
     figures.append(Figure("8a", "fig8a_bezier_distance.png",
                           "a cubic Bezier furrow and perpendicular distances to it", PAPER_8))
+    cross_sections(out / "large_cross_sections.png")
+    figures.append(Figure("large-cross-sections", "large_cross_sections.png",
+                          "cross-sections: Equation 2 (the paper's setting) beside the soft "
+                          "fold (the default), its width following its depth, and a varied "
+                          "fold at five places along it", PAPER_8,
+                          "the fold is smooth at the furrow (curvature 3 d / w^2), zero at "
+                          "l = w and of zero volume like Equation 2"))
+    if not quick:
+        info = knuckle_closeups(out / "large_knuckles_before_after.png")
+        figures.append(Figure("large-knuckles", "large_knuckles_before_after.png",
+                              "knuckles under grazing light: the paper's setting (parallel "
+                              "rings, Equation 2; left) and clusters of soft folds varying "
+                              "along their length (right)", PAPER_7,
+                              f"{info['wrinkles'][0]} and {info['wrinkles'][1]} wrinkles, "
+                              f"{info['triangles'][0]:,} and {info['triangles'][1]:,} "
+                              "triangles"))
 
     for name in ("hand", "face"):
         try:
