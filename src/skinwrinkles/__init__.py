@@ -50,6 +50,7 @@ _API = {
     "save_png16": "io.output",
     # large-scale wrinkles (6)
     "shape_function": "wrinkles.large_scale",
+    "fold_function": "wrinkles.large_scale",
     "Wrinkle": "wrinkles.large_scale",
     "refine_mesh": "wrinkles.refinement",
     # animation (7) and rendering (8)

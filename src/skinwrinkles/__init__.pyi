@@ -38,6 +38,7 @@ from skinwrinkles.wrinkles.furrows import (
     superimpose as superimpose,
 )
 from skinwrinkles.wrinkles.large_scale import shape_function as shape_function, Wrinkle as Wrinkle
+from skinwrinkles.wrinkles.large_scale import fold_function as fold_function
 from skinwrinkles.wrinkles.refinement import refine_mesh as refine_mesh
 
 __version__: str
@@ -56,6 +57,7 @@ __all__ = [
     "Wrinkle",
     "carve_furrows",
     "compare_meshes",
+    "fold_function",
     "interpolate_direction_field",
     "list_parts",
     "load_mesh",
