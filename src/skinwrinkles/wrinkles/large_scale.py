@@ -937,8 +937,7 @@ def wrinkle_field(UV: np.ndarray, G: np.ndarray, wrinkle: Wrinkle, band: float,
         float(wrinkle.taper_mm), float(wrinkle.taper_end_mm), 33, 6)
     ids = cand[keep]
     t, l, past, efade, win, side = t[keep], l[keep], past[keep], efade[keep], win[keep], side[keep]
-    fade = efade * win
-    profile = _profile(wrinkle, options, C, G[ids], t, l, past, side, efade, win, fade)
+    profile, fade = _profile(wrinkle, options, C, G[ids], t, l, past, side, efade, win)
     return WrinkleField(ids=ids, distance=l, past_end=past, t=t, tangent=tangent[keep],
                         fade=fade, profile=profile)
 
@@ -1073,16 +1072,18 @@ def wrinkle_variation(wrinkle: Wrinkle, options: LargeOptions, C: np.ndarray, G:
 
 def _profile(wrinkle: Wrinkle, options: LargeOptions | None, C: np.ndarray, G: np.ndarray,
              t: np.ndarray, l: np.ndarray, past: np.ndarray, side: np.ndarray,
-             efade: np.ndarray, win: np.ndarray, fade: np.ndarray) -> np.ndarray:
+             efade: np.ndarray, win: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """S at the touched vertices (unit amplitude): the wrinkle's profile (its own, the
-    table's, or Equation 2 without a table), its variation and its end taper."""
+    table's, or Equation 2 without a table), its variation and its end taper; and the
+    fade used (the end taper times the band-edge window)."""
     kind = wrinkle.profile or (options.profile if options is not None else "paper")
     d, w = float(wrinkle.depth), float(wrinkle.width)
     varied = options is not None and len(t) > 0 and \
         (options.vary_depth > 0 or options.vary_width > 0 or options.wave > 0)
     if not varied and kind == "paper":
         x = l / w
-        return d * (x - 1.0) * np.exp(-x) * fade          # Equation 2, exactly as ever
+        fade = efade * win
+        return d * (x - 1.0) * np.exp(-x) * fade, fade    # Equation 2, exactly as ever
     if kind == "fold":
         # the fold fades past its ends with a C2 step (6x^5 - 15x^4 + 10x^3): no jump in
         # the curvature where the taper begins (Equation 2 keeps the C1 smoothstep)
@@ -1102,7 +1103,7 @@ def _profile(wrinkle: Wrinkle, options: LargeOptions | None, C: np.ndarray, G: n
         le = np.sqrt(lat * lat + past * past)
     if kind == "paper":
         x = le / wl
-        return d * amp * (x - 1.0) * np.exp(-x) * win
+        return d * amp * (x - 1.0) * np.exp(-x) * win, efade * win
     # the fold runs on past its ends along their tangents, fading and narrowing over the
     # taper: a pointed end, not Equation 2's round cap of radius w
     le = np.abs(lat)
@@ -1113,7 +1114,7 @@ def _profile(wrinkle: Wrinkle, options: LargeOptions | None, C: np.ndarray, G: n
         # d a / w_a^2 at most d / w^2 and its change along the taper bounded)
         wl = wl * ((np.maximum(amp, 0.0) + 0.25) / 1.25) ** follow
     x2 = (le / wl) ** 2
-    return -d * amp * (1.0 - x2) * np.exp(-0.5 * x2) * win
+    return -d * amp * (1.0 - x2) * np.exp(-0.5 * x2) * win, efade * win
 
 
 def wrinkle_field_numpy(UV: np.ndarray, G: np.ndarray, wrinkle: Wrinkle, band: float,
@@ -1185,8 +1186,7 @@ def wrinkle_field_numpy(UV: np.ndarray, G: np.ndarray, wrinkle: Wrinkle, band: f
     tangent = b1 / np.where(tn > 0, tn, 1.0)[:, None]
     ids = cand[keep]
     t, l, past, efade, win, side = t[keep], l[keep], past[keep], efade[keep], win[keep], side[keep]
-    fade = efade * win
-    profile = _profile(wrinkle, options, C, G[ids], t, l, past, side, efade, win, fade)
+    profile, fade = _profile(wrinkle, options, C, G[ids], t, l, past, side, efade, win)
     return WrinkleField(ids=ids, distance=l, past_end=past, t=t, tangent=tangent[keep],
                         fade=fade, profile=profile)
 
