@@ -256,13 +256,13 @@ def test_refined_meshes_and_wrinkle_sets_are_bit_identical(which, monkeypatch):
     ts = as_texture_space(UV2, wrap)
     total = np.zeros(len(V2))
     for wr, f in zip(wrs, ws.fields):
-        ref = wrinkle_field(ts, ws.G, wr, opts.band)
+        ref = wrinkle_field(ts, ws.G, wr, opts.band, options=opts)
         same_field(f, ref)
         total[ref.ids] += ref.profile
     assert np.array_equal(ws.displacement(), total)
     # an edit goes through the grid too
     ws.update(2, depth=0.3, width=1.1)
-    same_field(ws.fields[2], wrinkle_field(ts, ws.G, ws.wrinkles[2], opts.band))
+    same_field(ws.fields[2], wrinkle_field(ts, ws.G, ws.wrinkles[2], opts.band, options=opts))
 
 
 def test_grid_copes_with_degenerate_metrics_and_one_vertex():
