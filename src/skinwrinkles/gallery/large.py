@@ -556,11 +556,20 @@ def make(out: Path, quick: bool) -> tuple[list[Figure], list[Timing]]:
                   f"{len(touched):,} vertices")
         zoom = _zoom(res.UV[touched])
         if name == "hand":
-            figure7(out / "fig7_wrinkle_locations.png", body.V, body.F, ts,
-                    scene.large.wrinkles, zoom=zoom)
+            # the paper's setting: parallel rings at the joints; then the scene's clusters
+            rings = paper_setting(scene, body, ts).large.wrinkles
+            figure7(out / "fig7_wrinkle_locations.png", body.V, body.F, ts, rings, zoom=zoom)
             figures.append(Figure("7", "fig7_wrinkle_locations.png",
-                                  "the hand's Bezier furrows over its texture space "
-                                  "(mesh shaded by its 3D geometry)", PAPER_7, counts))
+                                  "the paper's setting: parallel Bezier furrows across the "
+                                  "finger joints over the hand's texture space (mesh shaded "
+                                  "by its 3D geometry)", PAPER_7,
+                                  f"{len(rings)} plane cuts across the joints"))
+            figure7(out / "large_hand_clusters.png", body.V, body.F, ts,
+                    scene.large.wrinkles, zoom=zoom)
+            figures.append(Figure("7-clusters", "large_hand_clusters.png",
+                                  "the hand scene's joint clusters: 3 to 7 curved furrows "
+                                  "of different lengths at each joint, the longest in the "
+                                  "middle (placement.joint_cluster)", PAPER_7, counts))
         else:
             figure7(out / f"large_{name}_locations.png", body.V, body.F, ts,
                     scene.large.wrinkles)
