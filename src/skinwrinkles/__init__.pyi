@@ -39,6 +39,7 @@ from skinwrinkles.wrinkles.furrows import (
     superimpose as superimpose,
 )
 from skinwrinkles.wrinkles.large_scale import shape_function as shape_function, Wrinkle as Wrinkle
+from skinwrinkles.wrinkles.large_scale import fold_function as fold_function
 from skinwrinkles.wrinkles.refinement import refine_mesh as refine_mesh
 
 __version__: str
@@ -59,6 +60,7 @@ __all__ = [
     "compare_meshes",
     "infer_wrinkles",
     "InferOptions",
+    "fold_function",
     "interpolate_direction_field",
     "list_parts",
     "load_mesh",
