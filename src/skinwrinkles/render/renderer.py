@@ -15,7 +15,14 @@ llvmpipe here). What is drawn:
 - skin colour of Equation 6 (:mod:`skinwrinkles.render.skin_color`) as ambient and
   diffuse reflectance;
 - Phong shading, or the Lafortune BRDF ``f = rho_d/pi + sum_i (Cxy_i (u.v -
-  u_z v_z) + Cz_i u_z v_z)^n_i`` with three skin lobes (see :data:`SKIN_LOBES`);
+  u_z v_z) + Cz_i u_z v_z)^n_i`` with three skin lobes (see :data:`SKIN_LOBES`),
+  or the skin model (``render.brdf = "skin"``, the default): crease darkening
+  (the fine fields' cavity, baked per carving, and the displaced mesh's
+  concavity per vertex and frame, see :func:`concavity`), a wrapped, red-tinted
+  diffuse (light scattered in the dermis), two GGX specular lobes with
+  Schlick's Fresnel, an image-based ambient light (order-2 spherical harmonics
+  of an analytic studio sky, :func:`sky_sh`) and soft shadows, its cost set by
+  ``render.quality`` (``fast``, ``default``, ``high``);
 - an optional shadow map from the light (3 x 3 PCF, slope-scaled bias), an
   optional backdrop wall behind the part that receives its shadow (the
   paper's Figure 17 has "other objects and shadows"), and optional
@@ -25,7 +32,7 @@ The light is fixed to the camera (``render.light_dir`` in camera space), so
 orbiting keeps the part lit. Shaders are ``skinwrinkles/shaders/*.glsl``
 package data (``mesh.vert.glsl``, ``skin.frag.glsl``, ``shadow.vert.glsl``,
 ``shadow.frag.glsl``) loaded with importlib.resources; ``skin.frag.glsl`` is
-compiled once per combination of features (bump mapping, BRDF, shadows), as a
+compiled once per combination of features (bump mapping, BRDF, quality, shadows), as a
 software rasteriser runs both sides of a uniform branch.
 
 Per frame only the vertex buffer (positions, normals, shrinkage) is written;
@@ -56,7 +63,8 @@ from skinwrinkles.mesh.geometry import split_seam, vertex_normals
 from skinwrinkles.texture.uv import as_texture_space, uv_and_wrap
 
 __all__ = ["RenderParams", "Renderer", "render_offscreen", "vertex_normals",
-           "standalone_context", "SKIN_LOBES", "load_shader"]
+           "standalone_context", "SKIN_LOBES", "load_shader", "QUALITIES", "sky_sh",
+           "concavity", "cavity_map", "mean_adjacency"]
 
 # Lafortune lobes of human skin, per lobe [Cxy_r, Cxy_g, Cxy_b, Cz_r, Cz_g, Cz_b,
 # n_r, n_g, n_b]. These are the three lobes (and, replaced here, the diffuse
@@ -81,6 +89,12 @@ SKIN_LOBES: list[list[float]] = [
 ]
 MAX_LOBES = 4
 
+#: ``render.quality`` of the skin model, cheapest first (the shader's QUALITY 0, 1, 2):
+#: fast: one specular lobe, first-order sky, one shadow tap; default: two lobes,
+#: order-2 sky, a smoother normal for the red channel, 3 x 3 PCF; high: also the
+#: exact Smith visibility and a 16-tap Poisson-disk PCF (a wider penumbra).
+QUALITIES = ("fast", "default", "high")
+
 
 @document_fields
 @dataclass
@@ -94,8 +108,31 @@ class RenderParams:
                         doc="bump strength: mm of relief between height 1 and height 0 "
                             "(the paper exaggerates it in Figure 15c/d)")
     bump_enabled: bool = param(True, doc="show the fine-scale wrinkles by bump mapping")
-    brdf: str = param("phong", choices=("phong", "lafortune"),
-                      doc="reflection model: Phong, or Lafortune with skin lobes")
+    brdf: str = param("skin", choices=("phong", "lafortune", "skin"),
+                      doc="reflection model: Phong (the paper's), Lafortune with skin lobes, "
+                          "or skin (crease darkening, two-lobe specular, scattering)")
+    quality: str = param("default", choices=QUALITIES,
+                         doc="cost of the skin model (brdf = skin): fast, default (at least "
+                             "45 fps at 512 x 512 on llvmpipe for the hand) or high")
+    skin_specular: float = param(1.0, lo=0.0, hi=10.0,
+                                 doc="skin model: scales its two specular lobes")
+    skin_roughness: list[float] = param([0.3, 0.6], lo=0.02, hi=1.0,
+                                        doc="skin model: GGX roughness of the two specular "
+                                            "lobes (the oily sheen and the broad one)")
+    scatter: list[float] = param([0.5, 0.22, 0.12], lo=0.0, hi=1.0,
+                                 doc="skin model: diffuse wrap per channel (RGB), light "
+                                     "scattered past the terminator (the dermis: red widest)")
+    cavity: float = param(0.55, lo=0.0, hi=1.0,
+                          doc="skin model: darkening inside the fine furrows (0 = off)")
+    cavity_depth: float = param(0.06, lo=1e-4, hi=10.0,
+                                doc="skin model: furrow depth below its surroundings, mm, "
+                                    "that gets the full cavity darkening")
+    occlusion: float = param(0.6, lo=0.0, hi=1.0,
+                             doc="skin model: ambient occlusion in concave places of the "
+                                 "displaced mesh (the large wrinkles; 0 = off)")
+    occlusion_radius: float = param(1.5, lo=0.0, hi=100.0,
+                                    doc="skin model: mm; a crease of curvature 1 / radius "
+                                        "is fully occluded")
     lafortune_lobes: list[list[float]] = param(
         SKIN_LOBES, doc="Lafortune lobes, each [Cxy r g b, Cz r g b, n r g b] "
                         "(default: the measured skin fit, see renderer.SKIN_LOBES)")
@@ -141,6 +178,10 @@ class RenderParams:
             raise ValueError("render.background must be 3 numbers (red, green, blue)")
         if len(self.backdrop_color) != 3:
             raise ValueError("render.backdrop_color must be 3 numbers (red, green, blue)")
+        if len(self.skin_roughness) != 2:
+            raise ValueError("render.skin_roughness must be 2 numbers (the two lobes)")
+        if len(self.scatter) != 3:
+            raise ValueError("render.scatter must be 3 numbers (red, green, blue)")
         if len(self.target) not in (0, 3):
             raise ValueError("render.target must be empty or 3 numbers (mm)")
         if len(self.lafortune_lobes) > MAX_LOBES:
@@ -216,6 +257,188 @@ def _split_seam(F: np.ndarray, UV: np.ndarray) -> tuple[np.ndarray, np.ndarray, 
     return F2.astype(np.int32), UV2.astype(np.float32), vmap
 
 
+# the studio sky of the skin model, camera space (y up, z towards the viewer): a
+# bright, slightly cool zenith, a warm horizon, a dim warm floor (light bounced
+# off the ground) and a soft frontal fill, as radiance per direction
+_SKY_ZENITH = np.array([0.86, 0.93, 1.06])
+_SKY_HORIZON = np.array([1.0, 0.96, 0.92])
+_SKY_GROUND = np.array([0.42, 0.36, 0.33])
+_SKY_FILL = np.array([0.35, 0.34, 0.33])
+
+
+def _sh_basis(d: np.ndarray) -> np.ndarray:
+    """The 9 real spherical harmonics up to order 2 at unit directions d (k, 3)."""
+    x, y, z = d[:, 0], d[:, 1], d[:, 2]
+    return np.stack([np.full_like(x, 0.282095), 0.488603 * y, 0.488603 * z, 0.488603 * x,
+                     1.092548 * x * y, 1.092548 * y * z, 0.315392 * (3 * z * z - 1),
+                     1.092548 * x * z, 0.546274 * (x * x - y * y)], axis=1)
+
+
+def sky_sh(samples: int = 4096) -> np.ndarray:
+    """Irradiance of the skin model's ambient sky as order-2 spherical harmonics.
+
+    The sky is analytic (no image file): a zenith, a horizon and a dim floor
+    blended by the direction's height, plus a soft fill from the viewer's side,
+    in camera space (y up, z towards the viewer), as the light is. Its radiance
+    is projected on the 9 real spherical harmonics (a Fibonacci sphere of
+    ``samples`` directions) and convolved with the cosine lobe (Ramamoorthi and
+    Hanrahan 2001), scaled so that the mean irradiance over all normals is 1:
+    ``render.ambient`` keeps its meaning.
+
+    Parameters
+    ----------
+    samples : int
+        Directions for the projection.
+
+    Returns
+    -------
+    (9, 3) float32 ndarray
+        Coefficients ``c`` such that irradiance / pi at unit normal n is
+        ``c0 + c1 n_y + c2 n_z + c3 n_x + c4 n_x n_y + c5 n_y n_z + c6 (3 n_z^2 - 1)
+        + c7 n_x n_z + c8 (n_x^2 - n_y^2)`` (RGB).
+
+    Examples
+    --------
+    >>> c = sky_sh()
+    >>> c.shape, round(float(c[0].mean()), 3)
+    ((9, 3), 1.0)
+    """
+    k = np.arange(samples) + 0.5
+    zc = 1.0 - 2.0 * k / samples
+    phi = np.pi * (1.0 + 5 ** 0.5) * k
+    rc = np.sqrt(1.0 - zc * zc)
+    d = np.c_[rc * np.cos(phi), zc, rc * np.sin(phi)]       # y from zc: up
+    up = d[:, 1:2]
+    t = np.clip(up, 0.0, 1.0)
+    sky = (1 - t) * _SKY_HORIZON + t * _SKY_ZENITH
+    g = np.clip(-up / 0.25, 0.0, 1.0)                           # a soft horizon line
+    rad = (1 - g) * sky + g * _SKY_GROUND + np.clip(d[:, 2:3], 0.0, 1.0) ** 2 * _SKY_FILL
+    Y = _sh_basis(d)
+    L = Y.T @ rad * (4 * np.pi / samples)                      # (9, 3)
+    band = np.array([np.pi, *[2 * np.pi / 3] * 3, *[np.pi / 4] * 5])
+    const = np.array([0.282095, 0.488603, 0.488603, 0.488603, 1.092548, 1.092548,
+                      0.315392, 1.092548, 0.546274])
+    c = L * (band * const / np.pi)[:, None]
+    return (c / c[0].mean()).astype(np.float32)
+
+
+def mean_adjacency(F: np.ndarray, n: int):
+    """Row-normalised vertex adjacency (each row averages a vertex's neighbours).
+
+    Parameters
+    ----------
+    F : (m, 3) int ndarray
+        Triangles.
+    n : int
+        Number of vertices.
+
+    Returns
+    -------
+    scipy.sparse.csr_matrix
+        (n, n); a vertex in no triangle has an empty row.
+    """
+    import scipy.sparse as sp
+    F = np.asarray(F, dtype=np.int64)
+    i = np.concatenate([F[:, 0], F[:, 1], F[:, 2], F[:, 1], F[:, 2], F[:, 0]])
+    j = np.concatenate([F[:, 1], F[:, 2], F[:, 0], F[:, 0], F[:, 1], F[:, 2]])
+    A = sp.csr_matrix((np.ones(len(i)), (i, j)), shape=(n, n))
+    A.data[:] = 1.0                                            # shared edges count once
+    deg = np.asarray(A.sum(axis=1)).ravel()
+    return sp.diags(1.0 / np.maximum(deg, 1.0)) @ A
+
+
+def concavity(V: np.ndarray, F: np.ndarray | None = None, N: np.ndarray | None = None,
+              radius: float = 1.5, adjacency: Any = None) -> np.ndarray:
+    """How concave the mesh is at each vertex, for the skin model's occlusion.
+
+    The mean curvature is estimated from the umbrella Laplacian along the
+    normal, ``k = 2 (mean of the neighbours - v) . n / (mean squared edge
+    length)`` (1/mm, > 0 in a groove), averaged once over the one-ring, and
+    mapped to ``clip(k * radius, 0, 1)``: a groove of the large wrinkles, whose
+    floor curves by about 2 depth / width^2, reads as occluded; convex skin
+    and flat skin do not. Computed from the displaced mesh every frame, it
+    follows the wrinkles' modulation M(s).
+
+    Parameters
+    ----------
+    V : (n, 3) float ndarray
+        Vertex positions, mm (the large wrinkles displaced).
+    F : (m, 3) int ndarray, optional
+        Triangles (needed unless ``adjacency`` is given).
+    N : (n, 3) float ndarray, optional
+        Unit outward normals (default: from ``V`` and ``F``).
+    radius : float
+        mm; a crease of curvature 1 / radius is fully occluded.
+    adjacency : scipy.sparse matrix, optional
+        :func:`mean_adjacency` of ``F`` (cached by the renderer).
+
+    Returns
+    -------
+    (n,) float32 ndarray
+        In [0, 1].
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> u, v = np.meshgrid(np.linspace(-5, 5, 21), np.linspace(-5, 5, 21))
+    >>> V = np.c_[u.ravel(), v.ravel(), -np.exp(-u.ravel() ** 2)]     # a groove along v
+    >>> idx = np.arange(441).reshape(21, 21)
+    >>> F = np.r_[np.c_[idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, 1:].ravel()],
+    ...           np.c_[idx[:-1, :-1].ravel(), idx[1:, 1:].ravel(), idx[1:, :-1].ravel()]]
+    >>> c = concavity(V, F, np.tile([0.0, 0.0, 1.0], (441, 1)))
+    >>> bool(c[idx[10, 10]] > 0.5), float(c[idx[10, 0]])
+    (True, 0.0)
+    """
+    V = np.asarray(V, dtype=np.float64)
+    if adjacency is None:
+        if F is None:
+            raise ValueError("concavity needs F or adjacency")
+        adjacency = mean_adjacency(F, len(V))
+    if N is None:
+        N = vertex_normals(V, F)
+    M = adjacency @ V
+    q = np.einsum("ij,ij->i", V, V)
+    h2 = adjacency @ q - 2.0 * np.einsum("ij,ij->i", V, M) + q   # mean squared edge length
+    lap = np.einsum("ij,ij->i", M - V, N)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        k = np.where(h2 > 1e-12, 2.0 * lap / h2, 0.0)
+    k = 0.5 * (k + adjacency @ k)
+    return np.clip(k * float(radius), 0.0, 1.0).astype(np.float32)
+
+
+def cavity_map(h: np.ndarray, wrap_u: bool = False, sigma: float | None = None) -> np.ndarray:
+    """Cavity of a height field: how far each texel lies below its blurred surroundings.
+
+    Parameters
+    ----------
+    h : (S, S) float ndarray
+        Height image, 1 = skin, lower = furrow (columns are u).
+    wrap_u : bool
+        u is periodic (a cylindrical map): the blur wraps round in u.
+    sigma : float, optional
+        Gaussian blur in texels (default ``S / 128``, at least 1: a few furrow widths).
+
+    Returns
+    -------
+    (S, S) float32 ndarray
+        ``max(blur(h) - h, 0)``, height units (times ``render.bump`` gives mm).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> h = np.ones((64, 64)); h[:, 30:33] = 0.5
+    >>> c = cavity_map(h)
+    >>> bool(c[10, 31] > 0.2), float(c[10, 5])
+    (True, 0.0)
+    """
+    from scipy.ndimage import gaussian_filter
+    h = np.asarray(h, dtype=np.float64)
+    if sigma is None:
+        sigma = max(1.0, max(h.shape) / 128.0)
+    blur = gaussian_filter(h, sigma, mode=("nearest", "wrap" if wrap_u else "nearest"))
+    return np.maximum(blur - h, 0.0).astype(np.float32)
+
+
 class Renderer:
     """Draws one wrinkled body part; keeps per-frame GPU uploads to one buffer write.
 
@@ -242,7 +465,7 @@ class Renderer:
         self.size = int(size)
         self._programs: dict[tuple, Any] = {}   # feature switches -> program
         self._vaos: dict[tuple, Any] = {}
-        self.prog = self._program(True, False, False, False, 3)
+        self.prog = self._program(True, False, "phong", False, 3)
         self.shadow_prog = self.ctx.program(vertex_shader=load_shader("shadow.vert.glsl"),
                                             fragment_shader=load_shader("shadow.frag.glsl"))
         self.fbo = None
@@ -257,21 +480,30 @@ class Renderer:
         self.wrap_u = False
         self.set_heights(np.ones((1, 1)))
         self.vao = self.shadow_vao = None
-        self._vbo = self._uvbo = self._ibo = None
+        self._vbo = self._uvbo = self._ibo = self._aobo = None
+        self._adj = None                       # mean adjacency for the occlusion (lazy)
+        self._src: tuple | None = None         # this frame's V, N (for the occlusion)
+        self._ao_key: tuple | None = None      # (frame, radius) the occlusion was made for
+        self._frame = 0
+        self._sky = sky_sh()
         self._vmap: np.ndarray | None = None
         self._n_src = 0
         self._data: np.ndarray | None = None
         self._bounds: tuple[np.ndarray, float] | None = None
 
     # ---------------------------------------------------------------- setup
-    def _program(self, bump: bool, combine_min: bool, lafortune: bool, shadows: bool,
-                 n_lobes: int):
-        """The skin program compiled with these features (cached)."""
-        key = (bump, combine_min, lafortune, shadows, n_lobes)
+    def _program(self, bump: bool, combine_min: bool, brdf: str, shadows: bool,
+                 n_lobes: int, quality: int = 1):
+        """The skin program compiled with these features (cached); ``brdf`` is
+        ``"phong"``, ``"lafortune"`` or ``"skin"``, ``quality`` 0, 1 or 2 (skin only)."""
+        quality = int(quality) if brdf == "skin" else 1
+        key = (bump, combine_min, brdf, shadows, n_lobes, quality)
         if key not in self._programs:
             defs = [name for name, on in (("BUMP", bump), ("COMBINE_MIN", combine_min),
-                                          ("LAFORTUNE", lafortune), ("SHADOWS", shadows)) if on]
-            head = "".join(f"#define {d}\n" for d in defs) + f"#define N_LOBES {n_lobes}\n"
+                                          ("LAFORTUNE", brdf == "lafortune"),
+                                          ("SKIN", brdf == "skin"), ("SHADOWS", shadows)) if on]
+            head = ("".join(f"#define {d}\n" for d in defs) + f"#define N_LOBES {n_lobes}\n"
+                    + f"#define QUALITY {quality}\n")
             src = load_shader("skin.frag.glsl")
             first, rest = src.split("\n", 1)   # defines go after #version
             self._programs[key] = self.ctx.program(
@@ -293,6 +525,8 @@ class Renderer:
             content = [(self._vbo, " ".join(fmt), *names)]
             if "in_uv" in prog:
                 content.append((self._uvbo, "2f", "in_uv"))
+            if "in_ao" in prog:
+                content.append((self._aobo, "1f", "in_ao"))
             self._vaos[key] = self.ctx.vertex_array(prog, content, index_buffer=self._ibo,
                                                     index_element_size=4)
         return self._vaos[key]
@@ -363,10 +597,12 @@ class Renderer:
             F2, UV2, vmap = _split_seam(F, UV)
         else:
             F2, UV2, vmap = F.astype(np.int32), UV.astype(np.float32), np.arange(len(UV))
-        for b in (self._vbo, self._uvbo, self._ibo, self.shadow_vao, *self._vaos.values()):
+        for b in (self._vbo, self._uvbo, self._ibo, self._aobo, self.shadow_vao,
+                  *self._vaos.values()):
             if b is not None:
                 b.release()
         self._vaos = {}
+        self._adj, self._src, self._ao_key = None, None, None
         self.wrap_u = bool(wrap_u)
         self._n_src = len(UV)
         self._vmap = None if len(vmap) == len(UV) else vmap
@@ -374,6 +610,7 @@ class Renderer:
         self._vbo = self.ctx.buffer(reserve=self._data.nbytes, dynamic=True)
         self._uvbo = self.ctx.buffer(np.ascontiguousarray(UV2, dtype=np.float32).tobytes())
         self._ibo = self.ctx.buffer(np.ascontiguousarray(F2, dtype=np.int32).tobytes())
+        self._aobo = self.ctx.buffer(np.zeros(len(UV2), dtype=np.float32).tobytes(), dynamic=True)
         self.n_triangles = len(F2)
         self.vao = self._vao(self.prog)
         self.shadow_vao = self.ctx.vertex_array(
@@ -426,11 +663,13 @@ class Renderer:
                 du = np.gradient(h, axis=1) * W if W > 1 else np.zeros_like(h)
             dv = -np.gradient(h, axis=0) * H if H > 1 else np.zeros_like(h)
             grads += [du, dv]
+        # the skin model's crease darkening: each field's cavity, in b and a
+        cav = [cavity_map(h, wrap) if H > 1 and W > 1 else np.zeros_like(h) for h in (h1, h2)]
         # GL's first row is v = 0: flip the image rows (row 0 is v = 1)
-        hdata = np.ascontiguousarray(np.stack([h1, h2], axis=-1)[::-1], dtype=np.float32)
+        hdata = np.ascontiguousarray(np.stack([h1, h2, *cav], axis=-1)[::-1], dtype=np.float32)
         gdata = np.ascontiguousarray(np.stack(grads, axis=-1)[::-1], dtype=np.float32)
         texs = []
-        for comps, data in ((2, hdata), (4, gdata)):
+        for comps, data in ((4, hdata), (4, gdata)):
             tex = self.ctx.texture((W, H), comps, data.tobytes(), dtype="f4")
             tex.repeat_x = wrap
             tex.repeat_y = False
@@ -484,6 +723,22 @@ class Renderer:
             d[:, 6:8] = src[2]
         self._vbo.write(d)
         self._bounds = None   # computed on demand (shadows, backdrop)
+        self._src = (V, N)    # the skin model's occlusion is computed on demand
+        self._frame += 1
+
+    def _update_occlusion(self, radius: float) -> None:
+        """Write the displaced mesh's concavity per vertex (skin model), once per frame."""
+        key = (self._frame, float(radius))
+        if self._src is None or self._ao_key == key:
+            return
+        V, N = self._src
+        if self._adj is None:
+            self._adj = mean_adjacency(self._F, self._n_src)
+        ao = concavity(V, N=N, radius=radius, adjacency=self._adj)
+        if self._vmap is not None:
+            ao = ao[self._vmap]
+        self._aobo.write(np.ascontiguousarray(ao, dtype=np.float32))
+        self._ao_key = key
 
     def bounds(self) -> tuple[np.ndarray, float]:
         """Centre (3,) and radius of a sphere holding the last vertices (the box's
@@ -589,8 +844,10 @@ class Renderer:
         framebuffer.clear(bg[0], bg[1], bg[2], 1.0, depth=1.0)
         nl = max(1, len(params.lafortune_lobes))
         lafortune = params.brdf == "lafortune"
+        skin_model = params.brdf == "skin"
+        quality = QUALITIES.index(params.quality) if params.quality in QUALITIES else 1
         p = self._program(bool(params.bump_enabled and params.bump > 0), self.combine == "min",
-                          lafortune, bool(params.shadows), nl if lafortune else 1)
+                          params.brdf, bool(params.shadows), nl if lafortune else 1, quality)
         common = {"m_proj": _gl(proj), "m_view": _gl(view), "m_model": _gl(ident),
                   "m_light": _gl(light_mat), "eye": tuple(camera.eye()), "light_dir": tuple(L),
                   "light_intensity": float(params.light_intensity),
@@ -618,6 +875,19 @@ class Renderer:
             self._set(p, "lobe_cxy", np.ascontiguousarray(lobes[:, 0:3]).tobytes())
             self._set(p, "lobe_cz", np.ascontiguousarray(lobes[:, 3:6]).tobytes())
             self._set(p, "lobe_n", np.ascontiguousarray(lobes[:, 6:9]).tobytes())
+        if skin_model:
+            if "in_ao" in p:
+                if params.occlusion > 0:
+                    self._update_occlusion(params.occlusion_radius)
+            if "sh_irr" in p:   # the fast variant keeps the first 4 (two bands)
+                self._set(p, "sh_irr", self._sky[:p["sh_irr"].array_length].tobytes())
+            self._set(p, "scatter", tuple(float(x) for x in params.scatter))
+            self._set(p, "spec_alpha", tuple(float(x) for x in params.skin_roughness))
+            k = float(params.skin_specular)
+            self._set(p, "spec_weight", (0.85 * k, 0.15 * k))
+            self._set(p, "cavity_gain", float(params.bump) / float(params.cavity_depth))
+            self._set(p, "cavity_strength", float(params.cavity))
+            self._set(p, "occlusion_strength", float(params.occlusion))
         self._set(p, "heights", 0)
         self._set(p, "height_grad", 2)
         self.heights.use(location=0)
@@ -648,7 +918,7 @@ class Renderer:
             self._bd_ibo = self.ctx.buffer(np.array([0, 1, 2, 0, 2, 3], np.int32).tobytes())
             self._bd_vaos = {}
         self._bd_vbo.write(data.tobytes())
-        p = self._program(False, False, False, bool(params.shadows), 1)
+        p = self._program(False, False, "phong", bool(params.shadows), 1)
         if id(p) not in self._bd_vaos:
             fmt = " ".join(f"{n}f" if name in p else f"{4 * n}x" for name, n in
                            (("in_position", 3), ("in_normal", 3), ("in_shrink", 2)))
@@ -690,7 +960,8 @@ class Renderer:
             if b is not None:
                 b.release()
         self._bd_vbo, self._bd_vaos = None, {}
-        for b in (self._vbo, self._uvbo, self._ibo, self.shadow_vao, *self._vaos.values(),
+        for b in (self._vbo, self._uvbo, self._ibo, self._aobo, self.shadow_vao,
+                  *self._vaos.values(),
                   self.heights, self.height_grad, self.fbo, self._msaa_fbo, self._shadow_fbo,
                   self._shadow_tex,
                   *self._programs.values(), self.shadow_prog):

@@ -2,18 +2,33 @@
 // Skin shading (Bando, Kuratate and Nishita 2002, Section 8):
 // fine-scale wrinkles by bump mapping of the two modulated height fields,
 // skin colour of Equation 6 as ambient and diffuse reflectance, Phong or the
-// Lafortune BRDF with skin lobes, and an optional PCF shadow map.
+// Lafortune BRDF with skin lobes, or the skin model (SKIN), and an optional
+// PCF shadow map.
+//
+// The skin model (render.brdf = "skin"): Equation 6 stays the albedo; crease
+// darkening by the fine fields' cavity (blurred minus actual height, baked per
+// carving into the height texture's b and a channels and modulated like the
+// heights) and a per-vertex occlusion of the displaced mesh's concavity (the
+// large wrinkles, per frame); a wrapped, red-tinted diffuse with the red
+// channel seeing a smoother normal (light scattered in the dermis); two GGX
+// specular lobes with Schlick's Fresnel (F0 = 0.028, the oil on the skin); an
+// image-based ambient light as spherical harmonics of an analytic studio sky.
+// QUALITY 0 (fast), 1 (default), 2 (high) switches what it costs.
 //
 // Features are switched at compile time (the renderer prepends #defines:
-// BUMP, COMBINE_MIN, LAFORTUNE, SHADOWS, N_LOBES): a software rasteriser such
-// as llvmpipe runs both sides of a uniform branch, so an unused feature would
-// still cost its full price per fragment.
+// BUMP, COMBINE_MIN, LAFORTUNE, SKIN, QUALITY, SHADOWS, N_LOBES): a software
+// rasteriser such as llvmpipe runs both sides of a uniform branch, so an
+// unused feature would still cost its full price per fragment.
 
 #ifndef N_LOBES
 #define N_LOBES 3
 #endif
+#ifndef QUALITY
+#define QUALITY 1
+#endif
 
-uniform sampler2D heights;        // R = field 1, G = field 2; 1 = skin, < 1 = furrow
+uniform sampler2D heights;        // R = field 1, G = field 2; 1 = skin, < 1 = furrow;
+                                  // B, A = their cavity (blur minus height, >= 0)
 uniform sampler2D height_grad;    // (dh1/du, dh1/dv, dh2/du, dh2/dv), per unit of u and v
 uniform sampler2DShadow shadow_map;
 uniform mat4 m_light;             // light view-projection, world -> clip (shadow map)
@@ -36,6 +51,18 @@ uniform vec3 lobe_n[N_LOBES];
 uniform float shadow_bias;
 uniform float shadow_texel;
 
+#ifdef SKIN
+uniform mat4 m_view;
+uniform vec3 sh_irr[9];           // ambient irradiance / pi as order-2 spherical harmonics
+uniform vec3 scatter;             // wrap of the diffuse per channel (dermis: red widest)
+uniform vec2 spec_alpha;          // GGX roughness of the two lobes
+uniform vec2 spec_weight;         // their weights (times the specular scale)
+uniform float cavity_gain;        // bump / cavity_depth: cavity height units -> [0, 1]
+uniform float cavity_strength;
+uniform float occlusion_strength;
+in float v_ao;                    // concavity of the displaced mesh, [0, 1]
+#endif
+
 in vec3 v_pos;
 in vec3 v_normal;
 in vec2 v_uv;
@@ -53,6 +80,35 @@ float modulation(float s, float r) {
     return r * exp((1.0 - r) * s / r);
 }
 
+#ifdef SKIN
+// GGX (Trowbridge-Reitz) distribution times Smith's visibility term V = G / (4 nl nv)
+// (the height-correlated approximation of Hammon 2017 at QUALITY < 2).
+float ggx(float nh, float nl, float nv, float a) {
+    float a2 = a * a;
+    float d = nh * nh * (a2 - 1.0) + 1.0;
+    float D = a2 / (3.14159265 * d * d);
+#if QUALITY >= 2
+    float gv = nl * sqrt(nv * nv * (1.0 - a2) + a2);
+    float gl = nv * sqrt(nl * nl * (1.0 - a2) + a2);
+    float vis = 0.5 / max(gv + gl, 1e-5);
+#else
+    float vis = 0.5 / max(mix(2.0 * nl * nv, nl + nv, a), 1e-5);
+#endif
+    return D * vis;
+}
+
+// Irradiance / pi of the studio sky for unit normal n (camera space), order 2 SH
+// (Ramamoorthi and Hanrahan 2001); QUALITY 0 keeps the first two bands.
+vec3 sky(vec3 n) {
+    vec3 e = sh_irr[0] + sh_irr[1] * n.y + sh_irr[2] * n.z + sh_irr[3] * n.x;
+#if QUALITY >= 1
+    e += sh_irr[4] * (n.x * n.y) + sh_irr[5] * (n.y * n.z) + sh_irr[6] * (3.0 * n.z * n.z - 1.0)
+       + sh_irr[7] * (n.x * n.z) + sh_irr[8] * (n.x * n.x - n.y * n.y);
+#endif
+    return max(e, vec3(0.0));
+}
+#endif
+
 void main() {
     vec3 dpx = dFdx(v_pos);
     vec3 dpy = dFdy(v_pos);
@@ -63,6 +119,8 @@ void main() {
     if (dot(ng, V) < 0.0) ng = -ng;
     vec3 N = normalize(v_normal);
     if (dot(N, ng) < 0.0) N = -N;
+    vec3 Ns = N;                      // the smooth normal, without the fine bumps
+    float cavity = 1.0;
 
 #ifdef BUMP
     {
@@ -75,8 +133,13 @@ void main() {
         // grad H = M1 grad h1 + M2 grad h2 where H is not clipped. The gradients
         // of h1, h2 are static: precomputed per texel and mipmapped (the mean
         // gradient over a pixel's footprint), so one fetch serves both fields.
-        vec2 h = texture(heights, v_uv).rg;
+        vec4 ht = texture(heights, v_uv);
+        vec2 h = ht.rg;
         vec4 g = texture(height_grad, v_uv);
+#ifdef SKIN
+        // crease darkening of the fine furrows: their cavity, modulated as the heights
+        cavity = 1.0 - cavity_strength * clamp(cavity_gain * (m1 * ht.b + m2 * ht.a), 0.0, 1.0);
+#endif
 #ifdef COMBINE_MIN
         // min(h1', h2'): the gradient of the lower field; on a tie (both untouched,
         // 1, next to a furrow wall whose gradient reaches one texel out) the
@@ -111,12 +174,34 @@ void main() {
         float cos_l = abs(dot(normalize(ng), normalize(light_dir)));
         float bias = shadow_bias * (1.0 + 2.0 * min(sqrt(1.0 - cos_l * cos_l) / max(cos_l, 0.2), 5.0));
         if (p.x > 0.0 && p.x < 1.0 && p.y > 0.0 && p.y < 1.0 && p.z < 1.0) {
+#if defined(SKIN) && QUALITY == 0
+            lit = texture(shadow_map, vec3(p.xy, p.z - bias));   // one bilinear 2 x 2 tap
+#elif defined(SKIN) && QUALITY >= 2
+            // 16 taps of a Poisson disk of 3 texels, turned per pixel (a hash of the
+            // pixel, so the image is the same every time): a wide, smooth penumbra
+            const vec2 disk[16] = vec2[16](
+                vec2(-0.942, -0.399), vec2(0.946, -0.769), vec2(-0.094, -0.929),
+                vec2(0.345, 0.294), vec2(-0.916, 0.458), vec2(-0.815, -0.879),
+                vec2(-0.383, 0.277), vec2(0.975, 0.756), vec2(0.443, -0.975),
+                vec2(0.537, -0.474), vec2(-0.265, -0.419), vec2(0.792, 0.191),
+                vec2(-0.242, 0.997), vec2(-0.814, 0.914), vec2(0.200, 0.786),
+                vec2(0.144, -0.141));
+            float ang = 6.2831853 * fract(52.9829189 * fract(dot(gl_FragCoord.xy,
+                                                                vec2(0.06711056, 0.00583715))));
+            mat2 rot = mat2(cos(ang), sin(ang), -sin(ang), cos(ang));
+            float sum = 0.0;
+            for (int i = 0; i < 16; i++)
+                sum += texture(shadow_map, vec3(p.xy + rot * disk[i] * (3.0 * shadow_texel),
+                                                p.z - bias));
+            lit = sum / 16.0;
+#else
             float sum = 0.0;
             for (int i = -1; i <= 1; i++)
                 for (int j = -1; j <= 1; j++)
                     sum += texture(shadow_map, vec3(p.xy + vec2(i, j) * shadow_texel,
                                                     p.z - bias));
             lit = sum / 9.0;
+#endif
         }
     }
 #endif
@@ -124,7 +209,39 @@ void main() {
     vec3 L = normalize(light_dir);
     float nl = max(dot(N, L), 0.0);
     vec3 c = ambient * skin_rgb;
-#ifdef LAFORTUNE
+#if defined(SKIN)
+    {
+        // occlusion: the displaced mesh's concavity (large wrinkles) and the fine cavity
+        float occ = (1.0 - occlusion_strength * v_ao) * cavity;
+        vec3 Nc = mat3(m_view) * N;   // the sky is fixed to the camera, as the light
+        c = ambient * skin_rgb * sky(Nc) * occ;
+        // diffuse scattered in the dermis: the red channel sees a smoother normal and
+        // wraps further round the terminator (pre-integrated look, Penner 2011)
+#if QUALITY >= 1
+        vec3 nlc = vec3(dot(normalize(mix(N, Ns, 0.55)), L), dot(normalize(mix(N, Ns, 0.2)), L),
+                        dot(N, L));
+#else
+        vec3 nlc = vec3(dot(N, L));
+#endif
+        // (n.l + w) / (1 + w) per channel: the band past the terminator, and the
+        // creases' walls, glow red as light scattered in the dermis does
+        vec3 diff = clamp((nlc + scatter) / (1.0 + scatter), 0.0, 1.0);
+        // two GGX lobes with Schlick's Fresnel (F0 = 0.028)
+        float nv = max(dot(N, V), 1e-4);
+        float nls = max(dot(N, L), 0.0);
+        vec3 Hv = normalize(L + V);
+        float nh = max(dot(N, Hv), 0.0);
+        float vh = max(dot(V, Hv), 0.0);
+        float f = 0.028 + 0.972 * pow(1.0 - vh, 5.0);
+        float spec = spec_weight.x * ggx(nh, nls, nv, spec_alpha.x);
+#if QUALITY >= 1
+        spec += spec_weight.y * ggx(nh, nls, nv, spec_alpha.y);
+#endif
+        // irradiance pi * light_intensity; creases hide their highlight too
+        float s = 3.14159265 * f * spec * nls * sqrt(occ);
+        c += (skin_rgb * diff + vec3(s)) * light_intensity * lit;
+    }
+#elif defined(LAFORTUNE)
     {
         // Lafortune et al. 1997: f = rho_d / pi + sum_i (Cxy u.v_xy + Cz u_z v_z)^n_i
         // in the local frame (z = N); isotropic lobes need only N.
