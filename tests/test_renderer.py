@@ -89,7 +89,7 @@ def reference_scene_synthetic(rend):
     V, F, UV = grid(dome=25.0)
     h1 = stripes(128, period=12, width=3, depth=0.6, axis=1)
     h2 = stripes(128, period=20, width=2, depth=0.5, axis=0)
-    p = RenderParams(size=128, azimuth=25, elevation=30, bump=0.8)
+    p = RenderParams(size=128, azimuth=25, elevation=30, bump=0.8, brdf="phong")
     return V, F, UV, h1, h2, p
 
 
@@ -415,8 +415,11 @@ def bundled_hand():
 
 
 @pytest.mark.parametrize("name, changes", [
-    ("hand_phong", {}),
+    ("hand_phong", {"brdf": "phong"}),
     ("hand_lafortune_shadows", {"brdf": "lafortune", "shadows": True, "elevation": 10.0}),
+    ("hand_skin", {}),
+    ("hand_skin_fast", {"quality": "fast"}),
+    ("hand_skin_high_shadows", {"quality": "high", "shadows": True, "elevation": 10.0}),
 ])
 def test_bundled_hand_matches_reference(rend, name, changes):
     part, UV, h1, h2, az, el = bundled_hand()
@@ -590,7 +593,7 @@ def test_render_settings_edit_the_scene_and_are_validated():
 
 
 @pytest.mark.parametrize("bump", [False, True])
-@pytest.mark.parametrize("brdf", ["phong", "lafortune"])
+@pytest.mark.parametrize("brdf", ["phong", "lafortune", "skin", "skin fast", "skin high"])
 @pytest.mark.parametrize("shadows", [False, True])
 @pytest.mark.parametrize("combine", ["sum", "min"])
 def test_every_shader_variant_compiles_and_draws(rend, bump, brdf, shadows, combine):
@@ -598,7 +601,9 @@ def test_every_shader_variant_compiles_and_draws(rend, bump, brdf, shadows, comb
     rend.set_mesh(F, UV)
     rend.set_heights(stripes(32, period=8), stripes(32, axis=0, period=8), combine=combine)
     rend.update(V)
-    p = RenderParams(size=32, bump_enabled=bump, brdf=brdf, shadows=shadows, elevation=20)
+    brdf, _, quality = brdf.partition(" ")
+    p = RenderParams(size=32, bump_enabled=bump, brdf=brdf, shadows=shadows, elevation=20,
+                     quality=quality or "default")
     rend.draw(p, OrbitCamera.from_params(p, V), SkinColor())
     img = rend.read()
     assert skin_mask(img.astype(np.int16), p.background).mean() > 0.2

@@ -436,7 +436,8 @@ def cavity_map(h: np.ndarray, wrap_u: bool = False, sigma: float | None = None) 
     if sigma is None:
         sigma = max(1.0, max(h.shape) / 128.0)
     blur = gaussian_filter(h, sigma, mode=("nearest", "wrap" if wrap_u else "nearest"))
-    return np.maximum(blur - h, 0.0).astype(np.float32)
+    c = blur - h
+    return np.where(c > 1e-6, c, 0.0).astype(np.float32)   # no rounding noise on flat skin
 
 
 class Renderer:

@@ -138,7 +138,13 @@ void main() {
         vec4 g = texture(height_grad, v_uv);
 #ifdef SKIN
         // crease darkening of the fine furrows: their cavity, modulated as the heights
-        cavity = 1.0 - cavity_strength * clamp(cavity_gain * (m1 * ht.b + m2 * ht.a), 0.0, 1.0);
+        // and superimposed by the same rule (the deeper one under min)
+#ifdef COMBINE_MIN
+        float cav = max(m1 * ht.b, m2 * ht.a);
+#else
+        float cav = m1 * ht.b + m2 * ht.a;
+#endif
+        cavity = 1.0 - cavity_strength * clamp(cavity_gain * cav, 0.0, 1.0);
 #endif
 #ifdef COMBINE_MIN
         // min(h1', h2'): the gradient of the lower field; on a tie (both untouched,
