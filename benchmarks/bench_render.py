@@ -1,9 +1,15 @@
 """Frames per second offscreen at 512 x 512: the whole frame (animation update + draw).
 
 For the bundled hand and face scenes (as the scenes define them: refined
-around their large wrinkles when they have any) and, for comparison at the
-paper's triangle counts, a synthetic domed grid of 34,000 and 20,000
-triangles with the same shaders. Each row is the median over ``--runs`` runs
+around their large wrinkles when they have any), per shading setting: the
+paper's Phong (the default before the skin model), Lafortune with shadows, and
+the skin model (``render.brdf = "skin"``) at each ``render.quality`` (fast,
+default, high; high also with shadows); and, for comparison at the paper's
+triangle counts, a synthetic domed grid of 34,000 and 20,000 triangles with
+Phong and the default skin model. The settings of one scene are measured
+interleaved, run by run, so that other work on the machine slows them alike:
+the "x Phong" column (frame time over Phong's) is the figure to compare across
+machines. Each row is the median over ``--runs`` runs
 of the median frame time over ``--frames`` animated frames (the first frame
 of each run, which compiles shaders, is left out); "best fps" is the fastest
 single frame of all runs, which shows what the machine gives when the other
@@ -42,27 +48,45 @@ def grid(triangles: int):
     return np.c_[x, y, z], np.r_[np.c_[a, b, d], np.c_[a, d, c]], UV
 
 
-def bench_scene(name, rend, frames, runs, **render_changes):
+#: (label, [render] changes) per row of a scene, Phong first (the ratios' base)
+SETTINGS = [
+    ("Phong (the paper's; the default before)", {"brdf": "phong"}),
+    ("Lafortune + shadows", {"brdf": "lafortune", "shadows": True}),
+    ("skin, quality fast", {"brdf": "skin", "quality": "fast"}),
+    ("skin, quality default", {"brdf": "skin", "quality": "default"}),
+    ("skin, quality high", {"brdf": "skin", "quality": "high"}),
+    ("skin, quality high + shadows", {"brdf": "skin", "quality": "high", "shadows": True}),
+]
+
+
+def bench_scene(name, rend, frames, runs, settings=SETTINGS):
+    """Per setting: (info, medians in ms); the settings interleaved run by run."""
     import dataclasses
     scene = load_scene(name)
-    t0 = time.perf_counter()
     model = ViewerModel(scene, background=False)
-    build = time.perf_counter() - t0
-    model.scene.render = dataclasses.replace(model.scene.render, size=512, **render_changes)
-    rows, best = [], []
+    base = dataclasses.replace(model.scene.render, size=512)
+    rows = {label: [] for label, _ in settings}
+    best = {label: [] for label, _ in settings}
+    info = {}
     for _ in range(runs):
-        res = render_scene(model.scene, frames=frames, model=model, renderer=rend,
-                           keep_images=False)
-        rows.append(res.summary())
-        best.append(min(a + b for a, b in zip(res.update_s[1:], res.draw_s[1:])))
-    med = {k: statistics.median(r[k] for r in rows) for k in
-           ("median_frame_ms", "median_update_ms", "median_draw_ms")}
-    med["best_frame_ms"] = 1000 * min(best)
+        for label, changes in settings:
+            model.scene.render = dataclasses.replace(base, **changes)
+            res = render_scene(model.scene, frames=frames, model=model, renderer=rend,
+                               keep_images=False)
+            rows[label].append(res.summary())
+            best[label].append(min(a + b for a, b in zip(res.update_s[1:], res.draw_s[1:])))
+            info = res.info
+    out = {}
+    for label, _ in settings:
+        med = {k: statistics.median(r[k] for r in rows[label]) for k in
+               ("median_frame_ms", "median_update_ms", "median_draw_ms")}
+        med["best_frame_ms"] = 1000 * min(best[label])
+        out[label] = med
     model.close()
-    return res.info, med, build
+    return info, out
 
 
-def bench_grid(triangles, rend, frames, runs):
+def bench_grid(triangles, rend, frames, runs, **changes):
     V, F, UV = grid(triangles)
     S = 512
     j, i = np.mgrid[0:S, 0:S]
@@ -70,7 +94,7 @@ def bench_grid(triangles, rend, frames, runs):
     h2 = np.where(((i - 0.8 * j) % 19) < 2.0, 0.6, 1.0)
     rend.set_mesh(F, UV)
     rend.set_heights(h1, h2)
-    p = RenderParams(size=512, elevation=25, azimuth=20)
+    p = RenderParams(size=512, elevation=25, azimuth=20, **changes)
     cam = OrbitCamera.from_params(p, V)
     meds, best = [], []
     for _ in range(runs):
@@ -100,20 +124,26 @@ def main() -> None:
     print(f"GL renderer: {rend.gl_renderer()}; 512 x 512 image; {args.frames} frames x "
           f"{args.runs} runs; medians; {os.cpu_count()} CPUs, load average "
           f"{os.getloadavg()[0]:.1f} (other work on the machine slows every row)")
-    print(f"{'what':44s} {'triangles':>9s} {'fps':>7s} {'update ms':>10s} {'draw ms':>8s} "
-          f"{'best fps':>8s}  paper")
+    print(f"{'what':52s} {'triangles':>9s} {'fps':>7s} {'x Phong':>7s} {'update ms':>10s} "
+          f"{'draw ms':>8s} {'best fps':>8s}  paper")
     for name in ("hand", "face"):
-        for label, changes in (("", {}), (" + Lafortune + shadows",
-                                          {"brdf": "lafortune", "shadows": True})):
-            info, med, build = bench_scene(name, rend, args.frames, args.runs, **changes)
+        info, out = bench_scene(name, rend, args.frames, args.runs)
+        base = out[SETTINGS[0][0]]["median_frame_ms"]
+        for k, (label, _) in enumerate(SETTINGS):
+            med = out[label]
             fps = 1000.0 / med["median_frame_ms"]
-            print(f"{'scene ' + name + label:44s} {info['triangles']:9d} {fps:7.1f} "
+            print(f"{'scene ' + name + ', ' + label:52s} {info['triangles']:9d} {fps:7.1f} "
+                  f"{med['median_frame_ms'] / base:7.2f} "
                   f"{med['median_update_ms']:10.2f} {med['median_draw_ms']:8.2f} "
-                  f"{1000.0 / med['best_frame_ms']:8.1f}  {PAPER[name] if not label else ''}")
+                  f"{1000.0 / med['best_frame_ms']:8.1f}  {PAPER[name] if k == 0 else ''}")
     for tri, what in ((34000, "hand"), (20000, "face")):
-        n, med, best = bench_grid(tri, rend, args.frames, args.runs)
-        print(f"{'synthetic grid at the paper ' + what + ' size':44s} {n:9d} {1 / med:7.1f} "
-              f"{'':>10s} {1000 * med:8.2f} {1 / best:8.1f}  {PAPER[what]}")
+        base = None
+        for label, changes in (("Phong", {"brdf": "phong"}), ("skin default", {"brdf": "skin"})):
+            n, med, best = bench_grid(tri, rend, args.frames, args.runs, **changes)
+            base = base or med
+            print(f"{'synthetic grid at the paper ' + what + ' size, ' + label:52s} {n:9d} "
+                  f"{1 / med:7.1f} {med / base:7.2f} {'':>10s} {1000 * med:8.2f} {1 / best:8.1f}"
+                  f"  {PAPER[what] if label == 'Phong' else ''}")
     print(f"load average at the end: {os.getloadavg()[0]:.1f}")
 
 

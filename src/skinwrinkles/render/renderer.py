@@ -64,7 +64,7 @@ from skinwrinkles.texture.uv import as_texture_space, uv_and_wrap
 
 __all__ = ["RenderParams", "Renderer", "render_offscreen", "vertex_normals",
            "standalone_context", "SKIN_LOBES", "load_shader", "QUALITIES", "sky_sh",
-           "concavity", "cavity_map", "mean_adjacency"]
+           "concavity", "cavity_map", "mean_adjacency", "mean_edge2"]
 
 # Lafortune lobes of human skin, per lobe [Cxy_r, Cxy_g, Cxy_b, Cz_r, Cz_g, Cz_b,
 # n_r, n_g, n_b]. These are the three lobes (and, replaced here, the diffuse
@@ -348,7 +348,8 @@ def mean_adjacency(F: np.ndarray, n: int):
 
 
 def concavity(V: np.ndarray, F: np.ndarray | None = None, N: np.ndarray | None = None,
-              radius: float = 1.5, adjacency: Any = None) -> np.ndarray:
+              radius: float = 1.5, adjacency: Any = None,
+              edge2: np.ndarray | None = None) -> np.ndarray:
     """How concave the mesh is at each vertex, for the skin model's occlusion.
 
     The mean curvature is estimated from the umbrella Laplacian along the
@@ -371,6 +372,9 @@ def concavity(V: np.ndarray, F: np.ndarray | None = None, N: np.ndarray | None =
         mm; a crease of curvature 1 / radius is fully occluded.
     adjacency : scipy.sparse matrix, optional
         :func:`mean_adjacency` of ``F`` (cached by the renderer).
+    edge2 : (n,) float ndarray, optional
+        Mean squared length of each vertex's edges, mm^2 (default: from ``V``;
+        the renderer keeps the first frame's, as skin stretches little).
 
     Returns
     -------
@@ -397,13 +401,36 @@ def concavity(V: np.ndarray, F: np.ndarray | None = None, N: np.ndarray | None =
     if N is None:
         N = vertex_normals(V, F)
     M = adjacency @ V
-    q = np.einsum("ij,ij->i", V, V)
-    h2 = adjacency @ q - 2.0 * np.einsum("ij,ij->i", V, M) + q   # mean squared edge length
+    h2 = mean_edge2(V, adjacency, M) if edge2 is None else np.asarray(edge2)
     lap = np.einsum("ij,ij->i", M - V, N)
     with np.errstate(divide="ignore", invalid="ignore"):
         k = np.where(h2 > 1e-12, 2.0 * lap / h2, 0.0)
     k = 0.5 * (k + adjacency @ k)
     return np.clip(k * float(radius), 0.0, 1.0).astype(np.float32)
+
+
+def mean_edge2(V: np.ndarray, adjacency: Any, M: np.ndarray | None = None) -> np.ndarray:
+    """Mean squared length of each vertex's edges, mm^2.
+
+    Parameters
+    ----------
+    V : (n, 3) float ndarray
+        Vertex positions, mm.
+    adjacency : scipy.sparse matrix
+        :func:`mean_adjacency` of the triangles.
+    M : (n, 3) float ndarray, optional
+        ``adjacency @ V`` if already computed.
+
+    Returns
+    -------
+    (n,) float64 ndarray
+        ``mean_j |v_j - v|^2`` over the neighbours j (0 for a lone vertex).
+    """
+    V = np.asarray(V, dtype=np.float64)
+    M = adjacency @ V if M is None else M
+    q = np.einsum("ij,ij->i", V, V)
+    deg = np.asarray(adjacency.sum(axis=1)).ravel()
+    return np.maximum(adjacency @ q - 2.0 * np.einsum("ij,ij->i", V, M) + q * deg, 0.0)
 
 
 def cavity_map(h: np.ndarray, wrap_u: bool = False, sigma: float | None = None) -> np.ndarray:
@@ -505,11 +532,12 @@ class Renderer:
                                           ("SKIN", brdf == "skin"), ("SHADOWS", shadows)) if on]
             head = ("".join(f"#define {d}\n" for d in defs) + f"#define N_LOBES {n_lobes}\n"
                     + f"#define QUALITY {quality}\n")
-            src = load_shader("skin.frag.glsl")
-            first, rest = src.split("\n", 1)   # defines go after #version
+            def with_defines(src: str) -> str:
+                first, rest = src.split("\n", 1)   # defines go after #version
+                return first + "\n" + head + rest
             self._programs[key] = self.ctx.program(
-                vertex_shader=load_shader("mesh.vert.glsl"),
-                fragment_shader=first + "\n" + head + rest)
+                vertex_shader=with_defines(load_shader("mesh.vert.glsl")),
+                fragment_shader=with_defines(load_shader("skin.frag.glsl")))
         return self._programs[key]
 
     def _vao(self, prog):
@@ -735,7 +763,8 @@ class Renderer:
         V, N = self._src
         if self._adj is None:
             self._adj = mean_adjacency(self._F, self._n_src)
-        ao = concavity(V, N=N, radius=radius, adjacency=self._adj)
+            self._edge2 = mean_edge2(V, self._adj)    # skin stretches little: kept
+        ao = concavity(V, N=N, radius=radius, adjacency=self._adj, edge2=self._edge2)
         if self._vmap is not None:
             ao = ao[self._vmap]
         self._aobo.write(np.ascontiguousarray(ao, dtype=np.float32))
@@ -882,6 +911,11 @@ class Renderer:
                     self._update_occlusion(params.occlusion_radius)
             if "sh_irr" in p:   # the fast variant keeps the first 4 (two bands)
                 self._set(p, "sh_irr", self._sky[:p["sh_irr"].array_length].tobytes())
+            if "sky_grad" in p:
+                # d(irradiance / pi)/d(normal) of the first band, camera space (x, y, z
+                # columns: c3, c1, c2), turned to world space: G_world = G_cam R_view
+                G = self._sky[[3, 1, 2]].T.astype(np.float64) @ view[:3, :3]
+                self._set(p, "sky_grad", np.ascontiguousarray(G.T, dtype=np.float32).tobytes())
             self._set(p, "scatter", tuple(float(x) for x in params.scatter))
             self._set(p, "spec_alpha", tuple(float(x) for x in params.skin_roughness))
             k = float(params.skin_specular)

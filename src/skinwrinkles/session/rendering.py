@@ -161,6 +161,7 @@ def render_scene(scene, frames: int | None = None, size: int | None = None,
                     "timings_s": dict(getattr(model, "timings", {})),
                     "notes": list(getattr(model, "notes", [])),
                     "gl_renderer": rend.gl_renderer(), "brdf": params.brdf,
+                    "quality": getattr(params, "quality", "default"),
                     "shadows": bool(params.shadows), "bump": float(params.bump),
                     "bump_enabled": bool(params.bump_enabled)}
     finally:

@@ -298,7 +298,7 @@ def draw_panels(app: Any) -> None:
             if changed:
                 _guarded(m.set_render, bump=b)
         if hasattr(rp, "brdf"):
-            for k, name in enumerate(("phong", "lafortune")):
+            for k, name in enumerate(("phong", "lafortune", "skin")):
                 if k:
                     imgui.same_line()
                 if imgui.radio_button(name, rp.brdf == name):

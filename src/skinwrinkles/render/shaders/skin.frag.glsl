@@ -12,7 +12,10 @@
 // large wrinkles, per frame); a wrapped, red-tinted diffuse with the red
 // channel seeing a smoother normal (light scattered in the dermis); two GGX
 // specular lobes with Schlick's Fresnel (F0 = 0.028, the oil on the skin); an
-// image-based ambient light as spherical harmonics of an analytic studio sky.
+// image-based ambient light as spherical harmonics of an analytic studio sky
+// (evaluated per vertex in mesh.vert, with the large wrinkles' occlusion: a
+// software rasteriser pays for every operation per fragment, and the sky's nine
+// terms cost as much as the rest of the skin model together).
 // QUALITY 0 (fast), 1 (default), 2 (high) switches what it costs.
 //
 // Features are switched at compile time (the renderer prepends #defines:
@@ -52,15 +55,14 @@ uniform float shadow_bias;
 uniform float shadow_texel;
 
 #ifdef SKIN
-uniform mat4 m_view;
-uniform vec3 sh_irr[9];           // ambient irradiance / pi as order-2 spherical harmonics
+uniform mat3 sky_grad;            // high: d(irradiance / pi) / d(normal), world space, per RGB row
 uniform vec3 scatter;             // wrap of the diffuse per channel (dermis: red widest)
 uniform vec2 spec_alpha;          // GGX roughness of the two lobes
 uniform vec2 spec_weight;         // their weights (times the specular scale)
 uniform float cavity_gain;        // bump / cavity_depth: cavity height units -> [0, 1]
 uniform float cavity_strength;
-uniform float occlusion_strength;
-in float v_ao;                    // concavity of the displaced mesh, [0, 1]
+in vec4 v_ambient;                // rgb: sky irradiance / pi at the vertex normal times
+                                  // a: the occlusion of the large wrinkles' concavity
 #endif
 
 in vec3 v_pos;
@@ -97,16 +99,6 @@ float ggx(float nh, float nl, float nv, float a) {
     return D * vis;
 }
 
-// Irradiance / pi of the studio sky for unit normal n (camera space), order 2 SH
-// (Ramamoorthi and Hanrahan 2001); QUALITY 0 keeps the first two bands.
-vec3 sky(vec3 n) {
-    vec3 e = sh_irr[0] + sh_irr[1] * n.y + sh_irr[2] * n.z + sh_irr[3] * n.x;
-#if QUALITY >= 1
-    e += sh_irr[4] * (n.x * n.y) + sh_irr[5] * (n.y * n.z) + sh_irr[6] * (3.0 * n.z * n.z - 1.0)
-       + sh_irr[7] * (n.x * n.z) + sh_irr[8] * (n.x * n.x - n.y * n.y);
-#endif
-    return max(e, vec3(0.0));
-}
 #endif
 
 void main() {
@@ -217,10 +209,16 @@ void main() {
     vec3 c = ambient * skin_rgb;
 #if defined(SKIN)
     {
-        // occlusion: the displaced mesh's concavity (large wrinkles) and the fine cavity
-        float occ = (1.0 - occlusion_strength * v_ao) * cavity;
-        vec3 Nc = mat3(m_view) * N;   // the sky is fixed to the camera, as the light
-        c = ambient * skin_rgb * sky(Nc) * occ;
+        // ambient: the sky at the vertex normal times the large wrinkles' occlusion
+        // (mesh.vert), here times the fine furrows' cavity; high also follows the
+        // bumps to first order
+#if QUALITY >= 2
+        vec3 amb = max(v_ambient.rgb + v_ambient.a * (sky_grad * (N - Ns)), vec3(0.0));
+#else
+        vec3 amb = v_ambient.rgb;
+#endif
+        c = ambient * skin_rgb * amb * cavity;
+        float occ = cavity * v_ambient.a;
         // diffuse scattered in the dermis: the red channel sees a smoother normal and
         // wraps further round the terminator (pre-integrated look, Penner 2011)
 #if QUALITY >= 1
@@ -238,7 +236,8 @@ void main() {
         vec3 Hv = normalize(L + V);
         float nh = max(dot(N, Hv), 0.0);
         float vh = max(dot(V, Hv), 0.0);
-        float f = 0.028 + 0.972 * pow(1.0 - vh, 5.0);
+        float fv = 1.0 - vh, fv2 = fv * fv;
+        float f = 0.028 + 0.972 * (fv2 * fv2 * fv);
         float spec = spec_weight.x * ggx(nh, nls, nv, spec_alpha.x);
 #if QUALITY >= 1
         spec += spec_weight.y * ggx(nh, nls, nv, spec_alpha.y);
