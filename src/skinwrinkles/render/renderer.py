@@ -90,9 +90,9 @@ SKIN_LOBES: list[list[float]] = [
 MAX_LOBES = 4
 
 #: ``render.quality`` of the skin model, cheapest first (the shader's QUALITY 0, 1, 2):
-#: fast: one specular lobe, first-order sky, one shadow tap; default: two lobes,
-#: order-2 sky, a smoother normal for the red channel, 3 x 3 PCF; high: also the
-#: exact Smith visibility and a 16-tap Poisson-disk PCF (a wider penumbra).
+#: fast: one specular lobe, one shadow tap; default: two lobes, a smoother normal
+#: for the red channel, 3 x 3 PCF; high: also the exact Smith visibility, the sky
+#: following the bumps to first order and a 16-tap Poisson-disk PCF (a wider penumbra).
 QUALITIES = ("fast", "default", "high")
 
 
@@ -508,10 +508,12 @@ class Renderer:
         self.wrap_u = False
         self.set_heights(np.ones((1, 1)))
         self.vao = self.shadow_vao = None
-        self._vbo = self._uvbo = self._ibo = self._aobo = None
+        self._vbo = self._uvbo = self._ibo = self._ambo = None
         self._adj = None                       # mean adjacency for the occlusion (lazy)
         self._src: tuple | None = None         # this frame's V, N (for the occlusion)
         self._ao_key: tuple | None = None      # (frame, radius) the occlusion was made for
+        self._ao: np.ndarray | None = None     # per source vertex, [0, 1]
+        self._amb_key: tuple | None = None     # what the ambient buffer was made for
         self._frame = 0
         self._sky = sky_sh()
         self._vmap: np.ndarray | None = None
@@ -554,8 +556,8 @@ class Renderer:
             content = [(self._vbo, " ".join(fmt), *names)]
             if "in_uv" in prog:
                 content.append((self._uvbo, "2f", "in_uv"))
-            if "in_ao" in prog:
-                content.append((self._aobo, "1f", "in_ao"))
+            if "in_ambient" in prog:
+                content.append((self._ambo, "4f", "in_ambient"))
             self._vaos[key] = self.ctx.vertex_array(prog, content, index_buffer=self._ibo,
                                                     index_element_size=4)
         return self._vaos[key]
@@ -626,12 +628,12 @@ class Renderer:
             F2, UV2, vmap = _split_seam(F, UV)
         else:
             F2, UV2, vmap = F.astype(np.int32), UV.astype(np.float32), np.arange(len(UV))
-        for b in (self._vbo, self._uvbo, self._ibo, self._aobo, self.shadow_vao,
+        for b in (self._vbo, self._uvbo, self._ibo, self._ambo, self.shadow_vao,
                   *self._vaos.values()):
             if b is not None:
                 b.release()
         self._vaos = {}
-        self._adj, self._src, self._ao_key = None, None, None
+        self._adj, self._src, self._ao_key, self._amb_key = None, None, None, None
         self.wrap_u = bool(wrap_u)
         self._n_src = len(UV)
         self._vmap = None if len(vmap) == len(UV) else vmap
@@ -639,7 +641,8 @@ class Renderer:
         self._vbo = self.ctx.buffer(reserve=self._data.nbytes, dynamic=True)
         self._uvbo = self.ctx.buffer(np.ascontiguousarray(UV2, dtype=np.float32).tobytes())
         self._ibo = self.ctx.buffer(np.ascontiguousarray(F2, dtype=np.int32).tobytes())
-        self._aobo = self.ctx.buffer(np.zeros(len(UV2), dtype=np.float32).tobytes(), dynamic=True)
+        self._ambo = self.ctx.buffer(np.ones((len(UV2), 4), dtype=np.float32).tobytes(),
+                                     dynamic=True)
         self.n_triangles = len(F2)
         self.vao = self._vao(self.prog)
         self.shadow_vao = self.ctx.vertex_array(
@@ -755,20 +758,47 @@ class Renderer:
         self._src = (V, N)    # the skin model's occlusion is computed on demand
         self._frame += 1
 
-    def _update_occlusion(self, radius: float) -> None:
-        """Write the displaced mesh's concavity per vertex (skin model), once per frame."""
+    def _occlusion(self, radius: float) -> np.ndarray | None:
+        """The displaced mesh's concavity per source vertex (skin model), once per frame."""
         key = (self._frame, float(radius))
-        if self._src is None or self._ao_key == key:
+        if self._src is None:
+            return None
+        if self._ao_key != key:
+            V, N = self._src
+            if self._adj is None:
+                self._adj = mean_adjacency(self._F, self._n_src)
+                self._edge2 = mean_edge2(V, self._adj)    # skin stretches little: kept
+            self._ao = concavity(V, N=N, radius=radius, adjacency=self._adj, edge2=self._edge2)
+            self._ao_key = key
+        return self._ao
+
+    def _ambient(self, params: RenderParams, view: np.ndarray) -> None:
+        """Write the skin model's ambient light per vertex: the sky's irradiance / pi
+        at the vertex normal (order-2 SH, camera space) times the occlusion, and the
+        occlusion (once per frame and camera)."""
+        key = (self._frame, view[:3, :3].tobytes(), float(params.occlusion),
+               float(params.occlusion_radius))
+        if self._src is None or self._amb_key == key:
             return
-        V, N = self._src
-        if self._adj is None:
-            self._adj = mean_adjacency(self._F, self._n_src)
-            self._edge2 = mean_edge2(V, self._adj)    # skin stretches little: kept
-        ao = concavity(V, N=N, radius=radius, adjacency=self._adj, edge2=self._edge2)
+        N = np.asarray(self._src[1], dtype=np.float64)
+        Nc = N @ view[:3, :3].T.astype(np.float64)             # the sky turns with the camera
+        x, y, z = Nc[:, 0], Nc[:, 1], Nc[:, 2]
+        B = np.empty((len(N), 9))
+        B[:, 0] = 1.0
+        B[:, 1], B[:, 2], B[:, 3] = y, z, x
+        B[:, 4], B[:, 5], B[:, 6] = x * y, y * z, 3.0 * z * z - 1.0
+        B[:, 7], B[:, 8] = x * z, x * x - y * y
+        out = np.empty((len(N), 4), dtype=np.float32)
+        out[:, :3] = np.maximum(B @ self._sky.astype(np.float64), 0.0)
+        a = np.ones(len(N))
+        if params.occlusion > 0:
+            a = 1.0 - float(params.occlusion) * self._occlusion(params.occlusion_radius)
+        out[:, :3] *= a[:, None]
+        out[:, 3] = a
         if self._vmap is not None:
-            ao = ao[self._vmap]
-        self._aobo.write(np.ascontiguousarray(ao, dtype=np.float32))
-        self._ao_key = key
+            out = out[self._vmap]
+        self._ambo.write(np.ascontiguousarray(out))
+        self._amb_key = key
 
     def bounds(self) -> tuple[np.ndarray, float]:
         """Centre (3,) and radius of a sphere holding the last vertices (the box's
@@ -906,11 +936,8 @@ class Renderer:
             self._set(p, "lobe_cz", np.ascontiguousarray(lobes[:, 3:6]).tobytes())
             self._set(p, "lobe_n", np.ascontiguousarray(lobes[:, 6:9]).tobytes())
         if skin_model:
-            if "in_ao" in p:
-                if params.occlusion > 0:
-                    self._update_occlusion(params.occlusion_radius)
-            if "sh_irr" in p:   # the fast variant keeps the first 4 (two bands)
-                self._set(p, "sh_irr", self._sky[:p["sh_irr"].array_length].tobytes())
+            if "in_ambient" in p:
+                self._ambient(params, view)
             if "sky_grad" in p:
                 # d(irradiance / pi)/d(normal) of the first band, camera space (x, y, z
                 # columns: c3, c1, c2), turned to world space: G_world = G_cam R_view
@@ -922,7 +949,6 @@ class Renderer:
             self._set(p, "spec_weight", (0.85 * k, 0.15 * k))
             self._set(p, "cavity_gain", float(params.bump) / float(params.cavity_depth))
             self._set(p, "cavity_strength", float(params.cavity))
-            self._set(p, "occlusion_strength", float(params.occlusion))
         self._set(p, "heights", 0)
         self._set(p, "height_grad", 2)
         self.heights.use(location=0)
@@ -995,7 +1021,7 @@ class Renderer:
             if b is not None:
                 b.release()
         self._bd_vbo, self._bd_vaos = None, {}
-        for b in (self._vbo, self._uvbo, self._ibo, self._aobo, self.shadow_vao,
+        for b in (self._vbo, self._uvbo, self._ibo, self._ambo, self.shadow_vao,
                   *self._vaos.values(),
                   self.heights, self.height_grad, self.fbo, self._msaa_fbo, self._shadow_fbo,
                   self._shadow_tex,

@@ -13,9 +13,10 @@
 // channel seeing a smoother normal (light scattered in the dermis); two GGX
 // specular lobes with Schlick's Fresnel (F0 = 0.028, the oil on the skin); an
 // image-based ambient light as spherical harmonics of an analytic studio sky
-// (evaluated per vertex in mesh.vert, with the large wrinkles' occlusion: a
-// software rasteriser pays for every operation per fragment, and the sky's nine
-// terms cost as much as the rest of the skin model together).
+// (evaluated per vertex on the CPU with the large wrinkles' occlusion, passed in
+// as v_ambient: llvmpipe pays for every operation per fragment, and the sky's
+// nine terms there cost as much as the rest of the skin model together; in the
+// vertex shader they cost a third of that, single-threaded).
 // QUALITY 0 (fast), 1 (default), 2 (high) switches what it costs.
 //
 // Features are switched at compile time (the renderer prepends #defines:
