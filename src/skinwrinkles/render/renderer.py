@@ -508,7 +508,7 @@ class Renderer:
         self.wrap_u = False
         self.set_heights(np.ones((1, 1)))
         self.vao = self.shadow_vao = None
-        self._vbo = self._uvbo = self._ibo = self._ambo = None
+        self._vbo = self._uvbo = self._ibo = self._aobo = None
         self._adj = None                       # mean adjacency for the occlusion (lazy)
         self._src: tuple | None = None         # this frame's V, N (for the occlusion)
         self._ao_key: tuple | None = None      # (frame, radius) the occlusion was made for
@@ -556,8 +556,8 @@ class Renderer:
             content = [(self._vbo, " ".join(fmt), *names)]
             if "in_uv" in prog:
                 content.append((self._uvbo, "2f", "in_uv"))
-            if "in_ambient" in prog:
-                content.append((self._ambo, "4f", "in_ambient"))
+            if "in_ao" in prog:
+                content.append((self._aobo, "1f", "in_ao"))
             self._vaos[key] = self.ctx.vertex_array(prog, content, index_buffer=self._ibo,
                                                     index_element_size=4)
         return self._vaos[key]
@@ -628,7 +628,7 @@ class Renderer:
             F2, UV2, vmap = _split_seam(F, UV)
         else:
             F2, UV2, vmap = F.astype(np.int32), UV.astype(np.float32), np.arange(len(UV))
-        for b in (self._vbo, self._uvbo, self._ibo, self._ambo, self.shadow_vao,
+        for b in (self._vbo, self._uvbo, self._ibo, self._aobo, self.shadow_vao,
                   *self._vaos.values()):
             if b is not None:
                 b.release()
@@ -641,7 +641,7 @@ class Renderer:
         self._vbo = self.ctx.buffer(reserve=self._data.nbytes, dynamic=True)
         self._uvbo = self.ctx.buffer(np.ascontiguousarray(UV2, dtype=np.float32).tobytes())
         self._ibo = self.ctx.buffer(np.ascontiguousarray(F2, dtype=np.int32).tobytes())
-        self._ambo = self.ctx.buffer(np.ones((len(UV2), 4), dtype=np.float32).tobytes(),
+        self._aobo = self.ctx.buffer(np.zeros(len(UV2), dtype=np.float32).tobytes(),
                                      dynamic=True)
         self.n_triangles = len(F2)
         self.vao = self._vao(self.prog)
@@ -682,7 +682,8 @@ class Renderer:
     def _upload_heights(self) -> None:
         h1, h2 = self._h
         wrap = getattr(self, "wrap_u", False)
-        for t in (getattr(self, "heights", None), getattr(self, "height_grad", None)):
+        for t in (getattr(self, "heights", None), getattr(self, "height_grad", None),
+                  getattr(self, "heights8", None)):
             if t is not None:
                 t.release()
         H, W = h1.shape
@@ -695,20 +696,24 @@ class Renderer:
                 du = np.gradient(h, axis=1) * W if W > 1 else np.zeros_like(h)
             dv = -np.gradient(h, axis=0) * H if H > 1 else np.zeros_like(h)
             grads += [du, dv]
-        # the skin model's crease darkening: each field's cavity, in b and a
-        cav = [cavity_map(h, wrap) if H > 1 and W > 1 else np.zeros_like(h) for h in (h1, h2)]
         # GL's first row is v = 0: flip the image rows (row 0 is v = 1)
-        hdata = np.ascontiguousarray(np.stack([h1, h2, *cav], axis=-1)[::-1], dtype=np.float32)
+        hdata = np.ascontiguousarray(np.stack([h1, h2], axis=-1)[::-1], dtype=np.float32)
         gdata = np.ascontiguousarray(np.stack(grads, axis=-1)[::-1], dtype=np.float32)
+        # the skin model's: heights and each field's cavity (crease darkening) in b
+        # and a, 8 bits (they gate the clip and darken; the normals come from the
+        # float gradients), which llvmpipe filters in integers, at a fraction of the cost
+        cav = [cavity_map(h, wrap) if H > 1 and W > 1 else np.zeros_like(h) for h in (h1, h2)]
+        h8 = np.stack([h1, h2, *cav], axis=-1)[::-1]
+        h8 = np.ascontiguousarray(np.clip(np.rint(h8 * 255.0), 0, 255), dtype=np.uint8)
         texs = []
-        for comps, data in ((4, hdata), (4, gdata)):
-            tex = self.ctx.texture((W, H), comps, data.tobytes(), dtype="f4")
+        for comps, data, dtype in ((2, hdata, "f4"), (4, gdata, "f4"), (4, h8, "f1")):
+            tex = self.ctx.texture((W, H), comps, data.tobytes(), dtype=dtype)
             tex.repeat_x = wrap
             tex.repeat_y = False
             tex.build_mipmaps()
             tex.filter = (self._mgl.LINEAR_MIPMAP_LINEAR, self._mgl.LINEAR)
             texs.append(tex)
-        self.heights, self.height_grad = texs
+        self.heights, self.height_grad, self.heights8 = texs
         self.tex_size = float(max(H, W))
 
     def update(self, V: np.ndarray, N: np.ndarray | None = None,
@@ -772,32 +777,18 @@ class Renderer:
             self._ao_key = key
         return self._ao
 
-    def _ambient(self, params: RenderParams, view: np.ndarray) -> None:
-        """Write the skin model's ambient light per vertex: the sky's irradiance / pi
-        at the vertex normal (order-2 SH, camera space) times the occlusion, and the
-        occlusion (once per frame and camera)."""
-        key = (self._frame, view[:3, :3].tobytes(), float(params.occlusion),
-               float(params.occlusion_radius))
+    def _write_occlusion(self, params: RenderParams) -> None:
+        """Write the occlusion per vertex (skin model) when the frame or its radius changed."""
+        key = (self._frame, float(params.occlusion_radius), params.occlusion > 0)
         if self._src is None or self._amb_key == key:
             return
-        N = np.asarray(self._src[1], dtype=np.float64)
-        Nc = N @ view[:3, :3].T.astype(np.float64)             # the sky turns with the camera
-        x, y, z = Nc[:, 0], Nc[:, 1], Nc[:, 2]
-        B = np.empty((len(N), 9))
-        B[:, 0] = 1.0
-        B[:, 1], B[:, 2], B[:, 3] = y, z, x
-        B[:, 4], B[:, 5], B[:, 6] = x * y, y * z, 3.0 * z * z - 1.0
-        B[:, 7], B[:, 8] = x * z, x * x - y * y
-        out = np.empty((len(N), 4), dtype=np.float32)
-        out[:, :3] = np.maximum(B @ self._sky.astype(np.float64), 0.0)
-        a = np.ones(len(N))
         if params.occlusion > 0:
-            a = 1.0 - float(params.occlusion) * self._occlusion(params.occlusion_radius)
-        out[:, :3] *= a[:, None]
-        out[:, 3] = a
-        if self._vmap is not None:
-            out = out[self._vmap]
-        self._ambo.write(np.ascontiguousarray(out))
+            ao = self._occlusion(params.occlusion_radius)
+            if self._vmap is not None:
+                ao = ao[self._vmap]
+        else:
+            ao = np.zeros(self._data.shape[0], dtype=np.float32)
+        self._aobo.write(np.ascontiguousarray(ao, dtype=np.float32))
         self._amb_key = key
 
     def bounds(self) -> tuple[np.ndarray, float]:
@@ -936,13 +927,15 @@ class Renderer:
             self._set(p, "lobe_cz", np.ascontiguousarray(lobes[:, 3:6]).tobytes())
             self._set(p, "lobe_n", np.ascontiguousarray(lobes[:, 6:9]).tobytes())
         if skin_model:
-            if "in_ambient" in p:
-                self._ambient(params, view)
-            if "sky_grad" in p:
-                # d(irradiance / pi)/d(normal) of the first band, camera space (x, y, z
-                # columns: c3, c1, c2), turned to world space: G_world = G_cam R_view
-                G = self._sky[[3, 1, 2]].T.astype(np.float64) @ view[:3, :3]
-                self._set(p, "sky_grad", np.ascontiguousarray(G.T, dtype=np.float32).tobytes())
+            if "in_ao" in p:
+                self._write_occlusion(params)
+            # the sky's bands 0 and 1 (linear in the normal; camera-space x, y, z
+            # coefficients c3, c1, c2) turned to world space: G_world = G_cam R_view
+            G = self._sky[[3, 1, 2]].T.astype(np.float64) @ view[:3, :3]
+            self._set(p, "sky0", tuple(float(x) for x in self._sky[0]))
+            self._set(p, "sky_grad", np.ascontiguousarray(G.T, dtype=np.float32).tobytes())
+            self._set(p, "sh_band2", np.ascontiguousarray(self._sky[4:9]).tobytes())
+            self._set(p, "occlusion_strength", float(params.occlusion))
             self._set(p, "scatter", tuple(float(x) for x in params.scatter))
             self._set(p, "spec_alpha", tuple(float(x) for x in params.skin_roughness))
             k = float(params.skin_specular)
@@ -951,7 +944,7 @@ class Renderer:
             self._set(p, "cavity_strength", float(params.cavity))
         self._set(p, "heights", 0)
         self._set(p, "height_grad", 2)
-        self.heights.use(location=0)
+        (self.heights8 if skin_model else self.heights).use(location=0)
         self._shadow_tex.use(location=1)
         self.height_grad.use(location=2)
         self._vao(p).render(mgl.TRIANGLES)
@@ -1021,9 +1014,9 @@ class Renderer:
             if b is not None:
                 b.release()
         self._bd_vbo, self._bd_vaos = None, {}
-        for b in (self._vbo, self._uvbo, self._ibo, self._ambo, self.shadow_vao,
+        for b in (self._vbo, self._uvbo, self._ibo, self._aobo, self.shadow_vao,
                   *self._vaos.values(),
-                  self.heights, self.height_grad, self.fbo, self._msaa_fbo, self._shadow_fbo,
+                  self.heights, self.height_grad, self.heights8, self.fbo, self._msaa_fbo, self._shadow_fbo,
                   self._shadow_tex,
                   *self._programs.values(), self.shadow_prog):
             if b is not None:

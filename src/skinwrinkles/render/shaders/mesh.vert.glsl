@@ -1,10 +1,12 @@
 #version 330
 // The deformed, displaced mesh: world-space position, normal, texture
 // coordinates and the two fine-field shrinkages, passed to skin.frag. With the
-// skin model (SKIN) also the ambient light per vertex, computed on the CPU with
-// the vertex's occlusion (renderer.Renderer._ambient): the studio sky's
-// irradiance at the vertex normal times the occlusion of the displaced mesh's
-// concavity. (The renderer prepends the same #defines as to skin.frag.)
+// skin model (SKIN) also the ambient light per vertex: the studio sky's
+// irradiance / pi at the vertex normal times the occlusion of the displaced
+// mesh's concavity (in_ao, renderer.concavity). The sky's first two SH bands
+// are linear in the normal (sky0 + sky_grad n, world space); the third band,
+// a few per cent, only at QUALITY 2. (The renderer prepends the same #defines
+// as to skin.frag.)
 uniform mat4 m_proj;
 uniform mat4 m_view;
 uniform mat4 m_model;
@@ -20,8 +22,16 @@ out vec2 v_uv;
 out vec2 v_shrink;
 
 #ifdef SKIN
-in vec4 in_ambient;        // rgb: sky irradiance / pi times the occlusion a
-out vec4 v_ambient;
+#ifndef QUALITY
+#define QUALITY 1
+#endif
+in float in_ao;            // concavity of the displaced mesh, [0, 1]
+uniform float occlusion_strength;
+uniform vec3 sky0;         // irradiance / pi of the sky: constant band
+uniform mat3 sky_grad;     // and linear band, d/d(normal), world space, RGB rows
+uniform vec3 sh_band2[5];  // third band, camera space (QUALITY 2)
+out vec4 v_ambient;        // rgb: sky times the occlusion a (at QUALITY 2 only the
+                           // third band: skin.frag adds the linear part per fragment)
 #endif
 
 void main() {
@@ -31,7 +41,16 @@ void main() {
     v_uv = in_uv;
     v_shrink = in_shrink;
 #ifdef SKIN
-    v_ambient = in_ambient;
+    float a = 1.0 - occlusion_strength * in_ao;
+#if QUALITY >= 2
+    vec3 n = normalize(mat3(m_view) * v_normal);
+    vec3 e2 = sh_band2[0] * (n.x * n.y) + sh_band2[1] * (n.y * n.z)
+            + sh_band2[2] * (3.0 * n.z * n.z - 1.0) + sh_band2[3] * (n.x * n.z)
+            + sh_band2[4] * (n.x * n.x - n.y * n.y);
+    v_ambient = vec4(e2 * a, a);
+#else
+    v_ambient = vec4(max(sky0 + sky_grad * v_normal, vec3(0.0)) * a, a);
+#endif
 #endif
     gl_Position = m_proj * m_view * wp;
 }

@@ -13,10 +13,9 @@
 // channel seeing a smoother normal (light scattered in the dermis); two GGX
 // specular lobes with Schlick's Fresnel (F0 = 0.028, the oil on the skin); an
 // image-based ambient light as spherical harmonics of an analytic studio sky
-// (evaluated per vertex on the CPU with the large wrinkles' occlusion, passed in
-// as v_ambient: llvmpipe pays for every operation per fragment, and the sky's
-// nine terms there cost as much as the rest of the skin model together; in the
-// vertex shader they cost a third of that, single-threaded).
+// (evaluated per vertex in mesh.vert with the large wrinkles' occlusion, passed
+// in as v_ambient: llvmpipe pays for every operation per fragment, and the
+// sky's nine terms there cost as much as the rest of the skin model together).
 // QUALITY 0 (fast), 1 (default), 2 (high) switches what it costs.
 //
 // Features are switched at compile time (the renderer prepends #defines:
@@ -56,7 +55,8 @@ uniform float shadow_bias;
 uniform float shadow_texel;
 
 #ifdef SKIN
-uniform mat3 sky_grad;            // high: d(irradiance / pi) / d(normal), world space, per RGB row
+uniform vec3 sky0;                // high: the sky's constant band and
+uniform mat3 sky_grad;            // linear band (d/d(normal), world space, RGB rows)
 uniform vec3 scatter;             // wrap of the diffuse per channel (dermis: red widest)
 uniform vec2 spec_alpha;          // GGX roughness of the two lobes
 uniform vec2 spec_weight;         // their weights (times the specular scale)
@@ -214,7 +214,7 @@ void main() {
         // (mesh.vert), here times the fine furrows' cavity; high also follows the
         // bumps to first order
 #if QUALITY >= 2
-        vec3 amb = max(v_ambient.rgb + v_ambient.a * (sky_grad * (N - Ns)), vec3(0.0));
+        vec3 amb = max(v_ambient.rgb + v_ambient.a * (sky0 + sky_grad * N), vec3(0.0));
 #else
         vec3 amb = v_ambient.rgb;
 #endif
