@@ -61,10 +61,13 @@ def _model(name: str, texture_size: int | None, **mapping_fix):
 
 
 def _view(model, name: str, size: int, samples: int, **changes) -> None:
-    """The figure's camera, size and anti-aliasing (``samples`` per pixel) on ``model``."""
+    """The figure's camera, size and anti-aliasing (``samples`` per pixel) on ``model``,
+    and the paper's shading (Phong, Section 8) unless ``changes`` say otherwise: these
+    are the paper's figures (the skin model, ``render.brdf = "skin"``, is shown by
+    ``tools/shading_images.py``)."""
     az, el, roll = VIEWS.get(name, (0.0, 0.0, 0.0))
     model.set_render(size=size, azimuth=az, elevation=el, roll=roll, samples=samples,
-                     **changes)
+                     **{"brdf": "phong", **changes})
 
 
 def _shot(model, rend, out: Path, file: str, t: float = 0.0) -> np.ndarray:
@@ -104,7 +107,7 @@ def _hand_arm_from_hand(rend, folder: Path, size: int, aa: int, tex, why: str) -
         az, el, roll = VIEWS["hand_arm"]
         p = dataclasses.replace(hand.scene.render, size=size, azimuth=az, elevation=el,
                                 roll=roll, shadows=True, backdrop=True,
-                                light_dir=list(SIDE_LIGHT), samples=aa)
+                                light_dir=list(SIDE_LIGHT), samples=aa, brdf="phong")
         h = hand.heights
         img = render_offscreen(arm.V, arm.F, uv, h[0], h[1] if len(h) > 1 else None,
                                params=p, skin=hand.scene.skin, renderer=rend,

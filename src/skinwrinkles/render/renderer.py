@@ -35,8 +35,9 @@ package data (``mesh.vert.glsl``, ``skin.frag.glsl``, ``shadow.vert.glsl``,
 compiled once per combination of features (bump mapping, BRDF, quality, shadows), as a
 software rasteriser runs both sides of a uniform branch.
 
-Per frame only the vertex buffer (positions, normals, shrinkage) is written;
-the height fields and their gradients are uploaded once per carving.
+Per frame only the vertex buffer (positions, normals, shrinkage) is written,
+and for the skin model the occlusion per vertex; the height fields, their
+gradients and (skin model) their cavities are uploaded once per carving.
 
 Examples
 --------
@@ -54,6 +55,7 @@ from importlib import resources
 from typing import Any
 
 import numpy as np
+from numba import njit
 
 from skinwrinkles.render.camera import OrbitCamera, look_at, orthographic
 from skinwrinkles.core.errors import SceneError
@@ -90,9 +92,10 @@ SKIN_LOBES: list[list[float]] = [
 MAX_LOBES = 4
 
 #: ``render.quality`` of the skin model, cheapest first (the shader's QUALITY 0, 1, 2):
-#: fast: one specular lobe, one shadow tap; default: two lobes, a smoother normal
-#: for the red channel, 3 x 3 PCF; high: also the exact Smith visibility, the sky
-#: following the bumps to first order and a 16-tap Poisson-disk PCF (a wider penumbra).
+#: fast: one specular lobe, one shadow tap, the bump gradients from one mipmap
+#: level; default: two lobes, trilinear gradients, 3 x 3 PCF; high: also a smoother
+#: normal for the red channel, the exact Smith visibility, the sky following the
+#: bumps to first order and a 16-tap Poisson-disk PCF (a wider penumbra).
 QUALITIES = ("fast", "default", "high")
 
 
@@ -393,20 +396,51 @@ def concavity(V: np.ndarray, F: np.ndarray | None = None, N: np.ndarray | None =
     >>> bool(c[idx[10, 10]] > 0.5), float(c[idx[10, 0]])
     (True, 0.0)
     """
-    V = np.asarray(V, dtype=np.float64)
+    V = np.ascontiguousarray(V, dtype=np.float64)
     if adjacency is None:
         if F is None:
             raise ValueError("concavity needs F or adjacency")
         adjacency = mean_adjacency(F, len(V))
     if N is None:
         N = vertex_normals(V, F)
-    M = adjacency @ V
-    h2 = mean_edge2(V, adjacency, M) if edge2 is None else np.asarray(edge2)
-    lap = np.einsum("ij,ij->i", M - V, N)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        k = np.where(h2 > 1e-12, 2.0 * lap / h2, 0.0)
-    k = 0.5 * (k + adjacency @ k)
-    return np.clip(k * float(radius), 0.0, 1.0).astype(np.float32)
+    N = np.ascontiguousarray(N, dtype=np.float64)
+    h2 = mean_edge2(V, adjacency) if edge2 is None else np.asarray(edge2, dtype=np.float64)
+    A = adjacency.tocsr()
+    out = np.empty(len(V), dtype=np.float32)
+    _concavity_csr(A.indptr, A.indices, V, N, np.ascontiguousarray(h2), float(radius), out)
+    return out
+
+
+@njit(cache=True)
+def _concavity_csr(indptr, indices, V, N, h2, radius, out):  # pragma: no cover - numba
+    """concavity's loop: the umbrella Laplacian along the normal over the mean squared
+    edge length, averaged once with the one-ring, times radius, clipped to [0, 1]
+    (one pass over the neighbours, no temporaries: it runs every frame)."""
+    n = len(indptr) - 1
+    k = np.zeros(n)
+    for i in range(n):
+        a, b = indptr[i], indptr[i + 1]
+        if b == a or h2[i] <= 1e-12:
+            continue
+        mx = my = mz = 0.0
+        for t in range(a, b):
+            j = indices[t]
+            mx += V[j, 0]
+            my += V[j, 1]
+            mz += V[j, 2]
+        w = 1.0 / (b - a)
+        lap = ((mx * w - V[i, 0]) * N[i, 0] + (my * w - V[i, 1]) * N[i, 1]
+               + (mz * w - V[i, 2]) * N[i, 2])
+        k[i] = 2.0 * lap / h2[i]
+    for i in range(n):
+        a, b = indptr[i], indptr[i + 1]
+        m = 0.0
+        for t in range(a, b):
+            m += k[indices[t]]
+        if b > a:
+            m /= b - a
+        c = 0.5 * (k[i] + m) * radius
+        out[i] = 0.0 if c < 0.0 else (1.0 if c > 1.0 else c)
 
 
 def mean_edge2(V: np.ndarray, adjacency: Any, M: np.ndarray | None = None) -> np.ndarray:
@@ -944,6 +978,14 @@ class Renderer:
             self._set(p, "cavity_strength", float(params.cavity))
         self._set(p, "heights", 0)
         self._set(p, "height_grad", 2)
+        # the skin model reads its 8-bit heights and cavities from one mipmap level (the
+        # clip and the darkening hardly show it); quality fast also its gradients
+        lmn, lml = (mgl.LINEAR_MIPMAP_NEAREST, mgl.LINEAR), (mgl.LINEAR_MIPMAP_LINEAR, mgl.LINEAR)
+        grad_filter = lmn if skin_model and quality == 0 else lml
+        if self.height_grad.filter != grad_filter:
+            self.height_grad.filter = grad_filter
+        if skin_model and self.heights8.filter != lmn:
+            self.heights8.filter = lmn
         (self.heights8 if skin_model else self.heights).use(location=0)
         self._shadow_tex.use(location=1)
         self.height_grad.use(location=2)
@@ -1015,9 +1057,8 @@ class Renderer:
                 b.release()
         self._bd_vbo, self._bd_vaos = None, {}
         for b in (self._vbo, self._uvbo, self._ibo, self._aobo, self.shadow_vao,
-                  *self._vaos.values(),
-                  self.heights, self.height_grad, self.heights8, self.fbo, self._msaa_fbo, self._shadow_fbo,
-                  self._shadow_tex,
+                  *self._vaos.values(), self.heights, self.height_grad, self.heights8,
+                  self.fbo, self._msaa_fbo, self._shadow_fbo, self._shadow_tex,
                   *self._programs.values(), self.shadow_prog):
             if b is not None:
                 b.release()

@@ -222,7 +222,7 @@ void main() {
         float occ = cavity * v_ambient.a;
         // diffuse scattered in the dermis: the red channel sees a smoother normal and
         // wraps further round the terminator (pre-integrated look, Penner 2011)
-#if QUALITY >= 1
+#if QUALITY >= 2
         vec3 nlc = vec3(dot(normalize(mix(N, Ns, 0.55)), L), dot(normalize(mix(N, Ns, 0.2)), L),
                         dot(N, L));
 #else
