@@ -81,7 +81,7 @@ def main() -> None:
         save_png8(out / f"shading_{name}.png", np.concatenate(imgs, axis=1))
         if name == "hand":
             target = joint_target(model, t)
-            close = dict(view, target=[float(x) for x in target], distance=70.0,
+            close = dict(view, target=[float(x) for x in target], distance=120.0,
                          light_dir=[0.9, 0.35, 0.12])
             imgs = shots(model, rend, t, [SETTINGS[0], SETTINGS[2]], **close)
             save_png8(out / "shading_closeup.png", np.concatenate(imgs, axis=1))
