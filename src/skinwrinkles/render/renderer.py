@@ -501,6 +501,23 @@ def cavity_map(h: np.ndarray, wrap_u: bool = False, sigma: float | None = None) 
     return np.where(c > 1e-6, c, 0.0).astype(np.float32)   # no rounding noise on flat skin
 
 
+def _cache_order(F: np.ndarray, n: int) -> np.ndarray:
+    """The triangles reordered for the post-transform vertex cache (meshoptimizer,
+    Forsyth-like): llvmpipe shades a vertex once per batch it falls in, so a mesh in
+    the order its refinement left it has its vertices shaded and fetched several
+    times. The set of triangles and their windings are unchanged."""
+    try:
+        import meshoptimizer
+    except ImportError:   # pragma: no cover - a dependency; the order only costs time
+        return F
+    if len(F) == 0:
+        return F
+    idx = np.ascontiguousarray(F, dtype=np.uint32).ravel()
+    out = np.empty_like(idx)
+    meshoptimizer.optimize_vertex_cache(out, idx, len(idx), int(n))
+    return out.reshape(-1, 3).astype(np.int32)
+
+
 class Renderer:
     """Draws one wrinkled body part; keeps per-frame GPU uploads to one buffer write.
 
@@ -662,6 +679,7 @@ class Renderer:
             F2, UV2, vmap = _split_seam(F, UV)
         else:
             F2, UV2, vmap = F.astype(np.int32), UV.astype(np.float32), np.arange(len(UV))
+        F2 = _cache_order(F2, len(UV2))
         for b in (self._vbo, self._uvbo, self._ibo, self._aobo, self.shadow_vao,
                   *self._vaos.values()):
             if b is not None:
