@@ -488,7 +488,7 @@ def cavity_map(h: np.ndarray, wrap_u: bool = False, sigma: float | None = None) 
     --------
     >>> import numpy as np
     >>> h = np.ones((64, 64)); h[:, 30:33] = 0.5
-    >>> c = cavity_map(h)
+    >>> c = cavity_map(h, sigma=4.0)
     >>> bool(c[10, 31] > 0.2), float(c[10, 5])
     (True, 0.0)
     """
