@@ -560,7 +560,7 @@ class Renderer:
         self.set_heights(np.ones((1, 1)))
         self.vao = self.shadow_vao = None
         self._vbo = self._uvbo = self._ibo = self._aobo = None
-        self._adj = None                       # mean adjacency for the occlusion (lazy)
+        self._adj = self._edge2 = None         # mean adjacency, edge lengths (lazy)
         self._src: tuple | None = None         # this frame's V, N (for the occlusion)
         self._ao_key: tuple | None = None      # (frame, radius) the occlusion was made for
         self._ao: np.ndarray | None = None     # per source vertex, [0, 1]
