@@ -9,7 +9,11 @@ Uses the bundled hand refined around its scene's large wrinkles when the
 pipeline can build it; otherwise (or with --synthetic) a refined grid of the
 same size with a synthetic rig. Prints medians of several runs.
 
-    .venv/bin/python benchmarks/bench_frame.py [--synthetic] [--repeats 200]
+    .venv/bin/python benchmarks/bench_frame.py [--synthetic] [--repeats 200] [--no-before]
+
+The first line is the whole frame, median first. With the previous implementation
+(benchmarks/frame_before.py, a frozen copy) each stage is timed before and after in
+the same run, with the ratio, and the two paths' numbers are compared.
 """
 
 from __future__ import annotations
@@ -70,12 +74,20 @@ def median_ms(fn, repeats: int) -> tuple[float, float]:
     return 1000.0 * float(np.median(ts)), 1000.0 * float(np.min(ts))
 
 
+def _rel(a, b) -> float:
+    """max |a - b| / max |b| (0 for two empty arrays)."""
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    return float(np.abs(a - b).max() / max(np.abs(b).max(), 1e-300)) if b.size else 0.0
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--synthetic", action="store_true", help="use the synthetic grid")
-    ap.add_argument("--repeats", type=int, default=100)
+    ap.add_argument("--repeats", type=int, default=200)
     ap.add_argument("--threads", type=int, default=1,
-                    help="threads of the compiled loops (1 is best on a busy machine)")
+                    help="threads of the skinning loop (1 is best on a busy machine)")
+    ap.add_argument("--no-before", action="store_true",
+                    help="skip the previous implementation (benchmarks/frame_before.py)")
     args = ap.parse_args()
     from skinwrinkles.dynamics.frame import FrameUpdater
     from skinwrinkles.motion.skeleton import skin
@@ -90,35 +102,68 @@ def main() -> None:
         data = synthetic()
     up = FrameUpdater(data.V, data.F, data.UV, data.wrap_u, data.fields, 0.5, data.wrinkles,
                       threads=args.threads)
-    M = data.skeleton.skinning_matrices(data.rotations)
-    W = data.W
+    W, sk, rot, R = data.W, data.skeleton, data.rotations, args.repeats
     n_large = sum(len(i) for i in data.wrinkles.ids) if data.wrinkles is not None else 0
     print(f"mesh: {data.source}: {len(data.V):,} vertices, {len(data.F):,} triangles, "
-          f"{len(data.skeleton)} bones, "
+          f"{len(sk)} bones, "
           f"{0 if data.wrinkles is None else len(data.wrinkles.ids)} large wrinkles "
           f"({n_large:,} touched vertex entries)")
-    fk = median_ms(lambda: data.skeleton.skinning_matrices(data.rotations), args.repeats)
-    sk = median_ms(lambda: skin(data.V, W, M, args.threads), args.repeats)
-    Vd = skin(data.V, W, M, args.threads)
-    upd = median_ms(lambda: up.update(Vd), args.repeats)
-    stages = {k: [] for k in up.update(Vd).timings}
-    for _ in range(args.repeats):
-        for k, v in up.update(Vd).timings.items():
-            stages[k].append(v)
 
-    def whole():
-        up.update(skin(data.V, W, data.skeleton.skinning_matrices(data.rotations), args.threads))
-    tot = median_ms(whole, args.repeats)
+    def measure(fk_fn, skin_fn, upd):
+        M = fk_fn(sk, rot)
+        Vd = skin_fn(data.V, W, M, args.threads)
+        out = {"forward kinematics": median_ms(lambda: fk_fn(sk, rot), R),
+               "skinning (LBS)": median_ms(lambda: skin_fn(data.V, W, M, args.threads), R),
+               "update (3 stages)": median_ms(lambda: upd.update(Vd), R)}
+        stages = {k: [] for k in upd.update(Vd).timings}
+        for _ in range(R):
+            for k, v in upd.update(Vd).timings.items():
+                stages[k].append(v)
+        out["stages"] = {k: (1000 * float(np.median(v)), 1000 * float(np.min(v)))
+                         for k, v in stages.items()}
+        out["whole frame"] = median_ms(
+            lambda: upd.update(skin_fn(data.V, W, fk_fn(sk, rot), args.threads)), R)
+        return out, upd.update(Vd), M, Vd
+
+    new, st, M, Vd = measure(lambda s, r: s.skinning_matrices(r), skin, up)
+    old = None
+    if not args.no_before:
+        import sys
+        from pathlib import Path
+        sys.path.insert(0, str(Path(__file__).parent))
+        import frame_before as fb
+        up0 = fb.FrameUpdaterBefore(data.V, data.F, data.UV, data.wrap_u, data.fields, 0.5,
+                                    data.wrinkles, threads=args.threads)
+        old, st0, M0, Vd0 = measure(fb.skinning_matrices_before, fb.skin_before, up0)
+        # the numbers the two paths give (relative to the largest value of each)
+        dev = {"skinning matrices": _rel(M, M0), "skinned V": _rel(Vd, Vd0),
+               "s_fine": _rel(st.s_fine, st0.s_fine), "m_fine": _rel(st.m_fine, st0.m_fine),
+               "s_large": _rel(np.concatenate(st.s_large or [np.zeros(0)]),
+                               np.concatenate(st0.s_large or [np.zeros(0)])),
+               "M large": _rel(np.concatenate(st.large_amplitude or [np.zeros(0)]),
+                               np.concatenate(st0.large_amplitude or [np.zeros(0)])),
+               "displaced V": _rel(st.V, st0.V), "N": _rel(st.N, st0.N)}
     import os
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores, "
-          f"{up.threads} thread(s); median / best of {args.repeats} runs")
-    print(f"forward kinematics   {fk[0]:7.3f} / {fk[1]:7.3f} ms")
-    print(f"skinning (LBS)       {sk[0]:7.3f} / {sk[1]:7.3f} ms")
-    for k, v in stages.items():
-        print(f"  {k:20s} {1000 * np.median(v):7.3f} / {1000 * np.min(v):7.3f} ms")
-    print(f"update (3 stages)    {upd[0]:7.3f} / {upd[1]:7.3f} ms")
-    print(f"whole frame          {tot[0]:7.3f} / {tot[1]:7.3f} ms   "
-          f"(target < 3 ms; paper 156 ms incl. rendering)")
+          f"{up.threads} thread(s); median / best of {R} runs, ms")
+
+    def row(name, v, v0, indent=""):
+        line = f"{indent}{name:{21 - len(indent)}s}{v[0]:8.3f} / {v[1]:7.3f}"
+        if v0 is not None:
+            line += f"    before {v0[0]:8.3f} / {v0[1]:7.3f}   x{v0[0] / v[0]:5.1f} / x{v0[1] / v[1]:5.1f}"
+        return line
+
+    print(row("whole frame", new["whole frame"], old["whole frame"] if old else None)
+          + "   (target < 1 ms; paper 156 ms incl. rendering)")
+    for k in ("forward kinematics", "skinning (LBS)"):
+        print(row(k, new[k], old[k] if old else None))
+    for k, v in new["stages"].items():
+        print(row(k, v, old["stages"][k] if old else None, "  "))
+    print(row("update (3 stages)", new["update (3 stages)"],
+              old["update (3 stages)"] if old else None))
+    if old:
+        print("new vs before, max relative difference: " +
+              ", ".join(f"{k} {v:.1e}" for k, v in dev.items()))
 
 
 if __name__ == "__main__":

@@ -78,3 +78,67 @@ def test_infinite_shrinkage_gives_finite_modulation():
         m = modulation(s, r)
         assert np.isfinite(m).all() and (m >= 0).all() and (m <= 1).all()
     assert np.all(modulation(s, 1.0) == 1.0)
+
+
+# ------------------------------------------------------------- s_full, the gain (issue 14.3)
+
+S_FULL = st.floats(1e-3, 1.0)
+R = st.floats(0.0, 1.0)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.floats(-20, 2), R)
+def test_s_full_one_is_the_paper_reading_exactly(s, r):
+    assert modulation(s, r, s_full=1.0) == modulation(s, r)
+    a = np.linspace(-3, 1.5, 91)
+    np.testing.assert_array_equal(modulation(a, r, 1.0), modulation(a, r))
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.floats(-20, 1), R, S_FULL)
+def test_s_full_rescales_s(s, r, s_full):
+    # M(s_full * s; s_full) = M(s; 1)
+    assert float(modulation(s_full * s, r, s_full)) == pytest.approx(float(modulation(s, r)),
+                                                                     rel=1e-12, abs=1e-14)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.floats(0.01, 0.99), S_FULL)
+def test_s_full_keeps_c1_at_zero(r, s_full):
+    # M(0) = r and both one-sided slopes (1 - r) / s_full
+    h = 1e-7 * s_full
+    slope = (1 - r) / s_full
+    m0 = float(modulation(0.0, r, s_full))
+    assert m0 == r
+    right = (float(modulation(h, r, s_full)) - m0) / h
+    left = (m0 - float(modulation(-h, r, s_full))) / h
+    assert right == pytest.approx(slope, rel=1e-6)
+    assert left == pytest.approx(slope, rel=1e-5)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.floats(-20, 2), st.floats(-20, 2), R, S_FULL)
+def test_s_full_monotone_bounded_and_full_at_s_full(a, b, r, s_full):
+    lo, hi = sorted((a, b))
+    m_lo, m_hi = float(modulation(lo, r, s_full)), float(modulation(hi, r, s_full))
+    assert 0.0 <= m_lo <= m_hi <= 1.0
+    assert float(modulation(s_full, r, s_full)) == pytest.approx(1.0, abs=1e-15)
+    assert float(modulation(min(1.0, s_full * 1.5), r, s_full)) == 1.0
+
+
+def test_s_full_brings_small_shrinkage_to_full_height():
+    # the face's forehead at a brow raise shrinks by about 0.1 across its lines
+    assert float(modulation(0.1, 0.0)) == pytest.approx(0.1)
+    assert float(modulation(0.1, 0.0, s_full=0.1)) == 1.0
+    assert float(modulation(0.08, 0.0, s_full=0.1)) == pytest.approx(0.8)
+
+
+def test_s_full_broadcasts_and_refuses_bad_values():
+    s = np.array([[0.05], [0.1]])
+    out = modulation(s, 0.0, np.array([0.1, 0.2]))
+    np.testing.assert_allclose(out, [[0.5, 0.25], [1.0, 0.5]])
+    for bad in (0.0, -0.5, 1.5, np.nan):
+        with pytest.raises(ValueError, match="s_full"):
+            modulation(0.1, 0.5, bad)
+    with pytest.raises(ValueError, match="s_full"):
+        modulation(np.zeros(3), 0.5, np.full(2, 0.5))

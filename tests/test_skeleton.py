@@ -94,3 +94,37 @@ def test_bone_frame_near_minus_y(v):
     R = bone_frame(np.zeros(3), v, 0.3)
     np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-12)
     np.testing.assert_allclose(R[:, 1], np.array(v) / np.linalg.norm(v), atol=1e-12)
+
+
+def _fk_scipy(sk, rotations):
+    """Forward kinematics the plain way (scipy's Euler angles, matrix products in Python)."""
+    from scipy.spatial.transform import Rotation
+    k = len(sk)
+    local = np.tile(np.eye(4), (k, 1, 1))
+    for b, ang in rotations.items():
+        local[sk.index[b], :3, :3] = Rotation.from_euler("XYZ", ang, degrees=True).as_matrix()
+    G = np.empty((k, 4, 4))
+    for i in sk.order:
+        p = sk.parents[i]
+        G[i] = (sk.local_rest[i] if p < 0 else G[p] @ sk.local_rest[i]) @ local[i]
+    return G, G @ sk.rest_inv
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.floats(-180, 180), min_size=9, max_size=9), st.integers(0, 7))
+def test_compiled_forward_kinematics_matches_scipy(angles, mask):
+    sk = finger()
+    rot = {n: angles[3 * i:3 * i + 3] for i, n in enumerate(sk.names) if mask & (1 << i)}
+    G, S = _fk_scipy(sk, rot)
+    np.testing.assert_allclose(sk.global_matrices(rot), G, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(sk.skinning_matrices(rot), S, rtol=0, atol=1e-12)
+
+
+def test_skin_threads_give_the_same_bytes():
+    rng = np.random.default_rng(3)
+    sk = finger()
+    V = rng.normal(size=(200, 3)) * 10 + [0, 15, 0]
+    W = sp.random(200, 3, density=0.7, random_state=4, format="csr")
+    M = sk.skinning_matrices({"finger2-1.L": [30, 5, 0], "finger2-3.L": [50, 10, -20]})
+    np.testing.assert_array_equal(skin(V, W, M, threads=1), skin(V, W, M, threads=2))
+    np.testing.assert_allclose(skin(V, W, M), skin(V, W.toarray(), M), atol=1e-12)

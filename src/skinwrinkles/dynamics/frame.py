@@ -25,11 +25,10 @@ CPU for pictures).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
 
 import numpy as np
 
-from numba import njit, prange
+from numba import njit
 
 from skinwrinkles.mesh.geometry import vertex_normals
 from skinwrinkles.dynamics.modulation import R_FINE_DEFAULT, modulate_height, modulation
@@ -41,20 +40,49 @@ __all__ = ["FrameUpdater", "FrameState", "vertex_normals", "NormalOperator",
 
 
 # ----------------------------------------------------------------------------- kernels
-# Compiled loops for the per-frame work; each has a plain-numpy twin
+# Compiled, serial loops for the per-frame work (serial: a frame of ~33,000 triangles
+# is shorter than a parallel region's start-up on a busy machine, and serial loops
+# give the same bytes whatever the thread count). Each has a plain-numpy twin
 # (ShrinkageOperator.__call__, modulation, NormalOperator) that the tests compare
-# it with.
+# it with. The outputs are written into arrays the caller allocates; nothing is
+# allocated per frame inside.
 
-@njit(cache=True, error_model="numpy", parallel=True)
-def _shrink_modulate(V, E, rest_inv, e2, e3, w, valid, r, t, s_out, m_out):  # pragma: no cover
-    """Equation 4 per query (averaged over both sides), then Equation 5 with r per query.
+@njit(cache=True, inline="always")
+def _m_of(s, rr, sf):  # pragma: no cover (compiled)
+    """Equation 5 (reconstructed) of s / sf with r = rr, as :func:`modulation` computes it."""
+    ss = min(s if sf == 1.0 else s / sf, 1.0)
+    if ss >= 0.0:
+        return rr + (1.0 - rr) * ss
+    if rr >= 1.0:          # r exp(0) = 1 exactly
+        return 1.0
+    if rr > 0.0:
+        return rr * np.exp((1.0 - rr) * ss / rr)
+    return 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def _modulate(s, gstart, gr, gsf, out):  # pragma: no cover (compiled)
+    """out[q] = M(s[q]) with group g's r and s_full for q in [gstart[g], gstart[g + 1])."""
+    for g in range(gr.shape[0]):
+        rr = gr[g]
+        sf = gsf[g]
+        for q in range(gstart[g], gstart[g + 1]):
+            out[q] = _m_of(s[q], rr, sf)
+
+
+@njit(cache=True, error_model="numpy")
+def _shrink_modulate(V, E, rest_inv, qe, qw, qvalid, gstart, gr, gsf, g_mod, t,
+                     s_out, m_out):  # pragma: no cover (compiled)
+    """Equation 4 per query (averaged over both sides), then Equation 5 of s / s_full.
 
     E (e, 2) the edges used and rest_inv (e,) their 1 / rest length (0: keep t = 1);
-    e2, e3 (2, j) the edges v1v2 and v1v3 of each query side; w (2, j, 2) their
-    weights; t (e,) scratch for the edge scale factors. Every iteration writes
-    its own entries, so the parallel loops give the same bytes as serial ones.
+    qe (j, 4) the edges v1v2, v1v3 of side 0 then side 1 of each query; qw (j, 2)
+    the weight w2 of each side (w3 = 1 - w2); qvalid (j, 2). Queries come in groups
+    (a fine field, a large wrinkle) [gstart[g], gstart[g + 1]) with r gr[g] and
+    s_full gsf[g]; M is computed for the groups from g_mod on, into
+    m_out[q - gstart[g_mod]]. t (e,) is scratch for the edge scale factors.
     """
-    for e in prange(E.shape[0]):
+    for e in range(E.shape[0]):
         a = E[e, 0]
         b = E[e, 1]
         dx = V[b, 0] - V[a, 0]
@@ -62,35 +90,48 @@ def _shrink_modulate(V, E, rest_inv, e2, e3, w, valid, r, t, s_out, m_out):  # p
         dz = V[b, 2] - V[a, 2]
         ri = rest_inv[e]
         t[e] = np.sqrt(dx * dx + dy * dy + dz * dz) * ri if ri > 0 else 1.0
-    for q in prange(e2.shape[1]):
-        acc = 0.0
-        cnt = 0
-        for side in range(2):
-            if valid[side, q]:
-                t2 = t[e2[side, q]]
-                t3 = t[e3[side, q]]
-                # 1 - L'/L with L'/L = 1 / (w2 / t2 + w3 / t3), one division;
-                # collapsed edges (den = 0) mean full shrinkage
-                den = w[side, q, 0] * t3 + w[side, q, 1] * t2
-                acc += 1.0 - (t2 * t3 / den if den > 0.0 else 0.0)
-                cnt += 1
-        s = acc / cnt if cnt > 0 else 0.0
-        s_out[q] = s
-        rr = r[q]
-        ss = min(s, 1.0)
-        if ss >= 0.0:
-            m_out[q] = rr + (1.0 - rr) * ss
-        elif rr > 0.0:
-            m_out[q] = rr * np.exp((1.0 - rr) * ss / rr)
-        else:
-            m_out[q] = 0.0
+    q0 = gstart[g_mod]
+    for g in range(gr.shape[0]):
+        rr = gr[g]
+        sf = gsf[g]
+        for q in range(gstart[g], gstart[g + 1]):
+            acc = 0.0
+            cnt = 0
+            for side in range(2):
+                if qvalid[q, side]:
+                    t2 = t[qe[q, 2 * side]]
+                    t3 = t[qe[q, 2 * side + 1]]
+                    w2 = qw[q, side]
+                    # 1 - L'/L with L'/L = 1 / (w2 / t2 + w3 / t3), one division;
+                    # collapsed edges (den = 0) mean full shrinkage
+                    den = w2 * t3 + (1.0 - w2) * t2
+                    acc += 1.0 - (t2 * t3 / den if den > 0.0 else 0.0)
+                    cnt += 1
+            # acc / cnt for cnt = 1 or 2, without a division (halving is exact)
+            s = acc * 0.5 if cnt == 2 else acc
+            s_out[q] = s
+            if g >= g_mod:
+                m_out[q - q0] = _m_of(s, rr, sf)
 
 
-@njit(cache=True, parallel=True)
-def _face_normals(V, F, fids, fn):  # pragma: no cover (compiled)
-    """fn[f] = (v1 - v0) x (v2 - v0) for the faces ``fids`` (length = twice the area)."""
-    for i in prange(fids.shape[0]):
-        f = fids[i]
+@njit(cache=True)
+def _displace(V, F, ftouch, touched, qv, prof, m, N0, D, out):  # pragma: no cover (compiled)
+    """out = V + N0 * sum_q m_q S_q, N0 the area-weighted normals of V at the touched vertices.
+
+    ftouch: the faces round the touched vertices, ascending (every face of a
+    touched vertex is among them, so scattering their normals gives each touched
+    vertex its whole sum, in increasing face order as the gather of
+    :class:`NormalOperator`'s libigl twin); N0 (n, 3) and D (n,) scratch; out (n, 3)
+    is written whole.
+    """
+    for i in range(touched.shape[0]):
+        v = touched[i]
+        N0[v, 0] = 0.0
+        N0[v, 1] = 0.0
+        N0[v, 2] = 0.0
+        D[v] = 0.0
+    for i in range(ftouch.shape[0]):
+        f = ftouch[i]
         a = F[f, 0]
         b = F[f, 1]
         c = F[f, 2]
@@ -100,58 +141,85 @@ def _face_normals(V, F, fids, fn):  # pragma: no cover (compiled)
         vx = V[c, 0] - V[a, 0]
         vy = V[c, 1] - V[a, 1]
         vz = V[c, 2] - V[a, 2]
-        fn[f, 0] = uy * vz - uz * vy
-        fn[f, 1] = uz * vx - ux * vz
-        fn[f, 2] = ux * vy - uy * vx
-
-
-@njit(cache=True, parallel=True)
-def _gather_normals(fn, vptr, vfaces, rows, N):  # pragma: no cover (compiled)
-    """N[v] = normalised sum of fn over v's faces, for v in ``rows`` (a fixed order: no races)."""
-    for i in prange(rows.shape[0]):
-        v = rows[i]
-        x = 0.0
-        y = 0.0
-        z = 0.0
-        for p in range(vptr[v], vptr[v + 1]):
-            f = vfaces[p]
-            x += fn[f, 0]
-            y += fn[f, 1]
-            z += fn[f, 2]
-        ln = np.sqrt(x * x + y * y + z * z)
-        if ln > 0:
-            x /= ln
-            y /= ln
-            z /= ln
-        N[v, 0] = x
-        N[v, 1] = y
-        N[v, 2] = z
+        nx = uy * vz - uz * vy
+        ny = uz * vx - ux * vz
+        nz = ux * vy - uy * vx
+        # a corner that is not touched collects a partial sum nobody reads
+        N0[a, 0] += nx
+        N0[a, 1] += ny
+        N0[a, 2] += nz
+        N0[b, 0] += nx
+        N0[b, 1] += ny
+        N0[b, 2] += nz
+        N0[c, 0] += nx
+        N0[c, 1] += ny
+        N0[c, 2] += nz
+    for i in range(V.shape[0]):
+        out[i, 0] = V[i, 0]
+        out[i, 1] = V[i, 1]
+        out[i, 2] = V[i, 2]
+    for q in range(qv.shape[0]):
+        D[qv[q]] += m[q] * prof[q]
+    for i in range(touched.shape[0]):
+        v = touched[i]
+        d = D[v]
+        if d != 0.0:
+            x = N0[v, 0]
+            y = N0[v, 1]
+            z = N0[v, 2]
+            ln = np.sqrt(x * x + y * y + z * z)
+            if ln > 0:
+                x /= ln
+                y /= ln
+                z /= ln
+            out[v, 0] = V[v, 0] + x * d
+            out[v, 1] = V[v, 1] + y * d
+            out[v, 2] = V[v, 2] + z * d
 
 
 @njit(cache=True)
-def _displace_kernel(V, N0, qv, prof, m, D, out):  # pragma: no cover (compiled)
-    """out = V + N0 * sum_q m_q S_q at the touched vertices; D (n,) scratch."""
-    out[:] = V
-    for q in range(qv.shape[0]):
-        D[qv[q]] = 0.0
-    for q in range(qv.shape[0]):
-        D[qv[q]] += m[q] * prof[q]
-    for q in range(qv.shape[0]):
-        v = qv[q]
-        d = D[v]
-        if d != 0.0:
-            out[v, 0] = V[v, 0] + N0[v, 0] * d
-            out[v, 1] = V[v, 1] + N0[v, 1] * d
-            out[v, 2] = V[v, 2] + N0[v, 2] * d
+def _normals(V, F, N):  # pragma: no cover (compiled)
+    """N = area-weighted unit vertex normals of (V, F), scattered face by face.
 
-
-def _vertex_faces(F: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """CSR of the faces around each vertex: (vptr (n+1,), vfaces)."""
-    flat = F.reshape(-1)
-    order = np.argsort(flat, kind="stable")
-    vfaces = (order // 3).astype(np.int64)
-    vptr = np.searchsorted(flat[order], np.arange(n + 1)).astype(np.int64)
-    return vptr, vfaces
+    Each vertex sums its faces' (v1 - v0) x (v2 - v0) in increasing face order, the
+    order of a gather over each vertex's faces, so the sums are the same bits as
+    the previous gather kernels'; a zero sum stays zero.
+    """
+    for i in range(N.shape[0]):
+        N[i, 0] = 0.0
+        N[i, 1] = 0.0
+        N[i, 2] = 0.0
+    for f in range(F.shape[0]):
+        a = F[f, 0]
+        b = F[f, 1]
+        c = F[f, 2]
+        ux = V[b, 0] - V[a, 0]
+        uy = V[b, 1] - V[a, 1]
+        uz = V[b, 2] - V[a, 2]
+        vx = V[c, 0] - V[a, 0]
+        vy = V[c, 1] - V[a, 1]
+        vz = V[c, 2] - V[a, 2]
+        nx = uy * vz - uz * vy
+        ny = uz * vx - ux * vz
+        nz = ux * vy - uy * vx
+        N[a, 0] += nx
+        N[a, 1] += ny
+        N[a, 2] += nz
+        N[b, 0] += nx
+        N[b, 1] += ny
+        N[b, 2] += nz
+        N[c, 0] += nx
+        N[c, 1] += ny
+        N[c, 2] += nz
+    for i in range(N.shape[0]):
+        x = N[i, 0]
+        y = N[i, 1]
+        z = N[i, 2]
+        ln = np.sqrt(x * x + y * y + z * z)
+        if ln > 0:
+            N[i, 0] = x / ln
+            N[i, 1] = y / ln
+            N[i, 2] = z / ln
 
 
 class NormalOperator:
@@ -185,7 +253,6 @@ class NormalOperator:
         return N if self.rows is None else N[self.rows]
 
 
-@dataclass
 class FrameState:
     """The result of one frame.
 
@@ -198,24 +265,59 @@ class FrameState:
     s_fine : (k, n) float64 ndarray
         Shrinkage s (Equation 4, dimensionless) of each fine field at each vertex.
     m_fine : (k, n) float64 ndarray
-        M(s_fine) with r_fine (Equation 5), in [0, 1].
+        M(s_fine) with r_fine and each field's s_full (Equation 5), in [0, 1];
+        computed on first access (the renderer and the height maps apply M
+        themselves, so a frame does not pay for it).
     s_large, large_amplitude : list of (j_i,) float64 ndarray
         One per wrinkle: shrinkage and M(s) at its touched vertices.
     timings : dict of str -> float
         Seconds per stage of this frame.
     """
 
-    V: np.ndarray
-    N: np.ndarray
-    s_fine: np.ndarray
-    m_fine: np.ndarray
-    s_large: list = field(default_factory=list)
-    large_amplitude: list = field(default_factory=list)
-    timings: dict = field(default_factory=dict)
+    def __init__(self, V: np.ndarray, N: np.ndarray, s_fine: np.ndarray,
+                 m_fine: np.ndarray | None = None, s_large: list | None = None,
+                 large_amplitude: list | None = None, timings: dict | None = None,
+                 r_fine: float = R_FINE_DEFAULT, s_full_fine=None) -> None:
+        self.V = V
+        self.N = N
+        self.s_fine = s_fine
+        self._m_fine = m_fine
+        self.s_large = [] if s_large is None else s_large
+        self.large_amplitude = [] if large_amplitude is None else large_amplitude
+        self.timings = {} if timings is None else timings
+        self._r_fine = float(r_fine)
+        self._s_full_fine = s_full_fine
+
+    @property
+    def m_fine(self) -> np.ndarray:
+        if self._m_fine is None:
+            s = np.ascontiguousarray(self.s_fine, dtype=np.float64)
+            k = s.shape[0] if s.ndim == 2 else 1
+            sf = _s_full_values(1.0 if self._s_full_fine is None else self._s_full_fine, k,
+                                "s_full_fine")
+            n = s.size // max(k, 1)
+            out = np.empty(s.size)
+            _modulate(s.reshape(-1), np.arange(k + 1, dtype=np.int64) * n,
+                      np.full(k, self._r_fine), sf, out)
+            self._m_fine = out.reshape(s.shape)
+        return self._m_fine
+
+    @m_fine.setter
+    def m_fine(self, value: np.ndarray) -> None:
+        self._m_fine = value
+
+    def __repr__(self) -> str:
+        return (f"FrameState(V {np.shape(self.V)}, s_fine {np.shape(self.s_fine)}, "
+                f"{len(self.s_large)} large wrinkles)")
 
 
 class FrameUpdater:
     """Shrinkage, modulation, displacement and normals of one frame, precomputed.
+
+    Everything that depends on the rest mesh and texture space alone (which
+    triangle each ray enters, the edge weights, the vertex-face incidence, the
+    faces round the displaced vertices) is laid out once here in flat arrays;
+    a frame is three compiled loops over them (:meth:`update`).
 
     Parameters
     ----------
@@ -232,13 +334,20 @@ class FrameUpdater:
         r of Equation 5 for the fine wrinkles.
     wrinkles : large_wrinkles.WrinkleSet, optional
         The large-scale wrinkles over this mesh (``ids``, ``profile``,
-        ``tangent`` and ``wrinkles`` with each one's ``r``).
+        ``tangent`` and ``wrinkles`` with each one's ``r`` and, optionally,
+        ``s_full``).
     r_large : sequence of float, optional
         r per wrinkle; default each wrinkle's own ``r``.
+    s_full_fine : float or sequence of float, optional
+        The shrinkage at which each fine field's wrinkles reach full height
+        (M is Equation 5 of s / s_full; 1, the default, is the paper's reading).
+    s_full_large : sequence of float, optional
+        The same per large wrinkle; default each wrinkle's own ``s_full`` (1 if it
+        has none).
     threads : int
-        Threads for the compiled loops (same results for any count). 1 is
-        fastest on a busy machine (idle-waiting threads cost more than they
-        save there); 2 or more help on an idle one.
+        Kept for callers that pass it (reported back as :attr:`threads`); the
+        per-frame loops are serial, which on ~33,000 triangles is faster than
+        starting threads, and their results never depend on it.
 
     Examples
     --------
@@ -250,7 +359,8 @@ class FrameUpdater:
     def __init__(self, V_rest: np.ndarray, F: np.ndarray, UV: np.ndarray,
                  wrap_u: bool | None = None,
                  fields=(), r_fine: float = R_FINE_DEFAULT, wrinkles=None,
-                 r_large=None, threads: int = 1) -> None:
+                 r_large=None, threads: int = 1, s_full_fine=None,
+                 s_full_large=None) -> None:
         import numba
         self.threads = max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS))
         self.V_rest = np.ascontiguousarray(V_rest, dtype=np.float64)
@@ -264,6 +374,8 @@ class FrameUpdater:
             raise ValueError("r_fine must lie in [0, 1]")
         self.r_fine = float(r_fine)
         self.n_fields = len(fields)
+        self.s_full_fine = _s_full_values(1.0 if s_full_fine is None else s_full_fine,
+                                          self.n_fields, "s_full_fine")
         verts = [np.arange(n)] * self.n_fields
         dirs = [np.asarray(f, dtype=np.float64).reshape(n, 2) for f in fields]
         self.wrinkles = wrinkles
@@ -276,37 +388,46 @@ class FrameUpdater:
             dirs += [np.asarray(t, dtype=np.float64).reshape(-1, 2) for t in wrinkles.tangent]
             if r_large is None:
                 r_large = [w.r for w in wrinkles.wrinkles]
+            if s_full_large is None:
+                s_full_large = [getattr(w, "s_full", 1.0) for w in wrinkles.wrinkles]
         self.r_large = np.asarray(r_large if r_large is not None else [], dtype=np.float64)
         if len(self.r_large) != len(self.large_ids):
             raise ValueError(f"r_large has {len(self.r_large)} entries for "
                              f"{len(self.large_ids)} wrinkles")
         if np.any((self.r_large < 0) | (self.r_large > 1)):
             raise ValueError("every wrinkle's r must lie in [0, 1]")
+        self.s_full_large = _s_full_values(1.0 if s_full_large is None else s_full_large,
+                                           len(self.large_ids), "s_full_large")
         q_v = np.concatenate(verts) if verts else np.zeros(0, np.int64)
         q_d = np.concatenate(dirs) if dirs else np.zeros((0, 2))
         self.op = ShrinkageOperator(self.texture_space, self.F, q_d, vertices=q_v,
                                     rest=self.V_rest)
-        self._k = self.op.kernel_arrays()
+        edges, rest_inv, e2, e3, w, valid = self.op.kernel_arrays()
+        # per query, contiguous: the edges (int32) and weights of side 0 then side 1
+        idx = np.int32 if len(edges) < 2 ** 31 else np.int64
+        self._E = edges
+        self._rest_inv = rest_inv
+        self._qe = np.ascontiguousarray(np.stack([e2[0], e3[0], e2[1], e3[1]], axis=1), dtype=idx)
+        self._qw = np.ascontiguousarray(np.stack([w[0, :, 0], w[1, :, 0]], axis=1))
+        self._qvalid = np.ascontiguousarray(valid.T)
         nl = [len(i) for i in self.large_ids]
         self._nl = int(sum(nl))
-        self._bounds = np.cumsum(nl)[:-1] if nl else np.zeros(0, np.int64)
-        self._r_q = np.concatenate([np.full(n * self.n_fields, self.r_fine),
-                                    np.repeat(self.r_large, nl)])
+        self._bounds = np.r_[0, np.cumsum(nl)].astype(np.int64) if nl else np.zeros(1, np.int64)
+        # query groups: each fine field (n queries), then each wrinkle; r and s_full per group
+        self._gstart = np.r_[0, np.cumsum([n] * self.n_fields + nl)].astype(np.int64)
+        self._gr = np.r_[np.full(self.n_fields, self.r_fine), self.r_large].astype(np.float64)
+        self._gsf = np.r_[self.s_full_fine, self.s_full_large].astype(np.float64)
         self._qv_large = np.concatenate(self.large_ids) if self._nl else np.zeros(0, np.int64)
         self._prof = np.concatenate(profile) if self._nl else np.zeros(0)
-        j = len(q_v)
-        self._s = np.empty(j)
-        self._m = np.empty(j)
+        self._j = len(q_v)
+        # scratch (never handed out): edge scales, N0, displacement sums
+        self._t = np.empty(len(edges))
+        self._N0 = np.zeros((n, 3))
         self._D = np.zeros(n)
-        self._t = np.empty(len(self._k[0]))
         touched = np.zeros(n, dtype=bool)
         touched[self._qv_large] = True
         self._touched = np.flatnonzero(touched).astype(np.int64)
         self._faces_touched = np.flatnonzero(touched[self.F].any(axis=1)).astype(np.int64)
-        self._all_faces = np.arange(len(self.F), dtype=np.int64)
-        self._all_vertices = np.arange(n, dtype=np.int64)
-        self._vptr, self._vfaces = _vertex_faces(self.F, n)
-        self._fn = np.zeros((len(self.F), 3))
 
     def update(self, V_deformed: np.ndarray) -> FrameState:
         """Shrinkage, M(s), displacement and normals for one frame.
@@ -321,46 +442,46 @@ class FrameUpdater:
         FrameState
             Its arrays are new (not views of the updater's scratch).
         """
-        import numba
         V = np.ascontiguousarray(V_deformed, dtype=np.float64)
         if V.shape != (self.n, 3):
             raise ValueError(f"V_deformed must be ({self.n}, 3), got {V.shape}")
-        before = numba.get_num_threads()
-        numba.set_num_threads(self.threads)
-        try:
-            return self._update(V)
-        finally:
-            numba.set_num_threads(before)
+        return self._update(V)
 
     def _update(self, V: np.ndarray) -> FrameState:
-        t = {}
         t0 = time.perf_counter()
-        _shrink_modulate(V, *self._k, self._r_q, self._t, self._s, self._m)
-        t1 = time.perf_counter()
-        t["shrinkage_modulation"] = t1 - t0
         nf = self.n_fields * self.n
-        s_fine = self._s[:nf].reshape(self.n_fields, self.n).copy()
-        m_fine = self._m[:nf].reshape(self.n_fields, self.n).copy()
-        N = np.empty_like(V)
-        if self._nl:
-            # normals at the touched vertices only, from the faces around them
-            _face_normals(V, self.F, self._faces_touched, self._fn)
-            _gather_normals(self._fn, self._vptr, self._vfaces, self._touched, N)
-            Vd = np.empty_like(V)
-            _displace_kernel(V, N, self._qv_large, self._prof, self._m[nf:], self._D, Vd)
-        else:
-            Vd = V.copy()
+        s = np.empty(self._j)
+        m_l = np.empty(self._nl)
+        _shrink_modulate(V, self._E, self._rest_inv, self._qe, self._qw, self._qvalid,
+                         self._gstart, self._gr, self._gsf, self.n_fields, self._t, s, m_l)
+        t1 = time.perf_counter()
+        Vd = np.empty_like(V)
+        _displace(V, self.F, self._faces_touched, self._touched, self._qv_large, self._prof,
+                  m_l, self._N0, self._D, Vd)
         t2 = time.perf_counter()
-        t["displacement"] = t2 - t1
-        _face_normals(Vd, self.F, self._all_faces, self._fn)
-        _gather_normals(self._fn, self._vptr, self._vfaces, self._all_vertices, N)
+        N = np.empty_like(V)
+        _normals(Vd, self.F, N)
         t3 = time.perf_counter()
-        t["normals"] = t3 - t2
-        s_l, m_l = self._s[nf:].copy(), self._m[nf:].copy()
-        return FrameState(V=Vd, N=N, s_fine=s_fine, m_fine=m_fine,
-                          s_large=np.split(s_l, self._bounds) if self._nl else [],
-                          large_amplitude=np.split(m_l, self._bounds) if self._nl else [],
-                          timings=t)
+        b = self._bounds
+        s_l = s[nf:]
+        return FrameState(V=Vd, N=N, s_fine=s[:nf].reshape(self.n_fields, self.n),
+                          r_fine=self.r_fine, s_full_fine=self.s_full_fine,
+                          s_large=[s_l[b[i]:b[i + 1]] for i in range(len(b) - 1)],
+                          large_amplitude=[m_l[b[i]:b[i + 1]] for i in range(len(b) - 1)],
+                          timings={"shrinkage_modulation": t1 - t0, "displacement": t2 - t1,
+                                   "normals": t3 - t2})
+
+
+def _s_full_values(s_full, k: int, name: str) -> np.ndarray:
+    """``s_full`` as k floats in (0, 1] (one number is repeated)."""
+    v = np.asarray(s_full, dtype=np.float64).reshape(-1)
+    if v.size == 1 and k != 1:
+        v = np.full(k, float(v[0]) if v.size else 1.0)
+    if v.size != k:
+        raise ValueError(f"{name} has {v.size} entries for {k} wrinkles or fields")
+    if not np.all((v > 0) & (v <= 1)):
+        raise ValueError(f"every {name} must lie in (0, 1]")
+    return v
 
 
 class HeightModulator:
@@ -384,10 +505,13 @@ class HeightModulator:
         As :func:`skinwrinkles.wrinkles.furrows.superimpose`.
     wrap_u : bool, optional
         u is periodic (default False, or the TextureSpace's).
+    s_full : float or sequence of float, optional
+        Per field, the shrinkage at which its wrinkles reach full height (M is
+        Equation 5 of s / s_full); default 1, the paper's reading.
     """
 
     def __init__(self, UV: np.ndarray, F: np.ndarray, heights, wrap_u: bool | None = None,
-                 combine: str = "sum") -> None:
+                 combine: str = "sum", s_full=None) -> None:
         from skinwrinkles.texture.raster import rasterize
         self.heights = [np.asarray(h, dtype=np.float64) for h in heights]
         size = self.heights[0].shape[0]
@@ -397,6 +521,8 @@ class HeightModulator:
         self._bary = bary[self.inside]                           # (k, 3)
         self.size = size
         self.combine = combine
+        self.s_full = _s_full_values(1.0 if s_full is None else s_full, len(self.heights),
+                                     "s_full")
 
     def interpolate(self, values: np.ndarray) -> np.ndarray:
         """Per-vertex values over the texture (barycentric per texel).
@@ -419,9 +545,9 @@ class HeightModulator:
         """The superimposed height of a frame (size, size); 1 outside the mesh."""
         from skinwrinkles.wrinkles.furrows import superimpose
         mods = []
-        for h, s in zip(self.heights, s_fine):
+        for h, s, sf in zip(self.heights, s_fine, self.s_full):
             m = np.ones_like(h) * modulation(0.0, r)
-            m[self.inside] = modulation(self.interpolate(s)[self.inside], r)
+            m[self.inside] = modulation(self.interpolate(s)[self.inside], r, sf)
             mods.append(modulate_height(h, m))
         out = mods[0]
         for h in mods[1:]:

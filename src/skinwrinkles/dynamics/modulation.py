@@ -39,8 +39,13 @@ __all__ = ["modulation", "modulate_height", "R_FINE_DEFAULT"]
 R_FINE_DEFAULT = 0.5
 
 
-def modulation(s: np.ndarray | float, r: np.ndarray | float = R_FINE_DEFAULT) -> np.ndarray:
+def modulation(s: np.ndarray | float, r: np.ndarray | float = R_FINE_DEFAULT,
+               s_full: np.ndarray | float = 1.0) -> np.ndarray:
     """The amplitude modulation function M(s) (a reconstruction of Equation 5).
+
+    With a gain ``s_full`` (the shrinkage at which the wrinkle reaches its full
+    height) M is the same function of ``s / s_full``: M(s; r, s_full) =
+    M(s / s_full; r, 1). ``s_full = 1`` is the paper's reading, bit for bit.
 
     Parameters
     ----------
@@ -50,6 +55,8 @@ def modulation(s: np.ndarray | float, r: np.ndarray | float = R_FINE_DEFAULT) ->
         end) gives 0 for r < 1. NaN is refused.
     r : float or ndarray, broadcastable to ``s``, in [0, 1]
         The rest-state height relative to the maximum height.
+    s_full : float or ndarray, broadcastable to ``s``, in (0, 1]
+        The shrinkage at which M reaches 1 (default 1, the paper's reading).
 
     Returns
     -------
@@ -59,18 +66,28 @@ def modulation(s: np.ndarray | float, r: np.ndarray | float = R_FINE_DEFAULT) ->
     Raises
     ------
     ArgumentError
-        (a ValueError) for NaN in ``s``, ``r`` outside [0, 1] or shapes that
-        do not broadcast.
+        (a ValueError) for NaN in ``s``, ``r`` outside [0, 1], ``s_full``
+        outside (0, 1] or shapes that do not broadcast.
 
     Examples
     --------
     >>> float(modulation(0.0, 0.5)), float(modulation(1.0, 0.5)), float(modulation(-1.0, 0.0))
     (0.5, 1.0, 0.0)
+    >>> float(modulation(0.1, 0.0, s_full=0.2)), float(modulation(0.3, 0.0, s_full=0.2))
+    (0.5, 1.0)
     """
     s = check_array(s, "s", finite=False)
     if np.isnan(s).any():
         raise ArgumentError(f"contains NaN ({int(np.isnan(s).sum())} such values)", place="s",
                             fix="give finite shrinkage values (Equation 4)")
+    if not (np.ndim(s_full) == 0 and float(s_full) == 1.0):
+        s_full = check_values(s_full, "s_full", 0.0, 1.0, lo_open=True)
+        try:
+            s = s / s_full
+        except ValueError:
+            raise ArgumentError(f"s {s.shape} and s_full {np.shape(s_full)} do not broadcast "
+                                "together", place="s_full",
+                                fix="give s_full as a number or in the shape of s") from None
     s = np.minimum(s, 1.0)
     r = check_values(r, "r", 0.0, 1.0)
     try:

@@ -138,6 +138,9 @@ class FieldSpec:
                           "direction; the doubled angle is interpolated) or \"vector\" (the "
                           "paper's: the components are interpolated, opposite vectors cancel).")
     vectors: list[DirectionVector] = param([], doc="the [[field.vectors]] entries.")
+    s_full: float = param(1.0, lo=0.0, hi=1.0, lo_open=True,
+                          doc="shrinkage at which this field's fine wrinkles reach full height: "
+                              "M is Equation 5 of s / s_full (1 = the paper's reading).")
 
     def validate(self) -> None:
         """Check the values together (what a range per field cannot say).

@@ -166,20 +166,22 @@ class Skeleton:
         (k, 4, 4) float ndarray
             Bone-to-world matrices, mm.
         """
+        ids, ang = self._pose_arrays(rotations)
+        G = np.empty((len(self.names), 4, 4))
+        S = np.empty_like(G)
+        _forward_kinematics(self.local_rest, self.parents, self.order, self.rest_inv, ids, ang,
+                            G, S)
+        return G
+
+    def _pose_arrays(self, rotations) -> tuple[np.ndarray, np.ndarray]:
+        """The posed bones' indices and their angles in radians, (j,) and (j, 3)."""
         rotations = rotations or {}
         self.check(rotations)
-        k = len(self.names)
-        local = np.tile(np.eye(4), (k, 1, 1))
-        if rotations:
-            ids = np.array([self.index[b] for b in rotations])
-            ang = np.array([rotations[b] for b in rotations], dtype=np.float64)
-            local[ids, :3, :3] = Rotation.from_euler("XYZ", ang, degrees=True).as_matrix()
-        G = np.empty((k, 4, 4))
-        for i in self.order:
-            p = self.parents[i]
-            base = self.local_rest[i] if p < 0 else G[p] @ self.local_rest[i]
-            G[i] = base @ local[i]
-        return G
+        if not rotations:
+            return np.zeros(0, np.int64), np.zeros((0, 3))
+        ids = np.fromiter((self.index[b] for b in rotations), np.int64, len(rotations))
+        ang = np.radians(np.array(list(rotations.values()), dtype=np.float64).reshape(-1, 3))
+        return ids, ang
 
     def skinning_matrices(self, rotations: dict[str, list[float]] | None = None) -> np.ndarray:
         """Matrices taking rest positions to posed ones; identity at rest.
@@ -194,7 +196,12 @@ class Skeleton:
         (k, 4, 4) float ndarray
             One per bone, for linear blend skinning.
         """
-        return self.global_matrices(rotations) @ self.rest_inv
+        ids, ang = self._pose_arrays(rotations)
+        G = np.empty((len(self.names), 4, 4))
+        S = np.empty_like(G)
+        _forward_kinematics(self.local_rest, self.parents, self.order, self.rest_inv, ids, ang,
+                            G, S)
+        return S
 
     def pose_points(self, rotations: dict[str, list[float]] | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Posed heads and tails of the bones, for drawing the skeleton.
@@ -215,6 +222,56 @@ class Skeleton:
         return h, t
 
 
+@njit(cache=True)
+def _mul4(A, B, out):  # pragma: no cover (compiled)
+    """out = A @ B for 4x4 matrices (out may not alias A or B)."""
+    for i in range(4):
+        for j in range(4):
+            acc = 0.0
+            for k in range(4):
+                acc += A[i, k] * B[k, j]
+            out[i, j] = acc
+
+
+@njit(cache=True)
+def _forward_kinematics(local_rest, parents, order, rest_inv, ids, ang, G, S):  # pragma: no cover
+    """G: posed bone-to-world frames; S = G @ rest_inv, the skinning matrices.
+
+    ``ang`` (j, 3) radians, intrinsic x then y then z (scipy's "XYZ"), for the
+    bones ``ids``; every other bone keeps its rest orientation.
+    """
+    k = local_rest.shape[0]
+    local = np.zeros((k, 4, 4))
+    for i in range(k):
+        for d in range(4):
+            local[i, d, d] = 1.0
+    for p in range(ids.shape[0]):
+        ca, sa = np.cos(ang[p, 0]), np.sin(ang[p, 0])
+        cb, sb = np.cos(ang[p, 1]), np.sin(ang[p, 1])
+        cc, sc = np.cos(ang[p, 2]), np.sin(ang[p, 2])
+        R = local[ids[p]]
+        # Rx(a) Ry(b) Rz(c)
+        R[0, 0] = cb * cc
+        R[0, 1] = -cb * sc
+        R[0, 2] = sb
+        R[1, 0] = sa * sb * cc + ca * sc
+        R[1, 1] = -sa * sb * sc + ca * cc
+        R[1, 2] = -sa * cb
+        R[2, 0] = -ca * sb * cc + sa * sc
+        R[2, 1] = ca * sb * sc + sa * cc
+        R[2, 2] = ca * cb
+    base = np.empty((4, 4))
+    for o in range(k):
+        i = order[o]
+        p = parents[i]
+        if p < 0:
+            _mul4(local_rest[i], local[i], G[i])
+        else:
+            _mul4(G[p], local_rest[i], base)
+            _mul4(base, local[i], G[i])
+        _mul4(G[i], rest_inv[i], S[i])
+
+
 @njit(cache=True, parallel=True)
 def _skin_csr(V, indptr, indices, data, A, out):  # pragma: no cover (compiled)
     """Linear blend skinning with CSR weights: out_i = sum_k w_ik A_k [v_i; 1].
@@ -223,6 +280,34 @@ def _skin_csr(V, indptr, indices, data, A, out):  # pragma: no cover (compiled)
     to less than 1 keeps the rest of its weight at its rest position.
     """
     for i in prange(V.shape[0]):
+        x = V[i, 0]
+        y = V[i, 1]
+        z = V[i, 2]
+        ox = 0.0
+        oy = 0.0
+        oz = 0.0
+        ws = 0.0
+        for p in range(indptr[i], indptr[i + 1]):
+            k = indices[p]
+            wk = data[p]
+            ws += wk
+            ox += wk * (A[k, 0] * x + A[k, 1] * y + A[k, 2] * z + A[k, 3])
+            oy += wk * (A[k, 4] * x + A[k, 5] * y + A[k, 6] * z + A[k, 7])
+            oz += wk * (A[k, 8] * x + A[k, 9] * y + A[k, 10] * z + A[k, 11])
+        free = 1.0 - ws
+        out[i, 0] = ox + free * x
+        out[i, 1] = oy + free * y
+        out[i, 2] = oz + free * z
+
+
+@njit(cache=True)
+def _skin_csr_serial(V, indptr, indices, data, A, out):  # pragma: no cover (compiled)
+    """:func:`_skin_csr` on one thread (no parallel start-up: the usual per-frame case).
+
+    A (k, 12) is each bone's 3x4 matrix row-major; a vertex whose weights sum
+    to less than 1 keeps the rest of its weight at its rest position.
+    """
+    for i in range(V.shape[0]):
         x = V[i, 0]
         y = V[i, 1]
         z = V[i, 2]
@@ -268,11 +353,15 @@ def skin(V_rest: np.ndarray, weights, matrices: np.ndarray, threads: int = 1) ->
         W = weights if sp.isspmatrix_csr(weights) or isinstance(weights, sp.csr_array) \
             else sp.csr_matrix(weights)
         out = np.empty_like(V)
+        data = W.data if W.data.dtype == np.float64 else W.data.astype(np.float64)
+        if threads <= 1:
+            _skin_csr_serial(V, W.indptr, W.indices, data, A, out)
+            return out
         import numba
         before = numba.get_num_threads()
         numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
         try:
-            _skin_csr(V, W.indptr, W.indices, np.asarray(W.data, dtype=np.float64), A, out)
+            _skin_csr(V, W.indptr, W.indices, data, A, out)
         finally:
             numba.set_num_threads(before)
         return out

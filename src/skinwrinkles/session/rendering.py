@@ -134,12 +134,19 @@ def render_scene(scene, frames: int | None = None, size: int | None = None,
                          combine=combine if combine in ("sum", "min") else "sum")
         cam = OrbitCamera.from_params(params, model.V_rest)
         it = res.times
+        m_large: list[list] = []
         bar = None
         if progress:
             bar = tqdm(total=len(it), desc="render", unit="frame", file=sys.stderr)
         for k, t in enumerate(it):
             t1 = time.perf_counter()
+            if hasattr(model, "last_state"):
+                model.last_state = None
             fr = model.frame_at(float(t))
+            st = getattr(model, "last_state", None)
+            if st is not None and st.large_amplitude:
+                m_large.append([float(np.median(m)) if len(m) else None
+                                for m in st.large_amplitude])
             rend.update(fr.V, fr.N, fr.s_fine)
             t2 = time.perf_counter()
             rend.draw(params, cam, model.scene.skin)
@@ -163,6 +170,14 @@ def render_scene(scene, frames: int | None = None, size: int | None = None,
                     "gl_renderer": rend.gl_renderer(), "brdf": params.brdf,
                     "shadows": bool(params.shadows), "bump": float(params.bump),
                     "bump_enabled": bool(params.bump_enabled)}
+        if m_large:
+            ws = getattr(model, "wrinkles", None)
+            names = [w.name for w in ws.wrinkles] if ws is not None else []
+            res.info["large_m"] = {
+                "names": names if len(names) == len(m_large[0]) else [],
+                "median_per_frame": m_large,
+                "peak_median": [max((f[i] for f in m_large if f[i] is not None), default=None)
+                                for i in range(len(m_large[0]))]}
     finally:
         if own:
             rend.release()

@@ -129,6 +129,12 @@ def r_fine_of(scene) -> float:
     return float(getattr(scene.fine, "r_fine", R_FINE_DEFAULT))
 
 
+def s_full_fine_of(scene, k: int) -> list[float]:
+    """``s_full`` of the scene's first ``k`` fine fields (``[[field]] s_full``; 1 if unset)."""
+    vals = [float(getattr(f, "s_full", 1.0)) for f in (scene.field or [])][:k]
+    return vals + [1.0] * (k - len(vals))
+
+
 def with_preset(scene, preset: str | None):
     """``scene`` with its animation set to a named preset (``fist``, ``smile``, ...).
 
@@ -254,6 +260,7 @@ class Session:
         self._heights: dict[int, list[np.ndarray]] = {}
         self._fine: dict[int, tuple[list, list]] = {}
         self._modulators: dict[int, HeightModulator | None] = {}
+        self.last_state: FrameState | None = None   # the last animated frame's full state
 
     @classmethod
     def of(cls, scene_or_name, size: int | None = None, preset: str | None = None,
@@ -432,7 +439,8 @@ class Session:
             h = self.heights(size)
             self._modulators[size] = HeightModulator(
                 self.rest_space, self.F, h,
-                combine=getattr(self.scene.fine, "combine", "sum")) if h else None
+                combine=getattr(self.scene.fine, "combine", "sum"),
+                s_full=s_full_fine_of(self.scene, len(h))) if h else None
         return self._modulators[size]
 
     def carved(self, size: int | None = None, seed: int | None = None,
@@ -667,11 +675,11 @@ class Session:
         FrameUpdater
             Its ``update(V)`` gives a frame's state.
         """
-        return FrameUpdater(self.V, self.F, self.rest_space,
-                            fields=self.mesh_fields if fields is None else fields,
+        fields = self.mesh_fields if fields is None else fields
+        return FrameUpdater(self.V, self.F, self.rest_space, fields=fields,
                             r_fine=self.r_fine if r_fine is None else r_fine,
                             wrinkles=self.wrinkles if wrinkles is None else wrinkles,
-                            threads=threads)
+                            threads=threads, s_full_fine=s_full_fine_of(self.scene, len(fields)))
 
     @cached_property
     def updater(self) -> FrameUpdater:
@@ -743,6 +751,7 @@ class Session:
         if not self.animated:
             return self.rest_frame()
         st = self.state(0.0 if t is None else float(t))
+        self.last_state = st      # what render_scene summarises (M per large wrinkle)
         return FrameInputs(np.asarray(st.V), np.asarray(st.N), np.asarray(st.s_fine))
 
     frame_at = frame

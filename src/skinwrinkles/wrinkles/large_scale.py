@@ -103,6 +103,9 @@ class Wrinkle:
     taper: float | None = param(None, lo=0.0, hi=1000.0,
                                 doc="length past each end over which the wrinkle fades out, "
                                     "mm (default 2 * width; 0 = abrupt end)")
+    s_full: float = param(1.0, lo=0.0, hi=1.0, lo_open=True,
+                          doc="shrinkage at which the wrinkle reaches its full height: M is "
+                              "Equation 5 of s / s_full (1 = the paper's reading)")
 
     def __post_init__(self) -> None:
         # the numbers at construction (a scene file's ranges are checked before it)

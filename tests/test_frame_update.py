@@ -1,0 +1,124 @@
+"""The compiled per-frame update (issue 17.2) and the s_full gain (issue 14.3) in it."""
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from skinwrinkles.dynamics.frame import FrameUpdater, HeightModulator, NormalOperator
+from skinwrinkles.dynamics.modulation import modulation
+from skinwrinkles.dynamics.shrinkage import ShrinkageOperator, shrinkage
+
+
+def grid(nx=21):
+    xs, ys = np.meshgrid(np.linspace(0, 1, nx), np.linspace(0, 1, nx))
+    uv = np.c_[xs.ravel(), ys.ravel()]
+    i, j = np.meshgrid(np.arange(nx - 1), np.arange(nx - 1))
+    a = (j * nx + i).ravel()
+    F = np.r_[np.c_[a, a + 1, a + nx + 1], np.c_[a, a + nx + 1, a + nx]].astype(np.int64)
+    return uv, F, np.c_[uv * 40.0, np.zeros(len(uv))]
+
+
+def wrinkles(uv, r=(0.0, 0.4, 1.0), s_full=None):
+    ids, prof, tang, ws = [], [], [], []
+    for k, v0 in enumerate((0.25, 0.5, 0.75)):
+        sel = np.flatnonzero(np.abs(uv[:, 1] - v0) < 0.12)
+        l = np.abs(uv[sel, 1] - v0) * 40.0
+        ids.append(sel)
+        prof.append((l - 1.0) * np.exp(-l))
+        tang.append(np.tile([1.0, 0.0], (len(sel), 1)))
+        w = SimpleNamespace(r=r[k])
+        if s_full is not None:
+            w.s_full = s_full[k]
+        ws.append(w)
+    return SimpleNamespace(ids=ids, profile=prof, tangent=tang, wrinkles=ws)
+
+
+def posed(V, seed=1):
+    rng = np.random.default_rng(seed)
+    return V * [1.0, 0.85, 1.0] + rng.normal(scale=0.3, size=V.shape)
+
+
+def test_s_full_one_gives_identical_arrays():
+    uv, F, V = grid()
+    rng = np.random.default_rng(0)
+    fields = [rng.normal(size=(len(uv), 2)), np.tile([0.0, 1.0], (len(uv), 1))]
+    Vd = posed(V)
+    a = FrameUpdater(V, F, uv, False, fields, 0.5, wrinkles(uv)).update(Vd)
+    b = FrameUpdater(V, F, uv, False, fields, 0.5, wrinkles(uv, s_full=(1.0, 1.0, 1.0)),
+                     s_full_fine=[1.0, 1.0]).update(Vd)
+    for name in ("V", "N", "s_fine", "m_fine"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    for x, y in zip(a.large_amplitude + a.s_large, b.large_amplitude + b.s_large):
+        np.testing.assert_array_equal(x, y)
+
+
+def test_s_full_in_the_update_is_modulation_of_s_over_s_full():
+    uv, F, V = grid()
+    rng = np.random.default_rng(2)
+    fields = [rng.normal(size=(len(uv), 2)), np.tile([0.0, 1.0], (len(uv), 1))]
+    sf_large, sf_fine = (0.1, 0.3, 0.5), (0.2, 0.05)
+    ws = wrinkles(uv, s_full=sf_large)
+    up = FrameUpdater(V, F, uv, False, fields, 0.5, ws, s_full_fine=sf_fine)
+    Vd = posed(V, 3)
+    st = up.update(Vd)
+    disp = np.zeros(len(V))
+    N0 = NormalOperator(F, len(V))(Vd)
+    for k in range(2):
+        s = shrinkage(uv, F, V, Vd, fields[k])
+        np.testing.assert_allclose(st.s_fine[k], s, atol=1e-12)       # s itself unscaled
+        np.testing.assert_allclose(st.m_fine[k], modulation(s, 0.5, sf_fine[k]), atol=1e-12)
+    for i, w in enumerate(ws.wrinkles):
+        s = ShrinkageOperator(uv, F, ws.tangent[i], vertices=ws.ids[i], rest=V)(Vd)
+        m = modulation(s, w.r, w.s_full)
+        np.testing.assert_allclose(st.large_amplitude[i], m, atol=1e-12)
+        np.add.at(disp, ws.ids[i], m * ws.profile[i])
+    assert np.median(st.large_amplitude[0]) > 0.8 > np.median(
+        FrameUpdater(V, F, uv, False, fields, 0.5, wrinkles(uv)).update(Vd).large_amplitude[0])
+    np.testing.assert_allclose(st.V, Vd + N0 * disp[:, None], atol=1e-12)
+    np.testing.assert_allclose(st.N, NormalOperator(F, len(V))(st.V), atol=1e-12)
+
+
+def test_arrays_are_new_and_threads_change_nothing():
+    uv, F, V = grid()
+    fields = [np.tile([1.0, 0.0], (len(uv), 1))] * 2
+    up = FrameUpdater(V, F, uv, False, fields, 0.5, wrinkles(uv))
+    up2 = FrameUpdater(V, F, uv, False, fields, 0.5, wrinkles(uv), threads=2)
+    a = up.update(posed(V, 4))
+    keep = {k: np.copy(getattr(a, k)) for k in ("V", "N", "s_fine")}
+    keep["m"] = [m.copy() for m in a.large_amplitude]
+    b = up.update(posed(V, 5))                 # a second frame must not overwrite the first
+    for k in ("V", "N", "s_fine"):
+        np.testing.assert_array_equal(getattr(a, k), keep[k])
+        assert not np.array_equal(getattr(b, k), keep[k])
+    for m, m0 in zip(a.large_amplitude, keep["m"]):
+        np.testing.assert_array_equal(m, m0)
+    c = up2.update(posed(V, 5))
+    for k in ("V", "N", "s_fine", "m_fine"):
+        np.testing.assert_array_equal(getattr(b, k), getattr(c, k))
+    assert set(a.timings) == {"shrinkage_modulation", "displacement", "normals"}
+
+
+def test_no_fields_no_wrinkles_and_bad_s_full():
+    uv, F, V = grid(7)
+    st = FrameUpdater(V, F, uv).update(posed(V))
+    assert st.s_fine.shape == (0, len(V)) and st.m_fine.shape == (0, len(V))
+    assert st.s_large == [] and st.large_amplitude == []
+    np.testing.assert_array_equal(st.V, posed(V))
+    with pytest.raises(ValueError, match="s_full"):
+        FrameUpdater(V, F, uv, fields=[np.ones((len(V), 2))], s_full_fine=0.0)
+    with pytest.raises(ValueError, match="s_full"):
+        FrameUpdater(V, F, uv, wrinkles=wrinkles(uv), s_full_large=[0.5, 0.5])
+
+
+def test_height_modulator_s_full():
+    uv, F, V = grid()
+    rng = np.random.default_rng(0)
+    h1, h2 = 1 - 0.5 * rng.random((32, 32)), 1 - 0.5 * rng.random((32, 32))
+    s = rng.uniform(-0.1, 0.2, size=(2, len(uv)))
+    sf = (0.25, 0.5)
+    a = HeightModulator(uv, F, [h1, h2], s_full=sf)(s, r=0.3)
+    b = HeightModulator(uv, F, [h1, h2])(s / np.array(sf)[:, None], r=0.3)
+    np.testing.assert_allclose(a, b, atol=1e-12)
+    c = HeightModulator(uv, F, [h1, h2], s_full=1.0)(s, r=0.3)
+    np.testing.assert_array_equal(c, HeightModulator(uv, F, [h1, h2])(s, r=0.3))
