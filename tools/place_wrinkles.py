@@ -50,11 +50,17 @@ def place_wrinkles(name: str) -> list:
         return finger_joint_wrinkles(body.part, ts.uv, layout=layout, wrap_u=ts.wrap_u)
     if name.startswith("face"):
         ws = face_wrinkles(body.part, ts.uv, wrap_u=ts.wrap_u)
+        # full height at 10 to 15 % shrinkage across the line (Eq. 5 of s / s_full)
+        ws = [replace(w, s_full=FACE_S_FULL.get(w.name.split("-")[0], 1.0)) for w in ws]
         if aged:
             # aged: deeper, and visible at rest (r > 0; Figure 14)
             ws = [replace(w, depth=round(1.5 * w.depth, 3), r=0.6) for w in ws]
         return ws
     raise ValueError(f"no wrinkle placement for scene '{name}'")
+
+
+#: s_full of the face's expression wrinkles by kind (see docs/equations.md)
+FACE_S_FULL = {"forehead": 0.1, "glabella": 0.15, "crowsfeet": 0.1, "nasolabial": 0.15}
 
 
 def face_wrinkles(part, uv: np.ndarray, wrap_u: bool = False) -> list:
@@ -184,6 +190,8 @@ def wrinkles_toml(wrinkles) -> str:
                   f"depth = {w.depth:g}", f"width = {w.width:g}", f"r = {w.r:g}"]
         if w.taper is not None:
             lines.append(f"taper = {w.taper:g}")
+        if getattr(w, "s_full", 1.0) != 1.0:
+            lines.append(f"s_full = {w.s_full:g}")
         lines.append("")
     return "\n".join(lines)
 
