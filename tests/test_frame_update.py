@@ -122,3 +122,24 @@ def test_height_modulator_s_full():
     np.testing.assert_allclose(a, b, atol=1e-12)
     c = HeightModulator(uv, F, [h1, h2], s_full=1.0)(s, r=0.3)
     np.testing.assert_array_equal(c, HeightModulator(uv, F, [h1, h2])(s, r=0.3))
+
+
+@pytest.mark.slow
+def test_face_brow_raise_forehead_reaches_0_8_of_full_height():
+    from skinwrinkles.scene import load_scene
+    from skinwrinkles.session import Session, with_preset
+    s = Session(with_preset(load_scene("face"), "brow_raise"), carve=False)
+    ts = s.times(5)
+    st = s.state(float(ts[2]))                       # the peak
+    names = [w.name for w in s.wrinkles.wrinkles]
+    fore = [i for i, n in enumerate(names) if n.startswith("forehead")]
+    assert len(fore) == 3
+    m = [float(np.median(st.large_amplitude[i])) for i in fore]
+    assert min(m) >= 0.8, m
+    assert np.median(np.concatenate([st.large_amplitude[i] for i in fore])) >= 0.8
+    # the paper's reading (s_full = 1) leaves them at about a tenth of full height
+    sf1 = FrameUpdater(s.V, s.F, s.rest_space, wrinkles=s.wrinkles,
+                       s_full_large=[1.0] * len(names)).update(s.deformed(float(ts[2])))
+    assert max(float(np.median(sf1.large_amplitude[i])) for i in fore) < 0.2
+    assert all(float(np.median(st.large_amplitude[i])) == 0.0 for i in range(len(names))
+               if names[i].startswith("crowsfeet"))  # stretched at a brow raise: r = 0, none
