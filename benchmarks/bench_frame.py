@@ -63,14 +63,19 @@ def synthetic(nx: int = 131, n_bones: int = 20, n_wrinkles: int = 12, seed: int 
                            wrinkles=ws, rotations=rot, source="synthetic refined grid")
 
 
+#: the clock of median_ms: wall time, or with --clock cpu this thread's CPU time (time
+#: spent waiting for a core on a busy machine is not counted; one thread only)
+CLOCK = time.perf_counter
+
+
 def median_ms(fn, repeats: int) -> tuple[float, float]:
     """Median and best of ``repeats`` runs, ms (the best shows the cost on an idle core)."""
     fn()
     ts = []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = CLOCK()
         fn()
-        ts.append(time.perf_counter() - t0)
+        ts.append(CLOCK() - t0)
     return 1000.0 * float(np.median(ts)), 1000.0 * float(np.min(ts))
 
 
@@ -84,11 +89,21 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--synthetic", action="store_true", help="use the synthetic grid")
     ap.add_argument("--repeats", type=int, default=200)
-    ap.add_argument("--threads", type=int, default=1,
-                    help="threads of the skinning loop (1 is best on a busy machine)")
+    ap.add_argument("--threads", default="auto",
+                    help="threads of the compiled loops: a number, or auto (default): whichever "
+                         "of 1 (serial loops, best on a busy machine) and 2 (their parallel "
+                         "twins, best on an idle one) gives the faster update here and now")
     ap.add_argument("--no-before", action="store_true",
                     help="skip the previous implementation (benchmarks/frame_before.py)")
+    ap.add_argument("--clock", choices=("wall", "cpu"), default="wall",
+                    help="wall time (default), or this thread's CPU time: on a busy machine "
+                         "it leaves out the time spent waiting for a core (implies 1 thread)")
     args = ap.parse_args()
+    import os
+    global CLOCK
+    if args.clock == "cpu":
+        CLOCK = time.thread_time
+        args.threads = "1"
     from skinwrinkles.dynamics.frame import FrameUpdater
     from skinwrinkles.motion.skeleton import skin
     data = None
@@ -100,6 +115,21 @@ def main() -> None:
             print(f"(bundled hand not usable: {e}; using the synthetic grid)")
     if data is None:
         data = synthetic()
+    auto = args.threads == "auto"
+    if auto:
+        import numba
+        Vt = data.skeleton.skinning_matrices(data.rotations)
+        Vt = skin(data.V, data.W, Vt)
+        trial = {}
+        for th in sorted({1, min(2, numba.config.NUMBA_NUM_THREADS)}):
+            u = FrameUpdater(data.V, data.F, data.UV, data.wrap_u, data.fields, 0.5,
+                             data.wrinkles, threads=th)
+            trial[th] = median_ms(lambda: u.update(Vt), max(20, args.repeats // 4))[0]
+        args.threads = min(trial, key=trial.get)
+        print("threads: auto, update median " +
+              ", ".join(f"{k} thread(s) {v:.3f} ms" for k, v in trial.items()) +
+              f": using {args.threads}")
+    args.threads = int(args.threads)
     up = FrameUpdater(data.V, data.F, data.UV, data.wrap_u, data.fields, 0.5, data.wrinkles,
                       threads=args.threads)
     W, sk, rot, R = data.W, data.skeleton, data.rotations, args.repeats
@@ -109,7 +139,7 @@ def main() -> None:
           f"{0 if data.wrinkles is None else len(data.wrinkles.ids)} large wrinkles "
           f"({n_large:,} touched vertex entries)")
 
-    def measure(fk_fn, skin_fn, upd):
+    def measure(fk_fn, skin_fn, upd, reuse=True):
         M = fk_fn(sk, rot)
         Vd = skin_fn(data.V, W, M, args.threads)
         out = {"forward kinematics": median_ms(lambda: fk_fn(sk, rot), R),
@@ -121,8 +151,16 @@ def main() -> None:
                 stages[k].append(v)
         out["stages"] = {k: (1000 * float(np.median(v)), 1000 * float(np.min(v)))
                          for k, v in stages.items()}
-        out["whole frame"] = median_ms(
+        out["whole frame, new arrays"] = median_ms(
             lambda: upd.update(skin_fn(data.V, W, fk_fn(sk, rot), args.threads)), R)
+        if reuse:
+            # what a player that draws each frame at once does: one set of output arrays
+            buf, st = np.empty_like(Vd), upd.update(Vd)
+            out["whole frame"] = median_ms(
+                lambda: upd.update(skin_fn(data.V, W, fk_fn(sk, rot), args.threads, out=buf),
+                                   out=st), R)
+        else:
+            out["whole frame"] = out["whole frame, new arrays"]
         return out, upd.update(Vd), M, Vd
 
     new, st, M, Vd = measure(lambda s, r: s.skinning_matrices(r), skin, up)
@@ -134,7 +172,7 @@ def main() -> None:
         import frame_before as fb
         up0 = fb.FrameUpdaterBefore(data.V, data.F, data.UV, data.wrap_u, data.fields, 0.5,
                                     data.wrinkles, threads=args.threads)
-        old, st0, M0, Vd0 = measure(fb.skinning_matrices_before, fb.skin_before, up0)
+        old, st0, M0, Vd0 = measure(fb.skinning_matrices_before, fb.skin_before, up0, False)
         # the numbers the two paths give (relative to the largest value of each)
         dev = {"skinning matrices": _rel(M, M0), "skinned V": _rel(Vd, Vd0),
                "s_fine": _rel(st.s_fine, st0.s_fine), "m_fine": _rel(st.m_fine, st0.m_fine),
@@ -143,9 +181,8 @@ def main() -> None:
                "M large": _rel(np.concatenate(st.large_amplitude or [np.zeros(0)]),
                                np.concatenate(st0.large_amplitude or [np.zeros(0)])),
                "displaced V": _rel(st.V, st0.V), "N": _rel(st.N, st0.N)}
-    import os
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores, "
-          f"{up.threads} thread(s); median / best of {R} runs, ms")
+          f"{up.threads} thread(s), {args.clock} clock; median / best of {R} runs, ms")
 
     def row(name, v, v0, indent=""):
         line = f"{indent}{name:{21 - len(indent)}s}{v[0]:8.3f} / {v[1]:7.3f}"
@@ -161,6 +198,8 @@ def main() -> None:
         print(row(k, v, old["stages"][k] if old else None, "  "))
     print(row("update (3 stages)", new["update (3 stages)"],
               old["update (3 stages)"] if old else None))
+    print(row("whole, new arrays", new["whole frame, new arrays"],
+              old["whole frame, new arrays"] if old else None))
     if old:
         print("new vs before, max relative difference: " +
               ", ".join(f"{k} {v:.1e}" for k, v in dev.items()))

@@ -143,3 +143,25 @@ def test_face_brow_raise_forehead_reaches_0_8_of_full_height():
     assert max(float(np.median(sf1.large_amplitude[i])) for i in fore) < 0.2
     assert all(float(np.median(st.large_amplitude[i])) == 0.0 for i in range(len(names))
                if names[i].startswith("crowsfeet"))  # stretched at a brow raise: r = 0, none
+
+
+def test_out_reuses_the_arrays_and_gives_the_same_numbers():
+    uv, F, V = grid()
+    fields = [np.tile([1.0, 0.0], (len(uv), 1)), np.tile([0.0, 1.0], (len(uv), 1))]
+    for threads in (1, 2):
+        up = FrameUpdater(V, F, uv, False, fields, 0.5, wrinkles(uv, s_full=(0.2, 0.5, 1.0)),
+                          threads=threads)
+        a = up.update(posed(V, 6))
+        ref = up.update(posed(V, 7))
+        m_ref = ref.m_fine.copy()
+        ids = (id(a.V), id(a.N), id(a.s_fine), id(a.large_amplitude[0]))
+        _ = a.m_fine
+        b = up.update(posed(V, 7), out=a)
+        assert b is a and ids == (id(b.V), id(b.N), id(b.s_fine), id(b.large_amplitude[0]))
+        for k in ("V", "N", "s_fine"):
+            np.testing.assert_array_equal(getattr(b, k), getattr(ref, k))
+        np.testing.assert_array_equal(b.m_fine, m_ref)          # recomputed, not stale
+        for x, y in zip(b.large_amplitude + b.s_large, ref.large_amplitude + ref.s_large):
+            np.testing.assert_array_equal(x, y)
+    with pytest.raises(ValueError, match="out"):
+        FrameUpdater(V, F, uv, False, fields).update(V, out=a)

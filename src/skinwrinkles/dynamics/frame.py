@@ -25,10 +25,11 @@ CPU for pictures).
 from __future__ import annotations
 
 import time
+from types import SimpleNamespace
 
 import numpy as np
 
-from numba import njit
+from numba import njit, prange
 
 from skinwrinkles.mesh.geometry import vertex_normals
 from skinwrinkles.dynamics.modulation import R_FINE_DEFAULT, modulate_height, modulation
@@ -71,15 +72,18 @@ def _modulate(s, gstart, gr, gsf, out):  # pragma: no cover (compiled)
 
 
 @njit(cache=True, error_model="numpy")
-def _shrink_modulate(V, E, rest_inv, qe, qw, qvalid, gstart, gr, gsf, g_mod, t,
+def _shrink_modulate(V, E, rest_inv, qe, qw, qf, gstart, gr, gsf, g_mod, t,
                      s_out, m_out):  # pragma: no cover (compiled)
     """Equation 4 per query (averaged over both sides), then Equation 5 of s / s_full.
 
     E (e, 2) the edges used and rest_inv (e,) their 1 / rest length (0: keep t = 1);
     qe (j, 4) the edges v1v2, v1v3 of side 0 then side 1 of each query; qw (j, 2)
-    the weight w2 of each side (w3 = 1 - w2); qvalid (j, 2). Queries come in groups
-    (a fine field, a large wrinkle) [gstart[g], gstart[g + 1]) with r gr[g] and
-    s_full gsf[g]; M is computed for the groups from g_mod on, into
+    the weight w2 of each side (w3 = 1 - w2); qf (j, 3) the factors f0, f1, h of
+    s = (f0 s_side0 + f1 s_side1) h: 1 or 0 for a side with or without a triangle
+    (an absent side points at edge 0, a finite value multiplied by 0), h = 1/2
+    when both sides count: the mean without a branch, the same bits. Queries come
+    in groups (a fine field, a large wrinkle) [gstart[g], gstart[g + 1]) with r
+    gr[g] and s_full gsf[g]; M is computed for the groups from g_mod on, into
     m_out[q - gstart[g_mod]]. t (e,) is scratch for the edge scale factors.
     """
     for e in range(E.shape[0]):
@@ -90,28 +94,32 @@ def _shrink_modulate(V, E, rest_inv, qe, qw, qvalid, gstart, gr, gsf, g_mod, t,
         dz = V[b, 2] - V[a, 2]
         ri = rest_inv[e]
         t[e] = np.sqrt(dx * dx + dy * dy + dz * dz) * ri if ri > 0 else 1.0
+    for q in range(qe.shape[0]):
+        s_out[q] = _s_of(t, qe, qw, qf, q)
     q0 = gstart[g_mod]
-    for g in range(gr.shape[0]):
+    for g in range(g_mod, gr.shape[0]):
         rr = gr[g]
         sf = gsf[g]
         for q in range(gstart[g], gstart[g + 1]):
-            acc = 0.0
-            cnt = 0
-            for side in range(2):
-                if qvalid[q, side]:
-                    t2 = t[qe[q, 2 * side]]
-                    t3 = t[qe[q, 2 * side + 1]]
-                    w2 = qw[q, side]
-                    # 1 - L'/L with L'/L = 1 / (w2 / t2 + w3 / t3), one division;
-                    # collapsed edges (den = 0) mean full shrinkage
-                    den = w2 * t3 + (1.0 - w2) * t2
-                    acc += 1.0 - (t2 * t3 / den if den > 0.0 else 0.0)
-                    cnt += 1
-            # acc / cnt for cnt = 1 or 2, without a division (halving is exact)
-            s = acc * 0.5 if cnt == 2 else acc
-            s_out[q] = s
-            if g >= g_mod:
-                m_out[q - q0] = _m_of(s, rr, sf)
+            m_out[q - q0] = _m_of(s_out[q], rr, sf)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _s_of(t, qe, qw, qf, q):  # pragma: no cover (compiled)
+    """Equation 4 of query q from the edge scale factors t (see :func:`_shrink_modulate`)."""
+    # 1 - L'/L with L'/L = 1 / (w2 / t2 + w3 / t3) = t2 t3 / (w2 t3 + w3 t2), one
+    # division; collapsed edges (den = 0) mean full shrinkage
+    t2 = t[qe[q, 0]]
+    t3 = t[qe[q, 1]]
+    w2 = qw[q, 0]
+    den = w2 * t3 + (1.0 - w2) * t2
+    a = 1.0 - (t2 * t3 / den if den > 0.0 else 0.0)
+    t2 = t[qe[q, 2]]
+    t3 = t[qe[q, 3]]
+    w2 = qw[q, 1]
+    den = w2 * t3 + (1.0 - w2) * t2
+    b = 1.0 - (t2 * t3 / den if den > 0.0 else 0.0)
+    return (a * qf[q, 0] + b * qf[q, 1]) * qf[q, 2]
 
 
 @njit(cache=True)
@@ -222,6 +230,98 @@ def _normals(V, F, N):  # pragma: no cover (compiled)
             N[i, 2] = z / ln
 
 
+# Parallel twins for threads >= 2 (an idle multi-core machine): every iteration
+# writes only its own entries and every sum runs in the serial kernels' order, so
+# they give the same bytes as the serial ones for any thread count.
+
+@njit(cache=True, error_model="numpy", parallel=True)
+def _shrink_par(V, E, rest_inv, qe, qw, qf, q0, r_l, sf_l, t, s_out, m_out):  # pragma: no cover
+    """:func:`_shrink_modulate` in parallel: r_l, sf_l (j - q0,) per large query."""
+    for e in prange(E.shape[0]):
+        a = E[e, 0]
+        b = E[e, 1]
+        dx = V[b, 0] - V[a, 0]
+        dy = V[b, 1] - V[a, 1]
+        dz = V[b, 2] - V[a, 2]
+        ri = rest_inv[e]
+        t[e] = np.sqrt(dx * dx + dy * dy + dz * dz) * ri if ri > 0 else 1.0
+    for q in prange(qe.shape[0]):
+        s = _s_of(t, qe, qw, qf, q)
+        s_out[q] = s
+        if q >= q0:
+            m_out[q - q0] = _m_of(s, r_l[q - q0], sf_l[q - q0])
+
+
+@njit(cache=True, parallel=True)
+def _face_normals_par(V, F, fids, fn):  # pragma: no cover (compiled)
+    """fn[f] = (v1 - v0) x (v2 - v0) for the faces ``fids``."""
+    for i in prange(fids.shape[0]):
+        f = fids[i]
+        a = F[f, 0]
+        b = F[f, 1]
+        c = F[f, 2]
+        ux = V[b, 0] - V[a, 0]
+        uy = V[b, 1] - V[a, 1]
+        uz = V[b, 2] - V[a, 2]
+        vx = V[c, 0] - V[a, 0]
+        vy = V[c, 1] - V[a, 1]
+        vz = V[c, 2] - V[a, 2]
+        fn[f, 0] = uy * vz - uz * vy
+        fn[f, 1] = uz * vx - ux * vz
+        fn[f, 2] = ux * vy - uy * vx
+
+
+@njit(cache=True, parallel=True)
+def _gather_par(fn, vptr, vfaces, rows, N):  # pragma: no cover (compiled)
+    """N[v] = normalised sum of fn over v's faces (ascending), for v in ``rows``."""
+    for i in prange(rows.shape[0]):
+        v = rows[i]
+        x = 0.0
+        y = 0.0
+        z = 0.0
+        for p in range(vptr[v], vptr[v + 1]):
+            f = vfaces[p]
+            x += fn[f, 0]
+            y += fn[f, 1]
+            z += fn[f, 2]
+        ln = np.sqrt(x * x + y * y + z * z)
+        if ln > 0:
+            x /= ln
+            y /= ln
+            z /= ln
+        N[v, 0] = x
+        N[v, 1] = y
+        N[v, 2] = z
+
+
+@njit(cache=True, parallel=True)
+def _displace_par(V, touched, qptr, qids, prof, m, N0, out):  # pragma: no cover (compiled)
+    """out = V + N0 * D at the touched vertices, D[v] summed over v's queries (ascending)."""
+    for i in prange(V.shape[0]):
+        out[i, 0] = V[i, 0]
+        out[i, 1] = V[i, 1]
+        out[i, 2] = V[i, 2]
+    for i in prange(touched.shape[0]):
+        v = touched[i]
+        d = 0.0
+        for p in range(qptr[i], qptr[i + 1]):
+            q = qids[p]
+            d += m[q] * prof[q]
+        if d != 0.0:
+            out[v, 0] = V[v, 0] + N0[v, 0] * d
+            out[v, 1] = V[v, 1] + N0[v, 1] * d
+            out[v, 2] = V[v, 2] + N0[v, 2] * d
+
+
+def _vertex_faces(F: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """CSR of the faces around each vertex, ascending: (vptr (n+1,), vfaces)."""
+    flat = F.reshape(-1)
+    order = np.argsort(flat, kind="stable")
+    vfaces = (order // 3).astype(np.int64)
+    vptr = np.searchsorted(flat[order], np.arange(n + 1)).astype(np.int64)
+    return vptr, vfaces
+
+
 class NormalOperator:
     """Area-weighted vertex normals of a fixed triangulation (libigl's, as
     :func:`skinwrinkles.mesh.geometry.vertex_normals`), optionally at some vertices only.
@@ -287,6 +387,8 @@ class FrameState:
         self.timings = {} if timings is None else timings
         self._r_fine = float(r_fine)
         self._s_full_fine = s_full_fine
+        # the flat arrays the views above come from, and the updater that wrote them
+        self._s = self._m_l = self._owner = None
 
     @property
     def m_fine(self) -> np.ndarray:
@@ -345,9 +447,10 @@ class FrameUpdater:
         The same per large wrinkle; default each wrinkle's own ``s_full`` (1 if it
         has none).
     threads : int
-        Kept for callers that pass it (reported back as :attr:`threads`); the
-        per-frame loops are serial, which on ~33,000 triangles is faster than
-        starting threads, and their results never depend on it.
+        1 (default): serial compiled loops, the fastest on a busy machine (on
+        ~33,000 triangles a frame is shorter than waking idle threads there);
+        2 or more: their parallel twins, for an idle multi-core machine. The
+        results are the same bytes for any count.
 
     Examples
     --------
@@ -407,9 +510,16 @@ class FrameUpdater:
         idx = np.int32 if len(edges) < 2 ** 31 else np.int64
         self._E = edges
         self._rest_inv = rest_inv
-        self._qe = np.ascontiguousarray(np.stack([e2[0], e3[0], e2[1], e3[1]], axis=1), dtype=idx)
+        qe = np.stack([e2[0], e3[0], e2[1], e3[1]], axis=1)
+        ok = valid.T                                       # (j, 2)
+        qe[~ok[:, 0], 0:2] = 0                             # absent sides read edge 0 ...
+        qe[~ok[:, 1], 2:4] = 0
+        self._qe = np.ascontiguousarray(qe, dtype=idx)
         self._qw = np.ascontiguousarray(np.stack([w[0, :, 0], w[1, :, 0]], axis=1))
-        self._qvalid = np.ascontiguousarray(valid.T)
+        self._qw[~ok] = 0.0
+        # ... and count 0: s = (f0 s0 + f1 s1) h, h = 1/2 where both sides count
+        self._qf = np.ascontiguousarray(np.c_[ok.astype(np.float64),
+                                              np.where(ok.all(axis=1), 0.5, 1.0)])
         nl = [len(i) for i in self.large_ids]
         self._nl = int(sum(nl))
         self._bounds = np.r_[0, np.cumsum(nl)].astype(np.int64) if nl else np.zeros(1, np.int64)
@@ -428,48 +538,97 @@ class FrameUpdater:
         touched[self._qv_large] = True
         self._touched = np.flatnonzero(touched).astype(np.int64)
         self._faces_touched = np.flatnonzero(touched[self.F].any(axis=1)).astype(np.int64)
+        self._par = None
+        if self.threads > 1:
+            # the parallel kernels' extra arrays: per large query r and s_full, the
+            # vertex-face CSR, and each touched vertex's queries (ascending)
+            nq = np.asarray(nl, dtype=np.int64)
+            order = np.argsort(self._qv_large, kind="stable")
+            qptr = np.searchsorted(self._qv_large[order], self._touched)
+            self._par = SimpleNamespace(
+                r_l=np.repeat(self.r_large, nq), sf_l=np.repeat(self.s_full_large, nq),
+                vf=_vertex_faces(self.F, n), fn=np.zeros((len(self.F), 3)),
+                all_faces=np.arange(len(self.F), dtype=np.int64),
+                all_vertices=np.arange(n, dtype=np.int64),
+                qptr=np.r_[qptr, len(order)].astype(np.int64), qids=order.astype(np.int64))
 
-    def update(self, V_deformed: np.ndarray) -> FrameState:
+    def update(self, V_deformed: np.ndarray, out: FrameState | None = None) -> FrameState:
         """Shrinkage, M(s), displacement and normals for one frame.
 
         Parameters
         ----------
         V_deformed : (n, 3) ndarray
             The animated, undisplaced positions.
+        out : FrameState, optional
+            A state this updater returned before, to overwrite in place (no
+            allocation per frame: a player that draws each frame at once can
+            reuse one); by default every call returns new arrays.
 
         Returns
         -------
         FrameState
-            Its arrays are new (not views of the updater's scratch).
+            ``out`` when given; otherwise new arrays (not views of the
+            updater's scratch).
         """
         V = np.ascontiguousarray(V_deformed, dtype=np.float64)
         if V.shape != (self.n, 3):
             raise ValueError(f"V_deformed must be ({self.n}, 3), got {V.shape}")
-        return self._update(V)
+        if out is not None and getattr(out, "_owner", None) is not self:
+            raise ValueError("out must be a FrameState this FrameUpdater returned")
+        if self._par is None:
+            return self._update(V, out)
+        import numba
+        before = numba.get_num_threads()
+        numba.set_num_threads(self.threads)
+        try:
+            return self._update(V, out)
+        finally:
+            numba.set_num_threads(before)
 
-    def _update(self, V: np.ndarray) -> FrameState:
+    def _update(self, V: np.ndarray, out: FrameState | None) -> FrameState:
         t0 = time.perf_counter()
         nf = self.n_fields * self.n
-        s = np.empty(self._j)
-        m_l = np.empty(self._nl)
-        _shrink_modulate(V, self._E, self._rest_inv, self._qe, self._qw, self._qvalid,
-                         self._gstart, self._gr, self._gsf, self.n_fields, self._t, s, m_l)
+        if out is None:
+            s, m_l = np.empty(self._j), np.empty(self._nl)
+            Vd, N = np.empty_like(V), np.empty_like(V)
+        else:
+            s, m_l, Vd, N = out._s, out._m_l, out.V, out.N
+        par = self._par
+        if par is None:
+            _shrink_modulate(V, self._E, self._rest_inv, self._qe, self._qw, self._qf,
+                             self._gstart, self._gr, self._gsf, self.n_fields, self._t, s, m_l)
+        else:
+            _shrink_par(V, self._E, self._rest_inv, self._qe, self._qw, self._qf, nf,
+                        par.r_l, par.sf_l, self._t, s, m_l)
         t1 = time.perf_counter()
-        Vd = np.empty_like(V)
-        _displace(V, self.F, self._faces_touched, self._touched, self._qv_large, self._prof,
-                  m_l, self._N0, self._D, Vd)
+        if par is None:
+            _displace(V, self.F, self._faces_touched, self._touched, self._qv_large, self._prof,
+                      m_l, self._N0, self._D, Vd)
+        else:
+            _face_normals_par(V, self.F, self._faces_touched, par.fn)
+            _gather_par(par.fn, par.vf[0], par.vf[1], self._touched, self._N0)
+            _displace_par(V, self._touched, par.qptr, par.qids, self._prof, m_l, self._N0, Vd)
         t2 = time.perf_counter()
-        N = np.empty_like(V)
-        _normals(Vd, self.F, N)
+        if par is None:
+            _normals(Vd, self.F, N)
+        else:
+            _face_normals_par(Vd, self.F, par.all_faces, par.fn)
+            _gather_par(par.fn, par.vf[0], par.vf[1], par.all_vertices, N)
         t3 = time.perf_counter()
+        timings = {"shrinkage_modulation": t1 - t0, "displacement": t2 - t1, "normals": t3 - t2}
+        if out is not None:
+            out._m_fine = None
+            out.timings = timings
+            return out
         b = self._bounds
         s_l = s[nf:]
-        return FrameState(V=Vd, N=N, s_fine=s[:nf].reshape(self.n_fields, self.n),
-                          r_fine=self.r_fine, s_full_fine=self.s_full_fine,
-                          s_large=[s_l[b[i]:b[i + 1]] for i in range(len(b) - 1)],
-                          large_amplitude=[m_l[b[i]:b[i + 1]] for i in range(len(b) - 1)],
-                          timings={"shrinkage_modulation": t1 - t0, "displacement": t2 - t1,
-                                   "normals": t3 - t2})
+        st = FrameState(V=Vd, N=N, s_fine=s[:nf].reshape(self.n_fields, self.n),
+                        r_fine=self.r_fine, s_full_fine=self.s_full_fine,
+                        s_large=[s_l[b[i]:b[i + 1]] for i in range(len(b) - 1)],
+                        large_amplitude=[m_l[b[i]:b[i + 1]] for i in range(len(b) - 1)],
+                        timings=timings)
+        st._s, st._m_l, st._owner = s, m_l, self
+        return st
 
 
 def _s_full_values(s_full, k: int, name: str) -> np.ndarray:

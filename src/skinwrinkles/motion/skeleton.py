@@ -328,7 +328,8 @@ def _skin_csr_serial(V, indptr, indices, data, A, out):  # pragma: no cover (com
         out[i, 2] = oz + free * z
 
 
-def skin(V_rest: np.ndarray, weights, matrices: np.ndarray, threads: int = 1) -> np.ndarray:
+def skin(V_rest: np.ndarray, weights, matrices: np.ndarray, threads: int = 1,
+         out: np.ndarray | None = None) -> np.ndarray:
     """Linear blend skinning: each vertex moved by its bones' weighted matrices.
 
     Parameters
@@ -340,6 +341,8 @@ def skin(V_rest: np.ndarray, weights, matrices: np.ndarray, threads: int = 1) ->
         Skinning matrices (:meth:`Skeleton.skinning_matrices`).
     threads : int
         Threads of the compiled loop for sparse weights (1 is best on a busy machine).
+    out : (n, 3) float64 ndarray, optional
+        Write the result here (with sparse weights, no allocation per frame).
 
     Returns
     -------
@@ -352,7 +355,10 @@ def skin(V_rest: np.ndarray, weights, matrices: np.ndarray, threads: int = 1) ->
         # compiled loop over the few bones of each vertex (the usual case: 4 or fewer)
         W = weights if sp.isspmatrix_csr(weights) or isinstance(weights, sp.csr_array) \
             else sp.csr_matrix(weights)
-        out = np.empty_like(V)
+        if out is None:
+            out = np.empty_like(V)
+        elif out.shape != V.shape or out.dtype != np.float64 or not out.flags.c_contiguous:
+            raise ValueError(f"out must be a C-contiguous float64 array of shape {V.shape}")
         data = W.data if W.data.dtype == np.float64 else W.data.astype(np.float64)
         if threads <= 1:
             _skin_csr_serial(V, W.indptr, W.indices, data, A, out)
@@ -370,12 +376,15 @@ def skin(V_rest: np.ndarray, weights, matrices: np.ndarray, threads: int = 1) ->
         B = W @ A
         wsum = W.sum(axis=1)
     B = B.reshape(-1, 3, 4)
-    out = np.einsum("nij,nj->ni", B[:, :, :3], V) + B[:, :, 3]
+    res = np.einsum("nij,nj->ni", B[:, :, :3], V) + B[:, :, 3]
     # vertices no bone moves (zero rows) stay where they are
     free = 1.0 - wsum
     if np.any(np.abs(free) > 1e-12):
-        out += free[:, None] * V
-    return out
+        res += free[:, None] * V
+    if out is not None:
+        out[...] = res
+        return out
+    return res
 
 
 def skeleton_of_part(part) -> Skeleton:
