@@ -356,7 +356,7 @@ class NormalOperator:
 class FrameState:
     """The result of one frame.
 
-    Attributes
+    Parameters
     ----------
     V : (n, 3) float64 ndarray
         Displaced positions (large wrinkles applied), mm.
@@ -364,14 +364,26 @@ class FrameState:
         Unit normals of the deformed, displaced mesh.
     s_fine : (k, n) float64 ndarray
         Shrinkage s (Equation 4, dimensionless) of each fine field at each vertex.
+    m_fine : (k, n) float64 ndarray, optional
+        M(s_fine); by default computed from ``s_fine``, ``r_fine`` and
+        ``s_full_fine`` on first access.
+    s_large, large_amplitude : list of (j_i,) float64 ndarray, optional
+        One per wrinkle: shrinkage and M(s) at its touched vertices.
+    timings : dict of str -> float, optional
+        Seconds per stage of this frame.
+    r_fine : float
+        r of Equation 5 for the fine wrinkles (for ``m_fine``).
+    s_full_fine : float or sequence of float, optional
+        Each fine field's s_full (for ``m_fine``; default 1).
+
+    Attributes
+    ----------
+    V, N, s_fine, s_large, large_amplitude, timings
+        As given.
     m_fine : (k, n) float64 ndarray
         M(s_fine) with r_fine and each field's s_full (Equation 5), in [0, 1];
         computed on first access (the renderer and the height maps apply M
         themselves, so a frame does not pay for it).
-    s_large, large_amplitude : list of (j_i,) float64 ndarray
-        One per wrinkle: shrinkage and M(s) at its touched vertices.
-    timings : dict of str -> float
-        Seconds per stage of this frame.
     """
 
     def __init__(self, V: np.ndarray, N: np.ndarray, s_fine: np.ndarray,
