@@ -167,6 +167,8 @@ def run(args: argparse.Namespace) -> int:
             if st.s_large:
                 rec["m_large_mean"] = [float(m.mean()) if len(m) else 1.0
                                        for m in st.large_amplitude]
+                rec["m_large_median"] = [float(np.median(m)) if len(m) else 1.0
+                                         for m in st.large_amplitude]
             per_frame.append(rec)
         if bar is not None:
             bar.close()
