@@ -519,14 +519,17 @@ class FrameUpdater:
                                     rest=self.V_rest)
         edges, rest_inv, e2, e3, w, valid = self.op.kernel_arrays()
         # per query, contiguous: the edges (int32) and weights of side 0 then side 1
-        idx = np.int32 if len(edges) < 2 ** 31 else np.int64
-        self._E = edges
+        # unsigned indices: the compiled loops then skip the negative-index wrap-around
+        # test of every access (10 to 20 % faster, the same numbers)
+        idx = np.uint32 if max(len(edges), n, 3 * len(self.F)) < 2 ** 32 else np.int64
+        self._idx = idx
         self._rest_inv = rest_inv
         qe = np.stack([e2[0], e3[0], e2[1], e3[1]], axis=1)
         ok = valid.T                                       # (j, 2)
         qe[~ok[:, 0], 0:2] = 0                             # absent sides read edge 0 ...
         qe[~ok[:, 1], 2:4] = 0
         self._qe = np.ascontiguousarray(qe, dtype=idx)
+        self._E = np.ascontiguousarray(edges, dtype=idx)
         self._qw = np.ascontiguousarray(np.stack([w[0, :, 0], w[1, :, 0]], axis=1))
         self._qw[~ok] = 0.0
         # ... and count 0: s = (f0 s0 + f1 s1) h, h = 1/2 where both sides count
@@ -548,8 +551,10 @@ class FrameUpdater:
         self._D = np.zeros(n)
         touched = np.zeros(n, dtype=bool)
         touched[self._qv_large] = True
-        self._touched = np.flatnonzero(touched).astype(np.int64)
-        self._faces_touched = np.flatnonzero(touched[self.F].any(axis=1)).astype(np.int64)
+        self._touched = np.flatnonzero(touched).astype(idx)
+        self._faces_touched = np.flatnonzero(touched[self.F].any(axis=1)).astype(idx)
+        self._Fu = np.ascontiguousarray(self.F, dtype=idx)
+        self._qv_u = np.ascontiguousarray(self._qv_large, dtype=idx)
         self._par = None
         if self.threads > 1:
             # the parallel kernels' extra arrays: per large query r and s_full, the
@@ -559,10 +564,11 @@ class FrameUpdater:
             qptr = np.searchsorted(self._qv_large[order], self._touched)
             self._par = SimpleNamespace(
                 r_l=np.repeat(self.r_large, nq), sf_l=np.repeat(self.s_full_large, nq),
-                vf=_vertex_faces(self.F, n), fn=np.zeros((len(self.F), 3)),
-                all_faces=np.arange(len(self.F), dtype=np.int64),
-                all_vertices=np.arange(n, dtype=np.int64),
-                qptr=np.r_[qptr, len(order)].astype(np.int64), qids=order.astype(np.int64))
+                vf=tuple(a.astype(idx) for a in _vertex_faces(self.F, n)),
+                fn=np.zeros((len(self.F), 3)),
+                all_faces=np.arange(len(self.F), dtype=idx),
+                all_vertices=np.arange(n, dtype=idx),
+                qptr=np.r_[qptr, len(order)].astype(idx), qids=order.astype(idx))
 
     def update(self, V_deformed: np.ndarray, out: FrameState | None = None) -> FrameState:
         """Shrinkage, M(s), displacement and normals for one frame.
@@ -614,17 +620,17 @@ class FrameUpdater:
                         par.r_l, par.sf_l, self._t, s, m_l)
         t1 = time.perf_counter()
         if par is None:
-            _displace(V, self.F, self._faces_touched, self._touched, self._qv_large, self._prof,
+            _displace(V, self._Fu, self._faces_touched, self._touched, self._qv_u, self._prof,
                       m_l, self._N0, self._D, Vd)
         else:
-            _face_normals_par(V, self.F, self._faces_touched, par.fn)
+            _face_normals_par(V, self._Fu, self._faces_touched, par.fn)
             _gather_par(par.fn, par.vf[0], par.vf[1], self._touched, self._N0)
             _displace_par(V, self._touched, par.qptr, par.qids, self._prof, m_l, self._N0, Vd)
         t2 = time.perf_counter()
         if par is None:
-            _normals(Vd, self.F, N)
+            _normals(Vd, self._Fu, N)
         else:
-            _face_normals_par(Vd, self.F, par.all_faces, par.fn)
+            _face_normals_par(Vd, self._Fu, par.all_faces, par.fn)
             _gather_par(par.fn, par.vf[0], par.vf[1], par.all_vertices, N)
         t3 = time.perf_counter()
         timings = {"shrinkage_modulation": t1 - t0, "displacement": t2 - t1, "normals": t3 - t2}

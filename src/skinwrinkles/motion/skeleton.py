@@ -288,7 +288,7 @@ def _skin_csr(V, indptr, indices, data, A, out):  # pragma: no cover (compiled)
         oz = 0.0
         ws = 0.0
         for p in range(indptr[i], indptr[i + 1]):
-            k = indices[p]
+            k = np.uint64(indices[p])   # unsigned: no negative-index wrap-around per access
             wk = data[p]
             ws += wk
             ox += wk * (A[k, 0] * x + A[k, 1] * y + A[k, 2] * z + A[k, 3])
@@ -316,7 +316,7 @@ def _skin_csr_serial(V, indptr, indices, data, A, out):  # pragma: no cover (com
         oz = 0.0
         ws = 0.0
         for p in range(indptr[i], indptr[i + 1]):
-            k = indices[p]
+            k = np.uint64(indices[p])   # unsigned: no negative-index wrap-around per access
             wk = data[p]
             ws += wk
             ox += wk * (A[k, 0] * x + A[k, 1] * y + A[k, 2] * z + A[k, 3])
