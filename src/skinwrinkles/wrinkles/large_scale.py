@@ -178,6 +178,9 @@ class Wrinkle:
     profile: str | None = param(None, choices=PROFILES,
                                 doc="cross-section: 'fold' (soft, smooth) or 'paper' "
                                     "(Equation 2); default the [large] table's profile")
+    s_full: float = param(1.0, lo=0.0, hi=1.0, lo_open=True,
+                          doc="shrinkage at which the wrinkle reaches its full height: M is "
+                              "Equation 5 of s / s_full (1 = the paper's reading)")
 
     def __post_init__(self) -> None:
         # the numbers at construction (a scene file's ranges are checked before it)
