@@ -18,7 +18,10 @@ from skinwrinkles.scene import load_scene
 from skinwrinkles.session import Session
 
 ROOT = Path(__file__).resolve().parents[1]
-SHARED = Path(os.environ.get("SKINWRINKLES_ICT_DIR") or ROOT.parent / "shared" / "data" / "ict-facekit")
+SHARED = Path(os.environ.get("SKINWRINKLES_ICT_DIR") or next(
+    (p for p in (ROOT.parent / "shared" / "data" / "ict-facekit",
+                 Path("/work/shared/data/ict-facekit")) if p.is_dir()),
+    ROOT.parent / "shared" / "data" / "ict-facekit"))
 pytestmark = [pytest.mark.slow, pytest.mark.skipif(
     not (SHARED / "expressions.npz").is_file(), reason=f"the ICT-FaceKit is not in {SHARED}")]
 

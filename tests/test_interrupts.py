@@ -107,6 +107,15 @@ def _fake_run(root: Path, names: list[str], value: float, command: str = "fine")
 
 def test_signal_during_commit_is_held_until_the_files_are_in_place(tmp_path, monkeypatch):
     """SIGINT sent while the files are being moved: all new files land, then it is raised."""
+    # Python's own Ctrl-C handler, whatever an earlier test (a Dask cluster, the CLI) left
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        _signal_during_commit(tmp_path, monkeypatch)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _signal_during_commit(tmp_path, monkeypatch):
     root = tmp_path / "o"
     names = [f"f{i}.png" for i in range(6)]
     _fake_run(root, names, 0.25)

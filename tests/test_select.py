@@ -99,14 +99,19 @@ def test_inspect_lists_parts_tiles_and_islands(tmp_path, capsys):
 
 
 @pytest.mark.slow
-def test_ict_head_end_to_end_map_large_seams():
+def test_ict_head_end_to_end_map_large_seams(tmp_path):
     """The ICT head as it comes: M_Face selected, its own UVs unchanged, large wrinkles with
     the seams welded (zero gap, one normal), the rest carried."""
     if not ICT.exists():
         pytest.skip("ICT-FaceKit data not present")
     from skinwrinkles.scene import load_scene
     from skinwrinkles.session.runtime import Session
-    s = Session(load_scene(EXAMPLE))
+    # the example names the kit relative to the repository's folder; a clone elsewhere
+    # (CI's) reads it where it is
+    text = EXAMPLE.read_text().replace(
+        'mesh = "../../shared/data/ict-facekit/generic_neutral_mesh.obj.gz"', f'mesh = "{ICT}"')
+    (tmp_path / "ict_head.toml").write_text(text)
+    s = Session(load_scene(tmp_path / "ict_head.toml"))
     b = s.body
     mesh = b.mesh
     face = mesh.groups["material:M_Face"]
