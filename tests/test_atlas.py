@@ -115,3 +115,32 @@ def test_bad_arguments_are_value_errors():
         atlas_map(V, np.array([[0, 1, 5]]))
     with pytest.raises(ValueError):
         atlas_map(np.zeros((3, 3)), F)                          # no area
+
+
+def test_a_closed_scan_without_uvs_maps_and_wrinkles_by_atlas(tmp_path):
+    """mapping.method = "atlas": the closed hand and forearm, in metres, without UVs, gets
+    charts and carves its fine wrinkles with no manual cutting; one vector per field is
+    enough, since the fields are interpolated on the welded surface across the charts."""
+    import json
+    from PIL import Image
+    from skinwrinkles.cli import main
+    from skinwrinkles.io.meshes import write_obj
+    from skinwrinkles.mesh.parts import load_part
+    p = load_part("hand_arm")
+    write_obj(tmp_path / "scan.obj", p.V / 1000.0, p.F)
+    c = p.V[np.argmax(p.V[:, 1])]
+    (tmp_path / "s.toml").write_text(
+        '[scene]\nname = "scan"\n[part]\nmesh = "scan.obj"\nunit = "m"\n'
+        '[mapping]\nmethod = "atlas"\n'
+        '[[field]]\nname = "a"\n[[field.vectors]]\n'
+        f'near_point = [{c[0]}, {c[1]}, {c[2]}]\nangle = 0.0\nmagnitude = 0.5\n'
+        '[[field]]\nname = "b"\n[[field.vectors]]\n'
+        f'near_point = [{c[0]}, {c[1]}, {c[2]}]\nangle = 90.0\nmagnitude = 0.5\n'
+        '[fine]\nsize = 128\n')
+    assert main(["map", str(tmp_path / "s.toml"), "--out", str(tmp_path / "m"),
+                 "--no-pictures"]) == 0
+    rec = json.loads((tmp_path / "m" / "map.json").read_text())
+    assert "flipped" not in json.dumps(rec) or '"flipped": 0' in json.dumps(rec)
+    assert main(["fine", str(tmp_path / "s.toml"), "--out", str(tmp_path / "f"), "--quiet"]) == 0
+    h = np.asarray(Image.open(tmp_path / "f" / "height.png")).astype(float)
+    assert h.std() > 0                                   # furrows were carved

@@ -366,3 +366,38 @@ def test_field_kind_in_a_scene_table():
     with pytest.raises(SceneError, match="arrow") as e:
         from_mapping(FieldSpec, {**table, "kind": "arrow"}, where="field[0]", file="s.toml")
     assert e.value.place == "field[0].kind" and "s.toml" in str(e.value)
+
+
+def _two_charts(n=9):
+    """A flat 2 x 1 strip split at x = 1 into two UV charts, the right one turned 90 degrees."""
+    from skinwrinkles.mesh.geometry import split_at_seams
+    x, y = np.meshgrid(np.linspace(0, 2, 2 * n - 1), np.linspace(0, 1, n))
+    V = np.c_[x.ravel(), y.ravel(), np.zeros(x.size)]
+    idx = np.arange(len(V)).reshape(n, 2 * n - 1)
+    a, b, c, d = (idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, 1:].ravel(),
+                  idx[1:, :-1].ravel())
+    F = np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)])
+    right = V[F].mean(1)[:, 0] > 1
+    rows = np.r_[V[:, :2] / 2, np.c_[0.5 + (1 - V[:, 1]) / 2, (V[:, 0] - 1) / 2]]
+    Fs, vertex_of, uv_of = split_at_seams(F, np.where(right[:, None], F + len(V), F))
+    return V[vertex_of], Fs, rows[uv_of], vertex_of
+
+
+@pytest.mark.parametrize("line", [False, True])
+def test_surface_field_crosses_uv_seams(line):
+    """One vector on the left chart fills the right one too, turned with its chart: the
+    field is the same direction on the surface (+x) on both sides of the seam."""
+    from skinwrinkles.fields.direction_field import surface_field, uv_jacobians
+    V, F, UV, weld = _two_charts()
+    v0 = int(np.argmin(np.linalg.norm(V - [0.5, 0.5, 0], axis=1)))
+    X = surface_field(V, F, UV, weld, [v0], [[0.5, 0.0]], line=line)
+    np.testing.assert_allclose(np.linalg.norm(X, axis=1), 0.5, atol=1e-9)
+    t = np.einsum("nij,nj->ni", uv_jacobians(V, F, UV), X)       # on the surface
+    t /= np.linalg.norm(t, axis=1, keepdims=True)
+    np.testing.assert_allclose(np.abs(t[:, 0]), 1.0, atol=1e-9)
+    right = V[:, 0] > 1.2
+    np.testing.assert_allclose(np.abs(X[right]), [[0.0, 0.5]] * int(right.sum()), atol=1e-9)
+    # per chart, the texture-space interpolation would need a vector on each island
+    from skinwrinkles.fields.direction_field import DirectionFieldError
+    with pytest.raises(DirectionFieldError, match="connected part"):
+        interpolate_direction_field(V, F, [v0], [[0.5, 0.0]], line=line)

@@ -54,7 +54,7 @@ from skinwrinkles.texture.uv import as_texture_space, uv_and_wrap
 
 __all__ = ["DirectionVector", "FieldSpec", "DirectionFieldError", "FIELD_KINDS",
            "interpolate_direction_field", "resolve_vectors", "fields_from_specs",
-           "dirichlet_energy"]
+           "dirichlet_energy", "uv_jacobians", "surface_field"]
 
 log = logging.getLogger(__name__)
 
@@ -549,9 +549,158 @@ def _warn_shared_vertices(ids: np.ndarray, place: str, source: str | None) -> No
         first[v] = j
 
 
+def uv_jacobians(V: np.ndarray, F: np.ndarray, UV: np.ndarray) -> np.ndarray:
+    """Per vertex, the map from texture space to the surface: J (n, 3, 2), dP = J duv.
+
+    Each triangle's J solves ``[p1 - p0, p2 - p0] = J [uv1 - uv0, uv2 - uv0]``; a vertex
+    takes the area-weighted mean of its triangles' (one chart: the mesh is split at
+    its UV seams, so a vertex's triangles share its UV).
+
+    Parameters
+    ----------
+    V : (n, 3) ndarray
+        Vertices, mm.
+    F : (m, 3) int ndarray
+        Triangles.
+    UV : (n, 2) ndarray
+        Texture coordinates, one per vertex.
+
+    Returns
+    -------
+    (n, 3, 2) float64 ndarray
+        Zero at vertices whose triangles have no UV area.
+    """
+    V = np.asarray(V, dtype=np.float64)
+    UV = np.asarray(UV, dtype=np.float64)
+    F = np.asarray(F, dtype=np.int64)
+    P = np.stack([V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]], axis=2)     # (m, 3, 2)
+    T = np.stack([UV[F[:, 1]] - UV[F[:, 0]], UV[F[:, 2]] - UV[F[:, 0]]], axis=2)  # (m, 2, 2)
+    det = T[:, 0, 0] * T[:, 1, 1] - T[:, 0, 1] * T[:, 1, 0]
+    ok = np.abs(det) > 1e-18
+    inv = np.zeros_like(T)
+    inv[ok, 0, 0], inv[ok, 1, 1] = T[ok, 1, 1] / det[ok], T[ok, 0, 0] / det[ok]
+    inv[ok, 0, 1], inv[ok, 1, 0] = -T[ok, 0, 1] / det[ok], -T[ok, 1, 0] / det[ok]
+    Jf = np.einsum("mij,mjk->mik", P, inv)
+    area = 0.5 * np.linalg.norm(np.cross(P[:, :, 0], P[:, :, 1]), axis=1) * ok
+    J = np.zeros((len(V), 3, 2))
+    W = np.zeros(len(V))
+    for c in range(3):
+        np.add.at(J, F[:, c], Jf * area[:, None, None])
+        np.add.at(W, F[:, c], area)
+    J[W > 0] /= W[W > 0, None, None]
+    return J
+
+
+def surface_field(V: np.ndarray, F: np.ndarray, UV: np.ndarray, weld: np.ndarray,
+                  fixed_ids, fixed_vectors, line: bool = False, *,
+                  source: str | None = None, place: str | None = None) -> np.ndarray:
+    """A direction field interpolated on the welded surface of a mesh split at its UV seams.
+
+    The given texture-space vectors are turned into surface directions through
+    their chart's Jacobian (:func:`uv_jacobians`), interpolated harmonically on the
+    welded surface (``weld`` gives each split vertex its welded one), so that a
+    connected surface needs its vectors once whatever its UV islands, and turned
+    back into each vertex's own chart. Vector fields interpolate the 3D vector m t;
+    line fields the tensor m t t^T (the same for t and -t) with the magnitude as a
+    harmonic scalar, as :func:`interpolate_direction_field` does in texture space.
+
+    Parameters
+    ----------
+    V : (n, 3) ndarray
+        Vertices of the split mesh, mm.
+    F : (m, 3) int ndarray
+        Its triangles.
+    UV : (n, 2) ndarray
+        One UV per vertex (the split mesh's).
+    weld : (n,) int ndarray
+        The welded vertex of each split vertex.
+    fixed_ids, fixed_vectors, line, source, place
+        As for :func:`interpolate_direction_field` (ids of the split mesh).
+
+    Returns
+    -------
+    (n, 2) float64 ndarray
+        Texture-space vectors, length the magnitude; the given ones exactly (a
+        line field's possibly negated), equal across seams on the surface.
+
+    Raises
+    ------
+    DirectionFieldError
+        As :func:`interpolate_direction_field`, the parts counted on the welded surface.
+    """
+    def bad(problem: str, fix: str) -> DirectionFieldError:
+        return DirectionFieldError(problem, file=source, place=place, fix=fix)
+
+    V, F = _checked_mesh(V, F, bad)
+    n = len(V)
+    weld = np.asarray(weld, dtype=np.int64).reshape(-1)
+    ids, vec = _checked_constraints(fixed_ids, fixed_vectors, n, bad)
+    J = uv_jacobians(V, F, UV)
+    nw = int(weld.max()) + 1 if n else 0
+    Vw = np.zeros((nw, 3))
+    Vw[weld] = V
+    Fw = weld[F]
+    wid = weld[ids]
+    m = np.linalg.norm(vec, axis=1)
+    t = np.einsum("kij,kj->ki", J[ids], vec)
+    tl = np.linalg.norm(t, axis=1)
+    t = np.where(tl[:, None] > 0, t / np.where(tl > 0, tl, 1.0)[:, None], 0.0)
+    usedw = used_vertices(Fw, nw)
+    _, lab = vertex_components(Fw, nw)
+    missing = np.setdiff1d(np.unique(lab[usedw]), np.unique(lab[wid]))
+    if len(missing):
+        first = int(np.flatnonzero(lab == missing[0])[0])
+        raise bad(f"{len(missing)} connected part(s) of the surface have no direction "
+                  f"vector (first: the part of welded vertex {first})",
+                  "give each connected part of the surface at least one vector")
+    fixed = np.zeros(nw, dtype=bool)
+    fixed[wid] = True
+    fixed |= ~usedw
+    if line:
+        vals = np.zeros((nw, 7))
+        outer = np.einsum("ki,kj->kij", t, t) * m[:, None, None]
+        iu = np.triu_indices(3)
+        vals[wid, :6] = outer[:, iu[0], iu[1]]
+        vals[wid, 6] = m
+        Y = _harmonic(Vw, Fw, fixed, vals, bad)
+        Tm = np.zeros((nw, 3, 3))
+        Tm[:, iu[0], iu[1]] = Y[:, :6]
+        Tm[:, iu[1], iu[0]] = Y[:, :6]
+        w3 = np.linalg.eigh(Tm)[1][:, :, -1]          # the principal direction
+        mag = np.clip(Y[:, 6], 0.0, 1.0)
+    else:
+        vals = np.zeros((nw, 3))
+        vals[wid] = t * m[:, None]
+        Y = _harmonic(Vw, Fw, fixed, vals, bad)
+        mag = np.minimum(np.linalg.norm(Y, axis=1), 1.0)
+        w3 = Y
+    # back into each vertex's chart: the least-squares d with J d = t
+    tv = w3[weld]
+    JtJ = np.einsum("nki,nkj->nij", J, J)
+    Jt = np.einsum("nki,nk->ni", J, tv)
+    det = JtJ[:, 0, 0] * JtJ[:, 1, 1] - JtJ[:, 0, 1] * JtJ[:, 1, 0]
+    ok = np.abs(det) > 1e-30
+    d = np.zeros((n, 2))
+    d[ok, 0] = (JtJ[ok, 1, 1] * Jt[ok, 0] - JtJ[ok, 0, 1] * Jt[ok, 1]) / det[ok]
+    d[ok, 1] = (JtJ[ok, 0, 0] * Jt[ok, 1] - JtJ[ok, 1, 0] * Jt[ok, 0]) / det[ok]
+    dl = np.linalg.norm(d, axis=1)
+    U = np.where(dl[:, None] > 0, d / np.where(dl > 0, dl, 1.0)[:, None], 0.0)
+    if line:
+        U *= _comb_signs(F, U)[:, None]
+    X = mag[weld][:, None] * U
+    if line:
+        agree = np.einsum("ij,ij->i", vec, X[ids]) >= 0.0
+        X[ids] = np.where(agree[:, None], vec, -vec)
+    else:
+        X[ids] = vec
+    X[~used_vertices(F, n)] = 0.0
+    return X
+
+
 def fields_from_specs(specs: list[FieldSpec], V: np.ndarray, F: np.ndarray,
                       uv: np.ndarray | None, source: str | None = None,
-                      wrap_u: bool | None = None) -> list[np.ndarray]:
+                      wrap_u: bool | None = None, weld: np.ndarray | None = None
+                      ) -> list[np.ndarray]:
     """Interpolate every ``[[field]]`` of a scene, each as its ``kind`` says.
 
     When two entries of one field pick the same vertex (near points that are
@@ -572,6 +721,9 @@ def fields_from_specs(specs: list[FieldSpec], V: np.ndarray, F: np.ndarray,
         The scene file, for error messages.
     wrap_u : bool, optional
         u is periodic (a cylindrical map); default False, or the TextureSpace's.
+    weld : (n,) int ndarray, optional
+        For a mesh split at its UV seams, the welded vertex of each vertex: the
+        fields are interpolated on the welded surface (:func:`surface_field`).
 
     Returns
     -------
@@ -586,7 +738,11 @@ def fields_from_specs(specs: list[FieldSpec], V: np.ndarray, F: np.ndarray,
         _warn_shared_vertices(ids, place, source)
         _, last = np.unique(ids[::-1], return_index=True)
         keep = len(ids) - 1 - last
-        out.append(interpolate_direction_field(V, F, ids[keep], vecs[keep],
-                                               line=spec.kind == "line",
-                                               source=source, place=place))
+        if weld is not None and not ts.wrap_u:
+            out.append(surface_field(V, F, ts.uv, weld, ids[keep], vecs[keep],
+                                     line=spec.kind == "line", source=source, place=place))
+        else:
+            out.append(interpolate_direction_field(V, F, ids[keep], vecs[keep],
+                                                   line=spec.kind == "line",
+                                                   source=source, place=place))
     return out

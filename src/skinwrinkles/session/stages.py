@@ -125,7 +125,8 @@ def load_body(scene) -> Body:
     faces = select_faces(mesh, list(getattr(spec, "select", []) or []),
                          file=str(scene.path) if scene.path else None)
     use_uv = getattr(scene.mapping, "method", "") == "uv"
-    return _body_of(path.stem, mesh, faces, use_uv)
+    atlas = int(scene.fine.size) if getattr(scene.mapping, "method", "") == "atlas" else None
+    return _body_of(path.stem, mesh, faces, use_uv, atlas)
 
 
 def select_faces(mesh, selectors: list[str], file: str | None = None) -> np.ndarray | None:
@@ -185,8 +186,12 @@ def _render_mesh(V, F, UV, FUV):
     return V[vertex_of], Fs, UV[uv_of], vertex_of
 
 
-def _body_of(name: str, mesh, faces, use_uv: bool) -> Body:
-    """The body of a loaded file: the selected triangles (all without a selection)."""
+def _body_of(name: str, mesh, faces, use_uv: bool, atlas: int | None = None) -> Body:
+    """The body of a loaded file: the selected triangles (all without a selection).
+
+    With ``atlas`` (the map size), the selection gets charts and UVs from xatlas and
+    becomes, as with the file's own UVs, the render mesh split at the atlas's seams.
+    """
     V, F, UV, FUV = mesh.V, mesh.F, mesh.UV, mesh.FUV
     sel = np.arange(len(F)) if faces is None else faces
     carried = None
@@ -198,7 +203,15 @@ def _body_of(name: str, mesh, faces, use_uv: bool) -> Body:
     Fsel = F[sel]
     used, Fc = _compact(Fsel)
     weld = None
-    if FUV is None:
+    if atlas is not None:
+        from skinwrinkles.mesh.geometry import split_at_seams
+        from skinwrinkles.texture.atlas import atlas_map
+        UVa, FUVa, rep = atlas_map(V[used], Fc, size=atlas, padding=2)
+        log.info("atlas of %s: %s", mesh.source, rep.summary())
+        Fb, vertex_of, uv_of = split_at_seams(Fc, FUVa)
+        Vb, UVb = V[used][vertex_of], UVa[uv_of]
+        ids, weld = used[vertex_of], vertex_of
+    elif FUV is None:
         Vb, Fb = V[used], Fc
         UVb = None if UV is None else UV[used]
         ids = used
@@ -399,8 +412,10 @@ def direction_fields_of(scene, body: Body, ts) -> list[np.ndarray]:
         file = str(scene.path) if scene.path else None
         raise SceneError("the scene has no direction field", file=file, place="field",
                          fix="add two [[field]] tables with [[field.vectors]] entries")
+    # a body split at its UV seams (the file's own UVs, an atlas): fields on the surface
     return fields_from_specs(scene.field, body.V, body.F, ts,
-                             source=str(scene.path) if scene.path else None)
+                             source=str(scene.path) if scene.path else None,
+                             weld=getattr(body, "weld", None))
 
 
 def wrinkle_set_of(scene, V: np.ndarray, F: np.ndarray, space):

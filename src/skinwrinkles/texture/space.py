@@ -65,8 +65,10 @@ __all__ = ["MappingOptions", "TextureSpace", "as_texture_space", "uv_and_wrap", 
 class MappingOptions:
     """The ``[mapping]`` table: how the mesh is mapped into texture space."""
 
-    method: str = param("planar", choices=("uv", "planar", "cylindrical"),
-                        doc="uv: the mesh's own UVs; planar or cylindrical projection.")
+    method: str = param("planar", choices=("uv", "planar", "cylindrical", "atlas"),
+                        doc="uv: the mesh's own UVs; planar or cylindrical projection; atlas: "
+                            "charts and UVs made with xatlas, for a closed or complex mesh "
+                            "without UVs (a scan).")
     axis: list[float] = param([], doc="projection axis (3 floats); empty = fitted "
                               "(planar: best-fit plane normal; cylindrical: principal axis).")
     up: list[float] = param([], doc="planar: the 3D direction that becomes +v (3 floats); "
@@ -101,7 +103,7 @@ class MappingOptions:
         ValueError
             Naming the first bad field and what it must be.
         """
-        for name, ok in (("method", ("uv", "planar", "cylindrical")),
+        for name, ok in (("method", ("uv", "planar", "cylindrical", "atlas")),
                          ("minimize", ("none", "harmonic", "lscm")),
                          ("fit", ("uniform", "stretch")), ("holes", ("fill", "fixed")),
                          ("weights", ("cotangent", "mean_value"))):
@@ -223,7 +225,7 @@ def map_mesh(V: np.ndarray, F: np.ndarray, options: MappingOptions | None = None
     wrap = opt.method == "cylindrical"
 
     t0 = time.perf_counter()
-    if opt.method == "uv":
+    if opt.method in ("uv", "atlas"):       # an atlas is made when the body is loaded
         return _file_uv_space(V, F, uv, source, check)
     if opt.method == "planar":
         raw, info = project_planar(V, F, opt.axis, opt.up)
