@@ -270,17 +270,7 @@ def interpolate_direction_field(V: np.ndarray, F: np.ndarray, fixed_ids, fixed_v
     V, F = _checked_mesh(V, F, bad)
     n = len(V)
     ids, vec = _checked_constraints(fixed_ids, fixed_vectors, n, bad)
-    used = used_vertices(F, n)
-    _, lab = vertex_components(F, n)
-    missing = np.setdiff1d(np.unique(lab[used]), np.unique(lab[ids]))
-    if len(missing):
-        first = int(np.flatnonzero(lab == missing[0])[0])
-        raise bad(f"{len(missing)} connected part(s) of the mesh have no direction vector "
-                  f"(first: the part of vertex {first})",
-                  "give each part of the mesh at least one vector")
-    fixed = np.zeros(n, dtype=bool)
-    fixed[ids] = True
-    fixed |= ~used                 # vertices in no triangle stay zero
+    used, fixed = _fixed_rows(F, n, ids, bad, "mesh", "vertex")
     if not line:
         values = np.zeros((n, 2))
         values[ids] = vec
@@ -292,6 +282,26 @@ def interpolate_direction_field(V: np.ndarray, F: np.ndarray, fixed_ids, fixed_v
             X[np.flatnonzero(free)[over]] /= norm[over, None]
         return X
     return _line_field(V, F, ids, vec, fixed, used, bad)
+
+
+def _fixed_rows(F: np.ndarray, n: int, ids: np.ndarray, bad, what: str, vertex: str
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """(used, fixed): the vertices in a triangle, and those the solve keeps (given or unused).
+
+    Refuses a connected part of the ``what`` (mesh, surface) with no given vector.
+    """
+    used = used_vertices(F, n)
+    _, lab = vertex_components(F, n)
+    missing = np.setdiff1d(np.unique(lab[used]), np.unique(lab[ids]))
+    if len(missing):
+        first = int(np.flatnonzero(lab == missing[0])[0])
+        raise bad(f"{len(missing)} connected part(s) of the {what} have no direction vector "
+                  f"(first: the part of {vertex} {first})",
+                  f"give each part of the {what} at least one vector")
+    fixed = np.zeros(n, dtype=bool)
+    fixed[ids] = True
+    fixed |= ~used                 # vertices in no triangle stay zero
+    return used, fixed
 
 
 def _checked_mesh(V, F, bad) -> tuple[np.ndarray, np.ndarray]:
@@ -645,17 +655,7 @@ def surface_field(V: np.ndarray, F: np.ndarray, UV: np.ndarray, weld: np.ndarray
     t = np.einsum("kij,kj->ki", J[ids], vec)
     tl = np.linalg.norm(t, axis=1)
     t = np.where(tl[:, None] > 0, t / np.where(tl > 0, tl, 1.0)[:, None], 0.0)
-    usedw = used_vertices(Fw, nw)
-    _, lab = vertex_components(Fw, nw)
-    missing = np.setdiff1d(np.unique(lab[usedw]), np.unique(lab[wid]))
-    if len(missing):
-        first = int(np.flatnonzero(lab == missing[0])[0])
-        raise bad(f"{len(missing)} connected part(s) of the surface have no direction "
-                  f"vector (first: the part of welded vertex {first})",
-                  "give each connected part of the surface at least one vector")
-    fixed = np.zeros(nw, dtype=bool)
-    fixed[wid] = True
-    fixed |= ~usedw
+    _, fixed = _fixed_rows(Fw, nw, wid, bad, "surface", "welded vertex")
     if line:
         vals = np.zeros((nw, 7))
         outer = np.einsum("ki,kj->kij", t, t) * m[:, None, None]
