@@ -155,3 +155,24 @@ def test_carried_mesh_is_drawn_beside_the_body(tmp_path):
     bg = with_rest[0, 0]
     covered = lambda img: int((np.abs(img.astype(int) - bg.astype(int)).sum(axis=-1) > 30).sum())  # noqa
     assert covered(with_rest) > covered(alone) * 1.3
+
+
+def test_export_carries_the_unselected_part_unwrinkled(tmp_path):
+    """The glTF of a selection holds the rest of the file too, as its own primitive with a
+    plain material: the wrinkle maps go on the selected material only."""
+    pygltflib = pytest.importorskip("pygltflib")
+    from skinwrinkles.export.exporter import export_scene
+    sc = _scene(tmp_path, ["material:Left"])
+    sc.field = []
+    out = tmp_path / "out"
+    out.mkdir()
+    rep = export_scene(sc, lambda name: out / name, size=16)
+    g = pygltflib.GLTF2().load(str(out / "wrinkled.glb"))
+    prims = g.meshes[0].primitives
+    names = [g.materials[p.material].name for p in prims]
+    assert names == ["Left", "unwrinkled"]
+    assert g.materials[prims[0].material].normalTexture is not None
+    assert g.materials[prims[1].material].normalTexture is None
+    counts = [g.accessors[p.indices].count // 3 for p in prims]
+    assert counts == [16, 16]                       # the selection and the rest, whole
+    assert rep.info["vertices_written"] >= 25

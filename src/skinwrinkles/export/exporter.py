@@ -509,6 +509,20 @@ def export_scene(scene, path: Callable[[str], Path], fmt: str = "gltf", frames: 
                 save_png8(put(f"{stem}_normal.png"), fmaps.normal)
                 write_mtl(put(f"{stem}.mtl"), normal=f"{stem}_normal.png",
                           height=f"{stem}_height.png")
+        carried = model.carried_mesh if fmt == "gltf" else None
+        if carried is not None:
+            # what part.select left out (eyes, teeth, the back of the head), unwrinkled and
+            # at rest, as its own primitive beside the wrinkled one
+            nb, mb = len(V2), len(F2)
+            cuv = carried.UV if carried.UV is not None else np.zeros((len(carried.V), 2))
+            V2, UV2 = np.r_[V2, carried.V], np.r_[UV2, cuv]
+            N2, F2 = np.r_[N2, carried.N], np.r_[F2, np.asarray(carried.F) + nb]
+            picked = [str(x).split(":", 1)[-1] for x in (scene.part.select or [])]
+            skin = picked[0] if len(picked) == 1 else scene.name
+            layout = {**layout, "materials": {skin: np.arange(mb),
+                                              "unwrinkled": np.arange(mb, len(F2))},
+                      "wrinkled": [skin]}
+            n_out = len(V2)
         if fmt == "gltf":
             write_gltf(put(f"{stem}.glb"), V2, F2, UV2, N2, fmaps, unit=unit, name=scene.name,
                        materials=layout.get("materials"), wrinkled=layout.get("wrinkled"),
