@@ -122,6 +122,32 @@ def _s_of(t, qe, qw, qf, q):  # pragma: no cover (compiled)
     return (a * qf[q, 0] + b * qf[q, 1]) * qf[q, 2]
 
 
+@njit(cache=True, inline="always")
+def _add_face_normal(V, F, f, N):  # pragma: no cover (compiled)
+    """Add face f's (v1 - v0) x (v2 - v0) to the rows of N of its three corners."""
+    a = F[f, 0]
+    b = F[f, 1]
+    c = F[f, 2]
+    ux = V[b, 0] - V[a, 0]
+    uy = V[b, 1] - V[a, 1]
+    uz = V[b, 2] - V[a, 2]
+    vx = V[c, 0] - V[a, 0]
+    vy = V[c, 1] - V[a, 1]
+    vz = V[c, 2] - V[a, 2]
+    nx = uy * vz - uz * vy
+    ny = uz * vx - ux * vz
+    nz = ux * vy - uy * vx
+    N[a, 0] += nx
+    N[a, 1] += ny
+    N[a, 2] += nz
+    N[b, 0] += nx
+    N[b, 1] += ny
+    N[b, 2] += nz
+    N[c, 0] += nx
+    N[c, 1] += ny
+    N[c, 2] += nz
+
+
 @njit(cache=True)
 def _displace(V, F, ftouch, touched, qv, prof, m, N0, D, out):  # pragma: no cover (compiled)
     """out = V + N0 * sum_q m_q S_q, N0 the area-weighted normals of V at the touched vertices.
@@ -139,29 +165,8 @@ def _displace(V, F, ftouch, touched, qv, prof, m, N0, D, out):  # pragma: no cov
         N0[v, 2] = 0.0
         D[v] = 0.0
     for i in range(ftouch.shape[0]):
-        f = ftouch[i]
-        a = F[f, 0]
-        b = F[f, 1]
-        c = F[f, 2]
-        ux = V[b, 0] - V[a, 0]
-        uy = V[b, 1] - V[a, 1]
-        uz = V[b, 2] - V[a, 2]
-        vx = V[c, 0] - V[a, 0]
-        vy = V[c, 1] - V[a, 1]
-        vz = V[c, 2] - V[a, 2]
-        nx = uy * vz - uz * vy
-        ny = uz * vx - ux * vz
-        nz = ux * vy - uy * vx
         # a corner that is not touched collects a partial sum nobody reads
-        N0[a, 0] += nx
-        N0[a, 1] += ny
-        N0[a, 2] += nz
-        N0[b, 0] += nx
-        N0[b, 1] += ny
-        N0[b, 2] += nz
-        N0[c, 0] += nx
-        N0[c, 1] += ny
-        N0[c, 2] += nz
+        _add_face_normal(V, F, ftouch[i], N0)
     for i in range(V.shape[0]):
         out[i, 0] = V[i, 0]
         out[i, 1] = V[i, 1]
@@ -198,27 +203,7 @@ def _normals(V, F, N):  # pragma: no cover (compiled)
         N[i, 1] = 0.0
         N[i, 2] = 0.0
     for f in range(F.shape[0]):
-        a = F[f, 0]
-        b = F[f, 1]
-        c = F[f, 2]
-        ux = V[b, 0] - V[a, 0]
-        uy = V[b, 1] - V[a, 1]
-        uz = V[b, 2] - V[a, 2]
-        vx = V[c, 0] - V[a, 0]
-        vy = V[c, 1] - V[a, 1]
-        vz = V[c, 2] - V[a, 2]
-        nx = uy * vz - uz * vy
-        ny = uz * vx - ux * vz
-        nz = ux * vy - uy * vx
-        N[a, 0] += nx
-        N[a, 1] += ny
-        N[a, 2] += nz
-        N[b, 0] += nx
-        N[b, 1] += ny
-        N[b, 2] += nz
-        N[c, 0] += nx
-        N[c, 1] += ny
-        N[c, 2] += nz
+        _add_face_normal(V, F, f, N)
     for i in range(N.shape[0]):
         x = N[i, 0]
         y = N[i, 1]

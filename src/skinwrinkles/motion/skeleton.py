@@ -272,6 +272,29 @@ def _forward_kinematics(local_rest, parents, order, rest_inv, ids, ang, G, S):  
         _mul4(G[i], rest_inv[i], S[i])
 
 
+@njit(cache=True, inline="always")
+def _skin_vertex(V, indptr, indices, data, A, out, i):  # pragma: no cover (compiled)
+    """Vertex i of :func:`_skin_csr`: out_i = sum_k w_ik A_k [v_i; 1] + (1 - sum_k w_ik) v_i."""
+    x = V[i, 0]
+    y = V[i, 1]
+    z = V[i, 2]
+    ox = 0.0
+    oy = 0.0
+    oz = 0.0
+    ws = 0.0
+    for p in range(indptr[i], indptr[i + 1]):
+        k = np.uint64(indices[p])   # unsigned: no negative-index wrap-around per access
+        wk = data[p]
+        ws += wk
+        ox += wk * (A[k, 0] * x + A[k, 1] * y + A[k, 2] * z + A[k, 3])
+        oy += wk * (A[k, 4] * x + A[k, 5] * y + A[k, 6] * z + A[k, 7])
+        oz += wk * (A[k, 8] * x + A[k, 9] * y + A[k, 10] * z + A[k, 11])
+    free = 1.0 - ws
+    out[i, 0] = ox + free * x
+    out[i, 1] = oy + free * y
+    out[i, 2] = oz + free * z
+
+
 @njit(cache=True, parallel=True)
 def _skin_csr(V, indptr, indices, data, A, out):  # pragma: no cover (compiled)
     """Linear blend skinning with CSR weights: out_i = sum_k w_ik A_k [v_i; 1].
@@ -280,24 +303,7 @@ def _skin_csr(V, indptr, indices, data, A, out):  # pragma: no cover (compiled)
     to less than 1 keeps the rest of its weight at its rest position.
     """
     for i in prange(V.shape[0]):
-        x = V[i, 0]
-        y = V[i, 1]
-        z = V[i, 2]
-        ox = 0.0
-        oy = 0.0
-        oz = 0.0
-        ws = 0.0
-        for p in range(indptr[i], indptr[i + 1]):
-            k = np.uint64(indices[p])   # unsigned: no negative-index wrap-around per access
-            wk = data[p]
-            ws += wk
-            ox += wk * (A[k, 0] * x + A[k, 1] * y + A[k, 2] * z + A[k, 3])
-            oy += wk * (A[k, 4] * x + A[k, 5] * y + A[k, 6] * z + A[k, 7])
-            oz += wk * (A[k, 8] * x + A[k, 9] * y + A[k, 10] * z + A[k, 11])
-        free = 1.0 - ws
-        out[i, 0] = ox + free * x
-        out[i, 1] = oy + free * y
-        out[i, 2] = oz + free * z
+        _skin_vertex(V, indptr, indices, data, A, out, i)
 
 
 @njit(cache=True)
@@ -308,24 +314,7 @@ def _skin_csr_serial(V, indptr, indices, data, A, out):  # pragma: no cover (com
     to less than 1 keeps the rest of its weight at its rest position.
     """
     for i in range(V.shape[0]):
-        x = V[i, 0]
-        y = V[i, 1]
-        z = V[i, 2]
-        ox = 0.0
-        oy = 0.0
-        oz = 0.0
-        ws = 0.0
-        for p in range(indptr[i], indptr[i + 1]):
-            k = np.uint64(indices[p])   # unsigned: no negative-index wrap-around per access
-            wk = data[p]
-            ws += wk
-            ox += wk * (A[k, 0] * x + A[k, 1] * y + A[k, 2] * z + A[k, 3])
-            oy += wk * (A[k, 4] * x + A[k, 5] * y + A[k, 6] * z + A[k, 7])
-            oz += wk * (A[k, 8] * x + A[k, 9] * y + A[k, 10] * z + A[k, 11])
-        free = 1.0 - ws
-        out[i, 0] = ox + free * x
-        out[i, 1] = oy + free * y
-        out[i, 2] = oz + free * z
+        _skin_vertex(V, indptr, indices, data, A, out, i)
 
 
 def skin(V_rest: np.ndarray, weights, matrices: np.ndarray, threads: int = 1,
