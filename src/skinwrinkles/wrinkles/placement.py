@@ -185,6 +185,31 @@ _FINGER_JOINTS = [(f"finger{k}-{j}", f"finger{k}-{j - 1}" if j > 1 else None)
                  [("finger1-2", "finger1-1"), ("finger1-3", "finger1-2")]
 
 
+def _finger_joints(part, side: str):
+    """(child bone, its index, its parent's index, joint kind) for each finger joint of ``side``.
+
+    A knuckle's parent is the metacarpal whose tail is the finger's head; the kinds are
+    mcp, pip, dip, and thumb_mcp, thumb_ip for the thumb.
+    """
+    names = list(part.bone_names)
+    for child, parent in _FINGER_JOINTS:
+        cn = f"{child}.{side}"
+        if cn not in names:
+            continue
+        ci = names.index(cn)
+        if parent is None:
+            heads = part.bone_heads[ci]
+            d = np.linalg.norm(np.asarray(part.bone_tails) - heads, axis=1)
+            d[ci] = np.inf
+            pi = int(np.argmin(d))
+        else:
+            pi = names.index(f"{parent}.{side}")
+        kind = {"1": "mcp", "2": "pip", "3": "dip"}[child[-1]]
+        if child.startswith("finger1"):
+            kind = "thumb_mcp" if child.endswith("2") else "thumb_ip"
+        yield child, ci, pi, kind
+
+
 def finger_joint_wrinkles(part, UV: np.ndarray, layout: dict | None = None,
                           side: str = "L", wrap_u: bool | None = None, trim: float = 0.06) -> list[Wrinkle]:
     """Wrinkles across the dorsal fingers at their joints, from a part's skeleton.
@@ -223,24 +248,8 @@ def finger_joint_wrinkles(part, UV: np.ndarray, layout: dict | None = None,
     if layout:
         lay.update(layout)
     ts = as_texture_space(UV, wrap_u)
-    names = list(part.bone_names)
     out = []
-    for child, parent in _FINGER_JOINTS:
-        cn = f"{child}.{side}"
-        if cn not in names:
-            continue
-        ci = names.index(cn)
-        if parent is None:
-            # a knuckle: the parent is the metacarpal whose tail is this head
-            heads = part.bone_heads[ci]
-            d = np.linalg.norm(np.asarray(part.bone_tails) - heads, axis=1)
-            d[ci] = np.inf
-            pi = int(np.argmin(d))
-        else:
-            pi = names.index(f"{parent}.{side}")
-        kind = {"1": "mcp", "2": "pip", "3": "dip"}[child[-1]]
-        if child.startswith("finger1"):
-            kind = "thumb_mcp" if child.endswith("2") else "thumb_ip"
+    for child, ci, pi, kind in _finger_joints(part, side):
         spec = lay[kind]
         head = np.asarray(part.bone_heads[ci], dtype=np.float64)
         axis = np.asarray(part.bone_tails[ci]) - head
@@ -508,23 +517,8 @@ def finger_joint_clusters(part, UV: np.ndarray, layout: dict | None = None, side
     if layout:
         lay.update({k: dict(v) for k, v in layout.items()})
     ts = as_texture_space(UV, wrap_u)
-    names = list(part.bone_names)
     out = []
-    for child, parent in _FINGER_JOINTS:
-        cn = f"{child}.{side}"
-        if cn not in names:
-            continue
-        ci = names.index(cn)
-        if parent is None:
-            heads = part.bone_heads[ci]
-            d = np.linalg.norm(np.asarray(part.bone_tails) - heads, axis=1)
-            d[ci] = np.inf
-            pi = int(np.argmin(d))
-        else:
-            pi = names.index(f"{parent}.{side}")
-        kind = {"1": "mcp", "2": "pip", "3": "dip"}[child[-1]]
-        if child.startswith("finger1"):
-            kind = "thumb_mcp" if child.endswith("2") else "thumb_ip"
+    for child, ci, pi, kind in _finger_joints(part, side):
         if kind not in lay:
             continue
         spec = dict(lay[kind])
