@@ -71,6 +71,18 @@ def _modulate(s, gstart, gr, gsf, out):  # pragma: no cover (compiled)
             out[q] = _m_of(s[q], rr, sf)
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _edge_scale(V, E, rest_inv, t, e):  # pragma: no cover (compiled)
+    """t[e] = length of edge e now / at rest (1 where rest_inv is 0: the edge is kept)."""
+    a = E[e, 0]
+    b = E[e, 1]
+    dx = V[b, 0] - V[a, 0]
+    dy = V[b, 1] - V[a, 1]
+    dz = V[b, 2] - V[a, 2]
+    ri = rest_inv[e]
+    t[e] = np.sqrt(dx * dx + dy * dy + dz * dz) * ri if ri > 0 else 1.0
+
+
 @njit(cache=True, error_model="numpy")
 def _shrink_modulate(V, E, rest_inv, qe, qw, qf, gstart, gr, gsf, g_mod, t,
                      s_out, m_out):  # pragma: no cover (compiled)
@@ -87,13 +99,7 @@ def _shrink_modulate(V, E, rest_inv, qe, qw, qf, gstart, gr, gsf, g_mod, t,
     m_out[q - gstart[g_mod]]. t (e,) is scratch for the edge scale factors.
     """
     for e in range(E.shape[0]):
-        a = E[e, 0]
-        b = E[e, 1]
-        dx = V[b, 0] - V[a, 0]
-        dy = V[b, 1] - V[a, 1]
-        dz = V[b, 2] - V[a, 2]
-        ri = rest_inv[e]
-        t[e] = np.sqrt(dx * dx + dy * dy + dz * dz) * ri if ri > 0 else 1.0
+        _edge_scale(V, E, rest_inv, t, e)
     for q in range(qe.shape[0]):
         s_out[q] = _s_of(t, qe, qw, qf, q)
     q0 = gstart[g_mod]
@@ -223,13 +229,7 @@ def _normals(V, F, N):  # pragma: no cover (compiled)
 def _shrink_par(V, E, rest_inv, qe, qw, qf, q0, r_l, sf_l, t, s_out, m_out):  # pragma: no cover
     """:func:`_shrink_modulate` in parallel: r_l, sf_l (j - q0,) per large query."""
     for e in prange(E.shape[0]):
-        a = E[e, 0]
-        b = E[e, 1]
-        dx = V[b, 0] - V[a, 0]
-        dy = V[b, 1] - V[a, 1]
-        dz = V[b, 2] - V[a, 2]
-        ri = rest_inv[e]
-        t[e] = np.sqrt(dx * dx + dy * dy + dz * dz) * ri if ri > 0 else 1.0
+        _edge_scale(V, E, rest_inv, t, e)
     for q in prange(qe.shape[0]):
         s = _s_of(t, qe, qw, qf, q)
         s_out[q] = s
