@@ -93,8 +93,27 @@ def test_quantizing_strips_rounds_as_numpy():
     rng = np.random.default_rng(2)
     a = np.concatenate([rng.random(20_000) * 1.2 - 0.1, (np.arange(65535) + 0.5) / 65535,
                         (np.arange(255) + 0.5) / 255, [0.0, 1.0, -0.0]])
-    assert np.array_equal(output._to_uint(a, 16), to_uint16(a))
-    assert np.array_equal(output._to_uint(a, 8), to_uint8(a))
+    for dtype in (np.float64, np.float32):
+        x = a.astype(dtype)[:, None, None]                 # (k, 1, 1): one sample a row
+        lines, finite = output._scanlines(x, 16)
+        assert finite and (lines[:, 0] == 0).all()         # each scanline's filter byte
+        assert np.array_equal(lines[:, 1:].copy().view(">u2")[:, 0],
+                              to_uint16(x.astype(np.float64)).ravel())
+        lines, _ = output._scanlines(x, 8)
+        assert np.array_equal(lines[:, 1], to_uint8(x.astype(np.float64)).ravel())
+    assert not output._scanlines(np.array([[[np.nan]]]), 16)[1]
+
+
+def test_a_map_and_its_preview_from_one_pass_are_each_alone(tmp_path):
+    rng = np.random.default_rng(4)
+    img = rng.random((2100, 2050)).astype(np.float32)  # past PNG_FAST_TEXELS: ISA-L's deflate
+    strips = (img[r:r + 37] for r in range(0, len(img), 37))
+    output.save_png_variants([(tmp_path / "a16.png", 16), (tmp_path / "a8.png", 8)],
+                             img.shape, strips)
+    assert (tmp_path / "a16.png").read_bytes() == save_png16(tmp_path / "b16.png", img).read_bytes()
+    assert (tmp_path / "a8.png").read_bytes() == output.save_png8(tmp_path / "b8.png",
+                                                                   img).read_bytes()
+    assert (tmp_path / "a8.png").read_bytes() == png_bytes(to_uint8(img))
 
 
 @pytest.mark.parametrize("shape", [(7, 5), (9, 4, 3), (3, 3, 4)])

@@ -21,8 +21,9 @@ layout; ``fine.json`` lists ``udim_tiles`` and the ``tile_size``.
 Memory (issue 17): the carving holds about 31 bytes a texel for two fields
 (:func:`~skinwrinkles.core.resources.carving_bytes`); the superimposition and the
 normal map are made strip by strip from the kept per-field heights and every PNG
-is streamed row by row (:func:`~skinwrinkles.io.output.save_png_rows`), several
-compressed at once in threads, so no other full-size image is held (``--exr``
+is streamed row by row, each map with its 8-bit preview from the same strips
+(:func:`~skinwrinkles.io.output.save_png_variants`), several compressed at once in
+threads, so no other full-size image is held (``--exr``
 still builds each float32 EXR image whole, up to 12 bytes a texel more). The
 files are the same bytes whatever the strips and the thread count.
 """
@@ -66,7 +67,7 @@ def _write_maps(out, heights, combine: str, depth_px: float, wrap_u: bool, exr: 
     are compressed concurrently in threads (zlib releases the GIL); each file's
     bytes are those of writing the whole image at once.
     """
-    from skinwrinkles.io.output import save_exr, save_png_rows
+    from skinwrinkles.io.output import save_exr, save_png_variants
     from skinwrinkles.texture.uv import tile_file_name
     from skinwrinkles.wrinkles.furrows import combined_rows, normal_map_rows
 
@@ -85,23 +86,20 @@ def _write_maps(out, heights, combine: str, depth_px: float, wrap_u: bool, exr: 
         return (normal_map_rows(heights, combine, r0, r1, depth_px, wrap_u)
                 for r0, r1 in _rows(H, W, 3))
 
-    jobs = []       # (name, shape, strips, bits), the biggest first
-    jobs.append(("normal.png", (H, W, 3), normals, 16))
+    # (16-bit name, 8-bit preview name, shape, strips), the biggest first: each strip
+    # is made once for the map and its preview
+    jobs = [("normal.png", "preview_normal.png", (H, W, 3), normals)]
     for k, h in enumerate(heights):
-        jobs.append((f"height_{k + 1}.png", (H, W), field(h), 16))
-    jobs.append(("height.png", (H, W), combo, 16))
-    jobs.append(("preview_normal.png", (H, W, 3), normals, 8))
-    for k, h in enumerate(heights):
-        jobs.append((f"preview_height_{k + 1}.png", (H, W), field(h), 8))
-    jobs.append(("preview_height.png", (H, W), combo, 8))
+        jobs.append((f"height_{k + 1}.png", f"preview_height_{k + 1}.png", (H, W), field(h)))
+    jobs.append(("height.png", "preview_height.png", (H, W), combo))
     order = [n for k in range(len(heights)) for n in (f"height_{k + 1}.png",
                                                       f"preview_height_{k + 1}.png")]
     order += ["height.png", "preview_height.png", "normal.png", "preview_normal.png"]
     paths = {name: out.path(name_of(name)) for name in order}   # (in the order listed)
 
     def write(job) -> None:
-        name, shape, strips, bits = job
-        save_png_rows(paths[name], shape, strips(), bits)
+        name16, name8, shape, strips = job
+        save_png_variants([(paths[name16], 16), (paths[name8], 8)], shape, strips())
 
     n = max(1, min(len(jobs), os.cpu_count() or 1))
     if n == 1:

@@ -52,8 +52,8 @@ from numba import njit
 
 from skinwrinkles.core.checks import check_image
 
-__all__ = ["atomic_path", "OutputDir", "save_png16", "save_png8", "save_png_rows", "save_json",
-           "save_exr", "exr_bytes", "png_bytes", "to_uint16", "to_uint8", "read_manifest",
+__all__ = ["atomic_path", "OutputDir", "save_png16", "save_png8", "save_png_rows",
+           "save_png_variants", "save_json", "save_exr", "exr_bytes", "png_bytes", "to_uint16", "to_uint8", "read_manifest",
            "repair", "check_out_root", "MANIFEST", "JOURNAL"]
 
 log = logging.getLogger(__name__)
@@ -102,27 +102,6 @@ def _umask() -> int:
     return mask
 
 
-@njit(cache=True, nogil=True)
-def _quantize(a, top, out):
-    """``round(clip(a, 0, 1) * top)`` (round half to even, as np.round) into ``out``."""
-    n = a.size
-    for k in range(n):
-        v = a[k]
-        if v < 0.0:
-            v = 0.0
-        elif v > 1.0:
-            v = 1.0
-        out[k] = np.rint(v * top)        # half to even, as np.round
-
-
-def _to_uint(a: np.ndarray, bits: int) -> np.ndarray:
-    """:func:`to_uint16` / :func:`to_uint8` of a strip, compiled (the same values)."""
-    a = np.ascontiguousarray(a, dtype=np.float64)
-    out = np.empty(a.shape, np.uint16 if bits == 16 else np.uint8)
-    _quantize(a.reshape(-1), 65535.0 if bits == 16 else 255.0, out.reshape(-1))
-    return out
-
-
 def to_uint16(img: np.ndarray) -> np.ndarray:
     """Values in [0, 1] to uint16, clipped and rounded.
 
@@ -166,33 +145,91 @@ times faster than zlib's level 6 and as small within a few per cent: film-size m
 run after run (and on every x86-64 with SSE4.2); smaller images keep zlib's bytes."""
 
 
-def _write_png(fh, writer: "png.Writer", rows, texels: int) -> int:
-    """pypng's ``write_packed`` (rows with filter type 0, IDAT chunks of about
-    ``writer.chunk_limit`` bytes), with the deflater chosen by :data:`PNG_FAST_TEXELS`."""
-    if texels > PNG_FAST_TEXELS:
-        from isal import isal_zlib
-        compressor = isal_zlib.compressobj(1)
-    else:
-        import zlib
-        compressor = zlib.compressobj(PNG_COMPRESSION)
-    writer.write_preamble(fh)
-    data = bytearray()
-    n = 0
-    for row in rows:
-        data.append(0)
-        data.extend(row)
-        n += 1
-        if len(data) > writer.chunk_limit:
-            compressed = compressor.compress(data)
-            if len(compressed):
-                png.write_chunk(fh, b"IDAT", compressed)
-            data = bytearray()
-    compressed = compressor.compress(bytes(data))
-    flushed = compressor.flush()
-    if len(compressed) or len(flushed):
-        png.write_chunk(fh, b"IDAT", compressed + flushed)
-    png.write_chunk(fh, b"IEND")
-    return n
+@njit(cache=True, nogil=True)
+def _pack_rows(a, top, wide, out):
+    """Rows of ``a`` (k, n) as PNG scanlines into ``out`` (k, 1 + n * (2 if wide else 1)):
+    a filter byte 0, then ``round(clip(a, 0, 1) * top)`` per sample (half to even, as
+    np.round, in float64 whatever ``a``'s float type), big-endian when ``wide``.
+    Returns whether every sample is finite."""
+    k, n = a.shape
+    finite = True
+    for i in range(k):
+        out[i, 0] = 0
+        for j in range(n):
+            v = np.float64(a[i, j])
+            if not np.isfinite(v):
+                finite = False
+            if v < 0.0:
+                v = 0.0
+            elif v > 1.0:
+                v = 1.0
+            q = np.uint16(np.rint(v * top))
+            if wide:
+                out[i, 1 + 2 * j] = np.uint8(q >> 8)
+                out[i, 2 + 2 * j] = np.uint8(q & 0xFF)
+            else:
+                out[i, 1 + j] = np.uint8(q)
+    return finite
+
+
+class _PngEncoder:
+    """pypng's ``write_packed`` pushed strip by strip: rows with filter type 0, IDAT
+    chunks of about ``writer.chunk_limit`` bytes (the same chunks, so the same bytes),
+    with the deflater chosen by :data:`PNG_FAST_TEXELS`."""
+
+    def __init__(self, fh, writer: "png.Writer", texels: int) -> None:
+        if texels > PNG_FAST_TEXELS:
+            from isal import isal_zlib
+            self._compressor = isal_zlib.compressobj(1)
+        else:
+            import zlib
+            self._compressor = zlib.compressobj(PNG_COMPRESSION)
+        self._fh, self._limit = fh, writer.chunk_limit
+        writer.write_preamble(fh)
+        self._data = bytearray()
+
+    def write(self, lines: np.ndarray) -> None:
+        """Add scanlines (k, 1 + row bytes) uint8, each with its filter byte."""
+        k, length = lines.shape
+        flat = memoryview(np.ascontiguousarray(lines)).cast("B")
+        i = 0
+        while i < k:
+            # as many rows as pypng adds before its length first exceeds the limit
+            r = min(k - i, (self._limit - len(self._data)) // length + 1)
+            self._data += flat[i * length:(i + r) * length]
+            i += r
+            if len(self._data) > self._limit:
+                compressed = self._compressor.compress(self._data)
+                if len(compressed):
+                    png.write_chunk(self._fh, b"IDAT", compressed)
+                self._data = bytearray()
+
+    def close(self) -> None:
+        """Flush the deflater and end the file."""
+        compressed = self._compressor.compress(bytes(self._data))
+        flushed = self._compressor.flush()
+        if len(compressed) or len(flushed):
+            png.write_chunk(self._fh, b"IDAT", compressed + flushed)
+        png.write_chunk(self._fh, b"IEND")
+
+
+def _scanlines(a: np.ndarray, bits: int) -> tuple[np.ndarray, bool]:
+    """A strip (k, W, C) as PNG scanlines of ``bits`` bits, and whether it was finite
+    (floats are quantized as :func:`to_uint16` / :func:`to_uint8`; integers of the
+    file's type are taken as they are)."""
+    k = a.shape[0]
+    n = a.shape[1] * a.shape[2]
+    wide = bits == 16
+    out = np.empty((k, 1 + n * (2 if wide else 1)), np.uint8)
+    if a.dtype == (np.uint16 if wide else np.uint8):
+        out[:, 0] = 0
+        out[:, 1:] = a.astype(">u2" if wide else np.uint8).reshape(k, -1).view(np.uint8)
+        return out, True
+    if a.dtype.kind != "f":
+        a = a.astype(np.float64)
+    finite = _pack_rows(np.ascontiguousarray(a).reshape(k, n), 65535.0 if wide else 255.0,
+                        wide, out)
+    return out, bool(finite)
 
 
 def png_bytes(a: np.ndarray) -> bytes:
@@ -219,10 +256,11 @@ def png_bytes(a: np.ndarray) -> bytes:
     writer = png.Writer(width=w, height=h, greyscale=c <= 2, alpha=c in (2, 4),
                         bitdepth=16 if a.dtype == np.uint16 else 8,
                         compression=PNG_COMPRESSION)
-    # rows handed over already packed (big-endian samples), which pypng takes as they are
-    rows = a.astype(">u2" if a.dtype == np.uint16 else np.uint8).reshape(h, -1).view(np.uint8)
+    lines, _ = _scanlines(a, 16 if a.dtype == np.uint16 else 8)
     buf = io.BytesIO()
-    _write_png(buf, writer, rows, h * w)
+    enc = _PngEncoder(buf, writer, h * w)
+    enc.write(lines)
+    enc.close()
     return buf.getvalue()
 
 
@@ -282,19 +320,64 @@ def save_png_rows(path: str | os.PathLike, shape: tuple, strips, bits: int = 16)
     >>> f.read_bytes() == png_bytes(to_uint16(img))
     True
     """
+    return save_png_variants([(path, bits)], shape, strips)[0]
+
+
+def save_png_variants(targets, shape: tuple, strips) -> list[Path]:
+    """Save one image given as strips of rows as several PNGs at once, streaming, atomically.
+
+    Each strip is made once and written to every target (a 16-bit map and its
+    8-bit preview, say), so a costly image is computed once. Each file's bytes
+    are those :func:`save_png_rows` writes for it alone.
+
+    Parameters
+    ----------
+    targets : sequence of (path, bits)
+        The files to write (each replaced as one step, never half written) and
+        their bits a sample, 8 or 16.
+    shape : tuple of int
+        (H, W) or (H, W, C) with C in 1..4: the whole image's shape.
+    strips : iterable of ndarray
+        As for :func:`save_png_rows` (integers must be of every target's type).
+
+    Returns
+    -------
+    list of Path
+        The targets' paths.
+
+    Raises
+    ------
+    ArgumentError
+        (a ValueError) as :func:`save_png_rows`.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> img = np.linspace(0, 1, 12).reshape(3, 4)
+    >>> _ = save_png_variants([(d / "a.png", 16), (d / "b.png", 8)], img.shape, [img])
+    >>> (d / "b.png").read_bytes() == png_bytes(to_uint8(img))
+    True
+    """
     from skinwrinkles.core.errors import ArgumentError
-    if bits not in (8, 16):
-        raise ArgumentError(f"bits must be 8 or 16, got {bits!r}", place="bits", fix="give 8 or 16")
+    targets = [(Path(p), int(b) if isinstance(b, (int, np.integer)) else b) for p, b in targets]
+    for _, bits in targets:
+        if bits not in (8, 16):
+            raise ArgumentError(f"bits must be 8 or 16, got {bits!r}", place="bits",
+                                fix="give 8 or 16")
     h, w = int(shape[0]), int(shape[1])
     c = int(shape[2]) if len(shape) == 3 else 1
     if len(shape) not in (2, 3) or c not in (1, 2, 3, 4) or h <= 0 or w <= 0:
         raise ArgumentError(f"expected an image shape (H, W) or (H, W, 1-4), got {tuple(shape)}",
                             place="shape", fix="give the whole image's shape")
-    dtype = np.uint16 if bits == 16 else np.uint8
-    writer = png.Writer(width=w, height=h, greyscale=c <= 2, alpha=c in (2, 4), bitdepth=bits,
-                        compression=PNG_COMPRESSION)
-
-    def rows() -> Iterator[np.ndarray]:
+    with contextlib.ExitStack() as stack:
+        encoders = []
+        for path, bits in targets:
+            tmp = stack.enter_context(atomic_path(path))
+            fh = stack.enter_context(open(tmp, "wb"))
+            writer = png.Writer(width=w, height=h, greyscale=c <= 2, alpha=c in (2, 4),
+                                bitdepth=bits, compression=PNG_COMPRESSION)
+            encoders.append((fh, _PngEncoder(fh, writer, h * w), bits))
         seen = 0
         for strip in strips:
             a = np.asarray(strip)
@@ -304,27 +387,24 @@ def save_png_rows(path: str | os.PathLike, shape: tuple, strips, bits: int = 16)
                 raise ArgumentError(f"a strip of shape {a.shape} in an image of shape "
                                     f"{tuple(shape)}", place="strips",
                                     fix="give strips (k, W) or (k, W, C) of the image")
-            if a.dtype != dtype:
-                if bits == 16 and not np.isfinite(a).all():
-                    raise ArgumentError("the image contains NaN or infinity", place="img",
-                                        fix="give finite values in [0, 1]")
-                a = _to_uint(a, bits)
             seen += len(a)
             if seen > h:
                 break
-            packed = a.astype(">u2" if bits == 16 else np.uint8).reshape(len(a), -1).view(np.uint8)
-            yield from packed
+            for _, enc, bits in encoders:
+                lines, finite = _scanlines(a, bits)
+                if bits == 16 and not finite:
+                    raise ArgumentError("the image contains NaN or infinity", place="img",
+                                        fix="give finite values in [0, 1]")
+                enc.write(lines)
         if seen != h:
             raise ArgumentError(f"the strips hold {seen} rows, the image {h}", place="strips",
                                 fix="give strips that add up to the image's height")
-
-    with contextlib.ExitStack() as stack:
-        tmp = stack.enter_context(atomic_path(path))
-        with open(tmp, "wb") as fh:
-            _write_png(fh, writer, rows(), h * w)
+        for fh, enc, _ in encoders:
+            enc.close()
+            fh.close()
         with _COMMIT_LOCK:
             stack.close()
-    return Path(path)
+    return [p for p, _ in targets]
 
 
 def save_png16(path: str | os.PathLike, img: np.ndarray) -> Path:

@@ -1734,12 +1734,29 @@ def combined_rows(heights: Sequence[np.ndarray], combine: str, r0: int, r1: int)
         raise ArgumentError(f"rows {r0}:{r1} of an image of {H} rows", place="r0, r1",
                             fix="give 0 <= r0 < r1 <= H")
     check_choice(combine, "combine", ("sum", "min"))
-    h = np.asarray(heights[0][r0:r1], dtype=np.float64)
+    h = np.array(heights[0][r0:r1], dtype=np.float64)
     for other in heights[1:]:
-        o = np.asarray(other[r0:r1], dtype=np.float64)
-        # superimpose's formulas, without its checks of every strip
-        h = np.minimum(h, o) if combine == "min" else np.clip(h + o - 1.0, 0.0, 1.0)
+        o = np.asarray(other[r0:r1])
+        if o.dtype.kind != "f":
+            o = o.astype(np.float64)
+        # superimpose's formulas, without its checks of every strip, in place
+        _superimpose_into(h, np.ascontiguousarray(o), combine == "min")
     return h
+
+
+@njit(cache=True, nogil=True)
+def _superimpose_into(h, o, use_min):
+    """``h = minimum(h, o)`` or ``clip(h + o - 1, 0, 1)`` in float64, in place."""
+    K, W = h.shape
+    for i in range(K):
+        for j in range(W):
+            b = np.float64(o[i, j])
+            if use_min:
+                if b < h[i, j] or b != b:
+                    h[i, j] = b
+            else:
+                v = h[i, j] + b - 1.0
+                h[i, j] = 0.0 if v < 0.0 else (1.0 if v > 1.0 else v)
 
 
 def normal_map_rows(heights: Sequence[np.ndarray], combine: str, r0: int, r1: int,
