@@ -627,3 +627,33 @@ def test_superimposition_min_versus_sum(rend):
     # the same furrows twice: the sum cuts twice as deep, the minimum as deep as one
     assert np.abs(img(h, h, "min") - img(h, flat, "sum")).max() <= 1
     assert mad(img(h, h, "sum"), img(h, flat, "sum")) > 0.5
+
+
+def test_culling_hides_only_back_faces_of_closed_parts():
+    # a closed box (hidden back faces) and, beside it, an open square (both sides seen)
+    import trimesh
+    from skinwrinkles.mesh.geometry import hidden_back_faces
+    from skinwrinkles.render.renderer import RenderParams, Renderer
+    from skinwrinkles.render.camera import OrbitCamera
+    box = trimesh.creation.box((20.0, 20.0, 20.0))
+    Vb, Fb = np.asarray(box.vertices), np.asarray(box.faces)
+    Vs = np.array([[15.0, -10, 0], [35, -10, 0], [35, 10, 0], [15, 10, 0]])
+    Fs = np.array([[0, 1, 2], [0, 2, 3]]) + len(Vb)
+    V, F = np.r_[Vb, Vs], np.r_[Fb, Fs]
+    hidden = hidden_back_faces(V, F)
+    assert hidden[:len(Fb)].all() and not hidden[len(Fb):].any()
+    assert not hidden_back_faces(V, F[:, ::-1])[:len(Fb)].any()      # wound inwards: no
+    rend = Renderer(size=96)
+    rend.set_mesh(F, np.zeros((len(V), 2)))
+    images = {}
+    for azimuth in (0.0, 180.0):                                      # the square from both sides
+        for cull in ("off", "auto", "on"):
+            p = RenderParams(size=96, bump_enabled=False, azimuth=azimuth, cull=cull)
+            rend.update(V)
+            rend.draw(p, OrbitCamera.from_params(p, V), None)
+            images[azimuth, cull] = rend.read().astype(int)
+    assert rend._n_hidden == len(Fb)
+    for azimuth in (0.0, 180.0):
+        assert np.array_equal(images[azimuth, "auto"], images[azimuth, "off"])
+    # culling everything loses the square's back side seen from behind
+    assert not np.array_equal(images[180.0, "on"], images[180.0, "off"])

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["wrap_du", "unwrap_corners", "corner_uv", "split_seam", "vertex_normals",
-           "used_vertices", "vertex_components", "split_at_seams"]
+           "used_vertices", "vertex_components", "split_at_seams", "hidden_back_faces"]
 
 
 def wrap_du(du: np.ndarray) -> np.ndarray:
@@ -310,3 +310,87 @@ def split_at_seams(F: np.ndarray, FUV: np.ndarray) -> tuple[np.ndarray, np.ndarr
     Fs = rank[inverse.reshape(-1)].reshape(F.shape)
     corners = first[order]
     return Fs, F.ravel()[corners], FUV.ravel()[corners]
+
+
+def hidden_back_faces(V: np.ndarray, F: np.ndarray, max_opening: float = 0.2) -> np.ndarray:
+    """The triangles whose back side no outside view sees: back-face culling is safe there.
+
+    Per connected part of the surface (vertices of equal position welded first, so
+    a mesh split at its UV seams counts as whole), the part qualifies when every
+    edge has at most two triangles that run through it in opposite directions
+    (consistently wound), its signed volume is positive (the winding faces out:
+    counter-clockwise seen from outside, OpenGL's front), and it is closed up to
+    small openings: its boundary length ``L`` and area ``A`` give
+    ``L^2 / (4 pi A) <= max_opening`` (a flat disc gives 1, a hemisphere 0.5; the
+    bundled hand, open at the wrist, 0.1). A view into such an opening can see the
+    inside of the part, the one thing culling changes.
+
+    Parameters
+    ----------
+    V : (n, 3) float ndarray
+        Vertex positions.
+    F : (m, 3) int ndarray
+        Triangles.
+    max_opening : float
+        The largest ``L^2 / (4 pi A)`` of a part that qualifies (0: closed parts only).
+
+    Returns
+    -------
+    (m,) bool ndarray
+        True for the triangles of the parts that qualify.
+
+    Examples
+    --------
+    >>> V = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1.0]])
+    >>> F = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])    # a tetrahedron
+    >>> hidden_back_faces(V, F).tolist(), hidden_back_faces(V, F[:, ::-1]).tolist()
+    ([True, True, True, True], [False, False, False, False])
+    """
+    V = np.asarray(V, dtype=np.float64)
+    F = np.asarray(F, dtype=np.int64)
+    m = len(F)
+    if m == 0:
+        return np.zeros(0, bool)
+    _, weld = np.unique(V, axis=0, return_inverse=True)
+    W = weld.reshape(-1)[F]
+    count, label = vertex_components(W, int(W.max()) + 1)
+    part = label[W[:, 0]]
+    ok = np.ones(count, bool)
+    ok[np.unique(part[(W[:, 0] == W[:, 1]) | (W[:, 1] == W[:, 2]) | (W[:, 2] == W[:, 0])])] = False
+    # directed edges: each undirected edge once each way (two triangles), or once (boundary)
+    a = W.ravel()
+    b = W[:, [1, 2, 0]].ravel()
+    fe = np.repeat(np.arange(m), 3)
+    key = np.minimum(a, b) * (W.max() + 1) + np.maximum(a, b)
+    fwd = a < b
+    order = np.argsort(key, kind="stable")
+    k, f, d = key[order], fe[order], fwd[order]
+    starts = np.r_[0, np.flatnonzero(np.diff(k)) + 1]
+    uses = np.diff(np.r_[starts, len(k)])
+    p = part[f[starts]]
+    ok[np.unique(p[uses > 2])] = False
+    two = starts[uses == 2]
+    ok[np.unique(p[uses == 2][d[two] == d[two + 1]])] = False     # same direction twice
+    # area, boundary length and signed volume per part
+    P = V[F]
+    cross = np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0])
+    area = np.bincount(part, 0.5 * np.linalg.norm(cross, axis=1), count)
+    vol = np.bincount(part, np.einsum("ij,ij->i", P[:, 0], np.cross(P[:, 1], P[:, 2])) / 6.0,
+                      count)
+    one = starts[uses == 1]
+    ea, eb = a[order][one], b[order][one]
+    Vw = np.zeros((int(W.max()) + 1, 3))
+    Vw[weld.reshape(-1)] = V
+    blen = np.bincount(p[uses == 1], np.linalg.norm(Vw[ea] - Vw[eb], axis=1), count)
+    # the openings capped by a fan about each part's boundary mean: the volume of a
+    # surface that is closed but for them (the cap's triangles are (c, b, a))
+    if len(one):
+        bp = p[uses == 1]
+        cen = np.zeros((count, 3))
+        np.add.at(cen, bp, Vw[ea])
+        cen /= np.maximum(np.bincount(bp, minlength=count), 1)[:, None]
+        c = cen[bp]
+        vol += np.bincount(bp, np.einsum("ij,ij->i", c, np.cross(Vw[eb], Vw[ea])) / 6.0, count)
+    ok &= vol > 0
+    ok &= blen ** 2 <= max_opening * 4.0 * np.pi * np.maximum(area, 1e-300)
+    return ok[part]

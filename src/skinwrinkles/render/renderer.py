@@ -61,7 +61,7 @@ from skinwrinkles.render.camera import OrbitCamera, look_at, orthographic
 from skinwrinkles.core.errors import SceneError
 from skinwrinkles.core.params import document_fields, param
 from skinwrinkles.render.skin_color import SkinColor
-from skinwrinkles.mesh.geometry import split_seam, vertex_normals
+from skinwrinkles.mesh.geometry import hidden_back_faces, split_seam, vertex_normals
 from skinwrinkles.texture.uv import as_texture_space, uv_and_wrap
 
 __all__ = ["RenderParams", "Renderer", "render_offscreen", "vertex_normals",
@@ -133,6 +133,10 @@ class RenderParams:
     fold_shading: bool = param(True, doc="shade the large wrinkles by their slopes per pixel "
                                          "(a baked gradient map; off, and at quality fast: "
                                          "per vertex)")
+    cull: str = param("auto", choices=("auto", "on", "off"),
+                      doc="back-face culling: auto culls the parts whose back side no outside "
+                          "view sees (closed up to small openings, wound outwards; "
+                          "mesh.geometry.hidden_back_faces), on culls every triangle, off none")
     occlusion: float = param(0.6, lo=0.0, hi=1.0,
                              doc="skin model: ambient occlusion in concave places of the "
                                  "displaced mesh (the large wrinkles; 0 = off)")
@@ -713,6 +717,9 @@ class Renderer:
         self.wrap_u = bool(wrap_u)
         self._n_src = len(UV)
         self._vmap = None if len(vmap) == len(UV) else vmap
+        # the triangles are split at the first update (which has the positions):
+        # those whose back side is hidden first, drawn with back-face culling
+        self._F2, self._vsrc, self._n_hidden = F2, np.asarray(vmap), None
         self._data = np.zeros((len(UV2), 8), dtype=np.float32)
         self._vbo = self.ctx.buffer(reserve=self._data.nbytes, dynamic=True)
         self._uvbo = self.ctx.buffer(np.ascontiguousarray(UV2, dtype=np.float32).tobytes())
@@ -839,6 +846,21 @@ class Renderer:
         self.heights, self.height_grad, self.heights8 = texs
         self.tex_size = float(max(H, W))
 
+    def _split_hidden(self, V: np.ndarray) -> None:
+        """Reorder the index buffer: the triangles of :func:`hidden_back_faces` first
+        (each group keeping its vertex-cache order), counted in ``_n_hidden``."""
+        F2 = self._F2
+        if len(F2) == 0 or len(self._F) == 0:
+            self._n_hidden = 0
+            return
+        ok_v = np.zeros(self._n_src, bool)
+        ok_v[self._F[hidden_back_faces(V, self._F)].ravel()] = True
+        hidden = ok_v[self._vsrc[F2[:, 0]]]
+        self._n_hidden = int(hidden.sum())
+        if 0 < self._n_hidden < len(F2):
+            self._ibo.write(np.ascontiguousarray(np.r_[F2[hidden], F2[~hidden]],
+                                                 dtype=np.int32).tobytes())
+
     def update(self, V: np.ndarray, N: np.ndarray | None = None,
                s_fine: np.ndarray | None = None, fold=None) -> None:
         """Write this frame's vertices (the only per-frame upload).
@@ -863,6 +885,8 @@ class Renderer:
         V = np.asarray(V)
         if len(V) != self._n_src:
             raise ValueError(f"update: {len(V)} vertices, the mesh has {self._n_src}")
+        if self._n_hidden is None:
+            self._split_hidden(V)
         if N is None:
             N = vertex_normals(V, self._F)
             N[~N.any(axis=1)] = (0.0, 0.0, 1.0)    # vertices in no (proper) triangle
@@ -1111,7 +1135,21 @@ class Renderer:
             self._set(p, "fold_grad", 3)
             self._set(p, "fold_scale", self.fold_scale)
             self.fold_tex.use(location=3)
-        self._vao(p).render(mgl.TRIANGLES)
+        vao = self._vao(p)
+        cull = getattr(params, "cull", "auto")
+        n_cull = (self.n_triangles if cull == "on" else
+                  0 if cull == "off" else int(self._n_hidden or 0))
+        if n_cull:
+            # the back faces of a closed surface are behind its front faces: not
+            # rasterised at all, about a third of a frame on llvmpipe for the hand
+            ctx.enable(mgl.CULL_FACE)
+            ctx.front_face = "ccw"
+            ctx.cull_face = "back"
+            vao.render(mgl.TRIANGLES, vertices=3 * n_cull)
+            ctx.disable(mgl.CULL_FACE)
+        if n_cull < self.n_triangles:
+            vao.render(mgl.TRIANGLES, vertices=3 * (self.n_triangles - n_cull),
+                       first=3 * n_cull)
         if params.backdrop:
             self._draw_backdrop(params, camera, common)
         if resolve:
