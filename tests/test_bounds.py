@@ -256,10 +256,10 @@ MEASURED = [
     ("obj_load_bytes", int(16.25 * 2**20), 104.5), ("obj_load_bytes", int(69.32 * 2**20), 412),
     ("mapping_bytes", 16_080, 23), ("mapping_bytes", 64_320, 77),
     ("mapping_bytes", 257_280, 352), ("mapping_bytes", 1_029_120, 1691),
-    # fine and export re-measured after the compact carving (issue 17): 31 bytes a texel
-    ("carving_bytes", 1024, 62.0), ("carving_bytes", 2048, 149.8),
-    ("carving_bytes", 4096, 495.0), ("carving_bytes", 8192, 1983.3),
-    ("carving_bytes", 16384, 7935),
+    # fine re-measured after the float32 heights (issue 17): 23 bytes a texel
+    ("carving_bytes", 1024, 35.2), ("carving_bytes", 2048, 99.3),
+    ("carving_bytes", 4096, 372.8), ("carving_bytes", 8192, 1479.6),
+    ("carving_bytes", 16384, 5896.4),
     ("export_bytes", 1024, 94.7), ("export_bytes", 2048, 473.2),
     ("export_bytes", 4096, 1958.2), ("export_bytes", 8192, 7895.9),
     ("heights_bytes", 1024, 52.2), ("heights_bytes", 2048, 358),
@@ -282,7 +282,7 @@ def test_estimates_grow_past_the_sizes_measured():
     for f in (resources.carving_bytes, resources.export_bytes):
         assert f(16384) >= 3.9 * f(8192)
     assert resources.heights_bytes(16384) >= 3.5 * resources.heights_bytes(8192)  # + c S
-    # fine's carving is compact (31 bytes a texel): animate and export hold more than it
+    # fine's carving is compact (23 bytes a texel): animate and export hold more than it
     assert resources.carving_bytes(8192) <= min(resources.heights_bytes(8192),
                                                 resources.export_bytes(8192))
     assert resources.carving_bytes(8192, 2) <= 40 * 8192 * 8192       # issue 17: <= 40 B/texel

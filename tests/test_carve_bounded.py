@@ -26,7 +26,7 @@ def uniform(uv, angle, m):
 
 def _same(a, b):
     for x, y in zip(a, b, strict=True):
-        assert x.height.dtype == np.float64
+        assert x.height.dtype == np.float32
         assert x.height.tobytes() == y.height.tobytes()
         assert x.occupancy.tobytes() == y.occupancy.tobytes()
         assert x.furrow_id.tobytes() == y.furrow_id.tobytes()

@@ -150,7 +150,7 @@ def test_same_seed_same_bytes_other_seed_other_pattern():
     h3, _ = carve_furrows(uv, F, fv, 128, seed=12, params=P)
     assert h1.tobytes() == h2.tobytes() and o1.tobytes() == o2.tobytes()
     assert h1.tobytes() != h3.tobytes()
-    assert h1.shape == (128, 128) and h1.dtype == np.float64 and o1.dtype == bool
+    assert h1.shape == (128, 128) and h1.dtype == np.float32 and o1.dtype == bool
     assert 0.0 <= h1.min() and h1.max() <= 1.0
 
 
@@ -326,7 +326,8 @@ def test_carving_invariants(angle, m, seed, wrap):
     p = dataclasses.replace(P, size=80, reference_size=80)
     r = carve(uv, F, uniform(uv, angle, m), 80, seed=seed, params=p, wrap_u=wrap)
     assert 0.0 <= r.height.min() and r.height.max() <= 1.0
-    assert r.height.min() >= 1 - equation1(m, p, 80)["I"] - 1e-9      # depth by min
+    # depth by min (float32 heights: each rounded once, within half a step of 2^-24)
+    assert r.height.min() >= 1 - equation1(m, p, 80)["I"] - 2.0 ** -25 - 1e-12
     assert r.occupancy.all()                                           # the scan covers all
     tri = triangle_index_image(uv, F, 80, wrap)
     assert (tri[r.starts[:, 1].astype(int), r.starts[:, 0].astype(int) % 80] >= 0).all()

@@ -18,7 +18,7 @@ per tile, the tile in its name (``height.1001.png``, ``normal.1002.png``,
 ``height_1.1001.exr``, ...), each ``fine.size`` texels across, in the file's UV
 layout; ``fine.json`` lists ``udim_tiles`` and the ``tile_size``.
 
-Memory (issue 17): the carving holds about 31 bytes a texel for two fields
+Memory (issue 17): the carving holds about 23 bytes a texel for two fields
 (:func:`~skinwrinkles.core.resources.carving_bytes`); the superimposition and the
 normal map are made strip by strip from the kept per-field heights and every PNG
 is streamed row by row, each map with its 8-bit preview from the same strips

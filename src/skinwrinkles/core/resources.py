@@ -89,25 +89,25 @@ def carving_bytes(size: int, n_fields: int = 2) -> int:
     """Peak bytes of carving ``n_fields`` height fields of ``size`` x ``size`` and writing them.
 
     What ``skinwrinkles fine`` checks (:func:`~skinwrinkles.session.carving.carve_scene`).
-    The carving holds per field its height (float64), occupancy (uint8) and furrow
-    ids (int32), 13 bytes a texel, and shared by the fields the triangle-id image
+    The carving holds per field its height (float32), occupancy (uint8) and furrow
+    ids (int32), 9 bytes a texel, and shared by the fields the triangle-id image
     (int32) and the mask, 5 more; the start points are drawn through per-row counts
     (no list of the mapped texels), and the superimposition, the normal map and the
     PNGs are made and written strip by strip (``commands/fine.py``), so nothing else
     of the image's size is held. Measured (``benchmarks/bench_estimates.py table``:
     ``skinwrinkles fine hand --size S``, peak RSS under ``/usr/bin/time -v`` less the
-    same command's peak at 64 x 64): 31.0 bytes a texel at 4096 and 8192, with about
-    30 MiB more at the small sizes (the strips and the PNG writers of two threads);
-    the estimate is ``1.08 x (S^2 (13 fields + 5) + 30 MiB)``:
+    same command's peak at 64 x 64): 23.0 bytes a texel from 4096 to 16384, with about
+    12 MiB more at the small sizes (the strips and the PNG writers of two threads);
+    the estimate is ``1.08 x (S^2 (9 fields + 5) + 12 MiB)``:
 
     ====  =============  ============  ===========
     size  measured MiB   estimate MiB  ratio
     ====  =============  ============  ===========
-    1024  62.0           65.9          1.06
-    2048  149.8          166.3         1.11
-    4096  495.0          568.1         1.15
-    8192  1,983.3        2,175.1       1.10
-    16384 7,935          8,603.4       1.08
+    1024  35.2           37.8          1.07
+    2048  99.3           112.3         1.13
+    4096  372.8          410.4         1.10
+    8192  1,479.6        1,602.7       1.08
+    16384 5,896.4        6,372.0       1.08
     ====  =============  ============  ===========
 
     Parameters
@@ -122,7 +122,7 @@ def carving_bytes(size: int, n_fields: int = 2) -> int:
     int
     """
     texels = int(size) * int(size)
-    return int(1.08 * (texels * (13 * int(n_fields) + 5) + 30 * 2**20))
+    return int(1.08 * (texels * (9 * int(n_fields) + 5) + 12 * 2**20))
 
 
 def heights_bytes(size: int, n_fields: int = 2) -> int:

@@ -220,7 +220,7 @@ def sample_image(img: np.ndarray, uv_points: np.ndarray, wrap_u: bool = False) -
     -------
     (k,) or (k, c) float64
     """
-    img = np.asarray(img, dtype=np.float64)
+    img = np.asarray(img)      # (the texels read are converted, not a whole 8K map)
     h, w = img.shape[:2]
     p = np.asarray(uv_points, dtype=np.float64).reshape(-1, 2)
     x = p[:, 0] * w - 0.5
@@ -244,6 +244,9 @@ def sample_image(img: np.ndarray, uv_points: np.ndarray, wrap_u: bool = False) -
     if img.ndim == 3:
         fx = fx[:, None]
         fy = fy[:, None]
-    top = img[y0, x0] * (1 - fx) + img[y0, x1] * fx
-    bot = img[y1, x0] * (1 - fx) + img[y1, x1] * fx
+    def at(yy, xx):
+        return img[yy, xx].astype(np.float64)
+
+    top = at(y0, x0) * (1 - fx) + at(y0, x1) * fx
+    bot = at(y1, x0) * (1 - fx) + at(y1, x1) * fx
     return top * (1 - fy) + bot * fy

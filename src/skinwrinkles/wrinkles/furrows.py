@@ -1141,8 +1141,10 @@ class CarveResult:
 
     Attributes
     ----------
-    height : (size, size) float64 ndarray
-        In [0, 1], 1 = untouched skin, row 0 at v = 1.
+    height : (size, size) float32 ndarray
+        In [0, 1], 1 = untouched skin, row 0 at v = 1. Float32: each texel is the
+        float64 profile's minimum rounded once (the drawing only takes minima), 256
+        times finer than a 16-bit map's step, in half a float64 image's memory.
     occupancy : (size, size) bool ndarray
         Where no furrow may start.
     furrow_id : (size, size) int32 ndarray
@@ -1296,11 +1298,11 @@ def carve(uv: np.ndarray, faces: np.ndarray, field: np.ndarray, size: int, seed:
     else:
         gmask = tri >= 0
     if init is None:
-        height = np.ones((grid, grid))
+        height = np.ones((grid, grid), np.float32)    # (see CarveResult.height)
         occ = (~gmask).astype(np.uint8)
         fid = np.full((grid, grid), -1, np.int32)
     else:
-        height = np.array(init.height, dtype=np.float64, copy=True)
+        height = np.array(init.height, dtype=np.float32, copy=True)
         occ = (np.asarray(init.occupancy, bool) | ~gmask).astype(np.uint8)
         fid = np.where(np.asarray(init.carved, bool), -2, -1).astype(np.int32)
     # mapped texels before each row: the k-th mapped texel is found from it (the
@@ -1344,7 +1346,7 @@ def carve(uv: np.ndarray, faces: np.ndarray, field: np.ndarray, size: int, seed:
     if grid != size:               # the same furrows, drawn at the output's resolution
         scale = size / grid
         del height
-        height = np.ones((size, size))
+        height = np.ones((size, size), np.float32)
         _draw_heights(segs, scale, height, p.profile == "smooth", bool(wrap_u), geo[3])
         segs[:, [0, 1, 2, 3, 6]] *= scale
         starts *= scale
@@ -1414,7 +1416,7 @@ def carve_furrows(UV: np.ndarray, F: np.ndarray, field: np.ndarray, size: int,
 
     Returns
     -------
-    height : (size, size) float64 ndarray
+    height : (size, size) float32 ndarray
         In [0, 1], 1 = untouched skin, lower = deeper; row 0 is v = 1.
     occupancy : (size, size) bool ndarray
         Where no new furrow may start (near a furrow, or off the mesh).
@@ -1592,7 +1594,7 @@ def carve_fields(uv: np.ndarray, F: np.ndarray, fields: Sequence[np.ndarray], si
 
     Returns
     -------
-    list of (size, size) float64 ndarray
+    list of (size, size) float32 ndarray
         Height images, 1 = untouched skin.
     """
     ts = as_texture_space(uv, wrap_u)
