@@ -318,3 +318,31 @@ def test_the_renderer_shades_the_fold_per_pixel_from_its_map():
     lum = img[row, :, 0]
     assert sel.sum() > 10 and lum[sel].std() > 5      # the fold shows, on flat geometry
     assert np.corrcoef(lum[sel], want[sel])[0, 1] > 0.97
+
+
+def test_the_fold_map_bakes_a_wrinkle_only_on_the_triangles_it_touches():
+    # island A: the plane less a window across the furrow; island B: two big triangles
+    # of another piece of skin (far away on the body) whose UV fill the window: the
+    # furrow's curve crosses them in texture space, but their corners lie beyond its
+    # reach, so the displacement leaves B flat, and so must the baked slopes
+    from skinwrinkles.texture.raster import triangle_index_image
+    from skinwrinkles.wrinkles.large_scale import fold_map
+    V, F, UV, tri = plane(1.0, jitter=0.0, furrow_row=False)
+    lo, hi = np.array([0.2, 0.45]), np.array([0.8, 0.55])
+    inside = (UV[F] > lo).all(axis=2) & (UV[F] < hi).all(axis=2)
+    F = F[~inside.any(axis=1)]                                # the window (and a rim)
+    UVb = np.array([[lo[0], lo[1]], [hi[0], lo[1]], [hi[0], hi[1]], [lo[0], hi[1]]])
+    Vb = np.c_[UVb * L + [200.0, 0.0], np.full(4, 40.0)]
+    Fb = np.array([[0, 1, 2], [0, 2, 3]]) + len(V)
+    V, UV, F = np.r_[V, Vb], np.r_[UV, UVb], np.r_[F, Fb]
+    wr = Wrinkle(name="w", control=[[0.5, 0.1], [0.5, 0.4], [0.5, 0.6], [0.5, 0.9]],
+                 depth=D, width=W, r=1.0)
+    ws = WrinkleSet(V, F, UV, [wr], options=LargeOptions(profile="fold"))
+    assert not np.isin(np.arange(len(V) - 4, len(V)), ws.touched()).any()
+    g, S = fold_map(ws)
+    under = triangle_index_image(ws.texture_space, F, S)
+    on_b = under >= len(F) - 2
+    assert on_b.sum() > 1000
+    assert np.abs(g[on_b]).max() == 0.0                       # nothing baked on B
+    on_a = (under >= 0) & ~on_b
+    assert np.abs(g[on_a]).max() > 0.1                        # the fold itself is there

@@ -69,6 +69,7 @@ from numba import njit
 from skinwrinkles.core.checks import check_array, check_number
 from skinwrinkles.core.params import document_fields, param
 from skinwrinkles.mesh.geometry import vertex_normals, wrap_du  # noqa: F401 (vertex_normals: re-exported)
+from skinwrinkles.texture.raster import triangle_index_image
 from skinwrinkles.texture.uv import TextureSpace, as_texture_space, uv_and_wrap
 
 __all__ = ["shape_function", "fold_function", "PROFILES", "Wrinkle", "LargeOptions", "WrinkleSet",
@@ -1704,6 +1705,27 @@ def _fold_normals_kernel(V, touched, ptr, idx, cu, cv, sign, qptr, qorder, qdu, 
         out[v, 2] = mz
 
 
+def _island_gradient(D: np.ndarray, mapped: np.ndarray, axis: int, wrap: bool) -> np.ndarray:
+    """np.gradient of ``D`` along ``axis`` within the mapped texels: central where both
+    neighbours map, one-sided where one does, 0 where none (no difference across the
+    edge of a UV island, where the texel beyond belongs to no triangle or another)."""
+    def shifted(a, k):
+        if wrap:
+            return np.roll(a, -k, axis=axis)
+        out = np.zeros_like(a)
+        n = a.shape[axis]
+        src = [slice(None)] * a.ndim
+        dst = [slice(None)] * a.ndim
+        src[axis] = slice(max(k, 0), n + min(k, 0))
+        dst[axis] = slice(max(-k, 0), n - max(k, 0))
+        out[tuple(dst)] = a[tuple(src)]
+        return out
+    nxt, prv = shifted(D, 1), shifted(D, -1)
+    mn, mp = shifted(mapped, 1) & mapped, shifted(mapped, -1) & mapped
+    return np.where(mn & mp, 0.5 * (nxt - prv),
+                    np.where(mn, nxt - D, np.where(mp, D - prv, 0.0)))
+
+
 def fold_map(wrinkles: "WrinkleSet", size: int | None = None,
              texels_per_width: float = 5.0, max_size: int = 2048) -> tuple[np.ndarray, int]:
     """The large wrinkles' displacement gradient baked into texture space, at unit amplitude.
@@ -1748,6 +1770,9 @@ def fold_map(wrinkles: "WrinkleSet", size: int | None = None,
         size = int(min(max_size, 2 ** int(np.ceil(np.log2(need)))))
     S = int(size)
     D = np.zeros((S, S))
+    # the triangle under each texel: a wrinkle is baked only on the triangles it
+    # touches, not on every texel of its box (another UV island may lie in it)
+    tri = triangle_index_image(ws.texture_space, ws.F, S)
     for w, f in fields:
         uv = ws.UV[f.ids]
         if ws.wrap_u and np.ptp(uv[:, 0]) > 0.5:
@@ -1756,17 +1781,25 @@ def fold_map(wrinkles: "WrinkleSet", size: int | None = None,
         hi = np.clip(np.ceil(uv.max(0) * S).astype(int) + 2, 0, S - 1)
         iu = np.arange(lo[0], hi[0] + 1)
         iv = np.arange(lo[1], hi[1] + 1)
+        rows = S - 1 - iv          # v = (row + 0.5) / S counted from v = 0; row 0 is v = 1
+        box = tri[rows[:, None], iu[None, :]].ravel()
+        touched = np.zeros(ws.n, bool)
+        touched[f.ids] = True
+        own = np.zeros(len(box), bool)
+        inside = box >= 0
+        own[inside] = touched[ws.F[box[inside]]].any(axis=1)
+        if not own.any():
+            continue
         U, Vv = np.meshgrid((iu + 0.5) / S, (iv + 0.5) / S)
-        P = np.c_[U.ravel(), Vv.ravel()]
+        P = np.c_[U.ravel(), Vv.ravel()][own]
         near = cKDTree(uv).query(P)[1]
         fs = wrinkle_field(TextureSpace(P, ws.wrap_u), ws.G[f.ids][near], w, ws.options.band,
                            options=ws._shape_options)
-        img = np.zeros(len(P))
-        img[fs.ids] = fs.profile
-        # rows: v = (row + 0.5) / S counted from v = 0; the map's row 0 is v = 1
-        D[S - 1 - iv[:, None], iu[None, :]] += img.reshape(len(iv), len(iu))
-    du = np.gradient(D, axis=1) * S
-    dv = -np.gradient(D, axis=0) * S
+        img = np.zeros(len(box))
+        img[np.flatnonzero(own)[fs.ids]] = fs.profile
+        D[rows[:, None], iu[None, :]] += img.reshape(len(iv), len(iu))
+    du = _island_gradient(D, tri >= 0, 1, ws.wrap_u) * S
+    dv = -_island_gradient(D, tri >= 0, 0, False) * S
     grad = np.ascontiguousarray(np.stack([du, dv], axis=-1), dtype=np.float32)
     grad.flags.writeable = False          # shared through the cache
     if hasattr(ws, "version"):
