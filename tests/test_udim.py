@@ -235,7 +235,11 @@ magnitude = 0.3
                  "--quiet"]) == 0
     import pygltflib as gl
     g = gl.GLTF2().load_binary(str(tmp_path / "e" / "wrinkled.glb"))
-    assert [m.name for m in g.materials] == ["M_Face", "M_BackHead", "unwrinkled"]
+    # the wrinkled tiles' materials, then what part.select left out, one per file material
+    # (coloured as the renderer draws it: export.glb.carried_material)
+    carried = sorted({m.split(":", 1)[1] for m in s.carried_mesh.materials})
+    assert [m.name for m in g.materials][:2] == ["M_Face", "M_BackHead"]
+    assert sorted(m.name for m in g.materials[2:]) == carried
     acc = g.accessors[g.meshes[0].primitives[0].attributes.TEXCOORD_0]
     view = g.bufferViews[acc.bufferView]
     uv = np.frombuffer(g.binary_blob()[view.byteOffset + (acc.byteOffset or 0):][:acc.count * 8],

@@ -68,8 +68,8 @@ from skinwrinkles.io.meshes import write_obj as write_obj_file
 from skinwrinkles.io.output import atomic_path
 from skinwrinkles.mesh.geometry import split_at_seams, vertex_normals
 from skinwrinkles.session import Session
-from skinwrinkles.export.glb import (GlbBuffers, png_bytes, save_mesh_glb, unweld_seam,
-                                     vertex_tangents)
+from skinwrinkles.export.glb import (GlbBuffers, carried_material, png_bytes, save_mesh_glb,
+                                     unweld_seam, vertex_tangents)
 
 __all__ = ["Maps", "bake_maps", "unweld_seam", "vertex_tangents", "png_bytes", "write_gltf",
            "write_mtl", "write_obj", "obj_name", "export_scene", "FORMATS", "UNIT_SCALE"]
@@ -181,7 +181,9 @@ def write_gltf(path: str | Path, V: np.ndarray, F: np.ndarray, UV: np.ndarray, N
     (:func:`skinwrinkles.mesh.geometry.split_at_seams`): positions ``V[vertex_of]``
     and UVs ``UV[uv_of]`` exactly. The wrinkled materials get ``maps.base_color``
     as ``baseColorTexture`` and ``maps.normal`` as ``normalTexture`` (scale 1);
-    the others keep their name with a plain grey material.
+    the others keep their name, without maps, in the colour the renderer draws them
+    with (:func:`~skinwrinkles.export.glb.carried_material`: skin-coloured back of the
+    head, eyes, teeth; see-through layers masked out).
 
     Parameters
     ----------
@@ -235,6 +237,7 @@ def write_gltf(path: str | Path, V: np.ndarray, F: np.ndarray, UV: np.ndarray, N
     T = vertex_tangents(V, F, UV, N)
     prims = _primitives(F, materials, name)
     wrinkled = None if wrinkled is None else {str(w) for w in wrinkled}
+    skin_rgb = np.asarray(maps.base_color, np.float64).reshape(-1, 3).mean(axis=0)
 
     buf = GlbBuffers()
     view, accessor = buf.view, buf.accessor
@@ -254,8 +257,10 @@ def write_gltf(path: str | Path, V: np.ndarray, F: np.ndarray, UV: np.ndarray, N
         if skin:
             pbr.baseColorTexture = gl.TextureInfo(index=0)
             mat.normalTexture = gl.NormalMaterialTexture(index=1, scale=1.0)
-        else:
-            pbr.baseColorFactor = [0.8, 0.8, 0.8, 1.0]
+        else:   # carried: skin, eyes and teeth in the renderer's colours, veils hidden
+            pbr.baseColorFactor, mode = carried_material(mname, skin_rgb)
+            if mode != "OPAQUE":
+                mat.alphaMode = mode
         mats.append(mat)
         idx = accessor(F[faces].reshape(-1).astype(np.uint32), gl.SCALAR,
                        gl.ELEMENT_ARRAY_BUFFER)
@@ -291,7 +296,7 @@ def obj_name(name: str) -> str:
 
 
 def write_mtl(path: str | Path, name: str = "skin", normal: str = "normal.png",
-              height: str = "height.png", plain: tuple = ()) -> Path:
+              height: str = "height.png", plain: tuple = (), skin_rgb=None) -> Path:
     """An MTL for material ``name`` that Blender, Maya and the others wire as meant.
 
     ``map_Kd`` is the base colour; the wrinkle normal map is given twice:
@@ -313,7 +318,12 @@ def write_mtl(path: str | Path, name: str = "skin", normal: str = "normal.png",
     height : str
         The 16-bit height map's file name (named in a comment).
     plain : tuple of str
-        More materials, without wrinkle maps (a plain grey skin: the unwrinkled part).
+        More materials, without wrinkle maps (the unwrinkled part): each with the
+        ``Kd`` (and ``d`` 0 for a see-through layer) of
+        :func:`~skinwrinkles.export.glb.carried_material`.
+    skin_rgb : (3,) array_like, optional
+        Equation 6's colour, for the plain materials of skin (default the ``[skin]``
+        table's defaults).
 
     Returns
     -------
@@ -326,8 +336,13 @@ def write_mtl(path: str | Path, name: str = "skin", normal: str = "normal.png",
             f"newmtl {name}\nKa 0 0 0\nKd 1 1 1\nKs 0.04 0.04 0.04\n"
             f"Ns 40\nillum 2\nmap_Kd base_color.png\nmap_Bump -bm 1.0 {normal}\n"
             f"norm {normal}\n")
-    for other in map(obj_name, plain):
-        text += f"\nnewmtl {other}\nKa 0 0 0\nKd 0.8 0.8 0.8\nKs 0.04 0.04 0.04\nNs 40\nillum 2\n"
+    if skin_rgb is None:
+        from skinwrinkles.render.skin_color import SkinColor
+        skin_rgb = SkinColor().rgb()
+    for other in plain:
+        (r, g, b, a), _ = carried_material(other, skin_rgb)
+        text += (f"\nnewmtl {obj_name(other)}\nKa 0 0 0\nKd {r:.6f} {g:.6f} {b:.6f}\n"
+                 f"Ks 0.04 0.04 0.04\nNs 40\nillum 2\n" + ("d 0\n" if a < 1 else ""))
     with atomic_path(path) as tmp:
         tmp.write_text(text)
     return Path(path)
@@ -599,7 +614,7 @@ def export_scene(scene, path: Callable[[str], Path], fmt: str = "gltf", frames: 
                                  for n in _carried_names(model)))
              if model.carried_mesh is not None else ())
     if fmt == "obj" and not per_frame_maps:
-        write_mtl(put("wrinkled.mtl"), plain=plain)
+        write_mtl(put("wrinkled.mtl"), plain=plain, skin_rgb=scene.skin.rgb())
     require_frames(n_frames, frame_bytes(
         int(1.1 * len(model.V_rest)) + 16, len(F), ext, model.size ** 2 * per_frame_maps,
         model.size ** 2 * (per_frame_maps and fmt == "obj")), _out_folder(path(f"wrinkled.{ext}").parent))
@@ -635,7 +650,8 @@ def export_scene(scene, path: Callable[[str], Path], fmt: str = "gltf", frames: 
             if fmt == "obj":
                 save_png8(put(f"{stem}_normal.png"), fmaps.normal)
                 write_mtl(put(f"{stem}.mtl"), normal=f"{stem}_normal.png",
-                          height=f"{stem}_height.png", plain=plain)
+                          height=f"{stem}_height.png", plain=plain,
+                          skin_rgb=scene.skin.rgb())
         if into is not None:
             from skinwrinkles.export.reexport import CannotReexport
             own = getattr(scene.mapping, "method", "") == "uv" and into.UV is not None

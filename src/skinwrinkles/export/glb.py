@@ -4,7 +4,8 @@
 and accessors (4-byte aligned, min/max where the spec asks for them);
 :func:`vertex_tangents` gives glTF's ``TANGENT``; :func:`unweld_seam` duplicates
 the seam vertices of a cylindrical texture space; :func:`png_bytes` encodes an
-image for a GLB.
+image for a GLB; :func:`carried_material` gives what ``part.select`` left out (the
+back of the head, eyes, teeth) the colours the renderer draws it with.
 """
 
 from __future__ import annotations
@@ -14,7 +15,8 @@ import numpy as np
 from skinwrinkles.mesh.geometry import split_seam
 from skinwrinkles.texture.uv import uv_and_wrap
 
-__all__ = ["GlbBuffers", "unweld_seam", "vertex_tangents", "png_bytes", "save_mesh_glb"]
+__all__ = ["GlbBuffers", "unweld_seam", "vertex_tangents", "png_bytes", "save_mesh_glb",
+           "carried_material", "srgb_to_linear"]
 
 
 class GlbBuffers:
@@ -267,6 +269,73 @@ def png_bytes(img: np.ndarray) -> bytes:
     buf = io.BytesIO()
     _pil(img).save(buf, format="PNG")
     return buf.getvalue()
+
+
+def srgb_to_linear(c) -> np.ndarray:
+    """The sRGB transfer function undone (IEC 61966-2-1): code values to linear light.
+
+    Parameters
+    ----------
+    c : array_like
+        sRGB values in [0, 1].
+
+    Returns
+    -------
+    ndarray of float64
+        Linear values in [0, 1], the same shape.
+
+    Examples
+    --------
+    >>> srgb_to_linear([0.0, 0.5, 1.0]).round(4)
+    array([0.    , 0.214 , 1.    ])
+    """
+    c = np.clip(np.asarray(c, dtype=np.float64), 0.0, 1.0)
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
+def carried_material(name: str, skin_rgb) -> tuple[list[float], str]:
+    """The base colour factor and alpha mode of a carried (unwrinkled) part's material.
+
+    By the part's kind (:func:`skinwrinkles.render.skin_color.material_kind` of its
+    material name): skin (the back of the head, the neck, a material with no telling
+    name) gets the colour of Equation 6 without wrinkles, the very colour the wrinkled
+    material's ``baseColorTexture`` holds, so no edge shows at the border between them;
+    sclera, iris, teeth, gums and lashes the renderer's reflectances
+    (:data:`~skinwrinkles.render.skin_color.MATERIAL_ALBEDO`); the see-through layers
+    of a production head (eye occlusion, tear film, eye blend shells, lash and brow
+    cards) alpha 0 in ``MASK`` mode, so they hide nothing. Each colour is taken as an
+    8-bit sRGB value, as an importer reads the wrinkled material's PNG (glTF's factor is
+    linear), so a carried part matches the skin and the renderer's picture.
+
+    Parameters
+    ----------
+    name : str
+        The material's name (with or without ``material:``).
+    skin_rgb : (3,) array_like
+        Equation 6's colour (``SkinColor.rgb()``), in [0, 1].
+
+    Returns
+    -------
+    factor : list of 4 float
+        glTF ``baseColorFactor`` (linear RGBA).
+    alpha_mode : {'OPAQUE', 'MASK'}
+        glTF ``alphaMode``.
+
+    Examples
+    --------
+    >>> carried_material("M_EyeOcclusion", [0.9, 0.7, 0.6])
+    ([1.0, 1.0, 1.0, 0.0], 'MASK')
+    >>> carried_material("M_BackHead", [1.0, 1.0, 1.0])
+    ([1.0, 1.0, 1.0, 1.0], 'OPAQUE')
+    """
+    from skinwrinkles.io.output import to_uint8
+    from skinwrinkles.render.skin_color import MATERIAL_ALBEDO, material_kind
+    k = material_kind(name)
+    if k < 0:
+        return [1.0, 1.0, 1.0, 0.0], "MASK"
+    rgb = skin_rgb if MATERIAL_ALBEDO[k] is None else MATERIAL_ALBEDO[k]
+    lin = srgb_to_linear(to_uint8(np.asarray(rgb, dtype=np.float64).reshape(3)) / 255.0)
+    return [round(float(x), 6) for x in lin] + [1.0], "OPAQUE"
 
 
 def save_mesh_glb(path, name: str, primitives: list, buf: "GlbBuffers", materials: list,

@@ -187,8 +187,10 @@ def write_tiled_gltf(path, V, F, UV, N, group: np.ndarray, materials: list, imag
     name : str
         The mesh and node name.
     rest : namespace, optional
-        Unwrinkled geometry written as one more primitive (``V``, ``F``, ``UV`` or
-        None, ``N``), material ``unwrinkled``.
+        Unwrinkled geometry (``V``, ``F``, ``UV`` or None, ``N``; ``materials`` and
+        ``face_material`` as :attr:`Session.carried_mesh` has them), one more primitive
+        per material (``unwrinkled`` for triangles of none), coloured by
+        :func:`~skinwrinkles.export.glb.carried_material`.
     double_sided : bool
         The materials' ``doubleSided``.
 
@@ -199,7 +201,8 @@ def write_tiled_gltf(path, V, F, UV, N, group: np.ndarray, materials: list, imag
     """
     import pygltflib as gl
 
-    from skinwrinkles.export.glb import GlbBuffers, png_bytes, save_mesh_glb, vertex_tangents
+    from skinwrinkles.export.glb import (GlbBuffers, carried_material, png_bytes,
+                                         save_mesh_glb, vertex_tangents)
 
     V = np.asarray(V, np.float64)
     F = np.asarray(F, np.int64)
@@ -244,15 +247,27 @@ def write_tiled_gltf(path, V, F, UV, N, group: np.ndarray, materials: list, imag
                                                            TANGENT=tan, TEXCOORD_0=tex),
                                   indices=idx, material=len(mats) - 1, mode=gl.TRIANGLES))
     if rest is not None and len(rest.F):
-        pbr = gl.PbrMetallicRoughness(metallicFactor=0.0, roughnessFactor=0.6,
-                                      baseColorFactor=[0.8, 0.8, 0.8, 1.0])
-        mats.append(gl.Material(name="unwrinkled", pbrMetallicRoughness=pbr,
-                                doubleSided=bool(double_sided)))
-        idx = accessor((np.asarray(rest.F, np.int64) + nb).reshape(-1).astype(np.uint32),
-                       gl.SCALAR, gl.ELEMENT_ARRAY_BUFFER)
-        prims.append(gl.Primitive(attributes=gl.Attributes(POSITION=pos, NORMAL=nrm,
-                                                           TEXCOORD_0=tex),
-                                  indices=idx, material=len(mats) - 1, mode=gl.TRIANGLES))
+        rF = np.asarray(rest.F, np.int64)
+        names = list(getattr(rest, "materials", None) or [])
+        fm = np.asarray(getattr(rest, "face_material", np.full(len(rF), -1)), np.int64)
+        if len(fm) != len(rF):
+            fm = np.full(len(rF), -1)
+        skin_rgb = np.mean([np.asarray(images[t][0], np.float64).reshape(-1, 3).mean(axis=0)
+                            for t in tex_of] or [[0.8, 0.8, 0.8]], axis=0)
+        # one primitive per file material (a triangle of none: "unwrinkled"), in the
+        # renderer's colours: skin-coloured back of the head, eyes, teeth; veils hidden
+        for j in np.unique(fm):
+            mname = names[j].split(":", 1)[-1] if 0 <= j < len(names) else "unwrinkled"
+            factor, mode = carried_material(mname, skin_rgb)
+            pbr = gl.PbrMetallicRoughness(metallicFactor=0.0, roughnessFactor=0.6,
+                                          baseColorFactor=factor)
+            mats.append(gl.Material(name=mname, pbrMetallicRoughness=pbr, alphaMode=mode,
+                                    doubleSided=bool(double_sided)))
+            idx = accessor((rF[fm == j] + nb).reshape(-1).astype(np.uint32),
+                           gl.SCALAR, gl.ELEMENT_ARRAY_BUFFER)
+            prims.append(gl.Primitive(attributes=gl.Attributes(POSITION=pos, NORMAL=nrm,
+                                                               TEXCOORD_0=tex),
+                                      indices=idx, material=len(mats) - 1, mode=gl.TRIANGLES))
     return save_mesh_glb(path, name, prims, buf, mats, textures, imgs, [sampler])
 
 

@@ -36,7 +36,7 @@ from skinwrinkles.core.errors import ArgumentError, UsageError
 from skinwrinkles.core.params import document_fields, param
 
 __all__ = ["SkinColor", "skin_color", "PRESETS", "preset", "BASE", "A_MELANIN",
-           "A_HEMOGLOBIN", "material_kind", "MATERIAL_KINDS"]
+           "A_HEMOGLOBIN", "material_kind", "MATERIAL_KINDS", "MATERIAL_ALBEDO"]
 
 BASE = (0.98, 0.90, 0.84)
 A_MELANIN = (0.60, 0.64, 0.68)
@@ -166,6 +166,13 @@ def preset(name: str) -> SkinColor:
 #: kind :func:`material_kind` gives and the fragment shader's palette (``skin.frag.glsl``,
 #: linear reflectance). Kind 0 keeps the skin colour of Equation 6 (the back of the head).
 MATERIAL_KINDS = ("skin", "sclera", "iris", "teeth", "gums", "lashes")
+
+#: The linear reflectance each kind of :data:`MATERIAL_KINDS` is drawn with, in its
+#: order (``albedo_of`` in ``skin.frag.glsl`` holds the same numbers, which
+#: ``tests/test_export.py`` checks); None for skin, which keeps Equation 6. Exports
+#: give the carried parts' materials these colours.
+MATERIAL_ALBEDO = (None, (0.78, 0.74, 0.70), (0.16, 0.10, 0.06), (0.80, 0.76, 0.64),
+                   (0.55, 0.20, 0.20), (0.04, 0.03, 0.025))
 
 #: Words in a material's name and the kind they make (first match wins); "hidden" parts
 #: are see-through layers of a production head (eye occlusion, tear film, eye blend
