@@ -9,11 +9,13 @@ back from the Principled BSDF's Normal input: it must be fed by a Normal Map
 node (its strength recorded) whose Color is an Image Texture; the image's
 pixels are compared with ``--normal`` (the export's ``normal.png``). Then one
 frame is rendered with Cycles on the CPU (8 samples, 128 x 128 unless told, a camera and a
-sun along the mesh's mean normal) to ``DIR/<mesh stem>_<suffix>.png``.
+sun along the mesh's mean normal, or along ``--view X,Y,Z`` in Blender's axes: ``0,-1,0``
+looks at the front of a glTF whose front is +z) to ``DIR/<mesh stem>_<suffix>.png``.
+``--view`` may be given several times (``_<suffix>_<k>.png`` after the first).
 
 Prints one JSON object (the last line of stdout): for each mesh, its
 ``materials`` (name -> {"normal_input", "strength", "image", "image_matches",
-"colorspace"}), ``render`` (the PNG written), ``vertices``, ``triangles``,
+"colorspace", "base_color", "alpha"}), ``render`` (the first PNG written), ``renders``, ``vertices``, ``triangles``,
 ``loop_uvs`` (material -> its loops' UVs, for a mesh of at most 5000 loops) and
 ``seconds``. Needs ``bpy``
 (``pip install bpy``, Python 3.11); ``tests/test_blender.py`` runs it.
@@ -51,6 +53,22 @@ def _principled_normal(mat) -> dict:
     return out
 
 
+def _principled_colour(mat) -> dict:
+    """The Principled BSDF's Base Color ("texture" when an image feeds it, else its RGB)
+    and Alpha (its value, or "linked" when a node feeds it)."""
+    out = {"base_color": None, "alpha": None}
+    if mat.node_tree is None:
+        return out
+    bsdf = next((n for n in mat.node_tree.nodes if n.type == "BSDF_PRINCIPLED"), None)
+    if bsdf is None:
+        return out
+    bc, al = bsdf.inputs["Base Color"], bsdf.inputs["Alpha"]
+    out["base_color"] = ("texture" if bc.links else [round(float(x), 6) for x in
+                                                     bc.default_value[:3]])
+    out["alpha"] = "linked" if al.links else float(al.default_value)
+    return out
+
+
 def _pixels(img):
     """The image's pixels as a list of floats, RGBA, bottom row first (Blender's order)."""
     import numpy as np
@@ -60,7 +78,7 @@ def _pixels(img):
 
 
 def check(mesh: Path, normal: Path, render_dir: Path, suffix: str, resolution: int = 128,
-          samples: int = 8) -> dict:
+          samples: int = 8, views: list | None = None) -> dict:
     """Import ``mesh``, inspect its materials' normal wiring, render one frame."""
     import bpy
     import numpy as np
@@ -81,6 +99,7 @@ def check(mesh: Path, normal: Path, render_dir: Path, suffix: str, resolution: i
             if slot.material is None or slot.material.name in mats:
                 continue
             info = _principled_normal(slot.material)
+            info.update(_principled_colour(slot.material))
             node = info.pop("image_node")
             if node is not None:
                 got = _pixels(node.image)[..., :3]
@@ -97,19 +116,16 @@ def check(mesh: Path, normal: Path, render_dir: Path, suffix: str, resolution: i
     lo = Vector([min(p[i] for p in pts) for i in range(3)])
     hi = Vector([max(p[i] for p in pts) for i in range(3)])
     centre, size = (lo + hi) / 2, max((hi - lo).length, 1e-6)
-    view = normal_sum.normalized() if normal_sum.length > 0 else Vector((0, -1, 0))
+    mean = normal_sum.normalized() if normal_sum.length > 0 else Vector((0, -1, 0))
     scene = bpy.context.scene
     cam_data = bpy.data.cameras.new("camera")
     cam_data.clip_start, cam_data.clip_end = size * 1e-3, size * 100
     cam = bpy.data.objects.new("camera", cam_data)
     scene.collection.objects.link(cam)
-    cam.location = centre + view * size * 1.1
-    cam.rotation_euler = (centre - cam.location).to_track_quat("-Z", "Y").to_euler()
     scene.camera = cam
     sun = bpy.data.objects.new("sun", bpy.data.lights.new("sun", "SUN"))
     sun.data.energy = 3.0
     scene.collection.objects.link(sun)
-    sun.rotation_euler = (-(view + Vector((0.3, 0.2, 0.4)))).to_track_quat("-Z", "Y").to_euler()
     scene.render.engine = "CYCLES"
     scene.cycles.device = "CPU"
     scene.cycles.samples = int(samples)
@@ -117,9 +133,18 @@ def check(mesh: Path, normal: Path, render_dir: Path, suffix: str, resolution: i
     scene.render.resolution_x = scene.render.resolution_y = int(resolution)
     scene.render.resolution_percentage = 100
     scene.render.image_settings.file_format = "PNG"
-    out = render_dir / f"{mesh.stem}_{suffix}.png"
-    scene.render.filepath = str(out)
-    bpy.ops.render.render(write_still=True)
+    renders = []
+    for k, v in enumerate(views or [None]):
+        view = mean if v is None else Vector(v).normalized()
+        cam.location = centre + view * size * 1.1
+        cam.rotation_euler = (centre - cam.location).to_track_quat("-Z", "Y").to_euler()
+        sun.rotation_euler = (-(view + Vector((0.3, 0.2, 0.4)))).to_track_quat(
+            "-Z", "Y").to_euler()
+        out = render_dir / f"{mesh.stem}_{suffix}{f'_{k}' if k else ''}.png"
+        scene.render.filepath = str(out)
+        bpy.ops.render.render(write_still=True)
+        renders.append(str(out))
+    out = renders[0]
     for o in objs:                           # Blender's own MikkTSpace tangents, per loop
         me = o.data
         me.calc_tangents(uvmap=me.uv_layers.active.name)
@@ -149,6 +174,7 @@ def check(mesh: Path, normal: Path, render_dir: Path, suffix: str, resolution: i
             uvs.setdefault(name, []).extend(
                 list(layer.data[i].uv) for i in poly.loop_indices)
     return {"objects": [o.name for o in objs], "materials": mats, "render": str(out),
+            "renders": renders,
             "vertices": sum(len(o.data.vertices) for o in objs),
             "triangles": sum(len(o.data.polygons) for o in objs),
             "loop_uvs": uvs, "seconds": time.perf_counter() - t0}
@@ -162,12 +188,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--render-dir", type=Path, required=True)
     ap.add_argument("--resolution", type=int, default=128, help="render side, pixels")
     ap.add_argument("--samples", type=int, default=8, help="Cycles samples")
+    ap.add_argument("--view", action="append", default=None, metavar="X,Y,Z",
+                    type=lambda t: tuple(float(x) for x in t.split(",")),
+                    help="camera direction from the centre, Blender axes (repeatable; "
+                         "default the mesh's mean normal)")
     args = ap.parse_args(argv)
     args.render_dir.mkdir(parents=True, exist_ok=True)
     res = {}
     for m in args.meshes:
         res[str(m)] = check(m, args.normal, args.render_dir, m.suffix.lstrip(".").lower(),
-                            args.resolution, args.samples)
+                            args.resolution, args.samples, args.view)
     sys.stdout.write("\n" + json.dumps(res) + "\n")
     return 0
 
