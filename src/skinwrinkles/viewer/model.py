@@ -181,8 +181,8 @@ class ViewerModel:
     time, playing, speed : float, bool, float
         The animation clock.
     versions : dict
-        Counters ("mesh", "heights", "geometry", "look") bumped by each change,
-        so the window uploads only what changed.
+        Counters ("mesh", "heights", "geometry", "look", "folds") bumped by each
+        change, so the window uploads only what changed.
     """
 
     def __init__(self, scene, texture_size: int | None = None, background: bool = True,
@@ -198,7 +198,7 @@ class ViewerModel:
         self._future_gen = 0
         self._future_t0 = 0.0
         self.notes: list[str] = []
-        self.versions = {"mesh": 0, "heights": 0, "geometry": 0, "look": 0}
+        self.versions = {"mesh": 0, "heights": 0, "geometry": 0, "look": 0, "folds": 0}
         self.time = 0.0
         self.playing = False
         self.speed = 1.0
@@ -217,6 +217,8 @@ class ViewerModel:
         self._updater_version = 0
         self._updater_future: tuple | None = None
         self._updater_executor: concurrent.futures.ThreadPoolExecutor | None = None
+        self._folds: tuple | None = None         # (wrinkles version, fold map) in use
+        self._folds_future: tuple | None = None  # (version, future) being built
         self._build()
 
     # ------------------------------------------------------------------ setup
@@ -416,6 +418,74 @@ class ViewerModel:
         if updater is None:
             return None
         return updater.update(np.asarray(self.animator(self.time), dtype=np.float64))
+
+    def _fold_version(self):
+        ws = self.wrinkles
+        return None if ws is None or not ws.wrinkles else (id(ws), getattr(ws, "version", 0))
+
+    def fold_map(self) -> np.ndarray | None:
+        """The large wrinkles' slopes in texture space for per-fragment fold shading.
+
+        :func:`skinwrinkles.wrinkles.large_scale.fold_map` of the wrinkles as edited
+        (what ``render`` uploads with ``Renderer.set_folds``). Built at once the first
+        time; after an edit (0.1 to 1 s) in the background, and None until it is
+        ready, so the edited frames are shaded by their vertex normals meanwhile
+        rather than by the slopes of the old curves. ``versions["folds"]`` is bumped
+        when what this returns changes.
+
+        Returns
+        -------
+        (S, S, 2) float32 ndarray or None
+            None without large wrinkles, or while the map is rebuilt.
+        """
+        from skinwrinkles.wrinkles.large_scale import WrinkleSet, fold_map
+        want = self._fold_version()
+        if want is None or not isinstance(self.wrinkles, WrinkleSet):
+            if self._folds is not None:
+                self._folds = None
+                self.versions["folds"] += 1
+            return None
+        if self._folds is not None and self._folds[0] == want:
+            return self._folds[1]
+        if self._folds is not None:           # the old curves' slopes: not shown any more
+            self._folds = None
+            self.versions["folds"] += 1
+        if self._folds_future is None and (not self.background or not self.versions["folds"]):
+            t0 = time.perf_counter()
+            self._folds = (want, fold_map(self.wrinkles)[0])
+            self.timings["fold_map"] = time.perf_counter() - t0
+            self.versions["folds"] += 1
+            return self._folds[1]
+        if self._folds_future is None:
+            ws = copy.copy(self.wrinkles)     # WrinkleSet.update replaces list items
+            ws.wrinkles, ws.fields = list(ws.wrinkles), list(ws.fields)
+            if self._updater_executor is None:
+                self._updater_executor = concurrent.futures.ThreadPoolExecutor(
+                    max_workers=1, thread_name_prefix="skinwrinkles-updater")
+
+            def build(ws=ws):
+                t0 = time.perf_counter()
+                return fold_map(ws)[0], time.perf_counter() - t0
+            self._folds_future = (want, self._updater_executor.submit(build))
+        return None
+
+    def _poll_folds(self) -> bool:
+        if self._folds_future is None or not self._folds_future[1].done():
+            return False
+        version, fut = self._folds_future
+        self._folds_future = None
+        try:
+            grad, secs = fut.result()
+        except Exception as e:  # the vertex normals stay; say why
+            self._note(f"fold map failed: {type(e).__name__}: {e}")
+            return False
+        if version != self._fold_version():
+            self.fold_map()                    # edited again meanwhile: build that one
+            return False
+        self._folds = (version, grad)
+        self.timings["fold_map"] = secs
+        self.versions["folds"] += 1
+        return True
 
     def frame_at(self, t: float) -> FrameInputs:
         """Move the clock to ``t`` and return that frame (as :meth:`frame`).
@@ -848,8 +918,10 @@ class ViewerModel:
 
     @property
     def busy(self) -> bool:
-        """A re-carve or a rebuild of the frame updater is still to be swapped in."""
-        return self.carving or self._updater_future is not None
+        """A re-carve, a rebuild of the frame updater or of the fold map is still to be
+        swapped in."""
+        return (self.carving or self._updater_future is not None
+                or self._folds_future is not None)
 
     def poll(self) -> bool:
         """Swap in a finished re-carve (call once per frame).
@@ -860,6 +932,7 @@ class ViewerModel:
             True when the heights changed.
         """
         self._poll_updater()
+        self._poll_folds()
         with self._lock:
             fut = self._future
             if fut is None or not fut.done():
@@ -903,6 +976,8 @@ class ViewerModel:
             changed |= self.poll()
             if not self.carving and self.animator is not None:
                 self._get_updater()  # start the rebuild an edit asked for
+            if self._folds_future is None:
+                self.fold_map()      # and the fold map's
             if not self.busy:
                 return changed
             time.sleep(0.01)

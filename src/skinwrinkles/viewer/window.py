@@ -39,6 +39,7 @@ import numpy as np
 import moderngl_window as mglw
 
 from skinwrinkles.io.output import save_png8
+from skinwrinkles.session.rendering import carried_layout
 from skinwrinkles.session.runtime import s_full_fine_of
 from skinwrinkles.texture.uv import uv_and_wrap
 from skinwrinkles.viewer.model import ViewerModel
@@ -225,7 +226,7 @@ class ViewerApp:
         self.window_size = tuple(int(x) for x in window_size)
         self.ui = ui
         self.renderer = Renderer(ctx, size=max(16, min(self.window_size)))
-        self.camera = OrbitCamera.from_params(model.scene.render, model.V_rest)
+        self.camera = OrbitCamera.from_params(model.scene.render, _framed(model))
         self.tool = TextureSpaceTool(model)
         self.picture = TextureSpacePicture(ctx, 512) if ui else None
         self.imgui_renderer = None
@@ -248,9 +249,18 @@ class ViewerApp:
         m, r, seen = self.model, self.renderer, self._seen
         m.poll()
         if seen.get("mesh") != m.versions["mesh"]:
-            r.set_mesh(m.F, m.rest_space)
+            # what part.select left out (eyes, teeth, the back of the head) beside the body,
+            # unwrinkled, in the colours of `render` (session.rendering.carried_layout)
+            self._carried = carried = m.carried_mesh
+            if carried is None:
+                r.set_mesh(m.F, m.rest_space)
+            else:
+                cF, cUV = carried_layout(carried)
+                sp = m.rest_space
+                r.set_mesh(np.r_[m.F, cF + len(m.V_rest)], sp.with_UV(np.r_[sp.uv, cUV]))
             seen["mesh"] = m.versions["mesh"]
             seen.pop("frame", None)
+            seen.pop("folds", None)      # the fold map wraps as the mesh's texture space
             if self.picture is not None:
                 self.picture.set_mesh(m.V_rest, m.F, m.rest_space,
                                       wire_F=m.body.F, wire_uv=m.uv0)
@@ -265,14 +275,34 @@ class ViewerApp:
                 self.picture.set_heights(h[0], h[1] if len(h) > 1 else np.ones_like(h[0]))
                 self.picture.set_fields(m.uv0, m.fields)  # they change together
                 seen.pop("picture", None)
+        # the large wrinkles' slopes per fragment (as `render`), while the map is current
+        grad = m.fold_map()
+        if seen.get("folds") != m.versions["folds"]:
+            r.set_folds(grad)
+            seen["folds"] = m.versions["folds"]
+            seen.pop("frame", None)      # update() reads whether the map is there
         key = (m.time, m.versions["geometry"])
         if seen.get("frame") != key:
-            fr = m.frame()
-            s = np.asarray(fr.s_fine, dtype=np.float64)
-            if s.ndim == 2 and s.shape[0] == 2 and s.shape[1] != 2:
-                s = s.T  # (2, n) per field -> (n, 2) per vertex
-            r.update(fr.V, fr.N, s)
+            r.update(*self._frame_arrays(m.frame()))
             seen["frame"] = key
+
+    def _frame_arrays(self, fr) -> tuple:
+        """The renderer's (V, N, s_fine, fold) of a frame: the body's, then the carried
+        parts' posed at the model's time (their normals at rest, no shrinkage or folds)."""
+        n = len(fr.V)
+        s = np.asarray(fr.s_fine, dtype=np.float64)
+        s = s[:, None] if s.ndim == 1 else (s.T if s.shape[0] != n else s)   # (n, k)
+        s = np.c_[s, np.zeros((n, 2))][:, :2]
+        fold = getattr(fr, "fold", None)
+        carried = getattr(self, "_carried", None)
+        if carried is None:
+            return fr.V, fr.N, s, fold
+        k = len(carried.V)
+        V = np.r_[np.asarray(fr.V, dtype=np.float64), self.model.carried_at(self.model.time)]
+        N = None if fr.N is None else np.r_[fr.N, carried.N]
+        if fold is not None:
+            fold = (np.r_[fold[0], carried.N], np.r_[fold[1], np.zeros(k)])
+        return V, N, np.r_[s, np.zeros((k, 2))], fold
 
     def texture_space_texture(self):
         """The texture-space picture (redrawn only when the mesh or heights changed).
@@ -380,7 +410,7 @@ class ViewerApp:
     def reset_camera(self) -> None:
         """Back to the scene's ``[render]`` camera."""
         from skinwrinkles.render.camera import OrbitCamera
-        self.camera = OrbitCamera.from_params(self.model.scene.render, self.model.V_rest)
+        self.camera = OrbitCamera.from_params(self.model.scene.render, _framed(self.model))
 
     def face_the_skin(self) -> None:
         """Turn the camera to look at the patch along its mean normal (the skin's outside)."""
@@ -398,6 +428,13 @@ class ViewerApp:
         self.renderer.release()
         if self.picture is not None:
             self.picture.release()
+
+
+def _framed(model) -> np.ndarray:
+    """The points the scene's camera frames: the body and the parts carried beside it
+    (as `render` frames them)."""
+    carried = model.carried_mesh
+    return model.V_rest if carried is None else np.r_[model.V_rest, carried.V]
 
 
 def read_framebuffer(fbo) -> np.ndarray:

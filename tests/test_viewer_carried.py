@@ -1,0 +1,158 @@
+"""The viewer draws what ``part.select`` left out (eyes, teeth, the back of the head) as
+``render`` does, and shades the folds per fragment with the same fold map."""
+
+import copy
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("moderngl")
+pytest.importorskip("moderngl_window")
+
+SCENE = """
+[scene]
+name = "mask"
+seed = 1
+[part]
+mesh = "mask.obj"
+unit = "mm"
+select = ["material:M_Face"]
+[mapping]
+method = "planar"
+[large]
+[[large.wrinkles]]
+name = "fold"
+control = [[0.15, 0.5], [0.4, 0.55], [0.6, 0.55], [0.85, 0.5]]
+depth = 1.2
+width = 2.5
+r = 1.0
+"""
+
+
+def _obj(path: Path) -> None:
+    """A skin patch (M_Face, selected) with an eyeball in front of it (M_ScleraLeft), a
+    see-through shell round the eyeball (M_EyeOcclusion) and a strip of skin below
+    (M_BackHead): the ICT head's kinds of carried part, small."""
+    import trimesh
+    n = 30
+    x, y = np.meshgrid(np.linspace(-20, 20, n), np.linspace(-20, 20, n))
+    z = 4.0 * np.exp(-(x ** 2 + y ** 2) / 400.0)
+    V = [np.c_[x.ravel(), y.ravel(), z.ravel()]]
+    i, j = np.meshgrid(np.arange(n - 1), np.arange(n - 1), indexing="ij")
+    a = (i * n + j).ravel()
+    patch = np.concatenate([np.c_[a, a + 1, a + n + 1], np.c_[a, a + n + 1, a + n]])
+    strip = np.array([[0, 1, 2], [0, 2, 3]])
+    strip_V = np.array([[-20, -30, 0], [20, -30, 0], [20, -21, 0], [-20, -21, 0]], float)
+    eye = trimesh.creation.icosphere(subdivisions=2, radius=5.0)
+    shell = trimesh.creation.icosphere(subdivisions=1, radius=5.5)
+    parts = [("M_Face", V[0], patch), ("M_BackHead", strip_V, strip),
+             ("M_ScleraLeft", eye.vertices + [8.0, 8.0, 12.0], eye.faces),
+             ("M_EyeOcclusion", shell.vertices + [8.0, 8.0, 12.0], shell.faces)]
+    lines, off = [], 0
+    for _, P, _ in parts:
+        lines += [f"v {p[0]:.6f} {p[1]:.6f} {p[2]:.6f}" for p in P]
+    for name, P, F in parts:
+        lines.append(f"usemtl {name}")
+        lines += ["f " + " ".join(str(k + off + 1) for k in f) for f in F]
+        off += len(P)
+    path.write_text("\n".join(lines) + "\n")
+
+
+@pytest.fixture(scope="module")
+def scene(tmp_path_factory):
+    from skinwrinkles.scene import load_scene
+    d = tmp_path_factory.mktemp("carried")
+    _obj(d / "mask.obj")
+    (d / "mask.toml").write_text(SCENE)
+    return load_scene(d / "mask.toml")
+
+
+def _sclera_pixels(img) -> int:
+    """Pixels of the sclera's pale grey (r, g, b close together and bright), not skin."""
+    im = img.astype(int)
+    return int(((im.min(axis=-1) > 110) & (im.max(axis=-1) - im.min(axis=-1) < 30)).sum())
+
+
+def test_viewer_draws_the_carried_parts_as_render_does(scene):
+    from skinwrinkles.session.rendering import render_scene
+    from skinwrinkles.viewer.model import ViewerModel
+    from skinwrinkles.viewer.window import HeadlessViewer
+    m = ViewerModel(scene, texture_size=64, background=False)
+    c = m.carried_mesh
+    assert c is not None and len(c.F) == 2 + 320 + 80
+    with HeadlessViewer(m, 128, ui=False) as hv:
+        img = hv.render()
+        app = hv.app
+        # eyeball and strip drawn, the shell left out (as carried_layout says)
+        assert app.renderer.n_triangles == len(m.F) + 2 + 320
+        assert _sclera_pixels(img) > 40, "the eyeball shows, not covered by its shell"
+        # the same picture as `render` of the same runtime (same layout, colours, folds)
+        ref = render_scene(m.scene, frames=1, size=128, model=m).images[0]
+        if os.environ.get("SKINWRINKLES_TEST_IMAGES"):     # to look at
+            from skinwrinkles.io.output import save_png8
+            save_png8(Path(os.environ["SKINWRINKLES_TEST_IMAGES"]) / "viewer_carried.png",
+                      np.concatenate([img, ref], axis=1))
+        diff = np.abs(img.astype(int) - ref.astype(int))
+        assert diff.mean() < 1.0 and np.percentile(diff, 99) <= 8, (diff.mean(), diff.max())
+        assert app.renderer.fold_tex is not None     # per-fragment fold shading is on
+        cam = copy.deepcopy(app.camera)
+    m.close()
+    # without the carried parts the eyeball and the strip are gone
+    bare = ViewerModel(scene, texture_size=64, background=False)
+    bare.session.__dict__["carried_mesh"] = None
+    with HeadlessViewer(bare, 128, ui=False) as hv:
+        hv.app.camera = cam                          # the same view (it framed the parts too)
+        alone = hv.render()
+    bare.close()
+    assert _sclera_pixels(alone) < _sclera_pixels(img) / 4
+    bg = alone[0, 0].astype(int)
+    covered = lambda im: int((np.abs(im.astype(int) - bg).sum(axis=-1) > 30).sum())  # noqa
+    assert covered(img) > covered(alone) + 100
+
+
+def test_viewer_poses_the_carried_parts_each_frame(scene):
+    """The carried vertices are the model's carried_at(t) of the frame's time."""
+    from skinwrinkles.viewer.model import ViewerModel
+    from skinwrinkles.viewer.window import HeadlessViewer
+    m = ViewerModel(scene, texture_size=64, background=False)
+    rest = m.carried_mesh.V
+    m.session.carried_at = lambda t: rest + np.array([0.0, -6.0 * t, 0.0])   # the eye drops
+    with HeadlessViewer(m, 96, ui=False) as hv:
+        a = hv.render()
+        m.time = 1.0                                 # a still scene: set the clock directly
+        b = hv.render()
+        m.time = 0.0
+        again = hv.render()
+    m.close()
+    assert np.array_equal(a, again)
+    changed = np.abs(a.astype(int) - b.astype(int)).sum(axis=-1) > 30
+    assert changed.sum() > 30                        # the eyeball moved
+    assert not changed[:, :20].any()                 # the skin on the left did not
+
+
+def test_fold_map_follows_edits_in_the_background(scene):
+    """After a wrinkle edit the old curves' slopes are dropped at once; the new map is
+    built off the frame loop and swapped in; then the frame is `render`'s again."""
+    from skinwrinkles.session.rendering import render_scene
+    from skinwrinkles.viewer.model import ViewerModel
+    from skinwrinkles.viewer.window import HeadlessViewer
+    from skinwrinkles.wrinkles.large_scale import fold_map
+    m = ViewerModel(scene, texture_size=64, background=True)
+    with HeadlessViewer(m, 96, ui=False) as hv:
+        hv.render()
+        g0, v0 = m.fold_map(), m.versions["folds"]
+        assert g0 is not None and hv.app.renderer.fold_tex is not None
+        m.move_control_point(0, 1, [0.4, 0.35])
+        assert m.fold_map() is None and m.versions["folds"] > v0   # stale: not shown
+        hv.render()
+        m.wait()
+        g1 = m.fold_map()
+        assert g1 is not None and not np.array_equal(g0, g1)
+        np.testing.assert_array_equal(g1, fold_map(m.wrinkles)[0])
+        img = hv.render()
+        assert hv.app.renderer.fold_tex is not None
+        ref = render_scene(m.scene, frames=1, size=96, model=m).images[0]
+        assert np.abs(img.astype(int) - ref.astype(int)).mean() < 1.0
+    m.close()
