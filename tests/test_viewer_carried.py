@@ -11,6 +11,8 @@ import pytest
 pytest.importorskip("moderngl")
 pytest.importorskip("moderngl_window")
 
+from test_export_carried import mask_obj  # noqa: E402  (the same small head)
+
 SCENE = """
 [scene]
 name = "mask"
@@ -31,40 +33,11 @@ r = 1.0
 """
 
 
-def _obj(path: Path) -> None:
-    """A skin patch (M_Face, selected) with an eyeball in front of it (M_ScleraLeft), a
-    see-through shell round the eyeball (M_EyeOcclusion) and a strip of skin below
-    (M_BackHead): the ICT head's kinds of carried part, small."""
-    import trimesh
-    n = 30
-    x, y = np.meshgrid(np.linspace(-20, 20, n), np.linspace(-20, 20, n))
-    z = 4.0 * np.exp(-(x ** 2 + y ** 2) / 400.0)
-    V = [np.c_[x.ravel(), y.ravel(), z.ravel()]]
-    i, j = np.meshgrid(np.arange(n - 1), np.arange(n - 1), indexing="ij")
-    a = (i * n + j).ravel()
-    patch = np.concatenate([np.c_[a, a + 1, a + n + 1], np.c_[a, a + n + 1, a + n]])
-    strip = np.array([[0, 1, 2], [0, 2, 3]])
-    strip_V = np.array([[-20, -30, 0], [20, -30, 0], [20, -21, 0], [-20, -21, 0]], float)
-    eye = trimesh.creation.icosphere(subdivisions=2, radius=5.0)
-    shell = trimesh.creation.icosphere(subdivisions=1, radius=5.5)
-    parts = [("M_Face", V[0], patch), ("M_BackHead", strip_V, strip),
-             ("M_ScleraLeft", eye.vertices + [8.0, 8.0, 12.0], eye.faces),
-             ("M_EyeOcclusion", shell.vertices + [8.0, 8.0, 12.0], shell.faces)]
-    lines, off = [], 0
-    for _, P, _ in parts:
-        lines += [f"v {p[0]:.6f} {p[1]:.6f} {p[2]:.6f}" for p in P]
-    for name, P, F in parts:
-        lines.append(f"usemtl {name}")
-        lines += ["f " + " ".join(str(k + off + 1) for k in f) for f in F]
-        off += len(P)
-    path.write_text("\n".join(lines) + "\n")
-
-
 @pytest.fixture(scope="module")
 def scene(tmp_path_factory):
     from skinwrinkles.scene import load_scene
     d = tmp_path_factory.mktemp("carried")
-    _obj(d / "mask.obj")
+    mask_obj(d / "mask.obj")
     (d / "mask.toml").write_text(SCENE)
     return load_scene(d / "mask.toml")
 
