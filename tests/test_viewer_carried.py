@@ -129,3 +129,30 @@ def test_fold_map_follows_edits_in_the_background(scene):
         ref = render_scene(m.scene, frames=1, size=96, model=m).images[0]
         assert np.abs(img.astype(int) - ref.astype(int)).mean() < 1.0
     m.close()
+
+
+@pytest.mark.slow
+def test_the_bundled_face_in_the_viewer_is_renders_picture():
+    """The ICT head at its brow raise: the viewer shows the whole head (eyes, teeth, the
+    back of the head moved by the shapes) as `render` draws it."""
+    from skinwrinkles.scene import load_scene
+    from skinwrinkles.session.rendering import render_scene
+    from skinwrinkles.viewer.model import ViewerModel
+    from skinwrinkles.viewer.window import HeadlessViewer
+    m = ViewerModel(load_scene("face"), texture_size=128, background=False)
+    assert m.animated and m.carried_mesh is not None
+    t = 0.5 * m.duration
+    moved = np.abs(m.carried_at(t) - m.carried_mesh.V).max()
+    assert moved > 0.5                              # the carried parts follow the shapes (mm)
+    with HeadlessViewer(m, 160, ui=False) as hv:
+        m.scrub(t)
+        img = hv.render()
+        assert hv.app.renderer.fold_tex is not None
+        ref = render_scene(m.scene, times=[t], size=160, model=m).images[0]
+    m.close()
+    diff = np.abs(img.astype(int) - ref.astype(int))
+    assert diff.mean() < 1.0, diff.mean()
+    # the back of the head and the neck are drawn: the head covers its whole outline
+    bg = img[0, 0].astype(int)
+    covered = (np.abs(img.astype(int) - bg).sum(axis=-1) > 30).mean()
+    assert covered > 0.3, covered
