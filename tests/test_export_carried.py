@@ -117,10 +117,15 @@ def test_gltf_and_obj_colour_the_carried_parts(mask, tmp_path):
                  "--quiet"]) == 0
     g = pygltflib.GLTF2().load(str(tmp_path / "g" / "wrinkled.glb"))
     mats = {m.name: m for m in g.materials}
-    assert set(mats) == {"M_Face", "M_BackHead", "M_ScleraLeft", "M_EyeOcclusion"}
+    # the front of the sclera is its eye's iris (as the renderer paints it)
+    assert set(mats) == {"M_Face", "M_BackHead", "M_ScleraLeft", "M_IrisLeft", "M_EyeOcclusion"}
+    counts = {g.materials[p.material].name: g.accessors[p.indices].count // 3
+              for p in g.meshes[0].primitives}
+    assert 0 < counts["M_IrisLeft"] < counts["M_ScleraLeft"]
+    assert counts["M_IrisLeft"] + counts["M_ScleraLeft"] == 320
     face = mats["M_Face"]
     assert face.pbrMetallicRoughness.baseColorTexture is not None
-    for name in ("M_BackHead", "M_ScleraLeft", "M_EyeOcclusion"):
+    for name in ("M_BackHead", "M_ScleraLeft", "M_IrisLeft", "M_EyeOcclusion"):
         m = mats[name]
         factor, mode = carried_material(name, rgb)
         assert m.pbrMetallicRoughness.baseColorFactor == factor, name

@@ -68,8 +68,8 @@ from skinwrinkles.io.meshes import write_obj as write_obj_file
 from skinwrinkles.io.output import atomic_path
 from skinwrinkles.mesh.geometry import split_at_seams, vertex_normals
 from skinwrinkles.session import Session
-from skinwrinkles.export.glb import (GlbBuffers, carried_material, png_bytes, save_mesh_glb,
-                                     unweld_seam, vertex_tangents)
+from skinwrinkles.export.glb import (GlbBuffers, carried_face_names, carried_material, png_bytes,
+                                     save_mesh_glb, unweld_seam, vertex_tangents)
 
 __all__ = ["Maps", "bake_maps", "unweld_seam", "vertex_tangents", "png_bytes", "write_gltf",
            "write_mtl", "write_obj", "obj_name", "export_scene", "FORMATS", "UNIT_SCALE"]
@@ -459,7 +459,8 @@ def _skin_name(scene) -> str:
 
 
 def _carried_names(model) -> list[str]:
-    """Each carried (unselected) triangle's material in the file, or :data:`UNWRINKLED`."""
+    """Each carried (unselected) triangle's material in the file, or :data:`UNWRINKLED`
+    (the front of each sclera: its eye's iris, :func:`~skinwrinkles.export.glb.carried_face_names`)."""
     body = model.body
     mesh = getattr(body, "mesh", None)
     carried = model.carried_mesh
@@ -475,7 +476,8 @@ def _carried_names(model) -> list[str]:
         g = np.asarray(mesh.groups[k], np.int64)
         g = g[where[g] < 0]                                  # a face's first material
         where[g] = i
-    return [mats[w].split(":", 1)[1] if w >= 0 else UNWRINKLED for w in where[rest]]
+    names = [mats[w].split(":", 1)[1] if w >= 0 else UNWRINKLED for w in where[rest]]
+    return carried_face_names(carried, names)        # the front of each sclera: its iris
 
 
 def _with_carried(scene, model, V2, F2, UV2, N2, layout: dict):

@@ -16,7 +16,7 @@ from skinwrinkles.mesh.geometry import split_seam
 from skinwrinkles.texture.uv import uv_and_wrap
 
 __all__ = ["GlbBuffers", "unweld_seam", "vertex_tangents", "png_bytes", "save_mesh_glb",
-           "carried_material", "srgb_to_linear"]
+           "carried_material", "carried_face_names", "srgb_to_linear"]
 
 
 class GlbBuffers:
@@ -336,6 +336,47 @@ def carried_material(name: str, skin_rgb) -> tuple[list[float], str]:
     rgb = skin_rgb if MATERIAL_ALBEDO[k] is None else MATERIAL_ALBEDO[k]
     lin = srgb_to_linear(to_uint8(np.asarray(rgb, dtype=np.float64).reshape(3)) / 255.0)
     return [round(float(x), 6) for x in lin] + [1.0], "OPAQUE"
+
+
+def carried_face_names(carried, names: list) -> list:
+    """The carried triangles' material names, the front of each sclera as its eye's iris.
+
+    A production eyeball's iris is a texture, or a mesh behind a sclera that is drawn
+    see-through: the renderer paints an iris on the front of each sclera instead
+    (:func:`skinwrinkles.session.rendering.carried_kinds`), and so do the exports, by
+    giving those triangles the eye's iris material (``M_ScleraLeft`` -> ``M_IrisLeft``,
+    the file's own iris material when it has one).
+
+    Parameters
+    ----------
+    carried : namespace
+        :attr:`Session.carried_mesh`.
+    names : list of str
+        Each carried triangle's material name, in ``carried.F``'s order.
+
+    Returns
+    -------
+    list of str
+        The names, the painted irises' changed.
+    """
+    import re
+
+    from skinwrinkles.render.skin_color import MATERIAL_KINDS, material_kind
+    from skinwrinkles.session.rendering import carried_kinds
+    names = list(names)
+    if len(names) != len(carried.F):
+        return names
+    iris, sclera = MATERIAL_KINDS.index("iris"), MATERIAL_KINDS.index("sclera")
+    renamed: dict[str, str] = {}
+    for q in np.flatnonzero(carried_kinds(carried) == iris):
+        n = names[q]
+        if material_kind(n) != sclera:
+            continue
+        if n not in renamed:
+            to = re.sub("(?i)sclera", "Iris", n)
+            renamed[n] = to if material_kind(to) == iris else f"Iris ({len(renamed)})"
+        names[q] = renamed[n]
+    return names
 
 
 def save_mesh_glb(path, name: str, primitives: list, buf: "GlbBuffers", materials: list,

@@ -201,8 +201,8 @@ def write_tiled_gltf(path, V, F, UV, N, group: np.ndarray, materials: list, imag
     """
     import pygltflib as gl
 
-    from skinwrinkles.export.glb import (GlbBuffers, carried_material, png_bytes,
-                                         save_mesh_glb, vertex_tangents)
+    from skinwrinkles.export.glb import (GlbBuffers, carried_face_names, carried_material,
+                                         png_bytes, save_mesh_glb, vertex_tangents)
 
     V = np.asarray(V, np.float64)
     F = np.asarray(F, np.int64)
@@ -254,10 +254,14 @@ def write_tiled_gltf(path, V, F, UV, N, group: np.ndarray, materials: list, imag
             fm = np.full(len(rF), -1)
         skin_rgb = np.mean([np.asarray(images[t][0], np.float64).reshape(-1, 3).mean(axis=0)
                             for t in tex_of] or [[0.8, 0.8, 0.8]], axis=0)
+        face_names = carried_face_names(rest, [
+            names[j].split(":", 1)[-1] if 0 <= j < len(names) else "unwrinkled" for j in fm])
+        order = list(dict.fromkeys(face_names))
+        fm = np.array([order.index(n) for n in face_names], np.int64)
         # one primitive per file material (a triangle of none: "unwrinkled"), in the
         # renderer's colours: skin-coloured back of the head, eyes, teeth; veils hidden
         for j in np.unique(fm):
-            mname = names[j].split(":", 1)[-1] if 0 <= j < len(names) else "unwrinkled"
+            mname = order[j]
             factor, mode = carried_material(mname, skin_rgb)
             pbr = gl.PbrMetallicRoughness(metallicFactor=0.0, roughnessFactor=0.6,
                                           baseColorFactor=factor)

@@ -26,7 +26,7 @@ from skinwrinkles.texture.uv import as_texture_space
 from skinwrinkles.wrinkles.large_scale import WrinkleSet, fold_map
 from skinwrinkles.session.runtime import Session, s_full_fine_of
 
-__all__ = ["render_scene", "RenderResult", "carried_layout", "segment_medians"]
+__all__ = ["render_scene", "RenderResult", "carried_layout", "carried_kinds", "segment_medians"]
 
 
 class RenderResult:
@@ -108,10 +108,10 @@ def carried_layout(carried) -> tuple[np.ndarray, np.ndarray]:
 
     The carried parts' coordinates sit off the height maps (v = -1, where the maps
     are flat), and u = -1 - kind tells the fragment shader what each part is
-    (:func:`~skinwrinkles.render.skin_color.material_kind`: skin, sclera, iris,
-    teeth, gums, lashes); see-through layers (eye occlusion, tear film) are left out,
-    and an iris is painted on the front of each sclera (a production eyeball's iris
-    is a texture, or a mesh behind a cornea that is part of the sclera).
+    (:func:`carried_kinds`: skin, sclera, iris, teeth, gums, lashes); see-through
+    layers (eye occlusion, tear film) are left out, and an iris is painted on the
+    front of each sclera (a production eyeball's iris is a texture, or a mesh behind
+    a cornea that is part of the sclera).
 
     Parameters
     ----------
@@ -126,13 +126,39 @@ def carried_layout(carried) -> tuple[np.ndarray, np.ndarray]:
         Per vertex.
     """
     F = np.asarray(carried.F, dtype=np.int64)
+    fk = carried_kinds(carried)
+    UV = np.full((len(carried.V), 2), -1.0)
+    shown = fk >= 0
+    for c in range(3):
+        UV[F[shown, c], 0] = -1.0 - fk[shown]
+    return F[shown], UV
+
+
+def carried_kinds(carried) -> np.ndarray:
+    """What each triangle of the carried parts is drawn as (:func:`carried_layout`'s choice).
+
+    Its material's :func:`~skinwrinkles.render.skin_color.material_kind`, with the front
+    of each sclera painted as its iris: a disc of 30 degrees about the eye's forward axis
+    (+z, the bundled parts' forward). Exports give those triangles the iris colour too.
+
+    Parameters
+    ----------
+    carried : namespace
+        :attr:`Session.carried_mesh` (``V``, ``F``, ``materials``, ``face_material``).
+
+    Returns
+    -------
+    (q,) int ndarray
+        Per triangle, an index into :data:`~skinwrinkles.render.skin_color.MATERIAL_KINDS`,
+        or -1 for a see-through layer that is not drawn.
+    """
+    F = np.asarray(carried.F, dtype=np.int64)
     fm = np.asarray(getattr(carried, "face_material", np.full(len(F), -1)), dtype=np.int64)
     kinds = np.array([material_kind(m) for m in getattr(carried, "materials", [])] + [0],
                      dtype=np.int64)
     fk = kinds[fm]                                   # -1 (no material) reads the spare 0
     # a production eyeball's iris is a texture (or a mesh behind its cornea): paint it on
-    # the front of each sclera instead, a disc of 30 degrees about the eye's forward axis
-    # (+z, the bundled parts' forward)
+    # the front of each sclera instead
     V = np.asarray(carried.V, dtype=np.float64)
     sclera, iris = MATERIAL_KINDS.index("sclera"), MATERIAL_KINDS.index("iris")
     for j in np.flatnonzero(kinds[:-1] == sclera):
@@ -142,11 +168,7 @@ def carried_layout(carried) -> tuple[np.ndarray, np.ndarray]:
         d = V[F[on]].mean(axis=1) - centre
         cos = d[:, 2] / np.maximum(np.linalg.norm(d, axis=1), 1e-12)
         fk[on[cos > np.cos(np.radians(30.0))]] = iris
-    UV = np.full((len(carried.V), 2), -1.0)
-    shown = fk >= 0
-    for c in range(3):
-        UV[F[shown, c], 0] = -1.0 - fk[shown]
-    return F[shown], UV
+    return fk
 
 
 def render_scene(scene, frames: int | None = None, size: int | None = None,
