@@ -35,7 +35,9 @@ and UVs ``UV[uv_of]`` exactly. The MTL names the normal map as
 Map node of strength 1 (``tests/test_blender.py`` checks both files in Blender).
 
 What ``part.select`` leaves out is written too, unwrinkled and at rest, one primitive
-(glTF) or object (OBJ) per material of the file. When the mesh file is a glTF, the glTF
+(glTF) or object (OBJ) per material of the file, in the colours the renderer draws it
+with (:func:`skinwrinkles.export.glb.carried_material`: the back of the head in the
+skin colour, eyes and teeth, see-through layers masked out). When the mesh file is a glTF, the glTF
 export is the artist's file again with the wrinkles in it
 (:func:`skinwrinkles.export.reexport.reexport_gltf`: its nodes, meshes, vertex order,
 UVs, morph targets, skins, animations and materials kept); ``export.json`` says so under

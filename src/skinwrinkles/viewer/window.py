@@ -13,6 +13,12 @@ large-scale edits apply at once, fine-scale edits re-carve in the background
 S screenshot, Ctrl+S save the edited scene, R reset the camera to the
 scene's, F turn it to face the skin (along the patch's mean normal).
 
+The 3D view is ``render``'s picture of the same runtime: what ``part.select``
+left out (eyes, teeth, the back of the head) is drawn beside the body, posed each
+frame (``ViewerModel.carried_at``), in the colours of
+:func:`skinwrinkles.session.rendering.carried_layout`, and the large wrinkles are
+shaded per fragment from :meth:`ViewerModel.fold_map` (``Renderer.set_folds``).
+
 ``skinwrinkles view SCENE --headless --frames N`` runs the same window class on
 moderngl-window's headless window (EGL), so the drawing and the panels are
 exercised without a display.
