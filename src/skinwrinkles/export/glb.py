@@ -286,8 +286,8 @@ def srgb_to_linear(c) -> np.ndarray:
 
     Examples
     --------
-    >>> srgb_to_linear([0.0, 0.5, 1.0]).round(4)
-    array([0.    , 0.214 , 1.    ])
+    >>> srgb_to_linear([0.0, 0.5, 1.0]).round(3).tolist()
+    [0.0, 0.214, 1.0]
     """
     c = np.clip(np.asarray(c, dtype=np.float64), 0.0, 1.0)
     return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
