@@ -12,6 +12,7 @@ pytest.importorskip("moderngl")
 pytest.importorskip("moderngl_window")
 
 from test_export_carried import mask_obj  # noqa: E402  (the same small head)
+from test_viewer import x_display  # noqa: E402,F401  (a display for the real window)
 
 SCENE = """
 [scene]
@@ -156,3 +157,48 @@ def test_the_bundled_face_in_the_viewer_is_renders_picture():
     bg = img[0, 0].astype(int)
     covered = (np.abs(img.astype(int) - bg).sum(axis=-1) > 30).mean()
     assert covered > 0.3, covered
+
+
+_WINDOW = r"""
+import sys
+from moderngl_window.timers.clock import Timer
+from skinwrinkles.scene import load_scene
+from skinwrinkles.viewer.window import SkinViewerWindow, _make_window
+from skinwrinkles.viewer.model import ViewerModel
+m = ViewerModel(load_scene(sys.argv[1]), texture_size=64)
+w = _make_window(False, (640, 480))
+cfg = SkinViewerWindow(ctx=w.ctx, wnd=w, timer=Timer(), model=m, ui=False)
+for k in range(4):
+    w.use(); w.render(k / 24, 1 / 24); w.swap_buffers()
+m.wait()
+for k in range(2):
+    w.use(); w.render(k / 24, 1 / 24); w.swap_buffers()
+import subprocess
+xwd = subprocess.run(["xwd", "-root", "-silent"], capture_output=True, check=True).stdout
+subprocess.run(["convert", "xwd:-", sys.argv[2]], input=xwd, check=True)
+print("folds", cfg.app.renderer.fold_tex is not None)
+cfg.release(); w.destroy(); m.close()
+print("window ok")
+"""
+
+
+def test_a_real_window_shows_the_carried_parts(scene, x_display, tmp_path):
+    """The pyglet window under X (Xvfb): the screen shows the eyeball beside the skin."""
+    import shutil
+    import subprocess
+    import sys
+
+    from PIL import Image
+    if not (shutil.which("xwd") and shutil.which("convert")):
+        pytest.skip("no xwd/convert for a screenshot")
+    shot = tmp_path / "window.png"
+    env = dict(os.environ, DISPLAY=x_display)
+    r = subprocess.run([sys.executable, "-c", _WINDOW, str(scene.path), str(shot)],
+                       capture_output=True, text=True, timeout=180, env=env)
+    assert r.returncode == 0 and "window ok" in r.stdout, r.stderr[-2000:]
+    assert "folds True" in r.stdout
+    win = np.asarray(Image.open(shot).convert("RGB"))[:480, :640]
+    im = win.astype(int)
+    skin = (im[..., 0] > im[..., 1] + 8) & (im[..., 1] > im[..., 2]) & (im[..., 0] > 60)
+    assert skin.mean() > 0.05, skin.mean()
+    assert _sclera_pixels(win) > 100
