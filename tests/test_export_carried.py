@@ -226,3 +226,22 @@ def test_blender_shows_the_back_of_the_head_in_skin_colour(tmp_path):
     # the two sides are the same colour (no hard edge at the material border)
     hue = lambda px: np.median(px[:, 0] - px[:, 2]) / np.median(px.mean(-1))  # noqa
     assert abs(hue(lit(front)) - hue(lit(behind))) < 0.15
+
+
+@pytest.mark.slow
+@needs_validator
+def test_the_faces_static_export_passes_the_khronos_validator(tmp_path):
+    """The bundled face, its 11 carried materials coloured (4 of them masked out)."""
+    import pygltflib
+    from skinwrinkles.cli import main
+    from test_gltf_validator import _validate
+    assert main(["export", "face", "--out", str(tmp_path / "e"), "--size", "32",
+                 "--frames", "1", "--quiet"]) == 0
+    g = pygltflib.GLTF2().load(str(tmp_path / "e" / "wrinkled.glb"))
+    modes = {m.name: m.alphaMode or "OPAQUE" for m in g.materials}
+    assert {n for n, a in modes.items() if a == "MASK"} == {
+        "M_EyeBlend", "M_EyeLashes", "M_EyeOcclusion", "M_LacrimalFluid"}
+    (rep,) = _validate(tmp_path / "e" / "wrinkled.glb")
+    assert (rep["errors"], rep["warnings"], rep["hints"]) == (0, 0, 0), rep["messages"]
+    assert all(re.match(r"UNUSED_OBJECT /meshes/0/primitives/[1-9]\d*/attributes/TEXCOORD_0:", m)
+               for m in rep["messages"]), rep["messages"]
