@@ -420,8 +420,10 @@ class ViewerModel:
         return updater.update(np.asarray(self.animator(self.time), dtype=np.float64))
 
     def _fold_version(self):
+        """The wrinkles a fold map is of: the set itself (not its id, which a new set may
+        reuse) and its edit count."""
         ws = self.wrinkles
-        return None if ws is None or not ws.wrinkles else (id(ws), getattr(ws, "version", 0))
+        return None if ws is None or not ws.wrinkles else _FoldKey(ws, getattr(ws, "version", 0))
 
     def fold_map(self) -> np.ndarray | None:
         """The large wrinkles' slopes in texture space for per-fragment fold shading.
@@ -1123,6 +1125,21 @@ class ViewerModel:
 
 
 # ---------------------------------------------------------------- helpers
+class _FoldKey:
+    """A WrinkleSet and its version, equal only for the same set (``is``) and version."""
+
+    __slots__ = ("ws", "version")
+
+    def __init__(self, ws, version: int) -> None:
+        self.ws, self.version = ws, version
+
+    def __eq__(self, other) -> bool:
+        return (isinstance(other, _FoldKey) and other.ws is self.ws
+                and other.version == self.version)
+
+    __hash__ = None  # type: ignore[assignment]
+
+
 def _vector_direction(v) -> np.ndarray:
     """A DirectionVector's texture-space direction (from ``direction`` or ``angle``)."""
     d = getattr(v, "direction", None)
