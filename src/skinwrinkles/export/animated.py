@@ -193,8 +193,8 @@ def animated_gltf(session, path: str | Path, times: np.ndarray, maps, unit: str 
     """
     import pygltflib as gl
 
-    from skinwrinkles.export.glb import (GlbBuffers, carried_material, png_bytes, unweld_seam,
-                                         vertex_tangents)
+    from skinwrinkles.export.glb import (GlbBuffers, carried_material, mean_rgb, png_bytes,
+                                         unweld_seam, vertex_tangents)
     from skinwrinkles.mesh.geometry import split_at_seams, vertex_normals
 
     if unit not in UNIT_TO_MM:
@@ -349,7 +349,7 @@ def animated_gltf(session, path: str | Path, times: np.ndarray, maps, unit: str 
                       normalTexture=gl.NormalMaterialTexture(index=1, scale=1.0))
     tnames = [nm for nm, _ in targets]
     mats = [mat]
-    skin_rgb = np.asarray(maps.base_color, np.float64).reshape(-1, 3).mean(axis=0)
+    skin_rgb = mean_rgb(maps.base_color)
     for nm in c_names:   # skin, eyes and teeth in the renderer's colours, veils hidden
         factor, mode = carried_material(nm, skin_rgb)
         mats.append(gl.Material(name=nm, pbrMetallicRoughness=gl.PbrMetallicRoughness(

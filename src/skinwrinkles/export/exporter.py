@@ -70,8 +70,8 @@ from skinwrinkles.io.meshes import write_obj as write_obj_file
 from skinwrinkles.io.output import atomic_path
 from skinwrinkles.mesh.geometry import split_at_seams, vertex_normals
 from skinwrinkles.session import Session
-from skinwrinkles.export.glb import (GlbBuffers, carried_face_names, carried_material, png_bytes,
-                                     save_mesh_glb, unweld_seam, vertex_tangents)
+from skinwrinkles.export.glb import (GlbBuffers, carried_face_names, carried_material, mean_rgb,
+                                     png_bytes, save_mesh_glb, unweld_seam, vertex_tangents)
 
 __all__ = ["Maps", "bake_maps", "unweld_seam", "vertex_tangents", "png_bytes", "write_gltf",
            "write_mtl", "write_obj", "obj_name", "export_scene", "FORMATS", "UNIT_SCALE"]
@@ -239,7 +239,7 @@ def write_gltf(path: str | Path, V: np.ndarray, F: np.ndarray, UV: np.ndarray, N
     T = vertex_tangents(V, F, UV, N)
     prims = _primitives(F, materials, name)
     wrinkled = None if wrinkled is None else {str(w) for w in wrinkled}
-    skin_rgb = np.asarray(maps.base_color, np.float64).reshape(-1, 3).mean(axis=0)
+    skin_rgb = mean_rgb(maps.base_color)
 
     buf = GlbBuffers()
     view, accessor = buf.view, buf.accessor

@@ -16,7 +16,7 @@ from skinwrinkles.mesh.geometry import split_seam
 from skinwrinkles.texture.uv import uv_and_wrap
 
 __all__ = ["GlbBuffers", "unweld_seam", "vertex_tangents", "png_bytes", "save_mesh_glb",
-           "carried_material", "carried_face_names", "srgb_to_linear"]
+           "carried_material", "carried_face_names", "srgb_to_linear", "mean_rgb"]
 
 
 class GlbBuffers:
@@ -291,6 +291,30 @@ def srgb_to_linear(c) -> np.ndarray:
     """
     c = np.clip(np.asarray(c, dtype=np.float64), 0.0, 1.0)
     return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
+def mean_rgb(img) -> np.ndarray:
+    """The mean colour of an RGB image, from at most 64 x 64 of its texels (a base-colour
+    map of 16K texels a side is averaged in microseconds).
+
+    Parameters
+    ----------
+    img : (h, w, 3) array_like
+        The image (a flat one gives its colour exactly).
+
+    Returns
+    -------
+    (3,) float64 ndarray
+
+    Examples
+    --------
+    >>> mean_rgb(np.full((4096, 4096, 3), 0.25)).tolist()
+    [0.25, 0.25, 0.25]
+    """
+    a = np.asarray(img)
+    a = a.reshape(1, 1, 3) if a.ndim == 1 else a
+    h, w = a.shape[:2]
+    return a[::max(1, h // 64), ::max(1, w // 64)].reshape(-1, 3).astype(np.float64).mean(axis=0)
 
 
 def carried_material(name: str, skin_rgb) -> tuple[list[float], str]:

@@ -202,7 +202,7 @@ def write_tiled_gltf(path, V, F, UV, N, group: np.ndarray, materials: list, imag
     import pygltflib as gl
 
     from skinwrinkles.export.glb import (GlbBuffers, carried_face_names, carried_material,
-                                         png_bytes, save_mesh_glb, vertex_tangents)
+                                         mean_rgb, png_bytes, save_mesh_glb, vertex_tangents)
 
     V = np.asarray(V, np.float64)
     F = np.asarray(F, np.int64)
@@ -252,8 +252,8 @@ def write_tiled_gltf(path, V, F, UV, N, group: np.ndarray, materials: list, imag
         fm = np.asarray(getattr(rest, "face_material", np.full(len(rF), -1)), np.int64)
         if len(fm) != len(rF):
             fm = np.full(len(rF), -1)
-        skin_rgb = np.mean([np.asarray(images[t][0], np.float64).reshape(-1, 3).mean(axis=0)
-                            for t in tex_of] or [[0.8, 0.8, 0.8]], axis=0)
+        skin_rgb = np.mean([mean_rgb(images[t][0]) for t in tex_of] or [[0.8, 0.8, 0.8]],
+                           axis=0)
         face_names = carried_face_names(rest, [
             names[j].split(":", 1)[-1] if 0 <= j < len(names) else "unwrinkled" for j in fm])
         order = list(dict.fromkeys(face_names))
