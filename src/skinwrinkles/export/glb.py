@@ -4,7 +4,8 @@
 and accessors (4-byte aligned, min/max where the spec asks for them);
 :func:`vertex_tangents` gives glTF's ``TANGENT``; :func:`unweld_seam` duplicates
 the seam vertices of a cylindrical texture space; :func:`png_bytes` encodes an
-image for a GLB.
+image for a GLB; :func:`carried_material` gives what ``part.select`` left out (the
+back of the head, eyes, teeth) the colours the renderer draws it with.
 """
 
 from __future__ import annotations
@@ -14,7 +15,8 @@ import numpy as np
 from skinwrinkles.mesh.geometry import split_seam
 from skinwrinkles.texture.uv import uv_and_wrap
 
-__all__ = ["GlbBuffers", "unweld_seam", "vertex_tangents", "png_bytes", "save_mesh_glb"]
+__all__ = ["GlbBuffers", "unweld_seam", "vertex_tangents", "png_bytes", "save_mesh_glb",
+           "carried_material", "carried_face_names", "srgb_to_linear", "mean_rgb"]
 
 
 class GlbBuffers:
@@ -267,6 +269,138 @@ def png_bytes(img: np.ndarray) -> bytes:
     buf = io.BytesIO()
     _pil(img).save(buf, format="PNG")
     return buf.getvalue()
+
+
+def srgb_to_linear(c) -> np.ndarray:
+    """The sRGB transfer function undone (IEC 61966-2-1): code values to linear light.
+
+    Parameters
+    ----------
+    c : array_like
+        sRGB values in [0, 1].
+
+    Returns
+    -------
+    ndarray of float64
+        Linear values in [0, 1], the same shape.
+
+    Examples
+    --------
+    >>> srgb_to_linear([0.0, 0.5, 1.0]).round(3).tolist()
+    [0.0, 0.214, 1.0]
+    """
+    c = np.clip(np.asarray(c, dtype=np.float64), 0.0, 1.0)
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
+def mean_rgb(img) -> np.ndarray:
+    """The mean colour of an RGB image, from at most 64 x 64 of its texels (a base-colour
+    map of 16K texels a side is averaged in microseconds).
+
+    Parameters
+    ----------
+    img : (h, w, 3) array_like
+        The image (a flat one gives its colour exactly).
+
+    Returns
+    -------
+    (3,) float64 ndarray
+
+    Examples
+    --------
+    >>> mean_rgb(np.full((4096, 4096, 3), 0.25)).tolist()
+    [0.25, 0.25, 0.25]
+    """
+    a = np.asarray(img)
+    a = a.reshape(1, 1, 3) if a.ndim == 1 else a
+    h, w = a.shape[:2]
+    return a[::max(1, h // 64), ::max(1, w // 64)].reshape(-1, 3).astype(np.float64).mean(axis=0)
+
+
+def carried_material(name: str, skin_rgb) -> tuple[list[float], str]:
+    """The base colour factor and alpha mode of a carried (unwrinkled) part's material.
+
+    By the part's kind (:func:`skinwrinkles.render.skin_color.material_kind` of its
+    material name): skin (the back of the head, the neck, a material with no telling
+    name) gets the colour of Equation 6 without wrinkles, the very colour the wrinkled
+    material's ``baseColorTexture`` holds, so no edge shows at the border between them;
+    sclera, iris, teeth, gums and lashes the renderer's reflectances
+    (:data:`~skinwrinkles.render.skin_color.MATERIAL_ALBEDO`); the see-through layers
+    of a production head (eye occlusion, tear film, eye blend shells, lash and brow
+    cards) alpha 0 in ``MASK`` mode, so they hide nothing. Each colour is taken as an
+    8-bit sRGB value, as an importer reads the wrinkled material's PNG (glTF's factor is
+    linear), so a carried part matches the skin and the renderer's picture.
+
+    Parameters
+    ----------
+    name : str
+        The material's name (with or without ``material:``).
+    skin_rgb : (3,) array_like
+        Equation 6's colour (``SkinColor.rgb()``), in [0, 1].
+
+    Returns
+    -------
+    factor : list of 4 float
+        glTF ``baseColorFactor`` (linear RGBA).
+    alpha_mode : {'OPAQUE', 'MASK'}
+        glTF ``alphaMode``.
+
+    Examples
+    --------
+    >>> carried_material("M_EyeOcclusion", [0.9, 0.7, 0.6])
+    ([1.0, 1.0, 1.0, 0.0], 'MASK')
+    >>> carried_material("M_BackHead", [1.0, 1.0, 1.0])
+    ([1.0, 1.0, 1.0, 1.0], 'OPAQUE')
+    """
+    from skinwrinkles.io.output import to_uint8
+    from skinwrinkles.render.skin_color import MATERIAL_ALBEDO, material_kind
+    k = material_kind(name)
+    if k < 0:
+        return [1.0, 1.0, 1.0, 0.0], "MASK"
+    rgb = skin_rgb if MATERIAL_ALBEDO[k] is None else MATERIAL_ALBEDO[k]
+    lin = srgb_to_linear(to_uint8(np.asarray(rgb, dtype=np.float64).reshape(3)) / 255.0)
+    return [round(float(x), 6) for x in lin] + [1.0], "OPAQUE"
+
+
+def carried_face_names(carried, names: list) -> list:
+    """The carried triangles' material names, the front of each sclera as its eye's iris.
+
+    A production eyeball's iris is a texture, or a mesh behind a sclera that is drawn
+    see-through: the renderer paints an iris on the front of each sclera instead
+    (:func:`skinwrinkles.session.rendering.carried_kinds`), and so do the exports, by
+    giving those triangles the eye's iris material (``M_ScleraLeft`` -> ``M_IrisLeft``,
+    the file's own iris material when it has one).
+
+    Parameters
+    ----------
+    carried : namespace
+        :attr:`Session.carried_mesh`.
+    names : list of str
+        Each carried triangle's material name, in ``carried.F``'s order.
+
+    Returns
+    -------
+    list of str
+        The names, the painted irises' changed.
+    """
+    import re
+
+    from skinwrinkles.render.skin_color import MATERIAL_KINDS, material_kind
+    from skinwrinkles.session.rendering import carried_kinds
+    names = list(names)
+    if len(names) != len(carried.F):
+        return names
+    iris, sclera = MATERIAL_KINDS.index("iris"), MATERIAL_KINDS.index("sclera")
+    renamed: dict[str, str] = {}
+    for q in np.flatnonzero(carried_kinds(carried) == iris):
+        n = names[q]
+        if material_kind(n) != sclera:
+            continue
+        if n not in renamed:
+            to = re.sub("(?i)sclera", "Iris", n)
+            renamed[n] = to if material_kind(to) == iris else f"Iris ({len(renamed)})"
+        names[q] = renamed[n]
+    return names
 
 
 def save_mesh_glb(path, name: str, primitives: list, buf: "GlbBuffers", materials: list,
