@@ -104,7 +104,7 @@ def plot(results: dict, sizes: list[int], path: Path, repeat: int = 1, note: str
     a.legend(fontsize=8)
     b.legend(fontsize=8)
     runs = "1 run" if repeat == 1 else f"median of {repeat} runs"
-    fig.suptitle(f"skinwrinkles fine hand: cost against map size ({runs} each){"; " + note if note else ""}",
+    fig.suptitle(f"skinwrinkles fine hand: cost against map size ({runs} each){'; ' + note if note else ''}",
                  fontsize=10)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
