@@ -133,7 +133,7 @@ def _chord(P):
 
 def hand_check(frames: int = 5, wavelength: float = 3.0, grid: int = 1024,
                figures: str | None = None, use_fold: bool = True, relaxed: float = 0.35,
-               only: tuple | None = None) -> dict:
+               only: tuple | None = None, clusters: bool = False) -> dict:
     """The whole hand (``hand_arm``, palm included): fist and extend against the joint wrinkles.
 
     The closed part is mapped with an xatlas atlas (split at the chart seams,
@@ -179,10 +179,11 @@ def hand_check(frames: int = 5, wavelength: float = 3.0, grid: int = 1024,
     refs = {}
     for w in load_scene("hand").large.wrinkles:
         refs[("paper", w.name)] = _on_surface(hs.UV, hs.F, hs.V, _bez(w.control, ts))
-    for w in finger_joint_clusters(load_part("hand"), hs.UV):   # the same today
-        if not any(k[1] == w.name and np.allclose(R, _on_surface(
-                hs.UV, hs.F, hs.V, _bez(w.control, ts))) for k, R in refs.items()):
-            refs[("cluster", w.name)] = _on_surface(hs.UV, hs.F, hs.V, _bez(w.control, ts))
+    if clusters:   # the clusters of the part's own vertices (uv0, not the refined mesh's UVs)
+        for w in finger_joint_clusters(load_part("hand"), hs.uv0):
+            if not any(k[1] == w.name and np.allclose(R, _on_surface(
+                    hs.UV, hs.F, hs.V, _bez(w.control, ts))) for k, R in refs.items()):
+                refs[("cluster", w.name)] = _on_surface(hs.UV, hs.F, hs.V, _bez(w.control, ts))
     names = list(part.bone_names)
     joints = {}
     for n in names:
@@ -191,9 +192,15 @@ def hand_check(frames: int = 5, wavelength: float = 3.0, grid: int = 1024,
             h = np.asarray(part.bone_heads[i], float)
             ax = np.asarray(part.bone_tails[i], float) - h
             joints[n] = (h, ax / np.linalg.norm(ax))
-    # each hand-placed furrow belongs to the joint (bone head) nearest its middle
-    owner = {k: min(joints, key=lambda n: np.linalg.norm(joints[n][0] - R[len(R) // 2]))
-             for k, R in refs.items()}
+    # each hand-placed furrow belongs to the joint its name gives (``[palm-]fingerN-K-...``:
+    # the head of bone fingerN-K, as tools/make_whole_hand.py places them); the palm's
+    # transverse creases (palm-crease-...) belong to no finger joint
+    import re
+    owner = {}
+    for k in refs:
+        m = re.search(r"(finger\d-\d)-", k[1])
+        if m and f"{m.group(1)}.L" in joints:
+            owner[k] = f"{m.group(1)}.L"
     out = {"atlas_seconds": atlas_s, "charts": int(rep.charts), "vertices": int(len(V)),
            "reference_wrinkles": {"paper": sum(k[0] == "paper" for k in refs),
                                   "cluster": sum(k[0] == "cluster" for k in refs)}}
@@ -250,7 +257,7 @@ def hand_check(frames: int = 5, wavelength: float = 3.0, grid: int = 1024,
         cmax = res.vertex_compression.max(axis=0)
         Vs = V[vo]
         for jn, (h, ax) in joints.items():
-            R = [(k, Rj) for k, Rj in refs.items() if owner[k] == jn]
+            R = [(k, Rj) for k, Rj in refs.items() if owner.get(k) == jn]
             if not R:
                 continue
             Rall = np.concatenate([Rj for _, Rj in R])
@@ -300,6 +307,10 @@ def hand_check(frames: int = 5, wavelength: float = 3.0, grid: int = 1024,
                                f"hand {preset} ({side}): largest compression, inferred "
                                f"wrinkles", V=V[vo], axes=axes)
         out[preset]["_res"] = res
+        out[preset]["_onV"] = onV
+    out["_refs"], out["_owner"], out["_joints"] = refs, owner, joints
+    out["_V"], out["_UV"], out["_FUV"], out["_vo"] = V, UV, FUV, vo
+    out["_cases"] = cases
     return out
 
 
@@ -492,7 +503,7 @@ def main(argv=None) -> int:
         h = hand_check(figures=a.figures)
         for preset in ("fist", "spread", "extend", "extend_from_relaxed"):
             x = h[preset]
-            x.pop("_res")
+            x.pop("_res"), x.pop("_onV")
             w = x["wrinkles"]
             near = [v["mean_distance_mm"] for v in w]
             print(f"hand {preset}: {len(w)} wrinkles in {x['infer_seconds']:.2f} s "
