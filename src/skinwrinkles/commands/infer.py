@@ -165,6 +165,8 @@ def run(args: argparse.Namespace) -> int:
             figs.append(name)
         record["figures"] = figs
         save_json(out.path("infer.json"), timings_apart(record))
+    if "why" in info.get("mapping", {}):
+        print(f"{source}: {info['mapping']['why']}")
     print(f"{source}: {len(poses)} poses, largest compression {vmax:.2f}; "
           f"{len(res.wrinkles)} wrinkles ({len(scene.large.wrinkles)} Bezier pieces), "
           f"{sum(len(f.vectors) for f in res.fields)} direction vectors in "

@@ -57,12 +57,22 @@ def infer_scene(scene, options: InferOptions | None = None, frames: int | None =
         The compression and the wrinkles.
     info : dict
         ``times`` (s, per pose), ``vertices``, ``triangles``, ``wrap_u``, and the
-        rest mesh's ``UV`` and ``F`` (for pictures).
+        rest mesh's ``UV`` and ``F`` (for pictures); ``mapping`` when the scene's
+        own map failed and an atlas was made instead.
 
     Raises
     ------
     SceneError
         The scene has no animation (``[animation] kind = "none"``).
+    MappingError
+        The scene's map fails and so does an atlas.
+
+    Notes
+    -----
+    A scene whose mesh has no one-to-one map of the kind its ``[mapping]`` asks for
+    (a closed part such as ``hand_arm``: every projection folds) is mapped with an
+    xatlas atlas instead (``mapping.method = "atlas"``, charts split at their
+    seams), and the returned scene keeps that method, so that every command runs it.
     """
     from skinwrinkles.core.errors import SceneError
     from skinwrinkles.scene import load_scene
@@ -75,7 +85,19 @@ def infer_scene(scene, options: InferOptions | None = None, frames: int | None =
     # the body as it is, without the scene's own wrinkles (no refinement around them)
     bare = dataclasses.replace(sc, large=dataclasses.replace(sc.large, wrinkles=[]))
     s = Session(bare, carve=False)
-    V, F, UV = s.V, s.F, s.UV
+    atlas_note = None
+    try:
+        V, F, UV = s.V, s.F, s.UV
+    except MappingError as e:
+        # no one-to-one map of the scene's kind (a closed part such as hand_arm): charts
+        # from xatlas instead (mapping.method = "atlas"), which the inferred scene keeps
+        if getattr(sc.mapping, "method", "") == "atlas":
+            raise
+        sc = dataclasses.replace(sc, mapping=dataclasses.replace(sc.mapping, method="atlas"))
+        bare = dataclasses.replace(bare, mapping=sc.mapping)
+        s = Session(bare, carve=False)
+        V, F, UV = s.V, s.F, s.UV
+        atlas_note = f"mapped with an xatlas atlas (mapping.method = \"atlas\"): {e.problem}"
     times = s.times(frames)
     poses = np.stack([s.deformed(float(t)) for t in times])
     fallback = None
@@ -86,9 +108,11 @@ def infer_scene(scene, options: InferOptions | None = None, frames: int | None =
             fallback = None
     res = infer(V, F, UV, poses, options, rest_pose=0, fallback_fields=fallback,
                 wrap_u=s.wrap_u)
-    return _with_inferred(sc, res), res, {"times": [float(t) for t in times],
-                                          "vertices": int(len(V)), "triangles": int(len(F)),
-                                          "wrap_u": bool(s.wrap_u), "UV": UV, "F": F}
+    info = {"times": [float(t) for t in times], "vertices": int(len(V)),
+            "triangles": int(len(F)), "wrap_u": bool(s.wrap_u), "UV": UV, "F": F}
+    if atlas_note:
+        info["mapping"] = {"method": "atlas", "why": atlas_note}
+    return _with_inferred(sc, res), res, info
 
 
 def infer_meshes(rest: str | Path, poses: list, unit: str = "mm", mapping: dict | None = None,

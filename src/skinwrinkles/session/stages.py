@@ -104,6 +104,9 @@ def load_body(scene) -> Body:
             raise SceneError(f"unknown bundled part '{spec.bundled}'", file=file,
                              place="part.bundled", fix=f"use one of {', '.join(names)}")
         part = load_part(spec.bundled)
+        if getattr(scene.mapping, "method", "") == "atlas":   # charts for a closed part
+            from skinwrinkles.session.part_atlas import atlas_part
+            part = atlas_part(part, int(scene.fine.size))
         return Body(name=spec.bundled, V=part.V, F=part.F, UV=part.UV,
                     source=f"bundled part '{spec.bundled}'", part=part,
                     weld=getattr(part, "weld", None))   # split at its UV seams (hand)
