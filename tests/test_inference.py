@@ -278,3 +278,58 @@ def test_directional_compression_per_direction_and_pose():
     assert np.allclose(c[:, 2], 0.3) and (pose[:, 2] == 1).all()
     # at 45 degrees: 1 - sqrt((0.7^2 + 1) / 2) in pose 1, larger than pose 0's
     assert np.allclose(c[:, 1], 1 - np.sqrt((0.49 + 1) / 2)) and (pose[:, 1] == 1).all()
+
+
+def test_a_bundled_part_takes_an_atlas():
+    """mapping.method = "atlas" on a bundled part: the closed hand_arm split at its charts'
+    seams, its weights, targets and groups following the copies, weld giving them back."""
+    from skinwrinkles.mesh.parts import load_part
+    from skinwrinkles.session.part_atlas import atlas_part
+    part = load_part("hand_arm")
+    a = atlas_part(part, 512)
+    assert len(a.V) > len(part.V) and len(a.F) == len(part.F)
+    assert np.array_equal(a.V, part.V[a.weld])                # every copy is a part vertex
+    assert np.array_equal(np.unique(a.weld), np.arange(len(part.V)))
+    assert np.array_equal(a.weights, part.weights[a.weld])
+    assert a.UV.shape == (len(a.V), 2) and a.UV.min() >= 0 and a.UV.max() <= 1
+    for k, g in part.groups.items():
+        assert np.array_equal(np.unique(a.weld[a.groups[k]]), np.unique(g))
+    # the same triangles of the surface, one UV per corner now
+    assert np.array_equal(a.weld[a.F], part.F)
+
+
+def test_infer_maps_a_closed_bundled_part_with_an_atlas(tmp_path):
+    """`skinwrinkles infer hand_arm`: the scene's map folds on the closed part, so it is
+    atlased, and the inferred scene keeps mapping.method = "atlas" (and loads)."""
+    from skinwrinkles.cli import main
+    from skinwrinkles.scene import load_scene
+    out = tmp_path / "o"
+    assert main(["infer", "hand_arm", "--out", str(out), "--frames", "3",
+                 "--set", "infer.grid=128", "--set", "infer.wavelength=3"]) == 0
+    rec = json.loads((out / "infer.json").read_text())
+    assert rec["mapping"]["method"] == "atlas" and "closed" in rec["mapping"]["why"]
+    sc = load_scene(out / "inferred.toml")
+    assert sc.part.bundled == "hand_arm" and sc.mapping.method == "atlas"
+    assert max(rec["max_compression_per_pose"]) > 0.1
+
+
+def test_the_fold_is_the_welded_surfaces_across_an_atlas_seam():
+    """A sphere split at a seam (its two halves' own vertex copies, as an atlas splits a
+    mesh): the mean curvature is the welded sphere's, 1/r, not 0 along the chart rims."""
+    import trimesh
+
+    from skinwrinkles.inference.infer import mean_curvature, weld_of
+    s = trimesh.creation.icosphere(subdivisions=3, radius=10.0)
+    V, F = np.asarray(s.vertices), np.asarray(s.faces, dtype=np.int64)
+    east = V[F].mean(axis=1)[:, 0] > 0
+    copies = np.unique(F[east])                      # the east half gets its own copies
+    new = np.full(len(V), -1)
+    new[copies] = len(V) + np.arange(len(copies))
+    Vs = np.concatenate([V, V[copies]])
+    Fs = F.copy()
+    Fs[east] = new[F[east]]
+    used = np.unique(Fs)
+    assert len(used) > len(V)                        # the seam's vertices are doubled
+    H = mean_curvature(Vs, Fs)[used]
+    assert np.allclose(H, 0.1, rtol=0.05)
+    assert np.allclose(weld_of(Vs)[len(V):], weld_of(Vs)[copies])
