@@ -126,6 +126,41 @@ def _on_surface(UV, F, V, uv):
     return surface_points(SimpleNamespace(size=1024, tri=tri), uv, V, F, UV)
 
 
+def _across_compression(Vref, Vrest, P, F, R_list, within: float = 3.0) -> float:
+    """Largest shortening across hand-placed furrows: 1 - the least stretch, over the poses,
+    of the triangles within ``within`` mm of them, measured across the nearest furrow.
+
+    The direction across a furrow (in each triangle's plane, perpendicular to the
+    furrow's tangent at its nearest point) is taken on ``Vref`` (where the furrows
+    lie) in the triangle's edge basis, and its stretch from ``Vrest`` to each pose
+    of ``P`` is read in that basis: the shortening that would buckle the skin into
+    that furrow, not a squeeze along it.
+    """
+    Rall = np.concatenate(R_list)
+    T = np.concatenate([np.gradient(R, axis=0) for R in R_list])
+    X = Vref[F]
+    C = X.mean(axis=1)
+    d = np.linalg.norm(C[:, None] - Rall[None], axis=2)
+    near = d.min(axis=1) < within
+    if not near.any():
+        return 0.0
+    k = np.argmin(d[near], axis=1)
+    t = T[k] / np.maximum(np.linalg.norm(T[k], axis=1), 1e-12)[:, None]
+    E0 = np.stack([X[near, 1] - X[near, 0], X[near, 2] - X[near, 0]], axis=2)     # (q, 3, 2)
+    n = np.cross(E0[:, :, 0], E0[:, :, 1])
+    a = np.cross(n, t)
+    a /= np.maximum(np.linalg.norm(a, axis=1), 1e-12)[:, None]
+    w = np.linalg.solve(np.einsum("qia,qib->qab", E0, E0), np.einsum("qia,qi->qa", E0, a)[..., None])[..., 0]
+
+    def length(Y):
+        Z = Y[F[near]]
+        E = np.stack([Z[:, 1] - Z[:, 0], Z[:, 2] - Z[:, 0]], axis=2)
+        return np.linalg.norm(np.einsum("qia,qa->qi", E, w), axis=1)
+    L0 = length(Vrest)
+    stretch = np.min([length(Pk) / np.maximum(L0, 1e-12) for Pk in P], axis=0)
+    return float(np.max(1.0 - stretch))
+
+
 def _chord(P):
     d = P[-1] - P[0]
     return d / max(np.linalg.norm(d), 1e-12)
@@ -148,11 +183,18 @@ def hand_check(frames: int = 5, wavelength: float = 3.0, grid: int = 1024,
     straight hand (their texture points on its surface). ``only``: the cases
     to run (default all four).
     The hand-placed references, in 3D on the rest surface (the hand part shares
-    the hand_arm's vertices): the joint wrinkles of ``scenes/hand.toml`` and the
-    joint clusters of :func:`~skinwrinkles.wrinkles.placement.finger_joint_clusters`
-    (today the same 57 furrows, on the back of the fingers; counted once). Per inferred wrinkle: the mean distance of
-    its points to the nearest hand-placed furrow and the angle between their
-    chords; per joint (each finger bone's head), the nearest inferred wrinkle.
+    the hand_arm's vertices): the 84 wrinkles of ``scenes/hand.toml`` (the joint
+    clusters on the back, the flexion creases ``palm-...`` on the palm side, the
+    palm's two transverse creases), each belonging to the joint its name gives
+    (``[palm-]fingerN-K-...``: the head of bone fingerN-K; the transverse creases to
+    none). ``clusters=True`` adds what
+    :func:`~skinwrinkles.wrinkles.placement.finger_joint_clusters` places today
+    (regenerated, not the scene's: 3 of its 50 run across the charts' seam of the
+    hand's map, 100 mm and more over the hand, so they are off by default). Per
+    inferred wrinkle: the mean distance of its points to the nearest hand-placed
+    furrow and the angle between their chords; per joint (each finger bone's head),
+    the nearest inferred wrinkle (the mean distance of its points to one of the
+    joint's furrows) and whether the pose compresses the skin within 3 mm of them.
     The ripple-free criterion (a mesh with no scanned ripples): the skin under
     the wrinkle folds inward in the pose (``fold_of``: the rest's mean curvature
     minus the pose's, mean along the polyline, > 0) and the wrinkle runs across
@@ -263,11 +305,14 @@ def hand_check(frames: int = 5, wavelength: float = 3.0, grid: int = 1024,
             Rall = np.concatenate([Rj for _, Rj in R])
             dv = np.min(np.linalg.norm(Vs[:, None] - Rall[None], axis=2), axis=1)
             comp = float(cmax[dv < 3.0].max()) if (dv < 3.0).any() else 0.0
+            across = _across_compression(Vs, Vr[vo], P[:, vo], FUV, [Rj for _, Rj in R])
             best = min(((float(np.min(np.linalg.norm(onV[iw.name][:, None] - Rj[None], axis=2),
                                       axis=1).mean()), iw.name, k[1]) for k, Rj in R
                         for iw in res.wrinkles), default=(float("inf"), None, None))
             per_joint[jn] = {"hand_placed": len(R), "compression": comp,
                              "compressed": comp >= opts.threshold,
+                             "compression_across": across,
+                             "compressed_across": across >= opts.threshold,
                              "nearest_inferred": best[1], "distance_mm": best[0], "to": best[2]}
         at = sorted({x["nearest_joint"] for x in found})
         out[preset] = {"infer_seconds": secs, "seconds": res.seconds, "wrinkles": found,
@@ -278,6 +323,11 @@ def hand_check(frames: int = 5, wavelength: float = 3.0, grid: int = 1024,
                        "compressed_joints": int(sum(v["compressed"] for v in per_joint.values())),
                        "compressed_joints_within_3mm": int(sum(
                            v["compressed"] and v["distance_mm"] <= 3.0
+                           for v in per_joint.values())),
+                       "compressed_across_joints": int(sum(v["compressed_across"]
+                                                           for v in per_joint.values())),
+                       "compressed_across_joints_within_3mm": int(sum(
+                           v["compressed_across"] and v["distance_mm"] <= 3.0
                            for v in per_joint.values())),
                        "joints_with_reference": len(per_joint),
                        "mean_fold_along_per_mm": float(np.mean([x["fold_per_mm"] for x in found]))
