@@ -164,6 +164,22 @@ def test_inferred_knuckle_wrinkles_lie_within_3_mm_of_the_hand_placed_ones():
 
 
 @pytest.mark.slow
+def test_the_fist_creases_lie_within_3_mm_of_the_hand_placed_ones():
+    """Issue 15's hand criterion for the fist (the hand part in its own two charts): at every
+    finger joint whose hand-placed furrows the fist shortens across, an inferred crease
+    within 3 mm of one; the one joint it compresses only along them (the little finger's
+    knuckle, its furrows on the back, which the fist stretches) has none."""
+    h = _tool("validate_infer").hand_check(only=("fist",))
+    x = h["fist"]
+    assert x["compressed_across_joints"] >= 12
+    assert x["compressed_across_joints_within_3mm"] == x["compressed_across_joints"]
+    assert x["compressed_joints_within_3mm"] >= x["compressed_joints"] - 1
+    for jn, v in x["joints"].items():
+        if v["compressed"] and not v["compressed_across"]:
+            assert v["compression_across"] < 0.01
+
+
+@pytest.mark.slow
 def test_the_brows_meet_the_issue_criteria(tmp_path):
     """The smooth brow raise (30 mm cut-off): wrinkles in the scan's troughs (mean ripple
     below -0.1 mm) that bring the motion nearer the scan than the hand-placed ones do."""

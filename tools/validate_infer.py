@@ -168,11 +168,18 @@ def _chord(P):
 
 def hand_check(frames: int = 5, wavelength: float = 3.0, grid: int = 1024,
                figures: str | None = None, use_fold: bool = True, relaxed: float = 0.35,
-               only: tuple | None = None, clusters: bool = False) -> dict:
-    """The whole hand (``hand_arm``, palm included): fist and extend against the joint wrinkles.
+               only: tuple | None = None, clusters: bool = False,
+               mapping: str = "hand") -> dict:
+    """The whole hand, palm included: fist, spread and extend against the joint wrinkles.
 
-    The closed part is mapped with an xatlas atlas (split at the chart seams,
-    as ``mapping.method = "atlas"`` maps a mesh file); each preset's frames from
+    ``mapping = "hand"`` (the default) infers on the bundled ``hand`` part in its
+    own map, the hand scene's two charts (back, palm; the seam along the sides of
+    the fingers), where the hand-placed wrinkles live. ``mapping = "atlas"`` takes
+    the closed ``hand_arm`` mapped with an xatlas atlas (37 charts, split at their
+    seams, as ``mapping.method = "atlas"`` maps a mesh file): the tracing stops at a
+    chart's rim, so a crease that crosses two or three charts (the index finger's
+    palmar end-joint crease, the thumb's) is traced in pieces, or not at all when
+    they are shorter than ``min_length``. Each preset's frames from
     the rest to its extreme (t = 0 .. T / 2) are the poses, the rest the first.
     ``spread`` only spreads the fingers apart (about the palm normal). A fourth
     case, ``extend_from_relaxed``, takes the relaxed hand (the fist
@@ -208,13 +215,20 @@ def hand_check(frames: int = 5, wavelength: float = 3.0, grid: int = 1024,
     from skinwrinkles.session import Session
     from skinwrinkles.texture.atlas import atlas_map
     from skinwrinkles.wrinkles.placement import finger_joint_clusters
-    part = load_part("hand_arm")
-    V, F = part.V, part.F
     t0 = time.perf_counter()
-    UV, FUV, rep = atlas_map(V, F, size=2048)
+    if mapping == "hand":        # the hand part's own two charts (palm, back), as split
+        part = load_part("hand")
+        V, FUV, UV = part.V, part.F, part.UV
+        vo = np.arange(len(V))
+        charts = 2
+    else:
+        part = load_part("hand_arm")
+        V, F = part.V, part.F
+        UV, FUV, rep = atlas_map(V, F, size=2048)
+        vo = np.empty(len(UV), np.int64)
+        vo[FUV.ravel()] = F.ravel()
+        charts = int(rep.charts)
     atlas_s = time.perf_counter() - t0
-    vo = np.empty(len(UV), np.int64)
-    vo[FUV.ravel()] = F.ravel()
     # hand-placed references in 3D
     hs = Session(load_scene("hand"), carve=False)
     ts = np.linspace(0.0, 1.0, 20)
@@ -243,7 +257,8 @@ def hand_check(frames: int = 5, wavelength: float = 3.0, grid: int = 1024,
         m = re.search(r"(finger\d-\d)-", k[1])
         if m and f"{m.group(1)}.L" in joints:
             owner[k] = f"{m.group(1)}.L"
-    out = {"atlas_seconds": atlas_s, "charts": int(rep.charts), "vertices": int(len(V)),
+    out = {"atlas_seconds": atlas_s, "charts": charts, "vertices": int(len(V)),
+           "mapping": mapping,
            "reference_wrinkles": {"paper": sum(k[0] == "paper" for k in refs),
                                   "cluster": sum(k[0] == "cluster" for k in refs)}}
     def frames_of(preset, strength=1.0):
@@ -516,6 +531,8 @@ def main(argv=None) -> int:
     ap.add_argument("--figures", help="folder for the compression maps")
     ap.add_argument("--only", nargs="*", help="expressions (default all)")
     ap.add_argument("--hand", action="store_true", help="also the hand's joint wrinkles")
+    ap.add_argument("--hand-mapping", default="hand", choices=("hand", "atlas"),
+                    help="the hand part's own two charts (default) or hand_arm's atlas")
     ap.add_argument("--face", metavar="ICT_FOLDER", help="also other expressions on the whole "
                     "face (the kit's folder, e.g. ../shared/data/ict-facekit)")
     a = ap.parse_args(argv)
@@ -550,7 +567,9 @@ def main(argv=None) -> int:
                                f"{name}: filtered-away ripples, inferred wrinkles",
                                background=fh.r)
     if a.hand:
-        h = hand_check(figures=a.figures)
+        h = hand_check(figures=a.figures, mapping=a.hand_mapping)
+        for k in [k for k in h if k.startswith("_")]:      # arrays, for callers only
+            h.pop(k)
         for preset in ("fist", "spread", "extend", "extend_from_relaxed"):
             x = h[preset]
             x.pop("_res"), x.pop("_onV")
@@ -564,7 +583,9 @@ def main(argv=None) -> int:
                   f"joints with hand-placed furrows {x['joints_with_reference']}, "
                   f"{x['joints_within_3mm']} with an inferred wrinkle within 3 mm "
                   f"({x['compressed_joints_within_3mm']} of the {x['compressed_joints']} "
-                  f"that the pose compresses there); "
+                  f"that the pose compresses there; "
+                  f"{x['compressed_across_joints_within_3mm']} of the "
+                  f"{x['compressed_across_joints']} it shortens across their furrows); "
                   f"angle to the bone median "
                   f"{np.median([v['angle_to_bone_deg'] for v in w]) if w else float('nan'):.0f} deg; "
                   f"wrinkles at {len(x['joints_with_inferred'])} joints "
