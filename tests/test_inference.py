@@ -312,3 +312,25 @@ def test_infer_maps_a_closed_bundled_part_with_an_atlas(tmp_path):
     assert sc.part.bundled == "hand_arm" and sc.mapping.method == "atlas"
     assert max(rec["max_compression_per_pose"]) > 0.1
 
+
+
+def test_the_fold_is_the_welded_surfaces_across_an_atlas_seam():
+    """A sphere split at a seam (its two halves' own vertex copies, as an atlas splits a
+    mesh): the mean curvature is the welded sphere's, 1/r, not 0 along the chart rims."""
+    import trimesh
+
+    from skinwrinkles.inference.infer import mean_curvature, weld_of
+    s = trimesh.creation.icosphere(subdivisions=3, radius=10.0)
+    V, F = np.asarray(s.vertices), np.asarray(s.faces, dtype=np.int64)
+    east = V[F].mean(axis=1)[:, 0] > 0
+    copies = np.unique(F[east])                      # the east half gets its own copies
+    new = np.full(len(V), -1)
+    new[copies] = len(V) + np.arange(len(copies))
+    Vs = np.concatenate([V, V[copies]])
+    Fs = F.copy()
+    Fs[east] = new[F[east]]
+    used = np.unique(Fs)
+    assert len(used) > len(V)                        # the seam's vertices are doubled
+    H = mean_curvature(Vs, Fs)[used]
+    assert np.allclose(H, 0.1, rtol=0.05)
+    assert np.allclose(weld_of(Vs)[len(V):], weld_of(Vs)[copies])

@@ -77,7 +77,7 @@ from skinwrinkles.inference.tracing import (CompressionGrid, compression_grid, f
 from skinwrinkles.wrinkles.large_scale import Wrinkle
 
 __all__ = ["InferOptions", "InferResult", "InferredWrinkle", "infer", "fields_from_compression",
-           "wrinkle_supports_s_full", "mean_curvature", "fold_of"]
+           "wrinkle_supports_s_full", "mean_curvature", "fold_of", "weld_of"]
 
 
 @document_fields
@@ -334,11 +334,30 @@ def fields_from_compression(UV: np.ndarray, c: np.ndarray, t: np.ndarray,
             FieldSpec(name="inferred: crossing", kind="line", vectors=f2)]
 
 
-def mean_curvature(V: np.ndarray, F: np.ndarray) -> np.ndarray:
+def weld_of(V: np.ndarray) -> np.ndarray:
+    """The welded vertex of each vertex: copies at one position (a UV seam's) share one.
+
+    Parameters
+    ----------
+    V : (n, 3) float ndarray
+        Positions (the rest surface's: the copies of a seam vertex coincide).
+
+    Returns
+    -------
+    (n,) int64 ndarray
+        Indices into the distinct positions (``np.unique`` of the rows).
+    """
+    _, inv = np.unique(np.asarray(V, dtype=np.float64), axis=0, return_inverse=True)
+    return np.asarray(inv, dtype=np.int64).reshape(-1)
+
+
+def mean_curvature(V: np.ndarray, F: np.ndarray, weld: np.ndarray | None = None) -> np.ndarray:
     """Signed mean curvature per vertex, 1/mm (positive where the surface bulges outward).
 
     ``H n = -1/2 M^-1 L X`` (cotangent Laplacian L, Voronoi mass M), read along
-    the outward vertex normal n; boundary vertices get 0.
+    the outward vertex normal n; boundary vertices get 0. A mesh split at its
+    UV seams (an atlas: every chart's rim an open edge) is welded first, so the
+    curvature is the surface's and only its real boundary gets 0.
 
     Parameters
     ----------
@@ -346,28 +365,40 @@ def mean_curvature(V: np.ndarray, F: np.ndarray) -> np.ndarray:
         Positions, mm.
     F : (m, 3) int ndarray
         Triangles.
+    weld : (n,) int ndarray, optional
+        The welded vertex of each vertex (:func:`weld_of` of the rest positions;
+        default that of ``V``).
 
     Returns
     -------
     (n,) float64 ndarray
         1/mm.
     """
-    import igl
-    import scipy.sparse as sp
-
-    from skinwrinkles.mesh.geometry import vertex_normals
     V = np.asarray(V, dtype=np.float64)
     F = np.asarray(F, dtype=np.int64)
+    w = weld_of(V) if weld is None else np.asarray(weld, dtype=np.int64)
+    k = int(w.max()) + 1 if len(w) else 0
+    if k < len(V):
+        Vw = np.zeros((k, 3))
+        Vw[w] = V
+        Fw = w[F]
+        Fw = Fw[(Fw[:, 0] != Fw[:, 1]) & (Fw[:, 1] != Fw[:, 2]) & (Fw[:, 2] != Fw[:, 0])]
+        return _mean_curvature(Vw, Fw)[w]
+    return _mean_curvature(V, F)
+
+
+def _mean_curvature(V: np.ndarray, F: np.ndarray) -> np.ndarray:
+    import igl
+
+    from skinwrinkles.mesh.geometry import vertex_normals
     L = igl.cotmatrix(V, F)
     M = igl.massmatrix(V, F, igl.MASSMATRIX_TYPE_VORONOI).diagonal()
     Hn = -0.5 * (L @ V) / np.maximum(M, 1e-300)[:, None]
     H = np.einsum("ij,ij->i", Hn, vertex_normals(V, F))
-    b = igl.boundary_loop(F) if len(F) else np.zeros(0, np.int64)
     border = np.zeros(len(V), bool)
     E = np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1)
     u, cnt = np.unique(E, axis=0, return_counts=True)
     border[u[cnt == 1].ravel()] = True
-    del b
     H[border] = 0.0
     return H
 
@@ -391,11 +422,12 @@ def fold_of(V: np.ndarray, F: np.ndarray, poses: np.ndarray, pose_of: np.ndarray
     (n,) float64 ndarray
         1/mm; positive where the pose's surface is more concave than the rest's.
     """
-    H0 = mean_curvature(V, F)
+    w = weld_of(V)
+    H0 = mean_curvature(V, F, w)
     out = np.zeros(len(V))
     for k in np.unique(pose_of):
         sel = pose_of == k
-        out[sel] = (H0 - mean_curvature(poses[k], F))[sel]
+        out[sel] = (H0 - mean_curvature(poses[k], F, w))[sel]
     return out
 
 
