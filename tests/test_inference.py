@@ -334,3 +334,18 @@ def test_the_fold_is_the_welded_surfaces_across_an_atlas_seam():
     H = mean_curvature(Vs, Fs)[used]
     assert np.allclose(H, 0.1, rtol=0.05)
     assert np.allclose(weld_of(Vs)[len(V):], weld_of(Vs)[copies])
+
+
+@pytest.mark.slow
+def test_the_inferred_closed_part_runs_through_every_command(tmp_path):
+    """`infer hand_arm`'s scene (bundled part, mapping.method = "atlas") through fine,
+    large, render and export."""
+    from skinwrinkles.cli import main
+    out = tmp_path / "o"
+    assert main(["infer", "hand_arm", "--out", str(out), "--frames", "3",
+                 "--set", "infer.grid=128", "--set", "infer.wavelength=3"]) == 0
+    toml = str(out / "inferred.toml")
+    for name, *rest in (["fine", "--size", "32", "--quiet"], ["large", "--edits", "0"],
+                        ["render", "--frames", "1", "--size", "32", "--no-video"],
+                        ["export", "--size", "32", "--quiet"]):
+        assert main([name, toml, "--out", str(tmp_path / name), *rest]) == 0, name
