@@ -72,8 +72,8 @@ from skinwrinkles.core.params import document_fields, param
 from skinwrinkles.fields.direction_field import DirectionVector, FieldSpec
 from skinwrinkles.inference.compression import (Compression, check_poses, compression_from_metrics,
                                                 triangle_metrics, to_vertices)
-from skinwrinkles.inference.tracing import (CompressionGrid, compression_grid, fit_beziers,
-                                            surface_points, trace_wrinkles)
+from skinwrinkles.inference.tracing import (CompressionGrid, Seams, compression_grid,
+                                            fit_beziers, surface_points, trace_wrinkles)
 from skinwrinkles.wrinkles.large_scale import Wrinkle
 
 __all__ = ["InferOptions", "InferResult", "InferredWrinkle", "infer", "fields_from_compression",
@@ -519,14 +519,20 @@ def infer(V: np.ndarray, F: np.ndarray, UV: np.ndarray, poses, options: InferOpt
                             smooth_mm=o.smooth, weights=w, fold=fold, wrap_u=wrap_u)
     sec["grid"] = time.perf_counter() - t2
     t2 = time.perf_counter()
+    # a map split at its seams (an atlas, a part's charts): curves go on across them
+    seams = Seams(V, F, UV) if len(weld_of(V)) and weld_of(V).max() + 1 < len(V) else None
+    if seams is not None and not seams.twin:
+        seams = None
+    starts: list = []
     lines = trace_wrinkles(grid, o.threshold, o.wavelength, o.min_length * o.wavelength,
-                           step_mm=min(0.5, o.wavelength / 8), max_lines=o.max_wrinkles)
+                           step_mm=min(0.5, o.wavelength / 8), max_lines=o.max_wrinkles,
+                           seams=seams, pieces=starts)
     if 0 < o.short_wavelength < o.wavelength and len(lines) < o.max_wrinkles:
         lines += trace_wrinkles(grid, o.threshold, o.short_wavelength,
                                 o.min_length * o.short_wavelength,
                                 step_mm=min(0.5, o.short_wavelength / 8),
                                 max_lines=o.max_wrinkles - len(lines), avoid=lines,
-                                avoid_mm=0.5 * o.wavelength)
+                                avoid_mm=0.5 * o.wavelength, seams=seams, pieces=starts)
     sec["tracing"] = time.perf_counter() - t2
 
     t3 = time.perf_counter()
@@ -534,7 +540,9 @@ def infer(V: np.ndarray, F: np.ndarray, UV: np.ndarray, poses, options: InferOpt
     out = []
     for k, pts in enumerate(lines):
         W = grid.metric(pts)
-        pieces = np.stack(fit_beziers(pts, W, o.tolerance))
+        cut = list(starts[k]) + [len(pts)]
+        pieces = np.stack([C for a, b in zip(cut[:-1], cut[1:]) if b - a >= 2
+                           for C in fit_beziers(pts[a:b], W[a:b], o.tolerance)])
         c_line = sample_image(grid.c, pts)
         c_mean = float(np.nanmean(c_line))
         rest = float(np.nanmean(sample_image(grid.rest_c, pts))) if rest_pose is not None else 0.0

@@ -23,7 +23,7 @@ from skinwrinkles.inference.compression import compression_from_metrics
 from skinwrinkles.texture.raster import rasterize, sample_image
 
 __all__ = ["CompressionGrid", "compression_grid", "trace_wrinkles", "fit_beziers",
-           "bezier_error_mm", "surface_points"]
+           "bezier_error_mm", "surface_points", "Seams"]
 
 
 @dataclass
@@ -305,19 +305,154 @@ def _mm(G: np.ndarray, d: np.ndarray) -> float:
     return math.sqrt(max(float(d @ G @ d), 0.0))
 
 
+class Seams:
+    """Where the texture map's charts meet: each seam edge's twin in the other chart.
+
+    A mesh split at its UV seams (an atlas, a part's two charts) has each seam
+    vertex once per chart, at one position. :meth:`cross` takes a point moving
+    out of its chart across a seam edge to the same surface point in the chart on
+    the other side, with its direction carried over the surface, so that a traced
+    curve goes on there.
+
+    Parameters
+    ----------
+    V : (n, 3) float ndarray
+        Rest positions (the copies of a seam vertex coincide).
+    F : (m, 3) int ndarray
+        Triangles of the split mesh.
+    UV : (n, 2) float ndarray
+        One texture point per vertex.
+    """
+
+    def __init__(self, V: np.ndarray, F: np.ndarray, UV: np.ndarray) -> None:
+        self.V = np.asarray(V, dtype=np.float64)
+        self.F = np.asarray(F, dtype=np.int64)
+        self.UV = np.asarray(UV, dtype=np.float64)
+        _, w = np.unique(self.V, axis=0, return_inverse=True)
+        self.w = np.asarray(w, dtype=np.int64).reshape(-1)
+        E = self.F[:, [[0, 1], [1, 2], [2, 0]]]                  # (m, 3, 2) split ids
+        key = np.sort(self.w[E], axis=2).reshape(-1, 2)
+        same = {}
+        for idx, (a, b) in enumerate(map(tuple, key)):
+            same.setdefault((a, b), []).append(idx)
+        self.twin = {}
+        for ids in same.values():
+            if len(ids) == 2:
+                i, j = ids
+                ei, ej = E.reshape(-1, 2)[i], E.reshape(-1, 2)[j]
+                if set(ei.tolist()) != set(ej.tolist()):          # other copies: a seam
+                    self.twin[divmod(i, 3)] = divmod(j, 3)
+                    self.twin[divmod(j, 3)] = divmod(i, 3)
+
+    def _jacobian(self, t: int) -> np.ndarray:
+        c = self.UV[self.F[t]]
+        X = self.V[self.F[t]]
+        T = np.stack([c[1] - c[0], c[2] - c[0]], axis=1)
+        E = np.stack([X[1] - X[0], X[2] - X[0]], axis=1)
+        return E @ np.linalg.inv(T)                              # dX / duv, (3, 2)
+
+    def cross(self, t: int, p: np.ndarray, d: np.ndarray):
+        """Across the seam edge through which p, moving along d, leaves triangle t.
+
+        Parameters
+        ----------
+        t : int
+            The triangle p lies in (or at the rim of).
+        p : (2,) float ndarray
+            UV point.
+        d : (2,) float ndarray
+            UV direction of motion.
+
+        Returns
+        -------
+        tuple of ((2,) ndarray, (2,) ndarray, int) or None
+            The point and the unit UV direction on the other side, and its
+            triangle; None when the edge left through is no seam.
+        """
+        c = self.UV[self.F[t]]
+        T = np.stack([c[1] - c[0], c[2] - c[0]], axis=1)
+        try:
+            Ti = np.linalg.inv(T)
+        except np.linalg.LinAlgError:
+            return None
+        b = Ti @ (p - c[0])
+        db = Ti @ d
+        lam = np.array([1.0 - b[0] - b[1], b[0], b[1]])
+        dl = np.array([-db[0] - db[1], db[0], db[1]])
+        out = np.flatnonzero(dl < 0)
+        if not len(out):
+            return None
+        s = -lam[out] / dl[out]
+        i = int(out[np.argmin(s)])
+        k = (i + 1) % 3                              # the edge opposite corner i
+        if (t, k) not in self.twin:
+            return None
+        x = p + max(float(s.min()), 0.0) * d
+        a, e = self.F[t][k], self.F[t][(k + 1) % 3]
+        ab = self.UV[e] - self.UV[a]
+        u = float(np.clip((x - self.UV[a]) @ ab / max(ab @ ab, 1e-300), 0.0, 1.0))
+        t2, k2 = self.twin[(t, k)]
+        a2, e2 = self.F[t2][k2], self.F[t2][(k2 + 1) % 3]
+        if self.w[a2] != self.w[a]:
+            a2, e2 = e2, a2
+        q = self.UV[a2] + u * (self.UV[e2] - self.UV[a2])
+        d3 = self._jacobian(t) @ d
+        d2, *_ = np.linalg.lstsq(self._jacobian(t2), d3, rcond=None)
+        n = float(np.linalg.norm(d2))
+        if not n > 0:
+            return None
+        return q, d2 / n, int(t2)
+
+
+def _triangle_at(grid: CompressionGrid, p: np.ndarray) -> int:
+    """The triangle under p's texel, or under a neighbour's (a rim texel can have none)."""
+    size = grid.size
+    i = min(max(int((1.0 - p[1]) * size), 0), size - 1)
+    j = min(max(int(p[0] * size), 0), size - 1)
+    for di, dj in ((0, 0), (0, 1), (0, -1), (1, 0), (-1, 0), (1, 1), (1, -1), (-1, 1), (-1, -1)):
+        ii, jj = i + di, j + dj
+        if 0 <= ii < size and 0 <= jj < size and grid.tri[ii, jj] >= 0:
+            return int(grid.tri[ii, jj])
+    return -1
+
+
 def _trace_one(grid: CompressionGrid, seed: np.ndarray, threshold: float, step_mm: float,
                max_len_mm: float, blocked, reach_mm: float = 0.0, stop: float = 0.0,
-               probe: _Probe | None = None) -> np.ndarray:
-    """Trace both ways from seed along the line field; (k, 2) UV points."""
+               probe: _Probe | None = None, seams: Seams | None = None) -> list:
+    """Trace both ways from seed along the line field: the curve's pieces, one per chart
+    it runs through ((k, 2) UV points each; one piece without ``seams``)."""
     probe = _Probe(grid) if probe is None else probe
     halves = []
     d0 = probe.direction(probe.at(seed))
     cos30, cos35 = math.cos(math.radians(30.0)), math.cos(math.radians(35.0))
+    texel = 1.0 / grid.size
+
+    def hop(p, d):   # across the seam p leaves its chart through, to where the grid has values
+        t = _triangle_at(grid, p)
+        if seams is None or t < 0:
+            return None
+        got = seams.cross(t, p, d)
+        if got is None:
+            return None
+        q0, d2, _ = got
+        for k in range(1, 9):
+            q = q0 + 0.5 * k * texel * d2
+            if not (0 <= q[0] <= 1 and 0 <= q[1] <= 1):
+                return None
+            x = probe.at(q)
+            if math.isfinite(x[0]) and np.isfinite(probe.direction(x)).all():
+                if x[0] < threshold or blocked(q) or (stop > 0 and x[1] < stop):
+                    return None
+                return q, d2
+        return None
+
     for sgn in (1.0, -1.0):
-        pts = [seed.copy()]
+        pieces = [[seed.copy()]]
         prev = sgn * d0
         length = 0.0
+        hops = 0
         while length < max_len_mm:
+            pts = pieces[-1]
             p = pts[-1]
             xp = probe.at(p)
             d = probe.direction(xp)
@@ -325,11 +460,17 @@ def _trace_one(grid: CompressionGrid, seed: np.ndarray, threshold: float, step_m
                 d = -d
             h = step_mm / max(_mm(probe.metric(xp), d), 1e-12)
             mid = p + 0.5 * h * d                    # midpoint (RK2) step
-            if not (0 <= mid[0] <= 1 and 0 <= mid[1] <= 1):
-                break
-            dm = probe.direction(probe.at(mid))
-            if not np.isfinite(dm).all():
-                break
+            dm = probe.direction(probe.at(mid)) if (0 <= mid[0] <= 1 and 0 <= mid[1] <= 1) \
+                else np.full(2, np.nan)
+            if not np.isfinite(dm).all():            # off the chart: across its seam?
+                got = hop(p, d) if hops < 6 else None
+                if got is None:
+                    break
+                q, prev = got
+                hops += 1
+                pieces.append([q])
+                length += step_mm
+                continue
             if np.dot(dm, d) < 0:
                 dm = -dm
             if np.dot(dm, prev) < cos30:             # too sharp a turn
@@ -344,21 +485,33 @@ def _trace_one(grid: CompressionGrid, seed: np.ndarray, threshold: float, step_m
             if not (0 <= q[0] <= 1 and 0 <= q[1] <= 1):
                 break
             xq = probe.at(q)
-            if not math.isfinite(xq[0]) or xq[0] < threshold or blocked(q):
+            if not math.isfinite(xq[0]):
+                got = hop(p, dm) if hops < 6 else None
+                if got is None:
+                    break
+                q, prev = got
+                hops += 1
+                pieces.append([q])
+                length += step_mm
+                continue
+            if xq[0] < threshold or blocked(q):
                 break
             if stop > 0 and xq[1] < stop:
                 break
             pts.append(q)
             prev = dm
             length += step_mm
-        halves.append(np.array(pts))
-    return np.concatenate([halves[1][::-1], halves[0][1:]], axis=0)
+        halves.append([np.array(x) for x in pieces])
+    plus, minus = halves
+    middle = np.concatenate([minus[0][::-1], plus[0][1:]], axis=0)
+    return [x[::-1] for x in reversed(minus[1:])] + [middle] + plus[1:]
 
 
 def trace_wrinkles(grid: CompressionGrid, threshold: float, wavelength_mm: float,
                    min_length_mm: float, step_mm: float = 0.5, max_lines: int = 64,
                    max_length_mm: float = 400.0, avoid: list | None = None,
-                   avoid_mm: float = 0.0) -> list[np.ndarray]:
+                   avoid_mm: float = 0.0, seams: Seams | None = None,
+                   pieces: list | None = None) -> list[np.ndarray]:
     """Evenly spaced curves along the wrinkle direction where the compression is high.
 
     Seeds are taken at the highest compression not yet within a wavelength of a
@@ -387,6 +540,12 @@ def trace_wrinkles(grid: CompressionGrid, threshold: float, wavelength_mm: float
         new curve runs, within ``avoid_mm`` of them.
     avoid_mm : float
         Their exclusion distance, mm.
+    seams : Seams, optional
+        The map's chart seams: a curve that reaches a seam goes on in the chart
+        across it (default: it stops at its chart's rim).
+    pieces : list, optional
+        Filled with, per curve, the start index of each piece in its points (one
+        piece per chart it runs through; [0] for a curve in one chart).
 
     Returns
     -------
@@ -437,17 +596,23 @@ def trace_wrinkles(grid: CompressionGrid, threshold: float, wavelength_mm: float
         if cover[i, j]:
             continue
         seed = np.array([(j + 0.5) / size, 1.0 - (i + 0.5) / size])
-        pts = _trace_one(grid, seed, threshold, step_mm, max_length_mm, blocked,
-                         reach_mm=0.25 * wavelength_mm if ridge else 0.0,
-                         stop=max(0.2 * c[i, j], 0.08 * top) if ridge else 0.0, probe=probe)
+        parts = _trace_one(grid, seed, threshold, step_mm, max_length_mm, blocked,
+                           reach_mm=0.25 * wavelength_mm if ridge else 0.0,
+                           stop=max(0.2 * c[i, j], 0.08 * top) if ridge else 0.0, probe=probe,
+                           seams=seams)
+        pts = np.concatenate(parts, axis=0)
         length = step_mm * (len(pts) - 1)
-        stamp(cover, pts if len(pts) else seed[None], 0.3 * wavelength_mm if length <
-              min_length_mm else (0.6 if ridge else 1.0) * wavelength_mm)
+        for x in parts:
+            stamp(cover, x, 0.3 * wavelength_mm if length < min_length_mm
+                  else (0.6 if ridge else 1.0) * wavelength_mm)
         if length < min_length_mm:
             misses += 1
             continue
-        stamp(near, pts, (0.4 if ridge else 0.5) * wavelength_mm)
+        for x in parts:
+            stamp(near, x, (0.4 if ridge else 0.5) * wavelength_mm)
         lines.append(pts)
+        if pieces is not None:
+            pieces.append(np.cumsum([0] + [len(x) for x in parts[:-1]]).tolist())
     return lines
 
 
