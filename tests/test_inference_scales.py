@@ -213,3 +213,33 @@ def test_the_smile_meets_the_issue_criteria():
     mids = np.asarray(r["midpoints_mm"])             # the kit's face: x across, y up, mm
     corner = (np.abs(mids[:, 0]) > 40.0) & (mids[:, 1] > 20.0) & (mids[:, 1] < 45.0)
     assert (mids[corner, 0] > 0).any() and (mids[corner, 0] < 0).any()
+
+
+def test_a_wrinkle_goes_on_across_a_chart_seam():
+    """A strip in two charts (split at x = 40 mm, the right one moved 0.1 along u, as an
+    atlas places them): squeezed across its length, its wrinkles run on from one chart
+    into the other, one Bezier set per chart, the curve continuous on the surface."""
+    V, F, _ = strip_mesh()
+    x = V[:, 0]
+    right = V[F].mean(axis=1)[:, 0] > 40.0
+    ids = np.unique(F[right])
+    new = np.full(len(V), -1)
+    new[ids] = len(V) + np.arange(len(ids))
+    Vs = np.concatenate([V, V[ids]])
+    Fs = F.copy()
+    Fs[right] = new[F[right]]
+    u = np.concatenate([0.9 * x / 80.0, 0.55 + 0.9 * (x[ids] - 40.0) / 80.0])
+    v = np.concatenate([0.25 + 0.5 * V[:, 1] / 20.0, 0.25 + 0.5 * V[ids, 1] / 20.0])
+    UV = np.stack([u, v], 1)
+    P = Vs * [1.0, 0.8, 1.0]
+    res = infer(Vs, Fs, UV, [P], InferOptions(grid=256, wavelength=10.0, min_length=2.0,
+                                              fold=False, short_wavelength=0.0))
+    assert res.wrinkles
+    for iw in res.wrinkles:
+        X = iw.polyline
+        assert np.ptp(X[:, 0]) > 70.0                      # nearly the strip's 80 mm
+        assert np.linalg.norm(np.diff(X, axis=0), axis=1).max() < 2.0   # no jump in 3D
+        C = iw.control_points_uv
+        assert (C[..., 0] < 0.45 + 1e-6).all(axis=1).any() and (C[..., 0] > 0.55 - 1e-6).all(
+            axis=1).any()                                  # pieces in each chart, none across
+        assert not ((C[..., 0] < 0.45).any(axis=1) & (C[..., 0] > 0.55).any(axis=1)).any()

@@ -176,10 +176,9 @@ def hand_check(frames: int = 5, wavelength: float = 3.0, grid: int = 1024,
     own map, the hand scene's two charts (back, palm; the seam along the sides of
     the fingers), where the hand-placed wrinkles live. ``mapping = "atlas"`` takes
     the closed ``hand_arm`` mapped with an xatlas atlas (37 charts, split at their
-    seams, as ``mapping.method = "atlas"`` maps a mesh file): the tracing stops at a
-    chart's rim, so a crease that crosses two or three charts (the index finger's
-    palmar end-joint crease, the thumb's) is traced in pieces, or not at all when
-    they are shorter than ``min_length``. Each preset's frames from
+    seams, as ``mapping.method = "atlas"`` maps a mesh file), whose seams cut some
+    creases (the index finger's palmar end-joint crease and the thumb's cross three
+    charts each; the tracing goes on across the seams). Each preset's frames from
     the rest to its extreme (t = 0 .. T / 2) are the poses, the rest the first.
     ``spread`` only spreads the fingers apart (about the palm normal). A fourth
     case, ``extend_from_relaxed``, takes the relaxed hand (the fist

@@ -520,7 +520,8 @@ def infer(V: np.ndarray, F: np.ndarray, UV: np.ndarray, poses, options: InferOpt
     sec["grid"] = time.perf_counter() - t2
     t2 = time.perf_counter()
     # a map split at its seams (an atlas, a part's charts): curves go on across them
-    seams = Seams(V, F, UV) if len(weld_of(V)) and weld_of(V).max() + 1 < len(V) else None
+    w_v = weld_of(V)
+    seams = Seams(V, F, UV) if len(w_v) and w_v.max() + 1 < len(V) else None
     if seams is not None and not seams.twin:
         seams = None
     starts: list = []

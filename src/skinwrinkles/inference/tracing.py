@@ -6,8 +6,11 @@ exceeds a threshold, curves are traced along the least compressed direction
 (the furrows run across the shortening), seeded at the highest compression not
 yet covered, so the first curve of each compressed region runs through its
 ridge and the next ones follow at one wavelength from it (evenly spaced
-streamlines, Jobard and Lefer 1997). Each curve is fitted with cubic Beziers,
-split where one does not fit to a tolerance in millimetres (Schneider 1990).
+streamlines, Jobard and Lefer 1997). On a map split at its seams (an atlas's
+charts, a part's two charts) a curve that reaches a seam goes on in the chart
+across it (:class:`Seams`). Each curve is fitted with cubic Beziers (a set per
+chart it runs through), split where one does not fit to a tolerance in
+millimetres (Schneider 1990).
 """
 
 from __future__ import annotations
@@ -335,14 +338,15 @@ class Seams:
         same = {}
         for idx, (a, b) in enumerate(map(tuple, key)):
             same.setdefault((a, b), []).append(idx)
-        self.twin = {}
+        self.twin = {}            # seam edge -> its twin in the other chart
+        self.inner = {}           # an edge inside a chart -> the same edge of its neighbour
         for ids in same.values():
             if len(ids) == 2:
                 i, j = ids
                 ei, ej = E.reshape(-1, 2)[i], E.reshape(-1, 2)[j]
-                if set(ei.tolist()) != set(ej.tolist()):          # other copies: a seam
-                    self.twin[divmod(i, 3)] = divmod(j, 3)
-                    self.twin[divmod(j, 3)] = divmod(i, 3)
+                to = self.twin if set(ei.tolist()) != set(ej.tolist()) else self.inner
+                to[divmod(i, 3)] = divmod(j, 3)
+                to[divmod(j, 3)] = divmod(i, 3)
 
     def _jacobian(self, t: int) -> np.ndarray:
         c = self.UV[self.F[t]]
@@ -369,25 +373,31 @@ class Seams:
             The point and the unit UV direction on the other side, and its
             triangle; None when the edge left through is no seam.
         """
-        c = self.UV[self.F[t]]
-        T = np.stack([c[1] - c[0], c[2] - c[0]], axis=1)
-        try:
+        x = np.asarray(p, dtype=np.float64)
+        for _ in range(16):      # through the chart's triangles to its rim
+            c = self.UV[self.F[t]]
+            T = np.stack([c[1] - c[0], c[2] - c[0]], axis=1)
+            if abs(np.linalg.det(T)) < 1e-300:
+                return None
             Ti = np.linalg.inv(T)
-        except np.linalg.LinAlgError:
+            b = Ti @ (x - c[0])
+            db = Ti @ d
+            lam = np.array([1.0 - b[0] - b[1], b[0], b[1]])
+            dl = np.array([-db[0] - db[1], db[0], db[1]])
+            out = np.flatnonzero(dl < 0)
+            if not len(out):
+                return None
+            s = -lam[out] / dl[out]
+            i = int(out[np.argmin(s)])
+            k = (i + 1) % 3          # the edge (corner k, corner k + 1) opposite corner i
+            x = x + max(float(s.min()), 0.0) * d
+            if (t, k) in self.twin:
+                break
+            if (t, k) not in self.inner:
+                return None          # the mesh's own boundary
+            t = self.inner[(t, k)][0]
+        else:
             return None
-        b = Ti @ (p - c[0])
-        db = Ti @ d
-        lam = np.array([1.0 - b[0] - b[1], b[0], b[1]])
-        dl = np.array([-db[0] - db[1], db[0], db[1]])
-        out = np.flatnonzero(dl < 0)
-        if not len(out):
-            return None
-        s = -lam[out] / dl[out]
-        i = int(out[np.argmin(s)])
-        k = (i + 1) % 3                              # the edge opposite corner i
-        if (t, k) not in self.twin:
-            return None
-        x = p + max(float(s.min()), 0.0) * d
         a, e = self.F[t][k], self.F[t][(k + 1) % 3]
         ab = self.UV[e] - self.UV[a]
         u = float(np.clip((x - self.UV[a]) @ ab / max(ab @ ab, 1e-300), 0.0, 1.0))
