@@ -333,20 +333,20 @@ class Seams:
         self.UV = np.asarray(UV, dtype=np.float64)
         _, w = np.unique(self.V, axis=0, return_inverse=True)
         self.w = np.asarray(w, dtype=np.int64).reshape(-1)
-        E = self.F[:, [[0, 1], [1, 2], [2, 0]]]                  # (m, 3, 2) split ids
-        key = np.sort(self.w[E], axis=2).reshape(-1, 2)
-        same = {}
-        for idx, (a, b) in enumerate(map(tuple, key)):
-            same.setdefault((a, b), []).append(idx)
-        self.twin = {}            # seam edge -> its twin in the other chart
-        self.inner = {}           # an edge inside a chart -> the same edge of its neighbour
-        for ids in same.values():
-            if len(ids) == 2:
-                i, j = ids
-                ei, ej = E.reshape(-1, 2)[i], E.reshape(-1, 2)[j]
-                to = self.twin if set(ei.tolist()) != set(ej.tolist()) else self.inner
-                to[divmod(i, 3)] = divmod(j, 3)
-                to[divmod(j, 3)] = divmod(i, 3)
+        E = self.F[:, [[0, 1], [1, 2], [2, 0]]].reshape(-1, 2)   # edge 3 t + k, split ids
+        key = np.sort(self.w[E], axis=1)
+        order = np.lexsort((key[:, 1], key[:, 0]))
+        ks = key[order]
+        eq = (ks[1:] == ks[:-1]).all(axis=1)                       # order[i], order[i + 1] one
+        run = np.concatenate([[False], eq, [False]])
+        two = eq & ~run[:-2] & ~run[2:]                            # exactly two of a kind
+        i, j = order[:-1][two], order[1:][two]
+        seam = (np.sort(E[i], axis=1) != np.sort(E[j], axis=1)).any(axis=1)
+        # seam edge -> its twin in the other chart; an edge inside a chart -> its neighbour's
+        self.twin = {int(a): int(b) for a, b in zip(np.r_[i[seam], j[seam]],
+                                                    np.r_[j[seam], i[seam]])}
+        self.inner = {int(a): int(b) for a, b in zip(np.r_[i[~seam], j[~seam]],
+                                                     np.r_[j[~seam], i[~seam]])}
 
     def _jacobian(self, t: int) -> np.ndarray:
         c = self.UV[self.F[t]]
@@ -391,17 +391,17 @@ class Seams:
             i = int(out[np.argmin(s)])
             k = (i + 1) % 3          # the edge (corner k, corner k + 1) opposite corner i
             x = x + max(float(s.min()), 0.0) * d
-            if (t, k) in self.twin:
+            if 3 * t + k in self.twin:
                 break
-            if (t, k) not in self.inner:
+            if 3 * t + k not in self.inner:
                 return None          # the mesh's own boundary
-            t = self.inner[(t, k)][0]
+            t = self.inner[3 * t + k] // 3
         else:
             return None
         a, e = self.F[t][k], self.F[t][(k + 1) % 3]
         ab = self.UV[e] - self.UV[a]
         u = float(np.clip((x - self.UV[a]) @ ab / max(ab @ ab, 1e-300), 0.0, 1.0))
-        t2, k2 = self.twin[(t, k)]
+        t2, k2 = divmod(self.twin[3 * t + k], 3)
         a2, e2 = self.F[t2][k2], self.F[t2][(k2 + 1) % 3]
         if self.w[a2] != self.w[a]:
             a2, e2 = e2, a2
