@@ -378,6 +378,74 @@ def hand_check(frames: int = 5, wavelength: float = 3.0, grid: int = 1024,
     return out
 
 
+def joint_figure(h: dict, preset: str, joint: str, path: str) -> None:
+    """A picture of one joint: the compression there, the hand-placed and the inferred creases.
+
+    Left, the skin on the side of the joint's nearest hand-placed furrow (within 22 mm
+    along the bone and 14 mm across), seen from that side: the largest compression at
+    the vertices, the joint's hand-placed furrows (black; the matched one thick; the
+    other side's faint) and the inferred wrinkles (the nearest red, others orange).
+    Right, the compression against the offset along the bone (0: the bone's head)
+    within 5 mm of the finger's middle on that side, with the furrows' and the
+    inferred wrinkles' mean offsets as lines. ``h``: what :func:`hand_check` returns.
+    """
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    refs, owner, joints = h["_refs"], h["_owner"], h["_joints"]
+    Vs = h["_V"][h["_vo"]]
+    res, onV, J = h[preset]["_res"], h[preset]["_onV"], h[preset]["joints"]
+    cmax = res.vertex_compression.max(axis=0)
+    hd, ax = joints[joint]
+    R = [(k, Rj) for k, Rj in refs.items() if owner.get(k) == joint]
+    best = J[joint]["to"]
+    Rb = next(Rj for k, Rj in R if k[1] == best) if best else R[0][1]
+    n = Rb.mean(axis=0) - hd
+    n -= (n @ ax) * ax
+    n /= np.linalg.norm(n)
+    lat = np.cross(ax, n)
+    rel = Vs - hd
+    sel = (np.abs(rel @ ax) < 22) & (np.abs(rel @ lat) < 14) & (rel @ n > 0)
+    fig, (a, b) = plt.subplots(1, 2, figsize=(13, 6))
+    sc = a.scatter(rel[sel] @ lat, rel[sel] @ ax, c=cmax[sel], s=6, cmap="viridis", vmin=0,
+                   vmax=0.8)
+    plt.colorbar(sc, ax=a, label="largest compression")
+    s2 = sel & (np.abs(rel @ lat) < 5)
+    b.scatter(rel[s2] @ ax, cmax[s2], s=5, label="compression (within 5 mm of the middle)")
+    for k, Rj in R:
+        here = np.mean((Rj - hd) @ n) > 0
+        a.plot((Rj - hd) @ lat, (Rj - hd) @ ax, "-k", lw=2 if k[1] == best else 1,
+               alpha=1.0 if here else 0.25)
+        if here:
+            b.axvline(np.mean((Rj - hd) @ ax), color="k", lw=2 if k[1] == best else 1)
+    for iw in res.wrinkles:
+        Q = onV[iw.name] - hd
+        m = (np.abs(Q @ ax) < 22) & (np.abs(Q @ lat) < 14) & (Q @ n > 0)
+        if m.sum() < 2:
+            continue
+        near = iw.name == J[joint]["nearest_inferred"]
+        a.plot(Q[m] @ lat, Q[m] @ ax, "-", color="red" if near else "orange", lw=2)
+        a.text(*(Q[m][m.sum() // 2] @ np.stack([lat, ax], 1)), iw.name[8:], color="red",
+               fontsize=7)
+        m5 = m & (np.abs(Q @ lat) < 5)
+        if m5.sum() >= 2:
+            b.axvline(np.mean(Q[m5] @ ax), color="red", ls="--")
+    a.plot([0], [0], "k+", ms=12)
+    a.set_aspect("equal")
+    a.set_xlabel("across the finger, mm")
+    a.set_ylabel("along the bone (to its tail), mm")
+    a.set_title(f"{preset} {joint}: {J[joint]['distance_mm']:.2f} mm from {best} "
+                f"({J[joint]['nearest_inferred']}), compression {J[joint]['compression']:.2f}",
+                fontsize=9)
+    b.set_xlabel("along the bone, mm (0: the bone's head)")
+    b.set_ylabel("compression")
+    b.legend(fontsize=7)
+    b.set_title("black: hand-placed (this side); red dashed: inferred", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+
+
 FACE_EXPRESSIONS = {
     "nose_sneer": ("noseSneer_L", "noseSneer_R"),
     "eye_squint": ("eyeSquint_L", "eyeSquint_R"),
@@ -530,6 +598,8 @@ def main(argv=None) -> int:
     ap.add_argument("--figures", help="folder for the compression maps")
     ap.add_argument("--only", nargs="*", help="expressions (default all)")
     ap.add_argument("--hand", action="store_true", help="also the hand's joint wrinkles")
+    ap.add_argument("--joint-figures", metavar="DIR", help="with --hand: a picture of each "
+                    "joint the fist or spread compresses with no inferred crease within 3 mm")
     ap.add_argument("--hand-mapping", default="hand", choices=("hand", "atlas"),
                     help="the hand part's own two charts (default) or hand_arm's atlas")
     ap.add_argument("--face", metavar="ICT_FOLDER", help="also other expressions on the whole "
@@ -567,6 +637,14 @@ def main(argv=None) -> int:
                                background=fh.r)
     if a.hand:
         h = hand_check(figures=a.figures, mapping=a.hand_mapping)
+        if a.joint_figures:     # a picture of each compressed joint without a crease near
+            from pathlib import Path
+            Path(a.joint_figures).mkdir(parents=True, exist_ok=True)
+            for preset in ("fist", "spread"):
+                for jn, v in h[preset]["joints"].items():
+                    if (v["compressed"] or v["compressed_across"]) and v["distance_mm"] > 3.0:
+                        joint_figure(h, preset, jn, str(Path(a.joint_figures) /
+                                                        f"joint_{preset}_{jn[:-2]}.png"))
         for k in [k for k in h if k.startswith("_")]:      # arrays, for callers only
             h.pop(k)
         for preset in ("fist", "spread", "extend", "extend_from_relaxed"):
