@@ -126,6 +126,41 @@ def _on_surface(UV, F, V, uv):
     return surface_points(SimpleNamespace(size=1024, tri=tri), uv, V, F, UV)
 
 
+def _across_compression(Vref, Vrest, P, F, R_list, within: float = 3.0) -> float:
+    """Largest shortening across hand-placed furrows: 1 - the least stretch, over the poses,
+    of the triangles within ``within`` mm of them, measured across the nearest furrow.
+
+    The direction across a furrow (in each triangle's plane, perpendicular to the
+    furrow's tangent at its nearest point) is taken on ``Vref`` (where the furrows
+    lie) in the triangle's edge basis, and its stretch from ``Vrest`` to each pose
+    of ``P`` is read in that basis: the shortening that would buckle the skin into
+    that furrow, not a squeeze along it.
+    """
+    Rall = np.concatenate(R_list)
+    T = np.concatenate([np.gradient(R, axis=0) for R in R_list])
+    X = Vref[F]
+    C = X.mean(axis=1)
+    d = np.linalg.norm(C[:, None] - Rall[None], axis=2)
+    near = d.min(axis=1) < within
+    if not near.any():
+        return 0.0
+    k = np.argmin(d[near], axis=1)
+    t = T[k] / np.maximum(np.linalg.norm(T[k], axis=1), 1e-12)[:, None]
+    E0 = np.stack([X[near, 1] - X[near, 0], X[near, 2] - X[near, 0]], axis=2)     # (q, 3, 2)
+    n = np.cross(E0[:, :, 0], E0[:, :, 1])
+    a = np.cross(n, t)
+    a /= np.maximum(np.linalg.norm(a, axis=1), 1e-12)[:, None]
+    w = np.linalg.solve(np.einsum("qia,qib->qab", E0, E0), np.einsum("qia,qi->qa", E0, a)[..., None])[..., 0]
+
+    def length(Y):
+        Z = Y[F[near]]
+        E = np.stack([Z[:, 1] - Z[:, 0], Z[:, 2] - Z[:, 0]], axis=2)
+        return np.linalg.norm(np.einsum("qia,qa->qi", E, w), axis=1)
+    L0 = length(Vrest)
+    stretch = np.min([length(Pk) / np.maximum(L0, 1e-12) for Pk in P], axis=0)
+    return float(np.max(1.0 - stretch))
+
+
 def _chord(P):
     d = P[-1] - P[0]
     return d / max(np.linalg.norm(d), 1e-12)
@@ -133,11 +168,17 @@ def _chord(P):
 
 def hand_check(frames: int = 5, wavelength: float = 3.0, grid: int = 1024,
                figures: str | None = None, use_fold: bool = True, relaxed: float = 0.35,
-               only: tuple | None = None) -> dict:
-    """The whole hand (``hand_arm``, palm included): fist and extend against the joint wrinkles.
+               only: tuple | None = None, clusters: bool = False,
+               mapping: str = "hand") -> dict:
+    """The whole hand, palm included: fist, spread and extend against the joint wrinkles.
 
-    The closed part is mapped with an xatlas atlas (split at the chart seams,
-    as ``mapping.method = "atlas"`` maps a mesh file); each preset's frames from
+    ``mapping = "hand"`` (the default) infers on the bundled ``hand`` part in its
+    own map, the hand scene's two charts (back, palm; the seam along the sides of
+    the fingers), where the hand-placed wrinkles live. ``mapping = "atlas"`` takes
+    the closed ``hand_arm`` mapped with an xatlas atlas (37 charts, split at their
+    seams, as ``mapping.method = "atlas"`` maps a mesh file), whose seams cut some
+    creases (the index finger's palmar end-joint crease and the thumb's cross three
+    charts each; the tracing goes on across the seams). Each preset's frames from
     the rest to its extreme (t = 0 .. T / 2) are the poses, the rest the first.
     ``spread`` only spreads the fingers apart (about the palm normal). A fourth
     case, ``extend_from_relaxed``, takes the relaxed hand (the fist
@@ -148,11 +189,18 @@ def hand_check(frames: int = 5, wavelength: float = 3.0, grid: int = 1024,
     straight hand (their texture points on its surface). ``only``: the cases
     to run (default all four).
     The hand-placed references, in 3D on the rest surface (the hand part shares
-    the hand_arm's vertices): the joint wrinkles of ``scenes/hand.toml`` and the
-    joint clusters of :func:`~skinwrinkles.wrinkles.placement.finger_joint_clusters`
-    (today the same 57 furrows, on the back of the fingers; counted once). Per inferred wrinkle: the mean distance of
-    its points to the nearest hand-placed furrow and the angle between their
-    chords; per joint (each finger bone's head), the nearest inferred wrinkle.
+    the hand_arm's vertices): the 84 wrinkles of ``scenes/hand.toml`` (the joint
+    clusters on the back, the flexion creases ``palm-...`` on the palm side, the
+    palm's two transverse creases), each belonging to the joint its name gives
+    (``[palm-]fingerN-K-...``: the head of bone fingerN-K; the transverse creases to
+    none). ``clusters=True`` adds what
+    :func:`~skinwrinkles.wrinkles.placement.finger_joint_clusters` places today
+    (regenerated, not the scene's: 3 of its 50 run across the charts' seam of the
+    hand's map, 100 mm and more over the hand, so they are off by default). Per
+    inferred wrinkle: the mean distance of its points to the nearest hand-placed
+    furrow and the angle between their chords; per joint (each finger bone's head),
+    the nearest inferred wrinkle (the mean distance of its points to one of the
+    joint's furrows) and whether the pose compresses the skin within 3 mm of them.
     The ripple-free criterion (a mesh with no scanned ripples): the skin under
     the wrinkle folds inward in the pose (``fold_of``: the rest's mean curvature
     minus the pose's, mean along the polyline, > 0) and the wrinkle runs across
@@ -166,23 +214,31 @@ def hand_check(frames: int = 5, wavelength: float = 3.0, grid: int = 1024,
     from skinwrinkles.session import Session
     from skinwrinkles.texture.atlas import atlas_map
     from skinwrinkles.wrinkles.placement import finger_joint_clusters
-    part = load_part("hand_arm")
-    V, F = part.V, part.F
     t0 = time.perf_counter()
-    UV, FUV, rep = atlas_map(V, F, size=2048)
+    if mapping == "hand":        # the hand part's own two charts (palm, back), as split
+        part = load_part("hand")
+        V, FUV, UV = part.V, part.F, part.UV
+        vo = np.arange(len(V))
+        charts = 2
+    else:
+        part = load_part("hand_arm")
+        V, F = part.V, part.F
+        UV, FUV, rep = atlas_map(V, F, size=2048)
+        vo = np.empty(len(UV), np.int64)
+        vo[FUV.ravel()] = F.ravel()
+        charts = int(rep.charts)
     atlas_s = time.perf_counter() - t0
-    vo = np.empty(len(UV), np.int64)
-    vo[FUV.ravel()] = F.ravel()
     # hand-placed references in 3D
     hs = Session(load_scene("hand"), carve=False)
     ts = np.linspace(0.0, 1.0, 20)
     refs = {}
     for w in load_scene("hand").large.wrinkles:
         refs[("paper", w.name)] = _on_surface(hs.UV, hs.F, hs.V, _bez(w.control, ts))
-    for w in finger_joint_clusters(load_part("hand"), hs.UV):   # the same today
-        if not any(k[1] == w.name and np.allclose(R, _on_surface(
-                hs.UV, hs.F, hs.V, _bez(w.control, ts))) for k, R in refs.items()):
-            refs[("cluster", w.name)] = _on_surface(hs.UV, hs.F, hs.V, _bez(w.control, ts))
+    if clusters:   # the clusters of the part's own vertices (uv0, not the refined mesh's UVs)
+        for w in finger_joint_clusters(load_part("hand"), hs.uv0):
+            if not any(k[1] == w.name and np.allclose(R, _on_surface(
+                    hs.UV, hs.F, hs.V, _bez(w.control, ts))) for k, R in refs.items()):
+                refs[("cluster", w.name)] = _on_surface(hs.UV, hs.F, hs.V, _bez(w.control, ts))
     names = list(part.bone_names)
     joints = {}
     for n in names:
@@ -191,10 +247,17 @@ def hand_check(frames: int = 5, wavelength: float = 3.0, grid: int = 1024,
             h = np.asarray(part.bone_heads[i], float)
             ax = np.asarray(part.bone_tails[i], float) - h
             joints[n] = (h, ax / np.linalg.norm(ax))
-    # each hand-placed furrow belongs to the joint (bone head) nearest its middle
-    owner = {k: min(joints, key=lambda n: np.linalg.norm(joints[n][0] - R[len(R) // 2]))
-             for k, R in refs.items()}
-    out = {"atlas_seconds": atlas_s, "charts": int(rep.charts), "vertices": int(len(V)),
+    # each hand-placed furrow belongs to the joint its name gives (``[palm-]fingerN-K-...``:
+    # the head of bone fingerN-K, as tools/make_whole_hand.py places them); the palm's
+    # transverse creases (palm-crease-...) belong to no finger joint
+    import re
+    owner = {}
+    for k in refs:
+        m = re.search(r"(finger\d-\d)-", k[1])
+        if m and f"{m.group(1)}.L" in joints:
+            owner[k] = f"{m.group(1)}.L"
+    out = {"atlas_seconds": atlas_s, "charts": charts, "vertices": int(len(V)),
+           "mapping": mapping,
            "reference_wrinkles": {"paper": sum(k[0] == "paper" for k in refs),
                                   "cluster": sum(k[0] == "cluster" for k in refs)}}
     def frames_of(preset, strength=1.0):
@@ -250,17 +313,20 @@ def hand_check(frames: int = 5, wavelength: float = 3.0, grid: int = 1024,
         cmax = res.vertex_compression.max(axis=0)
         Vs = V[vo]
         for jn, (h, ax) in joints.items():
-            R = [(k, Rj) for k, Rj in refs.items() if owner[k] == jn]
+            R = [(k, Rj) for k, Rj in refs.items() if owner.get(k) == jn]
             if not R:
                 continue
             Rall = np.concatenate([Rj for _, Rj in R])
             dv = np.min(np.linalg.norm(Vs[:, None] - Rall[None], axis=2), axis=1)
             comp = float(cmax[dv < 3.0].max()) if (dv < 3.0).any() else 0.0
+            across = _across_compression(Vs, Vr[vo], P[:, vo], FUV, [Rj for _, Rj in R])
             best = min(((float(np.min(np.linalg.norm(onV[iw.name][:, None] - Rj[None], axis=2),
                                       axis=1).mean()), iw.name, k[1]) for k, Rj in R
                         for iw in res.wrinkles), default=(float("inf"), None, None))
             per_joint[jn] = {"hand_placed": len(R), "compression": comp,
                              "compressed": comp >= opts.threshold,
+                             "compression_across": across,
+                             "compressed_across": across >= opts.threshold,
                              "nearest_inferred": best[1], "distance_mm": best[0], "to": best[2]}
         at = sorted({x["nearest_joint"] for x in found})
         out[preset] = {"infer_seconds": secs, "seconds": res.seconds, "wrinkles": found,
@@ -271,6 +337,11 @@ def hand_check(frames: int = 5, wavelength: float = 3.0, grid: int = 1024,
                        "compressed_joints": int(sum(v["compressed"] for v in per_joint.values())),
                        "compressed_joints_within_3mm": int(sum(
                            v["compressed"] and v["distance_mm"] <= 3.0
+                           for v in per_joint.values())),
+                       "compressed_across_joints": int(sum(v["compressed_across"]
+                                                           for v in per_joint.values())),
+                       "compressed_across_joints_within_3mm": int(sum(
+                           v["compressed_across"] and v["distance_mm"] <= 3.0
                            for v in per_joint.values())),
                        "joints_with_reference": len(per_joint),
                        "mean_fold_along_per_mm": float(np.mean([x["fold_per_mm"] for x in found]))
@@ -300,7 +371,79 @@ def hand_check(frames: int = 5, wavelength: float = 3.0, grid: int = 1024,
                                f"hand {preset} ({side}): largest compression, inferred "
                                f"wrinkles", V=V[vo], axes=axes)
         out[preset]["_res"] = res
+        out[preset]["_onV"] = onV
+    out["_refs"], out["_owner"], out["_joints"] = refs, owner, joints
+    out["_V"], out["_UV"], out["_FUV"], out["_vo"] = V, UV, FUV, vo
+    out["_cases"] = cases
     return out
+
+
+def joint_figure(h: dict, preset: str, joint: str, path: str) -> None:
+    """A picture of one joint: the compression there, the hand-placed and the inferred creases.
+
+    Left, the skin on the side of the joint's nearest hand-placed furrow (within 22 mm
+    along the bone and 14 mm across), seen from that side: the largest compression at
+    the vertices, the joint's hand-placed furrows (black; the matched one thick; the
+    other side's faint) and the inferred wrinkles (the nearest red, others orange).
+    Right, the compression against the offset along the bone (0: the bone's head)
+    within 5 mm of the finger's middle on that side, with the furrows' and the
+    inferred wrinkles' mean offsets as lines. ``h``: what :func:`hand_check` returns.
+    """
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    refs, owner, joints = h["_refs"], h["_owner"], h["_joints"]
+    Vs = h["_V"][h["_vo"]]
+    res, onV, J = h[preset]["_res"], h[preset]["_onV"], h[preset]["joints"]
+    cmax = res.vertex_compression.max(axis=0)
+    hd, ax = joints[joint]
+    R = [(k, Rj) for k, Rj in refs.items() if owner.get(k) == joint]
+    best = J[joint]["to"]
+    Rb = next(Rj for k, Rj in R if k[1] == best) if best else R[0][1]
+    n = Rb.mean(axis=0) - hd
+    n -= (n @ ax) * ax
+    n /= np.linalg.norm(n)
+    lat = np.cross(ax, n)
+    rel = Vs - hd
+    sel = (np.abs(rel @ ax) < 22) & (np.abs(rel @ lat) < 14) & (rel @ n > 0)
+    fig, (a, b) = plt.subplots(1, 2, figsize=(13, 6))
+    sc = a.scatter(rel[sel] @ lat, rel[sel] @ ax, c=cmax[sel], s=6, cmap="viridis", vmin=0,
+                   vmax=0.8)
+    plt.colorbar(sc, ax=a, label="largest compression")
+    s2 = sel & (np.abs(rel @ lat) < 5)
+    b.scatter(rel[s2] @ ax, cmax[s2], s=5, label="compression (within 5 mm of the middle)")
+    for k, Rj in R:
+        here = np.mean((Rj - hd) @ n) > 0
+        a.plot((Rj - hd) @ lat, (Rj - hd) @ ax, "-k", lw=2 if k[1] == best else 1,
+               alpha=1.0 if here else 0.25)
+        if here:
+            b.axvline(np.mean((Rj - hd) @ ax), color="k", lw=2 if k[1] == best else 1)
+    for iw in res.wrinkles:
+        Q = onV[iw.name] - hd
+        m = (np.abs(Q @ ax) < 22) & (np.abs(Q @ lat) < 14) & (Q @ n > 0)
+        if m.sum() < 2:
+            continue
+        near = iw.name == J[joint]["nearest_inferred"]
+        a.plot(Q[m] @ lat, Q[m] @ ax, "-", color="red" if near else "orange", lw=2)
+        a.text(*(Q[m][m.sum() // 2] @ np.stack([lat, ax], 1)), iw.name[8:], color="red",
+               fontsize=7)
+        m5 = m & (np.abs(Q @ lat) < 5)
+        if m5.sum() >= 2:
+            b.axvline(np.mean(Q[m5] @ ax), color="red", ls="--")
+    a.plot([0], [0], "k+", ms=12)
+    a.set_aspect("equal")
+    a.set_xlabel("across the finger, mm")
+    a.set_ylabel("along the bone (to its tail), mm")
+    a.set_title(f"{preset} {joint}: {J[joint]['distance_mm']:.2f} mm from {best} "
+                f"({J[joint]['nearest_inferred']}), compression {J[joint]['compression']:.2f}",
+                fontsize=9)
+    b.set_xlabel("along the bone, mm (0: the bone's head)")
+    b.set_ylabel("compression")
+    b.legend(fontsize=7)
+    b.set_title("black: hand-placed (this side); red dashed: inferred", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
 
 
 FACE_EXPRESSIONS = {
@@ -455,6 +598,10 @@ def main(argv=None) -> int:
     ap.add_argument("--figures", help="folder for the compression maps")
     ap.add_argument("--only", nargs="*", help="expressions (default all)")
     ap.add_argument("--hand", action="store_true", help="also the hand's joint wrinkles")
+    ap.add_argument("--joint-figures", metavar="DIR", help="with --hand: a picture of each "
+                    "joint the fist or spread compresses with no inferred crease within 3 mm")
+    ap.add_argument("--hand-mapping", default="hand", choices=("hand", "atlas"),
+                    help="the hand part's own two charts (default) or hand_arm's atlas")
     ap.add_argument("--face", metavar="ICT_FOLDER", help="also other expressions on the whole "
                     "face (the kit's folder, e.g. ../shared/data/ict-facekit)")
     a = ap.parse_args(argv)
@@ -489,10 +636,20 @@ def main(argv=None) -> int:
                                f"{name}: filtered-away ripples, inferred wrinkles",
                                background=fh.r)
     if a.hand:
-        h = hand_check(figures=a.figures)
+        h = hand_check(figures=a.figures, mapping=a.hand_mapping)
+        if a.joint_figures:     # a picture of each compressed joint without a crease near
+            from pathlib import Path
+            Path(a.joint_figures).mkdir(parents=True, exist_ok=True)
+            for preset in ("fist", "spread"):
+                for jn, v in h[preset]["joints"].items():
+                    if (v["compressed"] or v["compressed_across"]) and v["distance_mm"] > 3.0:
+                        joint_figure(h, preset, jn, str(Path(a.joint_figures) /
+                                                        f"joint_{preset}_{jn[:-2]}.png"))
+        for k in [k for k in h if k.startswith("_")]:      # arrays, for callers only
+            h.pop(k)
         for preset in ("fist", "spread", "extend", "extend_from_relaxed"):
             x = h[preset]
-            x.pop("_res")
+            x.pop("_res"), x.pop("_onV")
             w = x["wrinkles"]
             near = [v["mean_distance_mm"] for v in w]
             print(f"hand {preset}: {len(w)} wrinkles in {x['infer_seconds']:.2f} s "
@@ -503,7 +660,9 @@ def main(argv=None) -> int:
                   f"joints with hand-placed furrows {x['joints_with_reference']}, "
                   f"{x['joints_within_3mm']} with an inferred wrinkle within 3 mm "
                   f"({x['compressed_joints_within_3mm']} of the {x['compressed_joints']} "
-                  f"that the pose compresses there); "
+                  f"that the pose compresses there; "
+                  f"{x['compressed_across_joints_within_3mm']} of the "
+                  f"{x['compressed_across_joints']} it shortens across their furrows); "
                   f"angle to the bone median "
                   f"{np.median([v['angle_to_bone_deg'] for v in w]) if w else float('nan'):.0f} deg; "
                   f"wrinkles at {len(x['joints_with_inferred'])} joints "
