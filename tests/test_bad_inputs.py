@@ -405,7 +405,7 @@ CASES = [
     # --- memory
     Case("too-much-memory", "fine --size 16384 with 3 GiB available", 4, command="fine",
          mesh=None, scene="hand", args=("--size", "16384", "--quiet"),
-         expect=("8.4 GiB", "3.0 GiB is available"), place="fine.size",
+         expect=("6.2 GiB", "3.0 GiB is available"), place="fine.size",
          setup=_little_memory),
     Case("mesh-too-large", "a mesh to map with 1 GiB available (estimate 12.6 MiB)", 4,
          mesh=lambda: _with(), setup=lambda mp: _little_memory(mp, 2**30 + 2**17),
@@ -582,21 +582,25 @@ def test_refused_before_allocating(tmp_path, monkeypatch):
 
 
 def test_estimate_covers_the_measured_peak(tmp_path):
-    """carving_bytes is not below what carving and writing really hold (tracemalloc, 256^2)."""
+    """carving_bytes is not below what carving and writing really hold (tracemalloc, 256^2),
+    written as ``fine`` writes its maps (strip by strip, each map with its preview)."""
     import tracemalloc
 
-    from skinwrinkles.wrinkles.furrows import normal_map
+    from skinwrinkles.commands.fine import _write_maps
     from skinwrinkles.session.carving import carve_scene
-    from skinwrinkles.io.output import save_png16
     from skinwrinkles.core.resources import carving_bytes
     from skinwrinkles.scene import load_scene
     scene = load_scene("hand")
     size = 256
 
+    class Out:
+        def path(self, name):
+            return tmp_path / name
+
     def carve_and_write(size):
         cs = carve_scene(scene, size=size)
-        n = normal_map(cs.part.combined(), depth_px=3.0, wrap_u=cs.part.wrap_u)
-        save_png16(tmp_path / "n.png", n)
+        _write_maps(Out(), cs.part.heights(), "sum", 3.0, cs.part.wrap_u, exr=False)
+        assert (tmp_path / "normal.png").stat().st_size > 0
 
     # warm up at a small size first: run alone on a cold numba cache, tracemalloc would
     # otherwise count first imports and JIT compilation (~35 MB), which carving_bytes is

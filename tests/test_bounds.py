@@ -168,10 +168,11 @@ def test_available_memory_takes_the_address_space_limit(tmp_path):
 
 
 def test_a_real_ulimit_refuses_a_large_carve(tmp_path):
-    """fine --size 8192 under 3 GiB of address space: refused up front (exit 4), not a
-    MemoryError half-way (4096 fits there since the carving is compact, issue 17)."""
+    """fine --size 8192 under 2 GiB of address space: refused up front (exit 4), not a
+    MemoryError half-way (its 1.6 GiB estimate and the interpreter's 0.5 GiB do not fit;
+    under 3 GiB it may now run, since the carving is compact, issue 17)."""
     rc, dt, err = _limited([EXE, "fine", "hand", "--size", "8192", "--out", "o", "--quiet"],
-                           3 * 2**30, tmp_path)
+                           2 * 2**30, tmp_path)
     assert rc == 4, err[-2000:]
     assert "address-space limit" in err.splitlines()[-1]
 

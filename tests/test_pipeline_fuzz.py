@@ -300,7 +300,7 @@ def test_any_valid_furrow_parameters_carve_finite_heights(sheet, p):
         return
     ts = map_mesh(V, F, MappingOptions(method="planar", axis=[0.0, 0.0, 1.0], minimize="none"))
     X = interpolate_direction_field(V, F, [0], [[0.5, 0.2]])
-    for H in carve_fields(ts.uv, F, [X, X[:, ::-1]], 32, seed=1, params=fp):
+    for H in carve_fields(ts.uv, F, [X, X[:, ::-1]], 32, seed=1, params=fp, V=V):
         assert np.isfinite(H).all() and H.min() >= 0.0 and H.max() <= 1.0
 
 
