@@ -365,6 +365,80 @@ def _displace_par(V, touched, qptr, qids, prof, m, N0, out):  # pragma: no cover
             out[v, 2] = V[v, 2] + N0[v, 2] * d
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _weld_group(V, N, ptr, ids, w, g):  # pragma: no cover (compiled)
+    """Group g's copies (ids[ptr[g]:ptr[g + 1]]): V their mean, N the normalised mean.
+
+    The sums run over the copies in increasing vertex order from 0, each term w[g] x
+    (w[g] = 1 / their count), and the length is ((x^2 + y^2) + z^2)^(1/2), at least
+    1e-300: the operations of a sparse mean (scipy's CSR product) and
+    ``np.linalg.norm``, so the same bits as the welding outside the updater did.
+    """
+    wg = w[g]
+    x = y = z = 0.0
+    nx = ny = nz = 0.0
+    for p in range(ptr[g], ptr[g + 1]):
+        v = ids[p]
+        x += wg * V[v, 0]
+        y += wg * V[v, 1]
+        z += wg * V[v, 2]
+        nx += wg * N[v, 0]
+        ny += wg * N[v, 1]
+        nz += wg * N[v, 2]
+    ln = np.sqrt(nx * nx + ny * ny + nz * nz)
+    ln = 1e-300 if ln < 1e-300 else ln
+    nx = nx / ln
+    ny = ny / ln
+    nz = nz / ln
+    for p in range(ptr[g], ptr[g + 1]):
+        v = ids[p]
+        V[v, 0] = x
+        V[v, 1] = y
+        V[v, 2] = z
+        N[v, 0] = nx
+        N[v, 1] = ny
+        N[v, 2] = nz
+
+
+@njit(cache=True, error_model="numpy")
+def _weld(V, N, ptr, ids, w):  # pragma: no cover (compiled)
+    """Weld every group of copies in place (:func:`_weld_group`)."""
+    for g in range(w.shape[0]):
+        _weld_group(V, N, ptr, ids, w, g)
+
+
+@njit(cache=True, error_model="numpy", parallel=True)
+def _weld_par(V, N, ptr, ids, w):  # pragma: no cover (compiled)
+    """:func:`_weld` with the groups shared among threads (disjoint rows: the same bits)."""
+    for g in prange(w.shape[0]):
+        _weld_group(V, N, ptr, ids, w, g)
+
+
+def _weld_groups(V_rest: np.ndarray, weld) -> tuple | None:
+    """FrameUpdater's ``weld`` as (ptr, ids, w): each group's copies (2 or more, in
+    increasing vertex order) and 1 / their count; None when nothing is welded."""
+    if weld is None or weld is False:
+        return None
+    n = len(V_rest)
+    if weld is True:
+        key = np.unique(V_rest, axis=0, return_inverse=True)[1].reshape(-1)
+    else:
+        key = np.asarray(weld)
+        if key.shape != (n,) or not np.issubdtype(key.dtype, np.integer):
+            raise ValueError(f"weld must be True or ({n},) integers, got {key.shape} "
+                             f"{key.dtype}")
+        key = np.unique(key, return_inverse=True)[1].reshape(-1)
+    cnt = np.bincount(key)
+    ids = np.flatnonzero(cnt[key] > 1)
+    if not len(ids):
+        return None
+    group = np.unique(key[ids], return_inverse=True)[1].reshape(-1)
+    order = np.argsort(group, kind="stable")          # per group, increasing vertex
+    gc = np.bincount(group).astype(np.float64)
+    ptr = np.r_[0, np.cumsum(gc)].astype(np.int64)
+    return ptr, ids[order].astype(np.int64), 1.0 / gc
+
+
 def _vertex_faces(F: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
     """CSR of the faces around each vertex, ascending: (vptr (n+1,), vfaces)."""
     flat = F.reshape(-1)
@@ -525,6 +599,13 @@ class FrameUpdater:
         from the folds' own slopes (:class:`~skinwrinkles.wrinkles.large_scale.FoldNormals`:
         no sawtooth along the folds); False: the displaced mesh's facet normals
         everywhere, as the paper's pipeline (cheaper by the fold's share of a frame).
+    weld : bool or (n,) ndarray of int, optional
+        For a mesh split at its UV seams: True welds each frame's copies of one
+        rest point (equal rest positions, refined or not), an array the vertices
+        that share a value (e.g. the welded vertex of each split one). Each copy
+        gets its group's mean displaced position and the normalised mean of their
+        normals, so an animated frame has no crack and no shading crease along the
+        seams (the ``seam weld`` stage of the timings). Default: none.
 
     Examples
     --------
@@ -537,7 +618,7 @@ class FrameUpdater:
                  wrap_u: bool | None = None,
                  fields=(), r_fine: float = R_FINE_DEFAULT, wrinkles=None,
                  r_large=None, threads: int = 1, s_full_fine=None,
-                 s_full_large=None, fold_normals: bool = True) -> None:
+                 s_full_large=None, fold_normals: bool = True, weld=None) -> None:
         import numba
         self.threads = max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS))
         self.V_rest = np.ascontiguousarray(V_rest, dtype=np.float64)
@@ -649,6 +730,7 @@ class FrameUpdater:
             ft = np.zeros(n, dtype=bool)
             ft[self._fold.touched] = True
             self._Fn = np.ascontiguousarray(self._Fu[~ft[Fs].all(axis=1)])
+        self._weld = _weld_groups(self.V_rest, weld)
         self._par = None
         if self.threads > 1:
             # the parallel kernels' extra arrays: per large query r and s_full, the
@@ -737,6 +819,9 @@ class FrameUpdater:
             self._fold.apply(V, N=N, per_query=m_l, base_out=fold[0], amplitude_out=fold[1])
         t3 = time.perf_counter()
         timings = {"shrinkage_modulation": t1 - t0, "displacement": t2 - t1, "normals": t3 - t2}
+        if self._weld is not None:
+            (_weld_par if par is not None else _weld)(Vd, N, *self._weld)
+            timings["seam weld"] = time.perf_counter() - t3
         if out is not None:
             out._m_fine = None
             out.timings = timings

@@ -817,9 +817,9 @@ class Session:
         u = FrameUpdater(self.V, self.F, self.rest_space, fields=fields,
                          r_fine=self.r_fine if r_fine is None else r_fine,
                          wrinkles=self.wrinkles if wrinkles is None else wrinkles,
-                         threads=threads, s_full_fine=s_full_fine_of(self.scene, len(fields)))
-        if getattr(self.body, "weld", None) is not None:
-            u = _SeamWelded(u, self.V)       # a body split at its UV seams: one surface
+                         threads=threads, s_full_fine=s_full_fine_of(self.scene, len(fields)),
+                         # a body split at its UV seams: one surface, welded each frame
+                         weld=getattr(self.body, "weld", None) is not None)
         return u
 
     @cached_property
@@ -920,53 +920,6 @@ class Session:
             self.heights()
         _ = self.mesh_fields, self.attributes, self.wrinkles, self.keys, self.updater
         return self
-
-
-class _SeamWelded:
-    """A FrameUpdater of a mesh split at its UV seams whose frames are welded again.
-
-    The copies of one rest point (equal rest positions, refined or not) get the mean
-    of their displaced positions and the normalised mean of their normals, so an
-    animated frame, like :func:`weld_seams`'s rest, has no crack and no shading crease
-    along the seams. Everything else is the wrapped updater's.
-    """
-
-    def __init__(self, inner: FrameUpdater, V_rest: np.ndarray) -> None:
-        self._inner = inner
-        _, inv, cnt = np.unique(np.asarray(V_rest, dtype=np.float64), axis=0,
-                                return_inverse=True, return_counts=True)
-        inv = inv.reshape(-1)
-        self._ids = np.flatnonzero(cnt[inv] > 1)
-        self._group = np.unique(inv[self._ids], return_inverse=True)[1].reshape(-1)
-        self._k = int(self._group.max()) + 1 if len(self._ids) else 0
-        self._cnt = np.bincount(self._group, minlength=self._k).astype(np.float64)
-        # the group means as one sparse product (rows: groups, columns: the copies)
-        self._avg = sp.csr_matrix(
-            (1.0 / self._cnt[self._group], (self._group, np.arange(len(self._ids)))),
-            shape=(self._k, len(self._ids)))
-
-    def _mean(self, X: np.ndarray) -> np.ndarray:
-        """Each copy's group mean of X's rows (X indexed by vertex), per copy."""
-        return (self._avg @ X[self._ids])[self._group]
-
-    def update(self, V_deformed: np.ndarray, *args, **kwargs):
-        st = self._inner.update(V_deformed, *args, **kwargs)
-        if len(self._ids):
-            # in place where the state owns its arrays (a new state, or one reused
-            # through ``out``), so a frame copies only the seam's rows
-            V, N = np.asarray(st.V), np.asarray(st.N)
-            if not (V.flags.writeable and N.flags.writeable):
-                V, N = np.array(V, dtype=np.float64), np.array(N, dtype=np.float64)
-            V[self._ids] = self._mean(V)
-            m = self._mean(N)
-            N[self._ids] = m / np.maximum(np.linalg.norm(m, axis=1, keepdims=True), 1e-300)
-            st.V, st.N = V, N
-        return st
-
-    def __getattr__(self, name):
-        if name.startswith("_"):
-            raise AttributeError(name)
-        return getattr(self._inner, name)
 
 
 def weld_seams(res: LargeResult) -> LargeResult:
