@@ -124,6 +124,9 @@ def main() -> None:
                          "twins, best on an idle one) gives the faster update here and now")
     ap.add_argument("--no-before", action="store_true",
                     help="skip the previous implementation (benchmarks/frame_before.py)")
+    ap.add_argument("--face", action="store_true",
+                    help="also time the bundled ICT face (split at its UV seams: the update "
+                         "with its seam welding, against the wrapper that welded it before)")
     ap.add_argument("--clock", choices=("wall", "cpu"), default="wall",
                     help="wall time (default), or this thread's CPU time: on a busy machine "
                          "it leaves out the time spent waiting for a core (implies 1 thread)")
@@ -247,6 +250,19 @@ def main() -> None:
             dev["N (no fold)"] = _rel(st.N[free], st0.N[free])
         else:
             dev["N"] = _rel(st.N, st0.N)
+    if folds:
+        # the fold normals against their kernel at commit 0403375 (before_0403375.py)
+        import sys
+        from pathlib import Path
+        sys.path.insert(0, str(Path(__file__).parent))
+        import before_0403375 as b3
+        tch = up._fold.touched
+        N3, base3, amp3 = np.zeros_like(st.N), np.zeros_like(st.N), np.zeros(len(st.N))
+        b3.apply_before(up._fold, Vd, N3, np.concatenate(st.large_amplitude), base3, amp3)
+        dev = dev if old else {}
+        dev["N (folds) vs 0403375"] = _rel(st.N[tch], N3[tch])
+        dev["fold base, amplitude"] = max(_rel(st.fold[0][tch], base3[tch]),
+                                          _rel(st.fold[1], amp3))
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores, "
           f"{up.threads} thread(s), {args.clock} clock; median / best of {R} runs, ms")
 
@@ -272,12 +288,49 @@ def main() -> None:
               + f"   (the paper's normals; folds touch {len(up._fold.touched):,} vertices)")
         print(row("normals, facets", facets["stages"]["normals"],
                   old["stages"]["normals"] if old else None, "  "))
-    if old:
+    if old or folds:
         print("new vs before, max relative difference: " +
               ", ".join(f"{k} {v:.1e}" for k, v in dev.items()))
         bad = {k: v for k, v in dev.items() if not v <= TOLERANCE}
         if bad:
             raise SystemExit(f"new and before differ by more than {TOLERANCE:g}: {bad}")
+    if args.face:
+        face(args, row)
+
+
+def face(args, row) -> None:
+    """The update of the bundled ICT face, a mesh split at its UV seams and welded each
+    frame: inside the FrameUpdater now, a wrapper around it before (before_0403375.py)."""
+    import copy
+    import sys
+    from pathlib import Path
+    from skinwrinkles.scene import load_scene
+    from skinwrinkles.session.runtime import Session
+    sys.path.insert(0, str(Path(__file__).parent))
+    import before_0403375 as b3
+    s = Session(load_scene("face"), carve=False).prepare()
+    up = s.make_updater(threads=args.threads)
+    inner = copy.copy(up)
+    inner._weld = None                     # the same updater, unwelded
+    wrapped = b3.SeamWeldedBefore(inner, s.V)
+    Vd = s.deformed(0.5 * s.duration)
+    a, b = up.update(Vd), wrapped.update(Vd)
+    same = np.array_equal(a.V, b.V) and np.array_equal(a.N, b.N)
+    c = inner.update(Vd)
+    stages = []
+    (new, old, bare) = median_ms_interleaved(
+        [lambda: stages.append(up.update(Vd, out=a).timings),
+         lambda: wrapped.update(Vd, out=b), lambda: inner.update(Vd, out=c)], args.repeats)
+    w = 1000 * float(np.median([t.get("seam weld", np.nan) for t in stages]))
+    wb = 1000 * float(np.min([t.get("seam weld", np.nan) for t in stages]))
+    print(f"face: {s.scene.name!r}, {len(s.V):,} vertices, {len(s.F):,} triangles, "
+          f"{len(up._weld[1]) if up._weld else 0:,} seam copies, {s.rig.kind} rig; "
+          f"welded bits {'the same as' if same else 'DIFFERENT from'} the wrapper's")
+    print(row("face update", new, old))
+    print(row("seam weld", (w, wb), (old[0] - bare[0], old[1] - bare[1]), "  ")
+          + "   (before: the wrapper's share)")
+    if not same:
+        raise SystemExit("the welded face differs from the wrapper's")
 
 
 if __name__ == "__main__":

@@ -1,13 +1,16 @@
-"""The fold normals' per-frame kernel as it was before this round (for bench_frame.py).
+"""The fold normals and the seam welding of a frame as they were at commit 0403375 (for bench_frame.py).
 
-A frozen copy of ``wrinkles/large_scale.py``'s ``_fold_normals_kernel`` at commit
-0403375 (one loop per touched vertex, scalar), run on a FoldNormals' own
-operators, so the benchmark checks the new kernel against it in the same run.
+Frozen copies of ``wrinkles/large_scale.py``'s ``_fold_normals_kernel`` (one loop per
+touched vertex, scalar), run on a FoldNormals' own operators, and of
+``session/runtime.py``'s ``_SeamWelded`` (the welding of a mesh split at its UV seams,
+a wrapper around the FrameUpdater), so the benchmark checks the new code against them
+in the same run.
 """
 # flake8: noqa
 from __future__ import annotations
 
 import numpy as np
+import scipy.sparse as sp
 
 from numba import njit
 
@@ -89,3 +92,49 @@ def _fold_normals_kernel(V, touched, ptr, idx, cu, cv, sign, qptr, qorder, qdu, 
         out[v, 1] = my
         out[v, 2] = mz
 
+
+class SeamWeldedBefore:
+    """A FrameUpdater of a mesh split at its UV seams whose frames are welded again.
+
+    The copies of one rest point (equal rest positions, refined or not) get the mean
+    of their displaced positions and the normalised mean of their normals, so an
+    animated frame, like :func:`weld_seams`'s rest, has no crack and no shading crease
+    along the seams. Everything else is the wrapped updater's.
+    """
+
+    def __init__(self, inner: FrameUpdater, V_rest: np.ndarray) -> None:
+        self._inner = inner
+        _, inv, cnt = np.unique(np.asarray(V_rest, dtype=np.float64), axis=0,
+                                return_inverse=True, return_counts=True)
+        inv = inv.reshape(-1)
+        self._ids = np.flatnonzero(cnt[inv] > 1)
+        self._group = np.unique(inv[self._ids], return_inverse=True)[1].reshape(-1)
+        self._k = int(self._group.max()) + 1 if len(self._ids) else 0
+        self._cnt = np.bincount(self._group, minlength=self._k).astype(np.float64)
+        # the group means as one sparse product (rows: groups, columns: the copies)
+        self._avg = sp.csr_matrix(
+            (1.0 / self._cnt[self._group], (self._group, np.arange(len(self._ids)))),
+            shape=(self._k, len(self._ids)))
+
+    def _mean(self, X: np.ndarray) -> np.ndarray:
+        """Each copy's group mean of X's rows (X indexed by vertex), per copy."""
+        return (self._avg @ X[self._ids])[self._group]
+
+    def update(self, V_deformed: np.ndarray, *args, **kwargs):
+        st = self._inner.update(V_deformed, *args, **kwargs)
+        if len(self._ids):
+            # in place where the state owns its arrays (a new state, or one reused
+            # through ``out``), so a frame copies only the seam's rows
+            V, N = np.asarray(st.V), np.asarray(st.N)
+            if not (V.flags.writeable and N.flags.writeable):
+                V, N = np.array(V, dtype=np.float64), np.array(N, dtype=np.float64)
+            V[self._ids] = self._mean(V)
+            m = self._mean(N)
+            N[self._ids] = m / np.maximum(np.linalg.norm(m, axis=1, keepdims=True), 1e-300)
+            st.V, st.N = V, N
+        return st
+
+    def __getattr__(self, name):
+        if name.startswith("_"):
+            raise AttributeError(name)
+        return getattr(self._inner, name)
