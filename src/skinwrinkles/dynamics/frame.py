@@ -726,10 +726,13 @@ class FrameUpdater:
         # the facet normals are then needed only at the vertices no fold writes: the
         # faces with such a corner (each of their sums keeps its order: the same bits)
         self._Fn = self._Fu
+        facet_faces, facet_rows = np.arange(len(Fs)), np.arange(n)
         if self._fold is not None and len(Fs):
             ft = np.zeros(n, dtype=bool)
             ft[self._fold.touched] = True
-            self._Fn = np.ascontiguousarray(self._Fu[~ft[Fs].all(axis=1)])
+            facet_faces = np.flatnonzero(~ft[Fs].all(axis=1))
+            facet_rows = np.flatnonzero(~ft)
+            self._Fn = np.ascontiguousarray(self._Fu[facet_faces])
         self._weld = _weld_groups(self.V_rest, weld)
         self._par = None
         if self.threads > 1:
@@ -742,8 +745,9 @@ class FrameUpdater:
                 r_l=np.repeat(self.r_large, nq), sf_l=np.repeat(self.s_full_large, nq),
                 vf=tuple(a.astype(idx) for a in _vertex_faces(Fs, n)),
                 fn=np.zeros((len(self.F), 3)), N0=np.zeros((n, 3)),
-                all_faces=np.arange(len(self.F), dtype=idx),
-                all_vertices=np.arange(n, dtype=idx),
+                # the faces and vertices the facet normals need (with fold normals:
+                # those with a corner, the vertices, no fold writes)
+                facet_faces=facet_faces.astype(idx), facet_rows=facet_rows.astype(idx),
                 qptr=np.r_[qptr, len(order)].astype(idx), qids=order.astype(idx))
 
     def update(self, V_deformed: np.ndarray, out: FrameState | None = None) -> FrameState:
@@ -806,8 +810,8 @@ class FrameUpdater:
         if par is None:
             _normals(Vd, self._Fn, N)
         else:
-            _face_normals_par(Vd, self._Fu, par.all_faces, par.fn)
-            _gather_par(par.fn, par.vf[0], par.vf[1], par.all_vertices, N)
+            _face_normals_par(Vd, self._Fu, par.facet_faces, par.fn)
+            _gather_par(par.fn, par.vf[0], par.vf[1], par.facet_rows, N)
         fold = None
         if self._fold is not None:
             # and, for a renderer that tilts them per fragment, the undisplaced normals
@@ -816,7 +820,8 @@ class FrameUpdater:
             fold = out.fold if out is not None and out.fold is not None else (
                 np.empty_like(N), np.zeros(self.n))
             np.copyto(fold[0], N)
-            self._fold.apply(V, N=N, per_query=m_l, base_out=fold[0], amplitude_out=fold[1])
+            self._fold.apply(V, N=N, per_query=m_l, base_out=fold[0], amplitude_out=fold[1],
+                             parallel=par is not None)
         t3 = time.perf_counter()
         timings = {"shrinkage_modulation": t1 - t0, "displacement": t2 - t1, "normals": t3 - t2}
         if self._weld is not None:

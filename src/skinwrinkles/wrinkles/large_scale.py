@@ -1603,7 +1603,7 @@ class FoldNormals:
     def apply(self, V: np.ndarray, amplitude=None, N: np.ndarray | None = None,
               per_query: np.ndarray | None = None,
               base: np.ndarray | None = None, base_out: np.ndarray | None = None,
-              amplitude_out: np.ndarray | None = None) -> np.ndarray:
+              amplitude_out: np.ndarray | None = None, parallel: bool = False) -> np.ndarray:
         """Unit normals of ``V`` displaced by the wrinkles, from the profiles' slopes.
 
         Parameters
@@ -1628,6 +1628,9 @@ class FoldNormals:
         amplitude_out : (n,) float ndarray, optional
             Receives, at the touched rows, the wrinkles' amplitude there (their
             M weighted by the size of each one's slope).
+        parallel : bool
+            Share the touched vertices among numba's threads (``numba.set_num_threads``;
+            the same bits as serial, False, the default).
 
         Returns
         -------
@@ -1662,11 +1665,11 @@ class FoldNormals:
                 raise ValueError(f"base must be ({self.n}, 3), got {nb.shape}")
         bo = np.zeros((1, 3)) if base_out is None else base_out
         ao = np.zeros(1) if amplitude_out is None else amplitude_out
-        _fold_kernel(V, self._k_touched, self._k_ptr, self._k_idx, self._k_cu, self._k_cv,
-                     self._k_sign, self._k_qptr, self._k_qrow, self._k_qorder, self._k_qdu,
-                     self._k_qdv,
-                     self._k_qg, self._k_den, a, nb, use, out, base_out is not None,
-                     amplitude_out is not None, bo, ao)
+        kernel = _fold_kernel_par if parallel else _fold_kernel
+        kernel(V, self._k_touched, self._k_ptr, self._k_idx, self._k_cu, self._k_cv,
+               self._k_sign, self._k_qptr, self._k_qrow, self._k_qorder, self._k_qdu,
+               self._k_qdv, self._k_qg, self._k_den, a, nb, use, out, base_out is not None,
+               amplitude_out is not None, bo, ao)
         return out
 
 
