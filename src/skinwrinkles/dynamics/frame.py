@@ -42,6 +42,12 @@ __all__ = ["FrameUpdater", "FrameState", "vertex_normals", "NormalOperator",
 
 
 # ----------------------------------------------------------------------------- kernels
+# (fastmath=_FMA: a * b + c fused into one instruction with one rounding, ~10 % fewer
+# floating-point operations; results within ~1e-15 of the unfused ones, and the
+# serial and parallel kernels fuse the same expressions: the same bits for any thread
+# count)
+_FMA = {"contract"}
+
 # Compiled, serial loops for the per-frame work (serial: a frame of ~33,000 triangles
 # is shorter than a parallel region's start-up on a busy machine, and serial loops
 # give the same bytes whatever the thread count). Each has a plain-numpy twin
@@ -110,7 +116,7 @@ def _m_sel(s, rr, sf):  # pragma: no cover (compiled)
     return pos if ss >= 0.0 else neg
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath=_FMA)
 def _modulate_rows(s, m, rr, sf):  # pragma: no cover (compiled)
     """m[i] = M(s[i]) by :func:`_m_sel` with one r and s_full (contiguous rows)."""
     for i in range(s.shape[0]):
@@ -139,7 +145,7 @@ def _edge_scale(V, E, rest_inv, t, e):  # pragma: no cover (compiled)
     t[e] = np.sqrt(dx * dx + dy * dy + dz * dz) * ri if ri > 0 else 1.0
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath=_FMA)
 def _shrink_modulate(V, E, rest_inv, qe, qw, gstart, gr, gsf, g_mod, t,
                      s_out, m_out):  # pragma: no cover (compiled)
     """Equation 4 per query (averaged over both sides), then Equation 5 of s / s_full.
@@ -244,7 +250,7 @@ def _normalise_rows(Nf, k):  # pragma: no cover (compiled)
         Nf[3 * i + 2] = z / ln
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath=_FMA)
 def _displace(V, F, ftouch, touched, loc, qloc, prof, m, N0, D, out):  # pragma: no cover
     """out = V + N0 * sum_q m_q S_q, N0 the area-weighted normals of V at the touched vertices.
 
@@ -280,7 +286,7 @@ def _displace(V, F, ftouch, touched, loc, qloc, prof, m, N0, D, out):  # pragma:
             out[v, 2] = V[v, 2] + N0[i, 2] * d
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath=_FMA)
 def _normals(V, F, N):  # pragma: no cover (compiled)
     """N = area-weighted unit vertex normals of (V, F), scattered face by face.
 
@@ -300,7 +306,7 @@ def _normals(V, F, N):  # pragma: no cover (compiled)
 # writes only its own entries and every sum runs in the serial kernels' order, so
 # they give the same bytes as the serial ones for any thread count.
 
-@njit(cache=True, error_model="numpy", parallel=True)
+@njit(cache=True, error_model="numpy", parallel=True, fastmath=_FMA)
 def _shrink_par(V, E, rest_inv, qe, qw, q0, r_l, sf_l, t, s_out, m_out):  # pragma: no cover
     """:func:`_shrink_modulate` in parallel: r_l, sf_l (j - q0,) per large query."""
     for e in prange(E.shape[0]):
@@ -312,7 +318,7 @@ def _shrink_par(V, E, rest_inv, qe, qw, q0, r_l, sf_l, t, s_out, m_out):  # prag
             m_out[q - q0] = _m_sel(s, r_l[q - q0], sf_l[q - q0])
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, fastmath=_FMA)
 def _face_normals_par(V, F, fids, fn):  # pragma: no cover (compiled)
     """fn[f] = (v1 - v0) x (v2 - v0) for the faces ``fids``."""
     for i in prange(fids.shape[0]):
@@ -323,7 +329,7 @@ def _face_normals_par(V, F, fids, fn):  # pragma: no cover (compiled)
         fn[f, 2] = nz
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, fastmath=_FMA)
 def _gather_par(fn, vptr, vfaces, rows, N):  # pragma: no cover (compiled)
     """N[v] = normalised sum of fn over v's faces (ascending), for v in ``rows``."""
     for i in prange(rows.shape[0]):
@@ -346,7 +352,7 @@ def _gather_par(fn, vptr, vfaces, rows, N):  # pragma: no cover (compiled)
         N[v, 2] = z
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, fastmath=_FMA)
 def _displace_par(V, touched, qptr, qids, prof, m, N0, out):  # pragma: no cover (compiled)
     """out = V + N0 * D at the touched vertices, D[v] summed over v's queries (ascending)."""
     for i in prange(V.shape[0]):

@@ -1677,7 +1677,7 @@ class FoldNormals:
 _FOLD_BLOCK = 128
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
 def _fold_kernel(V, touched, ptr, idx, cu, cv, sign, qptr, qrow, qorder, qdu, qdv, qg, den, a,
                  base, use_base, out, want_n, want_a, n_out,
                  a_out):  # pragma: no cover (compiled)
@@ -1692,7 +1692,7 @@ def _fold_kernel(V, touched, ptr, idx, cu, cv, sign, qptr, qrow, qorder, qdu, qd
                     use_base, out, want_n, want_a, n_out, a_out, S, O)
 
 
-@njit(cache=True, error_model="numpy", parallel=True)
+@njit(cache=True, error_model="numpy", parallel=True, fastmath={"contract"})
 def _fold_kernel_par(V, touched, ptr, idx, cu, cv, sign, qptr, qrow, qorder, qdu, qdv, qg, den,
                      a, base, use_base, out, want_n, want_a, n_out,
                      a_out):  # pragma: no cover (compiled)
