@@ -747,13 +747,25 @@ class FrameUpdater:
             nq = np.asarray(nl, dtype=np.int64)
             order = np.argsort(self._qv_large, kind="stable")
             qptr = np.searchsorted(self._qv_large[order], self._touched)
+            vf = _vertex_faces(Fs, n)
+            valence = np.diff(vf[0])
+
+            def by_valence(rows):
+                # the gathers' rows in the order of their number of faces within runs
+                # of 128 (the loop over a vertex's faces is then predicted; each row is
+                # written once, so the order changes no bit)
+                rows = np.asarray(rows, dtype=np.int64)
+                return rows[np.lexsort((valence[rows], np.arange(len(rows)) // 128))
+                            ].astype(idx)
+
             self._par = SimpleNamespace(
                 r_l=np.repeat(self.r_large, nq), sf_l=np.repeat(self.s_full_large, nq),
-                vf=tuple(a.astype(idx) for a in _vertex_faces(Fs, n)),
+                vf=tuple(a.astype(idx) for a in vf),
                 fn=np.zeros((len(self.F), 3)), N0=np.zeros((n, 3)),
                 # the faces and vertices the facet normals need (with fold normals:
                 # those with a corner, the vertices, no fold writes)
-                facet_faces=facet_faces.astype(idx), facet_rows=facet_rows.astype(idx),
+                facet_faces=facet_faces.astype(idx), facet_rows=by_valence(facet_rows),
+                touched_rows=by_valence(self._touched),
                 qptr=np.r_[qptr, len(order)].astype(idx), qids=order.astype(idx))
 
     def update(self, V_deformed: np.ndarray, out: FrameState | None = None) -> FrameState:
@@ -810,7 +822,7 @@ class FrameUpdater:
                       self._prof, m_l, self._N0, self._D, Vd)
         else:
             _face_normals_par(V, self._Fu, self._faces_touched, par.fn)
-            _gather_par(par.fn, par.vf[0], par.vf[1], self._touched, par.N0)
+            _gather_par(par.fn, par.vf[0], par.vf[1], par.touched_rows, par.N0)
             _displace_par(V, self._touched, par.qptr, par.qids, self._prof, m_l, par.N0, Vd)
         t2 = time.perf_counter()
         if par is None:
