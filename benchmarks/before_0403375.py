@@ -1,4 +1,4 @@
-"""The fold normals and the seam welding of a frame as they were at commit 0403375 (for bench_frame.py).
+"""The fold normals and seam welding of a frame as at commit 0403375 (for bench_frame.py).
 
 Frozen copies of ``wrinkles/large_scale.py``'s ``_fold_normals_kernel`` (one loop per
 touched vertex, scalar), run on a FoldNormals' own operators, and of

@@ -11,12 +11,16 @@ Uses the bundled hand refined around its scene's large wrinkles when the
 pipeline can build it; otherwise (or with --synthetic) a refined grid of the
 same size with a synthetic rig. Prints medians of several runs.
 
-    .venv/bin/python benchmarks/bench_frame.py [--synthetic] [--repeats 200] [--no-before]
+    .venv/bin/python benchmarks/bench_frame.py [--synthetic] [--repeats 200] [--no-before] [--face]
 
 The first line is the whole frame, median first. With the previous implementation
 (benchmarks/frame_before.py, a frozen copy of commit 246eb60) each stage is timed
 before and after in the same run, with the ratio, and the two paths' numbers are
-compared (max relative difference; the check fails above 1e-9).
+compared (max relative difference; the check fails above 1e-9); the fold normals are
+checked against their kernel at commit 0403375 (benchmarks/before_0403375.py) the same
+way. With --face, the bundled ICT face (split at its UV seams) is timed too: its
+update with the seam weld inside, against the wrapper that welded it before (its bits
+must be the same).
 """
 
 from __future__ import annotations
