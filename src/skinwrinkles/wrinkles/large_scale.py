@@ -1718,9 +1718,10 @@ def _fold_block(r0, nb, V, touched, ptr, idx, cu, cv, sign, qptr, qrow, qorder, 
     ``base``, dD/du, dD/dv and the slope-weighted amplitude's numerator from the
     vertex's queries, in increasing query order), then the arithmetic ``N =
     normalize(n - J (J^T J)^-1 dD/duv)`` over the whole block with no branch (a
-    select for each test: vector instructions) into the columns of O, then the
-    scatter to the touched rows. The same operations in the same order as one loop
-    per vertex: the same bits.
+    select for each test: vector instructions; a multiplication by the reciprocal
+    of each length and determinant) into the columns of O, then the scatter to the
+    touched rows. Within 1e-12 of one loop per vertex (``benchmarks/bench_frame.py``
+    checks it against the kernel of commit 0403375).
     qdu, qdv, qg (each slope's size) are grouped per vertex (vertex qrow[p], the
     block's from qptr[r0]), qorder maps them to ``a``'s entries; den is the sum of qg
     per vertex. Indices are made unsigned (no negative-index wrap-around: the
@@ -1774,26 +1775,27 @@ def _fold_block(r0, nb, V, touched, ptr, idx, cu, cv, sign, qptr, qrow, qorder, 
         nz = S[8, c]
         gu = S[9, c]
         gv = S[10, c]
+        # (one division per length, per determinant: times the reciprocal)
         ln = np.sqrt(nx * nx + ny * ny + nz * nz)
-        ln = ln if ln > 0.0 else 1.0
-        nx = nx / ln
-        ny = ny / ln
-        nz = nz / ln
+        inv = 1.0 / (ln if ln > 0.0 else 1.0)
+        nx = nx * inv
+        ny = ny * inv
+        nz = nz * inv
         g00 = jux * jux + juy * juy + juz * juz
         g01 = jux * jvx + juy * jvy + juz * jvz
         g11 = jvx * jvx + jvy * jvy + jvz * jvz
         det = g00 * g11 - g01 * g01
-        det = 1.0 if abs(det) < 1e-300 else det
-        c0 = (g11 * gu - g01 * gv) / det
-        c1 = (g00 * gv - g01 * gu) / det
+        inv = 1.0 / (1.0 if abs(det) < 1e-300 else det)
+        c0 = (g11 * gu - g01 * gv) * inv
+        c1 = (g00 * gv - g01 * gu) * inv
         mx = nx - c0 * jux - c1 * jvx
         my = ny - c0 * juy - c1 * jvy
         mz = nz - c0 * juz - c1 * jvz
         ln = np.sqrt(mx * mx + my * my + mz * mz)
-        ln = ln if ln > 0.0 else 1.0
-        O[0, c] = mx / ln
-        O[1, c] = my / ln
-        O[2, c] = mz / ln
+        inv = 1.0 / (ln if ln > 0.0 else 1.0)
+        O[0, c] = mx * inv
+        O[1, c] = my * inv
+        O[2, c] = mz * inv
         O[3, c] = nx
         O[4, c] = ny
         O[5, c] = nz
