@@ -1,0 +1,73 @@
+"""The fold normals' per-frame kernel (issue 17.2): blocks of touched vertices, the same
+normals as the plain formula ``N = normalize(n - J (J^T J)^-1 dD/duv)`` to 1e-12."""
+
+import numpy as np
+import pytest
+
+from skinwrinkles.wrinkles.large_scale import (FoldNormals, LargeOptions, Wrinkle, WrinkleSet,
+                                               vertex_normals)
+from test_fold_smooth import plane
+
+
+def two_folds():
+    """Two crossing folds on a jittered plane (one-rings of many sizes; the touched
+    vertices not a whole number of blocks) and a deformed, sheared frame."""
+    V, F, UV, _ = plane(0.4, seed=3)
+    ws = WrinkleSet(V, F, UV, [
+        Wrinkle(name="a", control=[[0.5, 0.1], [0.5, 0.4], [0.52, 0.6], [0.5, 0.9]],
+                depth=0.5, width=1.0, r=1.0),
+        Wrinkle(name="b", control=[[0.1, 0.45], [0.4, 0.5], [0.6, 0.52], [0.9, 0.5]],
+                depth=0.3, width=0.8, r=0.5)], options=LargeOptions(profile="fold"))
+    Vt = V * [0.85, 1.05, 1.0] + 0.4 * np.sin(V[:, [1, 0, 0]] * [0.2, 0.3, 0.1])
+    return V, F, ws, Vt
+
+
+def plain(fn, V, a, base=None):
+    """FoldNormals.apply by its formula in numpy (rows: the touched vertices)."""
+    Ju, Jv = fn._Cu @ V, fn._Cv @ V
+    n = np.cross(Ju, Jv) * fn._sign[:, None] if base is None else base[fn.touched]
+    n = n / np.linalg.norm(n, axis=1, keepdims=True)
+    g = fn.gradient_uv(per_query=a)
+    G = np.stack([np.c_[(Ju * Ju).sum(1), (Ju * Jv).sum(1)],
+                  np.c_[(Ju * Jv).sum(1), (Jv * Jv).sum(1)]], axis=1)
+    c = np.linalg.solve(G, g[:, :, None])[:, :, 0]
+    m = n - c[:, :1] * Ju - c[:, 1:] * Jv
+    size = np.hypot(fn._qdu, fn._qdv)
+    amp = (np.bincount(fn._qrow, a * size, minlength=len(fn.touched))
+           / np.bincount(fn._qrow, size, minlength=len(fn.touched)))
+    return m / np.linalg.norm(m, axis=1, keepdims=True), n, amp
+
+
+@pytest.mark.parametrize("with_base", [False, True])
+def test_the_block_kernel_is_the_formula(with_base):
+    V, F, ws, Vt = two_folds()
+    fn = FoldNormals(ws, V, F)
+    t = fn.touched
+    assert len(t) % 128 and len(np.unique(np.diff(fn._Cu.indptr))) >= 4
+    a = np.random.default_rng(1).uniform(0.2, 1.0, len(fn._qrow))   # M per query
+    base = vertex_normals(Vt, F) if with_base else None
+    N, B, A = np.zeros((len(V), 3)), np.zeros((len(V), 3)), np.zeros(len(V))
+    out = fn.apply(Vt, per_query=a, N=N, base=base, base_out=B, amplitude_out=A)
+    want, n, amp = plain(fn, Vt, a, base)
+    np.testing.assert_allclose(out[t], want, atol=1e-12)
+    np.testing.assert_allclose(B[t], n, atol=1e-12)
+    np.testing.assert_allclose(A[t], amp, atol=1e-12)
+    free = np.setdiff1d(np.arange(len(V)), t)
+    assert not N[free].any() and not B[free].any() and not A[free].any()
+    # the blocks in parallel: the same bits
+    N2, B2, A2 = np.zeros_like(N), np.zeros_like(B), np.zeros_like(A)
+    fn.apply(Vt, per_query=a, N=N2, base=base, base_out=B2, amplitude_out=A2, parallel=True)
+    for x, y in ((N, N2), (B, B2), (A, A2)):
+        np.testing.assert_array_equal(x, y)
+
+
+def test_amplitudes_per_wrinkle_and_the_new_array():
+    V, F, ws, Vt = two_folds()
+    fn = FoldNormals(ws, V, F)
+    b = fn._bounds
+    a = np.r_[np.full(b[1] - b[0], 0.7), np.full(b[2] - b[1], 0.2)]
+    got = fn.apply(Vt, amplitude=[0.7, 0.2])
+    np.testing.assert_array_equal(got, fn.apply(Vt, per_query=a))
+    np.testing.assert_allclose(got[fn.touched], plain(fn, Vt, a)[0], atol=1e-12)
+    with pytest.raises(ValueError, match="per_query"):
+        fn.apply(Vt, per_query=a[:-1])
