@@ -598,8 +598,9 @@ class FrameUpdater:
     threads : int
         1 (default): serial compiled loops, the fastest on a busy machine (on
         ~33,000 triangles a frame is shorter than waking idle threads there);
-        2 or more: their parallel twins, for an idle multi-core machine. The
-        results are the same bytes for any count.
+        2 or more: their parallel twins (the fold normals and the seam weld
+        too), for an idle multi-core machine. The results are the same bytes for
+        any count.
     fold_normals : bool
         True (default): the vertices the large wrinkles touch take their normals
         from the folds' own slopes (:class:`~skinwrinkles.wrinkles.large_scale.FoldNormals`:
