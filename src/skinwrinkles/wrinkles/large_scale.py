@@ -1549,7 +1549,8 @@ class FoldNormals:
                 + np.arange(int(lens.sum()))) if k else np.zeros(0, np.int64)
         self._k_touched = self.touched[perm].astype(small)
         self._k_ptr = np.r_[0, np.cumsum(lens)].astype(small)
-        self._k_idx = self._Cu.indices[take].astype(small)
+        # (16 bits where they fit, as the hand's: fewer bytes through the caches)
+        self._k_idx = self._Cu.indices[take].astype(np.uint16 if n < 2 ** 16 else small)
         self._k_cu = self._Cu.data[take]
         self._k_cv = self._Cv.data[take]
         self._k_sign = self._sign[perm]
@@ -1558,8 +1559,9 @@ class FoldNormals:
         qr = at[self._qrow]
         qo = np.argsort(qr, kind="stable")          # per vertex, in increasing query order
         self._k_qptr = np.searchsorted(qr[qo], np.arange(k + 1)).astype(small)
-        self._k_qorder = qo.astype(small)
-        self._k_qrow = qr[qo].astype(np.int64)
+        self._k_qorder = qo.astype(np.uint16 if len(qo) < 2 ** 16 else small)
+        # each query's vertex as its column in its block (_FOLD_BLOCK <= 256)
+        self._k_qrow = (qr[qo] % _FOLD_BLOCK).astype(np.uint8)
         self._k_qdu = np.ascontiguousarray(self._qdu[qo])
         self._k_qdv = np.ascontiguousarray(self._qdv[qo])
         self._k_qg = np.sqrt(self._k_qdu * self._k_qdu + self._k_qdv * self._k_qdv)
@@ -1722,9 +1724,9 @@ def _fold_block(r0, nb, V, touched, ptr, idx, cu, cv, sign, qptr, qrow, qorder, 
     of each length and determinant) into the columns of O, then the scatter to the
     touched rows. Within 1e-12 of one loop per vertex (``benchmarks/bench_frame.py``
     checks it against the kernel of commit 0403375).
-    qdu, qdv, qg (each slope's size) are grouped per vertex (vertex qrow[p], the
-    block's from qptr[r0]), qorder maps them to ``a``'s entries; den is the sum of qg
-    per vertex. Indices are made unsigned (no negative-index wrap-around: the
+    qdu, qdv, qg (each slope's size) are grouped per vertex (the block's from
+    qptr[r0]; query p's vertex is column qrow[p] of its block), qorder maps them to
+    ``a``'s entries; den is the sum of qg per vertex. Indices are made unsigned (no negative-index wrap-around: the
     block's loads stay contiguous vector ones).
     """
     for c in range(nb):
@@ -1758,7 +1760,7 @@ def _fold_block(r0, nb, V, touched, ptr, idx, cu, cv, sign, qptr, qrow, qorder, 
         S[10, c] = 0.0
         S[11, c] = 0.0
     for p in range(qptr[r0], qptr[r0 + nb]):
-        c = qrow[p] - r0
+        c = qrow[p]
         aq = a[qorder[p]]
         S[9, c] += aq * qdu[p]
         S[10, c] += aq * qdv[p]
