@@ -42,6 +42,12 @@ __all__ = ["FrameUpdater", "FrameState", "vertex_normals", "NormalOperator",
 
 
 # ----------------------------------------------------------------------------- kernels
+# (fastmath=_FMA: a * b + c fused into one instruction with one rounding, ~10 % fewer
+# floating-point operations; results within ~1e-15 of the unfused ones, and the
+# serial and parallel kernels fuse the same expressions: the same bits for any thread
+# count)
+_FMA = {"contract"}
+
 # Compiled, serial loops for the per-frame work (serial: a frame of ~33,000 triangles
 # is shorter than a parallel region's start-up on a busy machine, and serial loops
 # give the same bytes whatever the thread count). Each has a plain-numpy twin
@@ -110,7 +116,7 @@ def _m_sel(s, rr, sf):  # pragma: no cover (compiled)
     return pos if ss >= 0.0 else neg
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath=_FMA)
 def _modulate_rows(s, m, rr, sf):  # pragma: no cover (compiled)
     """m[i] = M(s[i]) by :func:`_m_sel` with one r and s_full (contiguous rows)."""
     for i in range(s.shape[0]):
@@ -139,7 +145,7 @@ def _edge_scale(V, E, rest_inv, t, e):  # pragma: no cover (compiled)
     t[e] = np.sqrt(dx * dx + dy * dy + dz * dz) * ri if ri > 0 else 1.0
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath=_FMA)
 def _shrink_modulate(V, E, rest_inv, qe, qw, gstart, gr, gsf, g_mod, t,
                      s_out, m_out):  # pragma: no cover (compiled)
     """Equation 4 per query (averaged over both sides), then Equation 5 of s / s_full.
@@ -244,7 +250,7 @@ def _normalise_rows(Nf, k):  # pragma: no cover (compiled)
         Nf[3 * i + 2] = z / ln
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath=_FMA)
 def _displace(V, F, ftouch, touched, loc, qloc, prof, m, N0, D, out):  # pragma: no cover
     """out = V + N0 * sum_q m_q S_q, N0 the area-weighted normals of V at the touched vertices.
 
@@ -280,7 +286,7 @@ def _displace(V, F, ftouch, touched, loc, qloc, prof, m, N0, D, out):  # pragma:
             out[v, 2] = V[v, 2] + N0[i, 2] * d
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath=_FMA)
 def _normals(V, F, N):  # pragma: no cover (compiled)
     """N = area-weighted unit vertex normals of (V, F), scattered face by face.
 
@@ -300,7 +306,7 @@ def _normals(V, F, N):  # pragma: no cover (compiled)
 # writes only its own entries and every sum runs in the serial kernels' order, so
 # they give the same bytes as the serial ones for any thread count.
 
-@njit(cache=True, error_model="numpy", parallel=True)
+@njit(cache=True, error_model="numpy", parallel=True, fastmath=_FMA)
 def _shrink_par(V, E, rest_inv, qe, qw, q0, r_l, sf_l, t, s_out, m_out):  # pragma: no cover
     """:func:`_shrink_modulate` in parallel: r_l, sf_l (j - q0,) per large query."""
     for e in prange(E.shape[0]):
@@ -312,7 +318,7 @@ def _shrink_par(V, E, rest_inv, qe, qw, q0, r_l, sf_l, t, s_out, m_out):  # prag
             m_out[q - q0] = _m_sel(s, r_l[q - q0], sf_l[q - q0])
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, fastmath=_FMA)
 def _face_normals_par(V, F, fids, fn):  # pragma: no cover (compiled)
     """fn[f] = (v1 - v0) x (v2 - v0) for the faces ``fids``."""
     for i in prange(fids.shape[0]):
@@ -323,7 +329,7 @@ def _face_normals_par(V, F, fids, fn):  # pragma: no cover (compiled)
         fn[f, 2] = nz
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, fastmath=_FMA)
 def _gather_par(fn, vptr, vfaces, rows, N):  # pragma: no cover (compiled)
     """N[v] = normalised sum of fn over v's faces (ascending), for v in ``rows``."""
     for i in prange(rows.shape[0]):
@@ -346,7 +352,7 @@ def _gather_par(fn, vptr, vfaces, rows, N):  # pragma: no cover (compiled)
         N[v, 2] = z
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, fastmath=_FMA)
 def _displace_par(V, touched, qptr, qids, prof, m, N0, out):  # pragma: no cover (compiled)
     """out = V + N0 * D at the touched vertices, D[v] summed over v's queries (ascending)."""
     for i in prange(V.shape[0]):
@@ -363,6 +369,80 @@ def _displace_par(V, touched, qptr, qids, prof, m, N0, out):  # pragma: no cover
             out[v, 0] = V[v, 0] + N0[v, 0] * d
             out[v, 1] = V[v, 1] + N0[v, 1] * d
             out[v, 2] = V[v, 2] + N0[v, 2] * d
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _weld_group(V, N, ptr, ids, w, g):  # pragma: no cover (compiled)
+    """Group g's copies (ids[ptr[g]:ptr[g + 1]]): V their mean, N the normalised mean.
+
+    The sums run over the copies in increasing vertex order from 0, each term w[g] x
+    (w[g] = 1 / their count), and the length is ((x^2 + y^2) + z^2)^(1/2), at least
+    1e-300: the operations of a sparse mean (scipy's CSR product) and
+    ``np.linalg.norm``, so the same bits as the welding outside the updater did.
+    """
+    wg = w[g]
+    x = y = z = 0.0
+    nx = ny = nz = 0.0
+    for p in range(ptr[g], ptr[g + 1]):
+        v = ids[p]
+        x += wg * V[v, 0]
+        y += wg * V[v, 1]
+        z += wg * V[v, 2]
+        nx += wg * N[v, 0]
+        ny += wg * N[v, 1]
+        nz += wg * N[v, 2]
+    ln = np.sqrt(nx * nx + ny * ny + nz * nz)
+    ln = 1e-300 if ln < 1e-300 else ln
+    nx = nx / ln
+    ny = ny / ln
+    nz = nz / ln
+    for p in range(ptr[g], ptr[g + 1]):
+        v = ids[p]
+        V[v, 0] = x
+        V[v, 1] = y
+        V[v, 2] = z
+        N[v, 0] = nx
+        N[v, 1] = ny
+        N[v, 2] = nz
+
+
+@njit(cache=True, error_model="numpy")
+def _weld(V, N, ptr, ids, w):  # pragma: no cover (compiled)
+    """Weld every group of copies in place (:func:`_weld_group`)."""
+    for g in range(w.shape[0]):
+        _weld_group(V, N, ptr, ids, w, g)
+
+
+@njit(cache=True, error_model="numpy", parallel=True)
+def _weld_par(V, N, ptr, ids, w):  # pragma: no cover (compiled)
+    """:func:`_weld` with the groups shared among threads (disjoint rows: the same bits)."""
+    for g in prange(w.shape[0]):
+        _weld_group(V, N, ptr, ids, w, g)
+
+
+def _weld_groups(V_rest: np.ndarray, weld) -> tuple | None:
+    """FrameUpdater's ``weld`` as (ptr, ids, w): each group's copies (2 or more, in
+    increasing vertex order) and 1 / their count; None when nothing is welded."""
+    if weld is None or weld is False:
+        return None
+    n = len(V_rest)
+    if weld is True:
+        key = np.unique(V_rest, axis=0, return_inverse=True)[1].reshape(-1)
+    else:
+        key = np.asarray(weld)
+        if key.shape != (n,) or not np.issubdtype(key.dtype, np.integer):
+            raise ValueError(f"weld must be True or ({n},) integers, got {key.shape} "
+                             f"{key.dtype}")
+        key = np.unique(key, return_inverse=True)[1].reshape(-1)
+    cnt = np.bincount(key)
+    ids = np.flatnonzero(cnt[key] > 1)
+    if not len(ids):
+        return None
+    group = np.unique(key[ids], return_inverse=True)[1].reshape(-1)
+    order = np.argsort(group, kind="stable")          # per group, increasing vertex
+    gc = np.bincount(group).astype(np.float64)
+    ptr = np.r_[0, np.cumsum(gc)].astype(np.int64)
+    return ptr, ids[order].astype(np.int64), 1.0 / gc
 
 
 def _vertex_faces(F: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -518,13 +598,21 @@ class FrameUpdater:
     threads : int
         1 (default): serial compiled loops, the fastest on a busy machine (on
         ~33,000 triangles a frame is shorter than waking idle threads there);
-        2 or more: their parallel twins, for an idle multi-core machine. The
-        results are the same bytes for any count.
+        2 or more: their parallel twins (the fold normals and the seam weld
+        too), for an idle multi-core machine. The results are the same bytes for
+        any count.
     fold_normals : bool
         True (default): the vertices the large wrinkles touch take their normals
         from the folds' own slopes (:class:`~skinwrinkles.wrinkles.large_scale.FoldNormals`:
         no sawtooth along the folds); False: the displaced mesh's facet normals
         everywhere, as the paper's pipeline (cheaper by the fold's share of a frame).
+    weld : bool or (n,) ndarray of int, optional
+        For a mesh split at its UV seams: True welds each frame's copies of one
+        rest point (equal rest positions, refined or not), an array the vertices
+        that share a value (e.g. the welded vertex of each split one). Each copy
+        gets its group's mean displaced position and the normalised mean of their
+        normals, so an animated frame has no crack and no shading crease along the
+        seams (the ``seam weld`` stage of the timings). Default: none.
 
     Examples
     --------
@@ -537,7 +625,7 @@ class FrameUpdater:
                  wrap_u: bool | None = None,
                  fields=(), r_fine: float = R_FINE_DEFAULT, wrinkles=None,
                  r_large=None, threads: int = 1, s_full_fine=None,
-                 s_full_large=None, fold_normals: bool = True) -> None:
+                 s_full_large=None, fold_normals: bool = True, weld=None) -> None:
         import numba
         self.threads = max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS))
         self.V_rest = np.ascontiguousarray(V_rest, dtype=np.float64)
@@ -645,10 +733,14 @@ class FrameUpdater:
         # the facet normals are then needed only at the vertices no fold writes: the
         # faces with such a corner (each of their sums keeps its order: the same bits)
         self._Fn = self._Fu
+        facet_faces, facet_rows = np.arange(len(Fs)), np.arange(n)
         if self._fold is not None and len(Fs):
             ft = np.zeros(n, dtype=bool)
             ft[self._fold.touched] = True
-            self._Fn = np.ascontiguousarray(self._Fu[~ft[Fs].all(axis=1)])
+            facet_faces = np.flatnonzero(~ft[Fs].all(axis=1))
+            facet_rows = np.flatnonzero(~ft)
+            self._Fn = np.ascontiguousarray(self._Fu[facet_faces])
+        self._weld = _weld_groups(self.V_rest, weld)
         self._par = None
         if self.threads > 1:
             # the parallel kernels' extra arrays: per large query r and s_full, the
@@ -656,12 +748,25 @@ class FrameUpdater:
             nq = np.asarray(nl, dtype=np.int64)
             order = np.argsort(self._qv_large, kind="stable")
             qptr = np.searchsorted(self._qv_large[order], self._touched)
+            vf = _vertex_faces(Fs, n)
+            valence = np.diff(vf[0])
+
+            def by_valence(rows):
+                # the gathers' rows in the order of their number of faces within runs
+                # of 128 (the loop over a vertex's faces is then predicted; each row is
+                # written once, so the order changes no bit)
+                rows = np.asarray(rows, dtype=np.int64)
+                return rows[np.lexsort((valence[rows], np.arange(len(rows)) // 128))
+                            ].astype(idx)
+
             self._par = SimpleNamespace(
                 r_l=np.repeat(self.r_large, nq), sf_l=np.repeat(self.s_full_large, nq),
-                vf=tuple(a.astype(idx) for a in _vertex_faces(Fs, n)),
+                vf=tuple(a.astype(idx) for a in vf),
                 fn=np.zeros((len(self.F), 3)), N0=np.zeros((n, 3)),
-                all_faces=np.arange(len(self.F), dtype=idx),
-                all_vertices=np.arange(n, dtype=idx),
+                # the faces and vertices the facet normals need (with fold normals:
+                # those with a corner, the vertices, no fold writes)
+                facet_faces=facet_faces.astype(idx), facet_rows=by_valence(facet_rows),
+                touched_rows=by_valence(self._touched),
                 qptr=np.r_[qptr, len(order)].astype(idx), qids=order.astype(idx))
 
     def update(self, V_deformed: np.ndarray, out: FrameState | None = None) -> FrameState:
@@ -718,14 +823,14 @@ class FrameUpdater:
                       self._prof, m_l, self._N0, self._D, Vd)
         else:
             _face_normals_par(V, self._Fu, self._faces_touched, par.fn)
-            _gather_par(par.fn, par.vf[0], par.vf[1], self._touched, par.N0)
+            _gather_par(par.fn, par.vf[0], par.vf[1], par.touched_rows, par.N0)
             _displace_par(V, self._touched, par.qptr, par.qids, self._prof, m_l, par.N0, Vd)
         t2 = time.perf_counter()
         if par is None:
             _normals(Vd, self._Fn, N)
         else:
-            _face_normals_par(Vd, self._Fu, par.all_faces, par.fn)
-            _gather_par(par.fn, par.vf[0], par.vf[1], par.all_vertices, N)
+            _face_normals_par(Vd, self._Fu, par.facet_faces, par.fn)
+            _gather_par(par.fn, par.vf[0], par.vf[1], par.facet_rows, N)
         fold = None
         if self._fold is not None:
             # and, for a renderer that tilts them per fragment, the undisplaced normals
@@ -734,9 +839,13 @@ class FrameUpdater:
             fold = out.fold if out is not None and out.fold is not None else (
                 np.empty_like(N), np.zeros(self.n))
             np.copyto(fold[0], N)
-            self._fold.apply(V, N=N, per_query=m_l, base_out=fold[0], amplitude_out=fold[1])
+            self._fold.apply(V, N=N, per_query=m_l, base_out=fold[0], amplitude_out=fold[1],
+                             parallel=par is not None)
         t3 = time.perf_counter()
         timings = {"shrinkage_modulation": t1 - t0, "displacement": t2 - t1, "normals": t3 - t2}
+        if self._weld is not None:
+            (_weld_par if par is not None else _weld)(Vd, N, *self._weld)
+            timings["seam weld"] = time.perf_counter() - t3
         if out is not None:
             out._m_fine = None
             out.timings = timings
