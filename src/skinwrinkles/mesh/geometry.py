@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from skinwrinkles.mesh.polygons import weld_positions
+
 __all__ = ["wrap_du", "unwrap_corners", "corner_uv", "split_seam", "vertex_normals",
            "used_vertices", "vertex_components", "split_at_seams", "hidden_back_faces"]
 
@@ -351,9 +353,8 @@ def hidden_back_faces(V: np.ndarray, F: np.ndarray, max_opening: float = 0.2) ->
     m = len(F)
     if m == 0:
         return np.zeros(0, bool)
-    _, weld = np.unique(V, axis=0, return_inverse=True)
-    W = weld.reshape(-1)[F]
-    count, label = vertex_components(W, int(W.max()) + 1)
+    Vw, W, _ = weld_positions(V, F)
+    count, label = vertex_components(W, len(Vw))
     part = label[W[:, 0]]
     ok = np.ones(count, bool)
     ok[np.unique(part[(W[:, 0] == W[:, 1]) | (W[:, 1] == W[:, 2]) | (W[:, 2] == W[:, 0])])] = False
@@ -361,7 +362,7 @@ def hidden_back_faces(V: np.ndarray, F: np.ndarray, max_opening: float = 0.2) ->
     a = W.ravel()
     b = W[:, [1, 2, 0]].ravel()
     fe = np.repeat(np.arange(m), 3)
-    key = np.minimum(a, b) * (W.max() + 1) + np.maximum(a, b)
+    key = np.minimum(a, b) * len(Vw) + np.maximum(a, b)
     fwd = a < b
     order = np.argsort(key, kind="stable")
     k, f, d = key[order], fe[order], fwd[order]
@@ -379,8 +380,6 @@ def hidden_back_faces(V: np.ndarray, F: np.ndarray, max_opening: float = 0.2) ->
                       count)
     one = starts[uses == 1]
     ea, eb = a[order][one], b[order][one]
-    Vw = np.zeros((int(W.max()) + 1, 3))
-    Vw[weld.reshape(-1)] = V
     blen = np.bincount(p[uses == 1], np.linalg.norm(Vw[ea] - Vw[eb], axis=1), count)
     # the openings capped by a fan about each part's boundary mean: the volume of a
     # surface that is closed but for them (the cap's triangles are (c, b, a))
