@@ -74,6 +74,7 @@ from skinwrinkles.core.checks import (check_array, check_choice, check_F, check_
                                       check_number, check_UV, old_keywords)
 from skinwrinkles.core.errors import ArgumentError, MeshError
 from skinwrinkles.core.params import document_fields, param
+from skinwrinkles.texture.quality import jacobian_scale
 from skinwrinkles.texture.raster import corner_uv, triangle_index_image, uv_to_pixel
 from skinwrinkles.texture.uv import TextureSpace, as_texture_space, uv_and_wrap
 
@@ -257,17 +258,10 @@ def pixels_per_mm(V: np.ndarray, F: np.ndarray, uv, size: int,
     >>> pixels_per_mm(V, np.array([[0, 1, 2]]), V[:, :2] / 10, 100).round(6).tolist()
     [10.0]
     """
-    uv, wrap_u = uv_and_wrap(uv, wrap_u)
-    V = np.asarray(V, dtype=np.float64)
-    F = np.asarray(F, dtype=np.int64)
-    a3 = 0.5 * np.linalg.norm(np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]), axis=1)
-    c = corner_uv(uv, F, wrap_u) * float(size)
-    e1 = c[:, 1] - c[:, 0]
-    e2 = c[:, 2] - c[:, 0]
-    a2 = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
-    ok = (a3 > 1e-300) & (a2 > 1e-300)
-    out = np.zeros(len(F))
-    out[ok] = np.sqrt(a2[ok] / a3[ok])
+    mm_per_uv = jacobian_scale(V, F, uv, wrap_u)     # 0: no 3D area; inf: no UV area
+    ok = np.isfinite(mm_per_uv) & (mm_per_uv > 1e-300)
+    out = np.zeros(len(mm_per_uv))
+    out[ok] = float(size) / mm_per_uv[ok]
     fill = float(np.median(out[ok])) if ok.any() else 1.0
     out[~ok] = fill
     return out
@@ -1627,9 +1621,9 @@ def superimpose(h1: np.ndarray, h2: np.ndarray, combine: str = "sum") -> np.ndar
     h1 = check_array(h1, "h1", (None, None))
     h2 = check_array(h2, "h2", h1.shape)
     check_choice(combine, "combine", ("sum", "min"))
-    if combine == "min":
-        return np.minimum(h1, h2)
-    return np.clip(h1 + h2 - 1.0, 0.0, 1.0)
+    if len(h1) == 0:
+        return h1.copy()
+    return combined_rows([h1, h2], combine, 0, len(h1))    # one formula, the strips' too
 
 
 def normal_map(height: np.ndarray, depth_px: float = 1.0, wrap_u: bool = False) -> np.ndarray:
