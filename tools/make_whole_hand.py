@@ -48,10 +48,8 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
-import io
 import json
 import sys
-import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -69,17 +67,17 @@ def _load(name: str) -> dict:
         return {k: z[k] for k in z.files}
 
 
+def _tool(name: str):
+    """A sibling script of tools/ as a module (``place_wrinkles``, ``extract_makehuman``)."""
+    spec = importlib.util.spec_from_file_location(name, Path(__file__).with_name(f"{name}.py"))
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
 def _save_npz(path: Path, arrays: dict) -> None:
-    """``np.savez_compressed``, byte-identical from run to run (fixed zip dates)."""
-    tmp = path.with_suffix(".tmp")
-    with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as z:
-        for key in sorted(arrays):
-            buf = io.BytesIO()
-            np.lib.format.write_array(buf, np.asanyarray(arrays[key]), allow_pickle=False)
-            info = zipfile.ZipInfo(key + ".npy", date_time=(1980, 1, 1, 0, 0, 0))
-            info.compress_type = zipfile.ZIP_DEFLATED
-            z.writestr(info, buf.getvalue(), compresslevel=9)
-    tmp.replace(path)
+    """``np.savez_compressed``, byte-identical from run to run (the extraction's writer)."""
+    _tool("extract_makehuman")._save_npz(path, arrays)
 
 
 def _unit(v):
@@ -554,17 +552,12 @@ def place_wrinkles(aged: bool = False, seed: int = 0, part=None) -> list:
     (:func:`palm_creases`).
     """
     import dataclasses
-    import importlib.util
     from skinwrinkles.mesh.parts import load_part
     from skinwrinkles.wrinkles.placement import finger_joint_clusters
     part = part or load_part("hand")
     layout = None
     if aged:
-        spec = importlib.util.spec_from_file_location(
-            "place_wrinkles", Path(__file__).with_name("place_wrinkles.py"))
-        mod = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(mod)
-        layout = mod.AGED_CLUSTERS
+        layout = _tool("place_wrinkles").AGED_CLUSTERS
     # keep off the seam: a cut uses only edges with both ends free, so none touches it
     near_seam = np.zeros(part.n_vertices, dtype=bool)
     near_seam[part.groups["seam"]] = True
@@ -624,10 +617,7 @@ def update_scene(name: str) -> None:
     wrinkles replace every ``[[large.wrinkles]]`` table before ``# -- end of
     large-scale wrinkles``. The rest of the file is kept as it is.
     """
-    spec = importlib.util.spec_from_file_location(
-        "place_wrinkles", Path(__file__).with_name("place_wrinkles.py"))
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = _tool("place_wrinkles")
     path = DATA.parent.parent / "scenes" / f"{name}.toml"
     s = path.read_text()
     a = s.index('method = "uv"\n') + len('method = "uv"\n')
@@ -680,10 +670,7 @@ def main(argv=None) -> int:
         update_scene(a.scene)
         return 0
     if a.wrinkles:
-        spec = importlib.util.spec_from_file_location(
-            "place_wrinkles", Path(__file__).with_name("place_wrinkles.py"))
-        mod = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(mod)
+        mod = _tool("place_wrinkles")
         ws = place_wrinkles(aged=a.wrinkles == "hand_aged")
         print(f"# {len(ws)} wrinkles placed by tools/make_whole_hand.py --wrinkles {a.wrinkles}")
         print(mod.wrinkles_toml(ws))
