@@ -348,23 +348,35 @@ class ViewerModel:
             self.timings["updater_build"] = secs
             return self._updater
         if self._updater_future is None:
-            if self._updater_executor is None:
-                self._updater_executor = concurrent.futures.ThreadPoolExecutor(
-                    max_workers=1, thread_name_prefix="skinwrinkles-updater")
             inputs = self._updater_inputs()
-            self._updater_future = (version, self._updater_executor.submit(self._make_updater, inputs))
+            self._updater_future = (version, self._background().submit(self._make_updater, inputs))
         return None
 
-    def _poll_updater(self) -> bool:
-        if self._updater_future is None or not self._updater_future[1].done():
-            return False
-        version, fut = self._updater_future
-        self._updater_future = None
+    def _background(self) -> concurrent.futures.ThreadPoolExecutor:
+        """The one worker thread that rebuilds the updater and the fold map."""
+        if self._updater_executor is None:
+            self._updater_executor = concurrent.futures.ThreadPoolExecutor(
+                max_workers=1, thread_name_prefix="skinwrinkles-updater")
+        return self._updater_executor
+
+    def _finished(self, attr: str, what: str):
+        """(version, result) of the background job in ``self.<attr>`` once it is done and
+        taken; None while it runs, when there is none, or when it failed (said, as ``what``)."""
+        job = getattr(self, attr)
+        if job is None or not job[1].done():
+            return None
+        setattr(self, attr, None)
         try:
-            u, secs = fut.result()
-        except Exception as e:  # keep the fast path; say why
-            self._note(f"shrinkage update failed: {type(e).__name__}: {e}")
+            return job[0], job[1].result()
+        except Exception as e:  # the fast path stays; say why
+            self._note(f"{what} failed: {type(e).__name__}: {e}")
+            return None
+
+    def _poll_updater(self) -> bool:
+        done = self._finished("_updater_future", "shrinkage update")
+        if done is None:
             return False
+        version, (u, secs) = done
         self._updater, self._updater_key = u, version
         self.timings["updater_build"] = secs
         self._touch_geometry()
@@ -461,26 +473,18 @@ class ViewerModel:
         if self._folds_future is None:
             ws = copy.copy(self.wrinkles)     # WrinkleSet.update replaces list items
             ws.wrinkles, ws.fields = list(ws.wrinkles), list(ws.fields)
-            if self._updater_executor is None:
-                self._updater_executor = concurrent.futures.ThreadPoolExecutor(
-                    max_workers=1, thread_name_prefix="skinwrinkles-updater")
 
             def build(ws=ws):
                 t0 = time.perf_counter()
                 return fold_map(ws)[0], time.perf_counter() - t0
-            self._folds_future = (want, self._updater_executor.submit(build))
+            self._folds_future = (want, self._background().submit(build))
         return None
 
     def _poll_folds(self) -> bool:
-        if self._folds_future is None or not self._folds_future[1].done():
+        done = self._finished("_folds_future", "fold map")      # (vertex normals meanwhile)
+        if done is None:
             return False
-        version, fut = self._folds_future
-        self._folds_future = None
-        try:
-            grad, secs = fut.result()
-        except Exception as e:  # the vertex normals stay; say why
-            self._note(f"fold map failed: {type(e).__name__}: {e}")
-            return False
+        version, (grad, secs) = done
         if version != self._fold_version():
             self.fold_map()                    # edited again meanwhile: build that one
             return False
