@@ -1654,23 +1654,16 @@ def normal_map(height: np.ndarray, depth_px: float = 1.0, wrap_u: bool = False) 
     if min(height.shape) < 2:
         raise ArgumentError(f"expected an image of at least 2 x 2 texels, got {height.shape}",
                         place="height", fix="give a larger height image")
-    h = height * check_number(depth_px, "depth_px", 0.0)
-    if wrap_u:
-        dx = 0.5 * (np.roll(h, -1, axis=1) - np.roll(h, 1, axis=1))
-    else:
-        dx = np.gradient(h, axis=1)
-    # rows go down in v, so d/dv = -d/drow
-    dy = -np.gradient(h, axis=0)
-    n = np.stack([-dx, -dy, np.ones_like(h)], axis=-1)
-    n /= np.linalg.norm(n, axis=-1, keepdims=True)
-    return 0.5 * (n + 1.0)
+    # the whole image as one strip: one formula (compiled) for the whole map and the strips
+    return normal_map_rows([height], "sum", 0, height.shape[0],
+                           check_number(depth_px, "depth_px", 0.0), bool(wrap_u))
 
 
 @njit(cache=True, nogil=True)
 def _normal_strip(c, r0, r1, depth, wrap, out):
-    """Rows r0:r1 of strip ``c`` (a superimposed height's rows, with its halo) as
-    :func:`normal_map` makes them: the same float64 operations in the same order
-    (np.gradient's central and one-sided differences, the norm's sum), so the same bits."""
+    """Rows r0:r1 of strip ``c`` (a superimposed height's rows, with its halo) as normals:
+    np.gradient's central and one-sided differences (or wrapped central ones across u),
+    scaled by ``depth``, each normal normalised and encoded as (n + 1) / 2."""
     K, W = c.shape
     for ii in range(r1 - r0):
         i = r0 + ii
