@@ -97,17 +97,20 @@ def carving_bytes(size: int, n_fields: int = 2) -> int:
     of the image's size is held. Measured (``benchmarks/bench_estimates.py table``:
     ``skinwrinkles fine hand --size S``, peak RSS under ``/usr/bin/time -v`` less the
     same command's peak at 64 x 64): 23.0 bytes a texel from 4096 to 16384, with about
-    12 MiB more at the small sizes (the strips and the PNG writers of two threads);
-    the estimate is ``1.08 x (S^2 (9 fields + 5) + 12 MiB)``:
+    12 MiB more at the small sizes (the strips and the PNG writers of two threads). The
+    constant is 15 MiB: the furrows' segment buffers grow by doubling to about 13 MB
+    (allocated, not all touched, so the RSS shows less of them than tracemalloc at
+    256 x 256, ``tests/test_bad_inputs.py``); the estimate is
+    ``1.08 x (S^2 (9 fields + 5) + 15 MiB)``:
 
     ====  =============  ============  ===========
     size  measured MiB   estimate MiB  ratio
     ====  =============  ============  ===========
-    1024  35.2           37.8          1.07
-    2048  99.3           112.3         1.13
-    4096  372.8          410.4         1.10
-    8192  1,479.6        1,602.7       1.08
-    16384 5,896.4        6,372.0       1.08
+    1024  35.2           41.0          1.17
+    2048  99.3           115.6         1.16
+    4096  372.8          413.6         1.11
+    8192  1,479.6        1,606.0       1.09
+    16384 5,896.4        6,375.2       1.08
     ====  =============  ============  ===========
 
     Parameters
@@ -122,7 +125,7 @@ def carving_bytes(size: int, n_fields: int = 2) -> int:
     int
     """
     texels = int(size) * int(size)
-    return int(1.08 * (texels * (9 * int(n_fields) + 5) + 12 * 2**20))
+    return int(1.08 * (texels * (9 * int(n_fields) + 5) + 15 * 2**20))
 
 
 def heights_bytes(size: int, n_fields: int = 2) -> int:
