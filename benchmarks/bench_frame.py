@@ -123,9 +123,10 @@ def main() -> None:
     ap.add_argument("--synthetic", action="store_true", help="use the synthetic grid")
     ap.add_argument("--repeats", type=int, default=200)
     ap.add_argument("--threads", default="auto",
-                    help="threads of the compiled loops: a number, or auto (default): whichever "
-                         "of 1 (serial loops, best on a busy machine) and 2 (their parallel "
-                         "twins, best on an idle one) gives the faster update here and now")
+                    help="threads of the update: a number, or auto (default): whichever of 1 "
+                         "(serial loops) and 2 (two tasks side by side, core.concurrency."
+                         "run_pair: best on an idle machine) gives the faster update here and "
+                         "now")
     ap.add_argument("--no-before", action="store_true",
                     help="skip the previous implementation (benchmarks/frame_before.py)")
     ap.add_argument("--face", action="store_true",
@@ -221,16 +222,32 @@ def main() -> None:
         from pathlib import Path
         sys.path.insert(0, str(Path(__file__).parent))
         import frame_before as fb
+        # serial: its parallel loops are OpenMP's, whose threads spin after each region
+        # and would take the core the new path's helper thread runs on
         up0 = fb.FrameUpdaterBefore(data.V, data.F, data.UV, data.wrap_u, data.fields, 0.5,
-                                    data.wrinkles, threads=args.threads)
-        paths.append((fb.skinning_matrices_before, fb.skin_before, up0))
+                                    data.wrinkles, threads=1)
+        paths.append((fb.skinning_matrices_before,
+                      lambda V, W, M, th, out=None: fb.skin_before(V, W, M, 1, out=out), up0))
     # the paper's normals (facets everywhere), to set beside the fold normals' cost
     up_f = FrameUpdater(data.V, data.F, data.UV, data.wrap_u, data.fields, 0.5, data.wrinkles,
                         threads=args.threads, fold_normals=False)
     folds = up_f._fold is None and up._fold is not None
     if folds:
         paths.insert(1, (paths[0][0], paths[0][1], up_f))
+    # on two threads the stages run side by side: the serial path's breakdown beside it
+    serial = None
+    if args.threads > 1:
+        sk1 = Skinner(data.V, W, threads=1)
+        up_1 = FrameUpdater(data.V, data.F, data.UV, data.wrap_u, data.fields, 0.5,
+                            data.wrinkles, threads=1)
+        paths.insert(1, (paths[0][0], lambda V, W, M, th, out=None: sk1(M, out=out), up_1))
     measured = measure(paths)
+    if args.threads > 1:
+        serial, st_1 = measured[1][0], measured[1][1]
+        measured = measured[:1] + measured[2:]
+        for k in ("V", "N", "s_fine"):
+            if not np.array_equal(getattr(measured[0][1], k), getattr(st_1, k)):
+                raise SystemExit(f"{k} on {args.threads} threads differs from the serial bits")
     if folds:
         facets, st_f = measured[1][0], measured[1][1]
         measured = measured[:1] + measured[2:]
@@ -281,7 +298,7 @@ def main() -> None:
     for k in ("forward kinematics", "skinning (LBS)"):
         print(row(k, new[k], old[k] if old else None))
     for k, v in new["stages"].items():
-        print(row(k, v, old["stages"][k] if old else None, "  "))
+        print(row(k, v, old["stages"].get(k) if old else None, "  "))
     print(row("update (3 stages)", new["update (3 stages)"],
               old["update (3 stages)"] if old else None))
     print(row("whole, new arrays", new["whole frame, new arrays"],
@@ -290,8 +307,16 @@ def main() -> None:
         print(row("whole, facet normals", facets["whole frame"],
                   old["whole frame"] if old else None)
               + f"   (the paper's normals; folds touch {len(up._fold.touched):,} vertices)")
-        print(row("normals, facets", facets["stages"]["normals"],
-                  old["stages"]["normals"] if old else None, "  "))
+        if "normals" in facets["stages"]:
+            print(row("normals, facets", facets["stages"]["normals"],
+                      old["stages"]["normals"] if old else None, "  "))
+    if serial is not None:
+        print(row("whole, 1 thread", serial["whole frame"], None)
+              + "   (the same bits; its stages, one after the other:)")
+        for k in ("forward kinematics", "skinning (LBS)"):
+            print(row(k, serial[k], None, "  "))
+        for k, v in serial["stages"].items():
+            print(row(k, v, None, "  "))
     if old or folds:
         print("new vs before, max relative difference: " +
               ", ".join(f"{k} {v:.1e}" for k, v in dev.items()))

@@ -71,3 +71,25 @@ def test_amplitudes_per_wrinkle_and_the_new_array():
     np.testing.assert_allclose(got[fn.touched], plain(fn, Vt, a)[0], atol=1e-12)
     with pytest.raises(ValueError, match="per_query"):
         fn.apply(Vt, per_query=a[:-1])
+
+
+@pytest.mark.parametrize("reuse", [False, True])
+def test_two_threads_give_the_serial_bits_with_fold_normals(reuse):
+    """threads=2 (two tasks side by side: every query and the fold normals beside the
+    large queries again, the displacement and the facet normals) is the serial frame."""
+    from skinwrinkles.dynamics.frame import FrameUpdater
+    V, F, ws, Vt = two_folds()
+    rng = np.random.default_rng(4)
+    fields = [rng.normal(size=(len(V), 2)), rng.normal(size=(len(V), 2))]
+    one = FrameUpdater(V, F, ws.UV, fields=fields, wrinkles=ws)
+    two = FrameUpdater(V, F, ws.UV, fields=fields, wrinkles=ws, threads=2)
+    a = one.update(Vt)
+    b = two.update(V)
+    b = two.update(Vt, out=b if reuse else None)
+    assert a.fold is not None and np.abs(a.fold[1]).max() > 0
+    assert not np.array_equal(a.N, a.fold[0])               # the folds tilt the normals
+    for k in ("V", "N", "s_fine", "m_fine"):
+        np.testing.assert_array_equal(getattr(a, k), getattr(b, k))
+    for x, y in zip(a.fold + tuple(a.s_large + a.large_amplitude),
+                    b.fold + tuple(b.s_large + b.large_amplitude)):
+        np.testing.assert_array_equal(x, y)

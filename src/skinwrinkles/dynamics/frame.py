@@ -29,13 +29,15 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from numba import njit, prange
+from numba import njit
+
+from skinwrinkles.core.concurrency import run_pair
 
 from skinwrinkles.mesh.geometry import vertex_normals
 from skinwrinkles.dynamics.modulation import R_FINE_DEFAULT, modulate_height, modulation
 from skinwrinkles.dynamics.shrinkage import ShrinkageOperator
 from skinwrinkles.texture.uv import as_texture_space
-from skinwrinkles.wrinkles.large_scale import FoldNormals, WrinkleSet
+from skinwrinkles.wrinkles.large_scale import FoldNormals, WrinkleSet, fold_normals_kernel
 
 __all__ = ["FrameUpdater", "FrameState", "vertex_normals", "NormalOperator",
            "HeightModulator"]
@@ -302,73 +304,64 @@ def _normals(V, F, N):  # pragma: no cover (compiled)
     _normalise_rows(Nf, N.shape[0])
 
 
-# Parallel twins for threads >= 2 (an idle multi-core machine): every iteration
-# writes only its own entries and every sum runs in the serial kernels' order, so
-# they give the same bytes as the serial ones for any thread count.
+# The frame on two threads (threads >= 2): two tasks that need nothing of each other,
+# each running the serial kernels above on its own outputs, so the bits are the serial
+# path's whatever the thread count. Task 0: every edge's scale and every query's
+# shrinkage, then (with fold normals) the folds' normals from its own copy of the large
+# wrinkles' M; task 1: the large wrinkles' edges and queries again (about a quarter of
+# the queries: cheaper than waiting for task 0's), M, the displacement and the facet
+# normals. Balanced on the refined hand (0.45 ms each, quiet). Both release the GIL: the
+# calling thread runs task 0 while a helper thread runs task 1 (core.concurrency.run_pair).
 
-@njit(cache=True, error_model="numpy", parallel=True, fastmath=_FMA)
-def _shrink_par(V, E, rest_inv, qe, qw, q0, r_l, sf_l, t, s_out, m_out):  # pragma: no cover
-    """:func:`_shrink_modulate` in parallel: r_l, sf_l (j - q0,) per large query."""
-    for e in prange(E.shape[0]):
-        _edge_scale(V, E, rest_inv, t, e)
-    for q in prange(qe.shape[1]):
-        s = _s_of(t, qe, qw, q)
-        s_out[q] = s
-        if q >= q0:
-            m_out[q - q0] = _m_sel(s, r_l[q - q0], sf_l[q - q0])
-
-
-@njit(cache=True, parallel=True, fastmath=_FMA)
-def _face_normals_par(V, F, fids, fn):  # pragma: no cover (compiled)
-    """fn[f] = (v1 - v0) x (v2 - v0) for the faces ``fids``."""
-    for i in prange(fids.shape[0]):
-        f = fids[i]
-        _, _, _, nx, ny, nz = _face_cross(V, F, f)
-        fn[f, 0] = nx
-        fn[f, 1] = ny
-        fn[f, 2] = nz
+@njit(cache=True, error_model="numpy", nogil=True)
+def _task_shrink_folds(V, E, rest_inv, qe, qw, gstart, gr, gsf, g_mod, t, s_out, m_a,
+                       folds, fk, compact, n_fold, a_fold):  # pragma: no cover (compiled)
+    """Task 0: :func:`_shrink_modulate` of every query, then the fold normals
+    (fk: :meth:`FoldNormals.kernel_arrays`, its touched vertices replaced by
+    ``compact``, 0 to k - 1) into the compact rows of n_fold (k normals, then k
+    undisplaced normals) and a_fold (k amplitudes)."""
+    _shrink_modulate(V, E, rest_inv, qe, qw, gstart, gr, gsf, g_mod, t, s_out, m_a)
+    if folds:
+        k = compact.shape[0]
+        fold_normals_kernel(V, compact, fk[1], fk[2], fk[3], fk[4], fk[5], fk[6], fk[7],
+                            fk[8], fk[9], fk[10], fk[11], fk[12], m_a, n_fold, False,
+                            n_fold[:k], True, True, n_fold[k:], a_fold)
 
 
-@njit(cache=True, parallel=True, fastmath=_FMA)
-def _gather_par(fn, vptr, vfaces, rows, N):  # pragma: no cover (compiled)
-    """N[v] = normalised sum of fn over v's faces (ascending), for v in ``rows``."""
-    for i in prange(rows.shape[0]):
+@njit(cache=True, error_model="numpy", nogil=True)
+def _task_displace_normals(V, E_l, ri_l, qe_l, qw_l, gs_l, gr_l, gsf_l, t_l, s_l, m_out,
+                           Fu, ftouch, touched, loc, qloc, prof, N0, D, Vd, Fn,
+                           N):  # pragma: no cover (compiled)
+    """Task 1: the large wrinkles' shrinkage and M (into m_out), the displacement
+    (:func:`_displace`) and the facet normals (:func:`_normals`)."""
+    _shrink_modulate(V, E_l, ri_l, qe_l, qw_l, gs_l, gr_l, gsf_l, 0, t_l, s_l, m_out)
+    _displace(V, Fu, ftouch, touched, loc, qloc, prof, m_out, N0, D, Vd)
+    _normals(Vd, Fn, N)
+
+
+@njit(cache=True, nogil=True)
+def _merge_folds(N, n_fold, a_fold, base_out, amp_out, rows):  # pragma: no cover (compiled)
+    """After the two tasks: the undisplaced normals (``base_out``) take the facet
+    normals at every row, then N and base_out the folds' (task 0's compact n_fold:
+    normals, then undisplaced normals) at the touched ``rows``, as the serial path.
+
+    (Task 0 wrote them apart: touched and other rows share cache lines, and two
+    cores writing the same lines cost more than this copy.)
+    """
+    Nf = N.reshape(-1)
+    Bf = base_out.reshape(-1)
+    for i in range(Nf.shape[0]):
+        Bf[i] = Nf[i]
+    k = rows.shape[0]
+    for i in range(k):
         v = rows[i]
-        x = 0.0
-        y = 0.0
-        z = 0.0
-        for p in range(vptr[v], vptr[v + 1]):
-            f = vfaces[p]
-            x += fn[f, 0]
-            y += fn[f, 1]
-            z += fn[f, 2]
-        ln = np.sqrt(x * x + y * y + z * z)
-        if ln > 0:
-            x /= ln
-            y /= ln
-            z /= ln
-        N[v, 0] = x
-        N[v, 1] = y
-        N[v, 2] = z
-
-
-@njit(cache=True, parallel=True, fastmath=_FMA)
-def _displace_par(V, touched, qptr, qids, prof, m, N0, out):  # pragma: no cover (compiled)
-    """out = V + N0 * D at the touched vertices, D[v] summed over v's queries (ascending)."""
-    for i in prange(V.shape[0]):
-        out[i, 0] = V[i, 0]
-        out[i, 1] = V[i, 1]
-        out[i, 2] = V[i, 2]
-    for i in prange(touched.shape[0]):
-        v = touched[i]
-        d = 0.0
-        for p in range(qptr[i], qptr[i + 1]):
-            q = qids[p]
-            d += m[q] * prof[q]
-        if d != 0.0:
-            out[v, 0] = V[v, 0] + N0[v, 0] * d
-            out[v, 1] = V[v, 1] + N0[v, 1] * d
-            out[v, 2] = V[v, 2] + N0[v, 2] * d
+        N[v, 0] = n_fold[i, 0]
+        N[v, 1] = n_fold[i, 1]
+        N[v, 2] = n_fold[i, 2]
+        base_out[v, 0] = n_fold[k + i, 0]
+        base_out[v, 1] = n_fold[k + i, 1]
+        base_out[v, 2] = n_fold[k + i, 2]
+        amp_out[v] = a_fold[i]
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -413,13 +406,6 @@ def _weld(V, N, ptr, ids, w):  # pragma: no cover (compiled)
         _weld_group(V, N, ptr, ids, w, g)
 
 
-@njit(cache=True, error_model="numpy", parallel=True)
-def _weld_par(V, N, ptr, ids, w):  # pragma: no cover (compiled)
-    """:func:`_weld` with the groups shared among threads (disjoint rows: the same bits)."""
-    for g in prange(w.shape[0]):
-        _weld_group(V, N, ptr, ids, w, g)
-
-
 def _weld_groups(V_rest: np.ndarray, weld) -> tuple | None:
     """FrameUpdater's ``weld`` as (ptr, ids, w): each group's copies (2 or more, in
     increasing vertex order) and 1 / their count; None when nothing is welded."""
@@ -443,15 +429,6 @@ def _weld_groups(V_rest: np.ndarray, weld) -> tuple | None:
     gc = np.bincount(group).astype(np.float64)
     ptr = np.r_[0, np.cumsum(gc)].astype(np.int64)
     return ptr, ids[order].astype(np.int64), 1.0 / gc
-
-
-def _vertex_faces(F: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """CSR of the faces around each vertex, ascending: (vptr (n+1,), vfaces)."""
-    flat = F.reshape(-1)
-    order = np.argsort(flat, kind="stable")
-    vfaces = (order // 3).astype(np.int64)
-    vptr = np.searchsorted(flat[order], np.arange(n + 1)).astype(np.int64)
-    return vptr, vfaces
 
 
 class NormalOperator:
@@ -743,31 +720,25 @@ class FrameUpdater:
         self._weld = _weld_groups(self.V_rest, weld)
         self._par = None
         if self.threads > 1:
-            # the parallel kernels' extra arrays: per large query r and s_full, the
-            # vertex-face CSR, and each touched vertex's queries (ascending)
-            nq = np.asarray(nl, dtype=np.int64)
-            order = np.argsort(self._qv_large, kind="stable")
-            qptr = np.searchsorted(self._qv_large[order], self._touched)
-            vf = _vertex_faces(Fs, n)
-            valence = np.diff(vf[0])
-
-            def by_valence(rows):
-                # the gathers' rows in the order of their number of faces within runs
-                # of 128 (the loop over a vertex's faces is then predicted; each row is
-                # written once, so the order changes no bit)
-                rows = np.asarray(rows, dtype=np.int64)
-                return rows[np.lexsort((valence[rows], np.arange(len(rows)) // 128))
-                            ].astype(idx)
-
+            # task 1's own copy of the large wrinkles' queries: their edges renumbered
+            # (the sentinel among them when used), weights and groups
+            nf = self.n_fields * n
+            qe_l = np.asarray(qe[:, nf:], dtype=np.int64)
+            used, inv = np.unique(qe_l, return_inverse=True)
+            E_all = np.r_[edges, [[0, 0]]]
+            fk = self._fold.kernel_arrays() if self._fold is not None else \
+                tuple(np.zeros(0, np.uint32) for _ in range(13))
             self._par = SimpleNamespace(
-                r_l=np.repeat(self.r_large, nq), sf_l=np.repeat(self.s_full_large, nq),
-                vf=tuple(a.astype(idx) for a in vf),
-                fn=np.zeros((len(self.F), 3)), N0=np.zeros((n, 3)),
-                # the faces and vertices the facet normals need (with fold normals:
-                # those with a corner, the vertices, no fold writes)
-                facet_faces=facet_faces.astype(idx), facet_rows=by_valence(facet_rows),
-                touched_rows=by_valence(self._touched),
-                qptr=np.r_[qptr, len(order)].astype(idx), qids=order.astype(idx))
+                E_l=np.ascontiguousarray(E_all[used], dtype=small),
+                ri_l=np.ascontiguousarray(self._rest_inv[used]),
+                qe_l=np.ascontiguousarray(inv.reshape(qe_l.shape), dtype=small),
+                qw_l=np.ascontiguousarray(self._qw[:, nf:]),
+                gs_l=np.ascontiguousarray(self._gstart[self.n_fields:] - nf),
+                gr_l=np.ascontiguousarray(self._gr[self.n_fields:]),
+                gsf_l=np.ascontiguousarray(self._gsf[self.n_fields:]),
+                t_l=np.empty(len(used)), s_l=np.empty(self._nl), m_a=np.empty(self._nl),
+                fk=fk, compact=np.arange(len(fk[0]), dtype=fk[0].dtype),
+                n_fold=np.zeros((2 * len(fk[0]), 3)), a_fold=np.zeros(len(fk[0])))
 
     def update(self, V_deformed: np.ndarray, out: FrameState | None = None) -> FrameState:
         """Shrinkage, M(s), displacement and normals for one frame.
@@ -792,15 +763,7 @@ class FrameUpdater:
             raise ValueError(f"V_deformed must be ({self.n}, 3), got {V.shape}")
         if out is not None and getattr(out, "_owner", None) is not self:
             raise ValueError("out must be a FrameState this FrameUpdater returned")
-        if self._par is None:
-            return self._update(V, out)
-        import numba
-        before = numba.get_num_threads()
-        numba.set_num_threads(self.threads)
-        try:
-            return self._update(V, out)
-        finally:
-            numba.set_num_threads(before)
+        return self._update(V, out)
 
     def _update(self, V: np.ndarray, out: FrameState | None) -> FrameState:
         t0 = time.perf_counter()
@@ -811,40 +774,46 @@ class FrameUpdater:
         else:
             s, m_l, Vd, N = out._s, out._m_l, out.V, out.N
         par = self._par
-        if par is None:
-            _shrink_modulate(V, self._E, self._rest_inv, self._qe, self._qw,
-                             self._gstart, self._gr, self._gsf, self.n_fields, self._t, s, m_l)
-        else:
-            _shrink_par(V, self._E, self._rest_inv, self._qe, self._qw, nf,
-                        par.r_l, par.sf_l, self._t, s, m_l)
-        t1 = time.perf_counter()
-        if par is None:
-            _displace(V, self._Fu, self._faces_touched, self._touched, self._loc, self._qloc,
-                      self._prof, m_l, self._N0, self._D, Vd)
-        else:
-            _face_normals_par(V, self._Fu, self._faces_touched, par.fn)
-            _gather_par(par.fn, par.vf[0], par.vf[1], par.touched_rows, par.N0)
-            _displace_par(V, self._touched, par.qptr, par.qids, self._prof, m_l, par.N0, Vd)
-        t2 = time.perf_counter()
-        if par is None:
-            _normals(Vd, self._Fn, N)
-        else:
-            _face_normals_par(Vd, self._Fu, par.facet_faces, par.fn)
-            _gather_par(par.fn, par.vf[0], par.vf[1], par.facet_rows, N)
         fold = None
         if self._fold is not None:
-            # and, for a renderer that tilts them per fragment, the undisplaced normals
-            # and the folds' amplitude per vertex (FrameState.fold)
-            # (reused with ``out``: the amplitude's untouched rows stay zero)
+            # for a renderer that tilts them per fragment, the undisplaced normals and the
+            # folds' amplitude per vertex (FrameState.fold; reused with ``out``: the
+            # amplitude's untouched rows stay zero)
             fold = out.fold if out is not None and out.fold is not None else (
-                np.empty_like(N), np.zeros(self.n))
-            np.copyto(fold[0], N)
-            self._fold.apply(V, N=N, per_query=m_l, base_out=fold[0], amplitude_out=fold[1],
-                             parallel=par is not None)
-        t3 = time.perf_counter()
-        timings = {"shrinkage_modulation": t1 - t0, "displacement": t2 - t1, "normals": t3 - t2}
+                np.empty_like(V), np.zeros(self.n))
+        if par is not None:
+            folds = fold is not None
+            run_pair(
+                _task_shrink_folds,
+                (V, self._E, self._rest_inv, self._qe, self._qw, self._gstart, self._gr,
+                 self._gsf, self.n_fields, self._t, s, par.m_a, folds, par.fk, par.compact,
+                 par.n_fold, par.a_fold),
+                _task_displace_normals,
+                (V, par.E_l, par.ri_l, par.qe_l, par.qw_l, par.gs_l, par.gr_l, par.gsf_l,
+                 par.t_l, par.s_l, m_l, self._Fu, self._faces_touched, self._touched,
+                 self._loc, self._qloc, self._prof, self._N0, self._D, Vd, self._Fn, N))
+            t1 = time.perf_counter()
+            if folds:
+                _merge_folds(N, par.n_fold, par.a_fold, fold[0], fold[1], par.fk[0])
+            t3 = time.perf_counter()
+            timings = {"two tasks": t1 - t0, "merge": t3 - t1}
+        else:
+            _shrink_modulate(V, self._E, self._rest_inv, self._qe, self._qw,
+                             self._gstart, self._gr, self._gsf, self.n_fields, self._t, s, m_l)
+            t1 = time.perf_counter()
+            _displace(V, self._Fu, self._faces_touched, self._touched, self._loc, self._qloc,
+                      self._prof, m_l, self._N0, self._D, Vd)
+            t2 = time.perf_counter()
+            _normals(Vd, self._Fn, N)
+            if fold is not None:
+                np.copyto(fold[0], N)
+                self._fold.apply(V, N=N, per_query=m_l, base_out=fold[0],
+                                 amplitude_out=fold[1])
+            t3 = time.perf_counter()
+            timings = {"shrinkage_modulation": t1 - t0, "displacement": t2 - t1,
+                       "normals": t3 - t2}
         if self._weld is not None:
-            (_weld_par if par is not None else _weld)(Vd, N, *self._weld)
+            _weld(Vd, N, *self._weld)
             timings["seam weld"] = time.perf_counter() - t3
         if out is not None:
             out._m_fine = None

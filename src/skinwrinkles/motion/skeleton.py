@@ -25,6 +25,7 @@ from scipy.spatial.transform import Rotation
 from numba import njit, prange
 
 from skinwrinkles.core.errors import SceneError
+from skinwrinkles.core.concurrency import run_pair
 
 __all__ = ["Skeleton", "bone_frame", "skin", "Skinner", "skeleton_of_part"]
 
@@ -450,17 +451,14 @@ def _skin_groups(X, Y, Z, gstart, gbptr, gbones, woff, wflat, A, free, ox, oy, o
         _skin_put(i, X, Y, Z, free, ox, oy, oz, perm, out)
 
 
-@njit(cache=True, error_model="numpy", parallel=True)
-def _skin_groups_par(X, Y, Z, gstart, gbptr, gbones, woff, wflat, A, free, ox, oy, oz, perm,
-                     out):  # pragma: no cover (compiled)
-    """:func:`_skin_groups` with the groups (then the vertices) shared among threads.
-
-    Each group writes only its own rows and each vertex's sums run in the serial
-    order, so any thread count gives the same bits.
-    """
-    for g in prange(gstart.shape[0] - 1):
+@njit(cache=True, error_model="numpy", nogil=True)
+def _skin_range(g0, g1, X, Y, Z, gstart, gbptr, gbones, woff, wflat, A, free, ox, oy, oz,
+                perm, out):  # pragma: no cover (compiled)
+    """:func:`_skin_groups` for the groups [g0, g1) only (their vertices' rows of
+    ``out``): two ranges run side by side give the same bits as the whole."""
+    for g in range(g0, g1):
         _skin_group(g, X, Y, Z, gstart, gbptr, gbones, woff, wflat, A, ox, oy, oz)
-    for i in prange(perm.shape[0]):
+    for i in range(gstart[g0], gstart[g1]):
         _skin_put(i, X, Y, Z, free, ox, oy, oz, perm, out)
 
 
@@ -480,8 +478,10 @@ class Skinner:
     weights : (n, k) ndarray or scipy sparse matrix
         Rows sum to 1 for skinned vertices; a zero row leaves the vertex at rest.
     threads : int
-        1 (default): the grouped serial loop; 2 or more: the groups shared among
-        that many threads (the same bits).
+        1 (default): the grouped serial loop; 2 or more: the groups split in two
+        halves of about as many vertices, skinned side by side on the caller's
+        thread and a helper thread (:func:`~skinwrinkles.core.concurrency.run_pair`;
+        the same bits).
 
     Examples
     --------
@@ -527,6 +527,8 @@ class Skinner:
         _weight_sums(W.indptr, W.data, ws)
         self._free = np.ascontiguousarray((1.0 - ws)[order])
         self._scratch = np.empty((3, n))
+        # the split for two threads: the group boundary nearest half the vertices
+        self._gmid = int(np.argmin(np.abs(self._gstart - n / 2))) if n else 0
 
     def __call__(self, matrices: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """The skinned positions for one set of skinning matrices.
@@ -556,13 +558,8 @@ class Skinner:
         if self.threads <= 1:
             _skin_groups(*args)
             return out
-        import numba
-        before = numba.get_num_threads()
-        numba.set_num_threads(min(self.threads, numba.config.NUMBA_NUM_THREADS))
-        try:
-            _skin_groups_par(*args)
-        finally:
-            numba.set_num_threads(before)
+        ng = len(self._gstart) - 1
+        run_pair(_skin_range, (0, self._gmid) + args, _skin_range, (self._gmid, ng) + args)
         return out
 
 

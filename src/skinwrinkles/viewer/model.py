@@ -42,6 +42,7 @@ from __future__ import annotations
 import concurrent.futures
 import copy
 import dataclasses
+import os
 import threading
 import time
 import tomllib
@@ -334,7 +335,10 @@ class ViewerModel:
     def _make_updater(self, inputs):
         fields, r_fine, ws = inputs
         t0 = time.perf_counter()
-        u = self.session.make_updater(fields=fields, wrinkles=ws, r_fine=r_fine)
+        # two threads where there are two cores: the frame's two halves side by side
+        # (core.concurrency.run_pair; on a busy machine it falls back to one)
+        u = self.session.make_updater(fields=fields, wrinkles=ws, r_fine=r_fine,
+                                      threads=2 if (os.cpu_count() or 1) >= 2 else 1)
         return u, time.perf_counter() - t0
 
     def _get_updater(self):

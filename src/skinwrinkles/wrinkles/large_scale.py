@@ -75,7 +75,7 @@ from skinwrinkles.texture.uv import TextureSpace, as_texture_space, uv_and_wrap
 __all__ = ["shape_function", "fold_function", "PROFILES", "Wrinkle", "LargeOptions", "WrinkleSet",
            "WrinkleField", "VertexGrid", "vertex_metric", "vertex_normals", "displaced_normals",
            "wrinkle_field", "wrinkle_variation", "bezier_points", "control_points",
-           "nearest_on_curve", "FoldNormals", "fold_map"]
+           "nearest_on_curve", "FoldNormals", "fold_normals_kernel", "fold_map"]
 
 
 def shape_function(l: np.ndarray | float, depth: float, width: float) -> np.ndarray:
@@ -1668,24 +1668,64 @@ class FoldNormals:
                 raise ValueError(f"base must be ({self.n}, 3), got {nb.shape}")
         bo = np.zeros((1, 3)) if base_out is None else base_out
         ao = np.zeros(1) if amplitude_out is None else amplitude_out
-        kernel = _fold_kernel_par if parallel else _fold_kernel
-        kernel(V, self._k_touched, self._k_ptr, self._k_idx, self._k_cu, self._k_cv,
-               self._k_sign, self._k_qptr, self._k_qrow, self._k_qorder, self._k_qdu,
-               self._k_qdv, self._k_qg, self._k_den, a, nb, use, out, base_out is not None,
+        kernel = _fold_kernel_par if parallel else fold_normals_kernel
+        kernel(V, *self.kernel_arrays(), a, nb, use, out, base_out is not None,
                amplitude_out is not None, bo, ao)
         return out
 
+    def kernel_arrays(self) -> tuple:
+        """The fixed arrays :func:`fold_normals_kernel` takes after ``V``.
 
-#: touched vertices per block of :func:`_fold_kernel` (its scratch then stays in L1)
+        For a caller that runs the kernel inside its own compiled loop (the
+        per-frame update shares it with another thread's work); :meth:`apply`
+        is the same call with its checks.
+
+        Returns
+        -------
+        tuple of 13 ndarrays
+            ``touched, ptr, idx, cu, cv, sign, qptr, qrow, qorder, qdu, qdv, qg, den``
+            (the touched vertices in block order, their one-rings' J_u, J_v
+            weights, and their queries' slopes).
+        """
+        return (self._k_touched, self._k_ptr, self._k_idx, self._k_cu, self._k_cv,
+                self._k_sign, self._k_qptr, self._k_qrow, self._k_qorder, self._k_qdu,
+                self._k_qdv, self._k_qg, self._k_den)
+
+
+#: touched vertices per block of :func:`fold_normals_kernel` (its scratch then stays in L1)
 _FOLD_BLOCK = 128
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
-def _fold_kernel(V, touched, ptr, idx, cu, cv, sign, qptr, qrow, qorder, qdu, qdv, qg, den, a,
-                 base, use_base, out, want_n, want_a, n_out,
-                 a_out):  # pragma: no cover (compiled)
-    """:meth:`FoldNormals.apply` over the touched vertices, in blocks of _FOLD_BLOCK
-    (:func:`_fold_block`)."""
+def fold_normals_kernel(V, touched, ptr, idx, cu, cv, sign, qptr, qrow, qorder, qdu, qdv, qg,
+                        den, a, base, use_base, out, want_n, want_a, n_out,
+                        a_out):  # pragma: no cover (compiled)
+    """:meth:`FoldNormals.apply`'s compiled loop, over the touched vertices in blocks.
+
+    Parameters
+    ----------
+    V : (n, 3) float64 ndarray
+        The undisplaced vertices.
+    touched, ptr, idx, cu, cv, sign, qptr, qrow, qorder, qdu, qdv, qg, den : ndarray
+        :meth:`FoldNormals.kernel_arrays`.
+    a : (q,) float64 ndarray
+        Each query's amplitude (``per_query`` of :meth:`FoldNormals.apply`).
+    base : (n, 3) or (1, 3) float64 ndarray
+        The normals to tilt where ``use_base``; else ignored.
+    use_base : bool
+        Tilt ``base`` rather than ``J_u x J_v``.
+    out : (n, 3) float64 ndarray
+        Receives the tilted unit normals at the touched rows.
+    want_n, want_a : bool
+        Write ``n_out`` (the undisplaced normals) and ``a_out`` (the amplitudes).
+    n_out : (n, 3) or (1, 3) float64 ndarray
+    a_out : (n,) or (1,) float64 ndarray
+
+    Returns
+    -------
+    None
+        The results are written into ``out``, ``n_out`` and ``a_out``.
+    """
     S = np.empty((12, _FOLD_BLOCK))
     O = np.empty((7, _FOLD_BLOCK))
     k = touched.shape[0]
@@ -1699,7 +1739,7 @@ def _fold_kernel(V, touched, ptr, idx, cu, cv, sign, qptr, qrow, qorder, qdu, qd
 def _fold_kernel_par(V, touched, ptr, idx, cu, cv, sign, qptr, qrow, qorder, qdu, qdv, qg, den,
                      a, base, use_base, out, want_n, want_a, n_out,
                      a_out):  # pragma: no cover (compiled)
-    """:func:`_fold_kernel` with the blocks in parallel (each writes only its own
+    """:func:`fold_normals_kernel` with the blocks in parallel (each writes only its own
     vertices' rows: the same bits for any thread count)."""
     k = touched.shape[0]
     for b in prange((k + _FOLD_BLOCK - 1) // _FOLD_BLOCK):
