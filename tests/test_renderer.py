@@ -648,12 +648,22 @@ def test_culling_hides_only_back_faces_of_closed_parts():
     images = {}
     for azimuth in (0.0, 180.0):                                      # the square from both sides
         for cull in ("off", "auto", "on"):
-            p = RenderParams(size=96, bump_enabled=False, azimuth=azimuth, cull=cull)
-            rend.update(V)
-            rend.draw(p, OrbitCamera.from_params(p, V), None)
-            images[azimuth, cull] = rend.read().astype(int)
+            for shadows in (False, True):                             # the light's pass too
+                p = RenderParams(size=96, bump_enabled=False, azimuth=azimuth, cull=cull,
+                                 shadows=shadows, shadow_size=256, backdrop=shadows)
+                rend.update(V)
+                rend.draw(p, OrbitCamera.from_params(p, V), None)
+                images[azimuth, cull, shadows] = rend.read().astype(int)
+        images[azimuth, "on"] = images[azimuth, "on", False]
     assert rend._n_hidden == len(Fb)
     for azimuth in (0.0, 180.0):
-        assert np.array_equal(images[azimuth, "auto"], images[azimuth, "off"])
+        assert np.array_equal(images[azimuth, "auto", False], images[azimuth, "off", False])
+        # the light's pass culled too: the same depth wherever a front face covers, so
+        # only a few texels along the shadows' edges move (15 pixels of 9216 here)
+        moved = np.abs(images[azimuth, "auto", True] - images[azimuth, "off", True]).max(axis=2)
+        assert (moved > 0).mean() < 0.005 and moved.max() <= 16
+        # the shadows show (the box's on the wall): the shadow pass drew something
+        assert np.abs(images[azimuth, "auto", True] - images[azimuth, "auto", False]).max() > 20
+    images[180.0, "off"] = images[180.0, "off", False]
     # culling everything loses the square's back side seen from behind
     assert not np.array_equal(images[180.0, "on"], images[180.0, "off"])

@@ -1051,7 +1051,8 @@ class Renderer:
             self._set(self.shadow_prog, "m_model", _gl(ident))
             # slope-scaled depth offset against shadow acne on surfaces at grazing light
             ctx.polygon_offset = (2.0, 4.0)
-            self.shadow_vao.render(mgl.TRIANGLES)
+            # (the light sees a closed part's front faces first too: culled the same way)
+            self._render_culled(self.shadow_vao, params)
             ctx.polygon_offset = (0.0, 0.0)
 
         framebuffer.use()
@@ -1135,7 +1136,15 @@ class Renderer:
             self._set(p, "fold_grad", 3)
             self._set(p, "fold_scale", self.fold_scale)
             self.fold_tex.use(location=3)
-        vao = self._vao(p)
+        self._render_culled(self._vao(p), params)
+        if params.backdrop:
+            self._draw_backdrop(params, camera, common)
+        if resolve:
+            ctx.copy_framebuffer(self.fbo, self._msaa_fbo)
+
+    def _render_culled(self, vao, params: RenderParams) -> None:
+        """Draw the mesh's triangles, those ``render.cull`` culls with back-face culling."""
+        ctx, mgl = self.ctx, self._mgl
         cull = getattr(params, "cull", "auto")
         n_cull = (self.n_triangles if cull == "on" else
                   0 if cull == "off" else int(self._n_hidden or 0))
@@ -1150,10 +1159,6 @@ class Renderer:
         if n_cull < self.n_triangles:
             vao.render(mgl.TRIANGLES, vertices=3 * (self.n_triangles - n_cull),
                        first=3 * n_cull)
-        if params.backdrop:
-            self._draw_backdrop(params, camera, common)
-        if resolve:
-            ctx.copy_framebuffer(self.fbo, self._msaa_fbo)
 
     def _draw_backdrop(self, params: RenderParams, camera: OrbitCamera, common: dict) -> None:
         """A square wall behind the part, facing the camera (no bumps, Phong)."""
