@@ -315,17 +315,15 @@ def _normals(V, F, N):  # pragma: no cover (compiled)
 
 @njit(cache=True, error_model="numpy", nogil=True)
 def _task_shrink_folds(V, E, rest_inv, qe, qw, gstart, gr, gsf, g_mod, t, s_out, m_a,
-                       folds, fk, compact, n_fold, a_fold):  # pragma: no cover (compiled)
+                       folds, fk, N, n_fold, amp_out):  # pragma: no cover (compiled)
     """Task 0: :func:`_shrink_modulate` of every query, then the fold normals
-    (fk: :meth:`FoldNormals.kernel_arrays`, its touched vertices replaced by
-    ``compact``, 0 to k - 1) into the compact rows of n_fold (k normals, then k
-    undisplaced normals) and a_fold (k amplitudes)."""
+    (fk: :meth:`FoldNormals.kernel_arrays`) into the touched rows of N, n_fold (the
+    undisplaced normals, a scratch task 1 does not touch) and amp_out."""
     _shrink_modulate(V, E, rest_inv, qe, qw, gstart, gr, gsf, g_mod, t, s_out, m_a)
     if folds:
-        k = compact.shape[0]
-        fold_normals_kernel(V, compact, fk[1], fk[2], fk[3], fk[4], fk[5], fk[6], fk[7],
+        fold_normals_kernel(V, fk[0], fk[1], fk[2], fk[3], fk[4], fk[5], fk[6], fk[7],
                             fk[8], fk[9], fk[10], fk[11], fk[12], m_a, n_fold, False,
-                            n_fold[:k], True, True, n_fold[k:], a_fold)
+                            N, True, True, n_fold, amp_out)
 
 
 @njit(cache=True, error_model="numpy", nogil=True)
@@ -340,28 +338,25 @@ def _task_displace_normals(V, E_l, ri_l, qe_l, qw_l, gs_l, gr_l, gsf_l, t_l, s_l
 
 
 @njit(cache=True, nogil=True)
-def _merge_folds(N, n_fold, a_fold, base_out, amp_out, rows):  # pragma: no cover (compiled)
-    """After the two tasks: the undisplaced normals (``base_out``) take the facet
-    normals at every row, then N and base_out the folds' (task 0's compact n_fold:
-    normals, then undisplaced normals) at the touched ``rows``, as the serial path.
+def _merge_folds(N, base_out, n_fold, touched, free):  # pragma: no cover (compiled)
+    """After the two tasks, with fold normals (task 1 wrote the facet normals into
+    base_out, task 0 the fold normals into N's touched rows and their undisplaced
+    normals into n_fold): N takes the facet normals at the other rows (``free``),
+    base_out the undisplaced normals at the touched ones; as the serial path.
 
-    (Task 0 wrote them apart: touched and other rows share cache lines, and two
-    cores writing the same lines cost more than this copy.)
+    (Each task writes arrays of its own: the touched and the other rows share cache
+    lines, and two cores writing the same lines cost more than this copy.)
     """
-    Nf = N.reshape(-1)
-    Bf = base_out.reshape(-1)
-    for i in range(Nf.shape[0]):
-        Bf[i] = Nf[i]
-    k = rows.shape[0]
-    for i in range(k):
-        v = rows[i]
-        N[v, 0] = n_fold[i, 0]
-        N[v, 1] = n_fold[i, 1]
-        N[v, 2] = n_fold[i, 2]
-        base_out[v, 0] = n_fold[k + i, 0]
-        base_out[v, 1] = n_fold[k + i, 1]
-        base_out[v, 2] = n_fold[k + i, 2]
-        amp_out[v] = a_fold[i]
+    for i in range(free.shape[0]):
+        v = free[i]
+        N[v, 0] = base_out[v, 0]
+        N[v, 1] = base_out[v, 1]
+        N[v, 2] = base_out[v, 2]
+    for i in range(touched.shape[0]):
+        v = touched[i]
+        base_out[v, 0] = n_fold[v, 0]
+        base_out[v, 1] = n_fold[v, 1]
+        base_out[v, 2] = n_fold[v, 2]
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -737,8 +732,8 @@ class FrameUpdater:
                 gr_l=np.ascontiguousarray(self._gr[self.n_fields:]),
                 gsf_l=np.ascontiguousarray(self._gsf[self.n_fields:]),
                 t_l=np.empty(len(used)), s_l=np.empty(self._nl), m_a=np.empty(self._nl),
-                fk=fk, compact=np.arange(len(fk[0]), dtype=fk[0].dtype),
-                n_fold=np.zeros((2 * len(fk[0]), 3)), a_fold=np.zeros(len(fk[0])))
+                fk=fk, n_fold=np.zeros((n, 3)), no_amp=np.zeros(1),
+                free=np.flatnonzero(~np.isin(np.arange(n), fk[0])).astype(idx))
 
     def update(self, V_deformed: np.ndarray, out: FrameState | None = None) -> FrameState:
         """Shrinkage, M(s), displacement and normals for one frame.
@@ -786,15 +781,16 @@ class FrameUpdater:
             run_pair(
                 _task_shrink_folds,
                 (V, self._E, self._rest_inv, self._qe, self._qw, self._gstart, self._gr,
-                 self._gsf, self.n_fields, self._t, s, par.m_a, folds, par.fk, par.compact,
-                 par.n_fold, par.a_fold),
+                 self._gsf, self.n_fields, self._t, s, par.m_a, folds, par.fk, N,
+                 par.n_fold, fold[1] if folds else par.no_amp),
                 _task_displace_normals,
                 (V, par.E_l, par.ri_l, par.qe_l, par.qw_l, par.gs_l, par.gr_l, par.gsf_l,
                  par.t_l, par.s_l, m_l, self._Fu, self._faces_touched, self._touched,
-                 self._loc, self._qloc, self._prof, self._N0, self._D, Vd, self._Fn, N))
+                 self._loc, self._qloc, self._prof, self._N0, self._D, Vd, self._Fn,
+                 fold[0] if folds else N))
             t1 = time.perf_counter()
             if folds:
-                _merge_folds(N, par.n_fold, par.a_fold, fold[0], fold[1], par.fk[0])
+                _merge_folds(N, fold[0], par.n_fold, par.fk[0], par.free)
             t3 = time.perf_counter()
             timings = {"two tasks": t1 - t0, "merge": t3 - t1}
         else:
