@@ -13,7 +13,13 @@ same size with a synthetic rig. Prints medians of several runs.
 
     .venv/bin/python benchmarks/bench_frame.py [--synthetic] [--repeats 200] [--no-before] [--face]
 
-The first line is the whole frame, median first. With the previous implementation
+The first line is the whole frame, median first: the CPU path, every normal computed
+(what exports write). The next line is the viewer's GL path (``update(...,
+folds_per_pixel=True)``): the fold normals left to the fragment shader, which tilts
+the undisplaced normals by the fold map. On two threads (``--threads 2``, or auto's
+pick) the update runs as two tasks side by side (core.concurrency.run_pair) and the
+skinning as two halves; the serial path's whole frame and per-stage breakdown follow
+(the same bits, checked). With the previous implementation
 (benchmarks/frame_before.py, a frozen copy of commit 246eb60) each stage is timed
 before and after in the same run, with the ratio, and the two paths' numbers are
 compared (max relative difference; the check fails above 1e-9); the fold normals are
@@ -241,7 +247,15 @@ def main() -> None:
         up_1 = FrameUpdater(data.V, data.F, data.UV, data.wrap_u, data.fields, 0.5,
                             data.wrinkles, threads=1)
         paths.insert(1, (paths[0][0], lambda V, W, M, th, out=None: sk1(M, out=out), up_1))
+    # the viewer's GL path: the folds shaded per fragment, no fold normals on the CPU
+    pixel = None
+    if up._fold is not None:
+        paths.insert(1, (paths[0][0], paths[0][1], SimpleNamespace(
+            update=lambda V, out=None: up.update(V, out=out, folds_per_pixel=True))))
     measured = measure(paths)
+    if up._fold is not None:
+        pixel = measured[1][0]
+        measured = measured[:1] + measured[2:]
     if args.threads > 1:
         serial, st_1 = measured[1][0], measured[1][1]
         measured = measured[:1] + measured[2:]
@@ -295,6 +309,9 @@ def main() -> None:
 
     print(row("whole frame", new["whole frame"], old["whole frame"] if old else None)
           + "   (target < 1 ms; paper 156 ms incl. rendering)")
+    if pixel is not None:
+        print(row("whole, folds per pixel", pixel["whole frame"], None)
+              + "   (the viewer's GL path: the fragment shader tilts the normals)")
     for k in ("forward kinematics", "skinning (LBS)"):
         print(row(k, new[k], old[k] if old else None))
     for k, v in new["stages"].items():

@@ -93,3 +93,33 @@ def test_two_threads_give_the_serial_bits_with_fold_normals(reuse):
     for x, y in zip(a.fold + tuple(a.s_large + a.large_amplitude),
                     b.fold + tuple(b.s_large + b.large_amplitude)):
         np.testing.assert_array_equal(x, y)
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_folds_per_pixel_skip_only_the_fold_normals(threads):
+    """update(folds_per_pixel=True): the same positions, shrinkage and amplitudes; N the
+    facet normals where no fold touches and the undisplaced normals where one does."""
+    from skinwrinkles.dynamics.frame import FrameUpdater
+    from skinwrinkles.mesh.geometry import vertex_normals as vn
+    V, F, ws, Vt = two_folds()
+    up = FrameUpdater(V, F, ws.UV, wrinkles=ws, threads=threads)
+    full = up.update(Vt)
+    pp = up.update(Vt, folds_per_pixel=True)
+    t = up._fold.touched
+    free = np.setdiff1d(np.arange(len(V)), t)
+    for k in ("V", "s_fine"):
+        np.testing.assert_array_equal(getattr(full, k), getattr(pp, k))
+    np.testing.assert_array_equal(pp.N[free], full.N[free])
+    assert pp.fold[0] is pp.N
+    np.testing.assert_allclose(pp.fold[1], full.fold[1], rtol=0, atol=1e-15)
+    assert np.abs(pp.fold[1][t]).max() > 0.1
+    # at the touched vertices: the undisplaced mesh's area-weighted normals
+    np.testing.assert_allclose(pp.N[t], vn(Vt, F)[t], atol=1e-12)
+    # close to the fold kernel's undisplaced normal (J_u x J_v), which the vertex path tilts
+    assert np.einsum("ij,ij->i", pp.N[t], full.fold[0][t]).min() > 0.99
+    # a state reused across the two modes keeps them apart
+    again = up.update(Vt, out=pp)
+    for k in ("V", "N"):
+        np.testing.assert_array_equal(getattr(again, k), getattr(full, k))
+    np.testing.assert_array_equal(again.fold[0], full.fold[0])
+    assert again.fold[0] is not again.N

@@ -328,13 +328,36 @@ def _task_shrink_folds(V, E, rest_inv, qe, qw, gstart, gr, gsf, g_mod, t, s_out,
 
 @njit(cache=True, error_model="numpy", nogil=True)
 def _task_displace_normals(V, E_l, ri_l, qe_l, qw_l, gs_l, gr_l, gsf_l, t_l, s_l, m_out,
-                           Fu, ftouch, touched, loc, qloc, prof, N0, D, Vd, Fn,
-                           N):  # pragma: no cover (compiled)
+                           Fu, ftouch, touched, loc, qloc, prof, N0, D, Vd, Fn, N,
+                           per_pixel, qg, A, den, amp):  # pragma: no cover (compiled)
     """Task 1: the large wrinkles' shrinkage and M (into m_out), the displacement
-    (:func:`_displace`) and the facet normals (:func:`_normals`)."""
+    (:func:`_displace`) and the facet normals (:func:`_normals`); per_pixel: then
+    :func:`_fold_base`."""
     _shrink_modulate(V, E_l, ri_l, qe_l, qw_l, gs_l, gr_l, gsf_l, 0, t_l, s_l, m_out)
     _displace(V, Fu, ftouch, touched, loc, qloc, prof, m_out, N0, D, Vd)
     _normals(Vd, Fn, N)
+    if per_pixel:
+        _fold_base(N, N0, touched, qloc, m_out, qg, A, den, amp)
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FMA)
+def _fold_base(N, N0, touched, qloc, m, qg, A, den, amp):  # pragma: no cover (compiled)
+    """For folds shaded per pixel: N at the touched rows the undisplaced normals
+    (N0, compact, as :func:`_displace` left them: unit) and ``amp`` there the folds'
+    amplitude, each wrinkle's M weighted by its slope's size qg over their sum den
+    (per compact row), in increasing query order as :meth:`FoldNormals.apply`."""
+    nt = touched.shape[0]
+    for i in range(A.shape[0]):
+        A[i] = 0.0
+    for q in range(qloc.shape[0]):
+        A[qloc[q]] += m[q] * qg[q]
+    for i in range(nt):
+        v = touched[i]
+        N[v, 0] = N0[i, 0]
+        N[v, 1] = N0[i, 1]
+        N[v, 2] = N0[i, 2]
+        d = den[i]
+        amp[v] = A[i] / d if d > 0.0 else 0.0
 
 
 @njit(cache=True, nogil=True)
@@ -712,6 +735,15 @@ class FrameUpdater:
             facet_faces = np.flatnonzero(~ft[Fs].all(axis=1))
             facet_rows = np.flatnonzero(~ft)
             self._Fn = np.ascontiguousarray(self._Fu[facet_faces])
+        # folds shaded per pixel (update(folds_per_pixel=True)): each large query's slope
+        # size and their sum per touched vertex, for the amplitude alone
+        self._pp = None
+        if self._fold is not None and np.array_equal(self._fold.touched,
+                                                     self._touched.astype(np.int64)):
+            qg = np.ascontiguousarray(self._fold.slope_sizes())
+            self._pp = SimpleNamespace(qg=qg, A=np.zeros(nt + 1),
+                                       den=np.bincount(self._qloc, weights=qg,
+                                                       minlength=nt + 1))
         self._weld = _weld_groups(self.V_rest, weld)
         self._par = None
         if self.threads > 1:
@@ -735,7 +767,8 @@ class FrameUpdater:
                 fk=fk, n_fold=np.zeros((n, 3)), no_amp=np.zeros(1),
                 free=np.flatnonzero(~np.isin(np.arange(n), fk[0])).astype(idx))
 
-    def update(self, V_deformed: np.ndarray, out: FrameState | None = None) -> FrameState:
+    def update(self, V_deformed: np.ndarray, out: FrameState | None = None,
+               folds_per_pixel: bool = False) -> FrameState:
         """Shrinkage, M(s), displacement and normals for one frame.
 
         Parameters
@@ -746,6 +779,14 @@ class FrameUpdater:
             A state this updater returned before, to overwrite in place (no
             allocation per frame: a player that draws each frame at once can
             reuse one); by default every call returns new arrays.
+        folds_per_pixel : bool
+            For a renderer that shades the folds per fragment (``Renderer.set_folds``:
+            the viewer's GL path): the fold normals are not computed; ``N`` at the
+            vertices the folds touch is then their undisplaced normal (area-weighted,
+            as elsewhere), ``fold`` is ``(N, amplitude)``, the amplitude as with
+            fold normals. The fragment shader tilts those normals by the fold map, so
+            the picture is the same and the frame a fifth shorter. False (default):
+            every normal on the CPU, for exports and for shading without the map.
 
         Returns
         -------
@@ -758,9 +799,9 @@ class FrameUpdater:
             raise ValueError(f"V_deformed must be ({self.n}, 3), got {V.shape}")
         if out is not None and getattr(out, "_owner", None) is not self:
             raise ValueError("out must be a FrameState this FrameUpdater returned")
-        return self._update(V, out)
+        return self._update(V, out, bool(folds_per_pixel) and self._pp is not None)
 
-    def _update(self, V: np.ndarray, out: FrameState | None) -> FrameState:
+    def _update(self, V: np.ndarray, out: FrameState | None, pp: bool) -> FrameState:
         t0 = time.perf_counter()
         nf = self.n_fields * self.n
         if out is None:
@@ -776,8 +817,13 @@ class FrameUpdater:
             # amplitude's untouched rows stay zero)
             fold = out.fold if out is not None and out.fold is not None else (
                 np.empty_like(V), np.zeros(self.n))
+            if pp:
+                fold = (N, fold[1])
+            elif fold[0] is N:              # ``out`` of a frame with folds per pixel
+                fold = (np.empty_like(V), fold[1])
+        p = self._pp if pp else SimpleNamespace(qg=self._prof, A=self._D, den=self._D)
         if par is not None:
-            folds = fold is not None
+            folds = fold is not None and not pp
             run_pair(
                 _task_shrink_folds,
                 (V, self._E, self._rest_inv, self._qe, self._qw, self._gstart, self._gr,
@@ -787,7 +833,8 @@ class FrameUpdater:
                 (V, par.E_l, par.ri_l, par.qe_l, par.qw_l, par.gs_l, par.gr_l, par.gsf_l,
                  par.t_l, par.s_l, m_l, self._Fu, self._faces_touched, self._touched,
                  self._loc, self._qloc, self._prof, self._N0, self._D, Vd, self._Fn,
-                 fold[0] if folds else N))
+                 fold[0] if folds else N, pp, p.qg, p.A, p.den,
+                 fold[1] if pp else par.no_amp))
             t1 = time.perf_counter()
             if folds:
                 _merge_folds(N, fold[0], par.n_fold, par.fk[0], par.free)
@@ -801,7 +848,10 @@ class FrameUpdater:
                       self._prof, m_l, self._N0, self._D, Vd)
             t2 = time.perf_counter()
             _normals(Vd, self._Fn, N)
-            if fold is not None:
+            if pp:
+                _fold_base(N, self._N0, self._touched, self._qloc, m_l, p.qg, p.A, p.den,
+                           fold[1])
+            elif fold is not None:
                 np.copyto(fold[0], N)
                 self._fold.apply(V, N=N, per_query=m_l, base_out=fold[0],
                                  amplitude_out=fold[1])

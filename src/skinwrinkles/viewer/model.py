@@ -405,14 +405,18 @@ class ViewerModel:
         FrameInputs
             Positions (mm), normals and fine shrinkage.
         """
-        key = (self.time if self.animator is not None else 0.0, self.versions["geometry"])
+        per_pixel = self.folds_per_pixel()
+        key = (self.time if self.animator is not None else 0.0, self.versions["geometry"],
+               per_pixel)
         if self._frame_cache is not None and self._frame_cache[0] == key:
             return self._frame_cache[1]
         t0 = time.perf_counter()
         updater = self._get_updater() if self.animator is not None else None
         if updater is not None:
             V = np.asarray(self.animator(self.time), dtype=np.float64)
-            st = updater.update(V)
+            # with the fold map shown, the fragment shader tilts the normals: the
+            # update leaves the fold normals out (a fifth of it)
+            st = updater.update(V, folds_per_pixel=per_pixel)
             out = FrameInputs(np.asarray(st.V), np.asarray(st.N), np.asarray(st.s_fine),
                               getattr(st, "fold", None))
         else:  # at rest, or animated while the updater is rebuilt after an edit
@@ -421,6 +425,18 @@ class ViewerModel:
         self.timings["frame_update"] = time.perf_counter() - t0
         self._frame_cache = (key, out)
         return out
+
+    def folds_per_pixel(self) -> bool:
+        """Whether the window shades the folds per fragment now: the fold map of the
+        wrinkles as edited is there and ``render.fold_shading`` is on.
+
+        Returns
+        -------
+        bool
+        """
+        ws = self._fold_version()
+        return bool(ws is not None and self._folds is not None and self._folds[0] == ws
+                    and getattr(self.scene.render, "fold_shading", True))
 
     def frame_state(self):
         """The FrameUpdater's full result (s_large, m_fine, ...) at the current time.

@@ -287,7 +287,7 @@ class ViewerApp:
             r.set_folds(grad)
             seen["folds"] = m.versions["folds"]
             seen.pop("frame", None)      # update() reads whether the map is there
-        key = (m.time, m.versions["geometry"])
+        key = (m.time, m.versions["geometry"], m.folds_per_pixel())
         if seen.get("frame") != key:
             r.update(*self._frame_arrays(m.frame()))
             seen["frame"] = key

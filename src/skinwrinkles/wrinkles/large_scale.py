@@ -1673,6 +1673,20 @@ class FoldNormals:
                amplitude_out is not None, bo, ao)
         return out
 
+    def slope_sizes(self) -> np.ndarray:
+        """Each query's slope size |dS_i/duv| at rest, in ``per_query`` order.
+
+        The weights of the amplitude that :meth:`apply` writes to ``amplitude_out``
+        (each vertex's M weighted by them, over their sum), for a caller that
+        needs the amplitude alone (a renderer tilting the normals per fragment).
+
+        Returns
+        -------
+        (q,) float64 ndarray
+            ``sqrt(dS/du^2 + dS/dv^2)`` per (wrinkle, touched vertex).
+        """
+        return np.sqrt(self._qdu * self._qdu + self._qdv * self._qdv)
+
     def kernel_arrays(self) -> tuple:
         """The fixed arrays :func:`fold_normals_kernel` takes after ``V``.
 
