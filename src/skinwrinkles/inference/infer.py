@@ -118,6 +118,11 @@ class InferOptions:
     fold: bool = param(True, doc="seed and steer the wrinkles where the compressed skin also "
                                  "bends inward (the mean curvature drops), not only where it "
                                  "compresses most")
+    hysteresis: bool = param(True, doc="seed where the triangles' own compression reaches "
+                                       "threshold and trace on while the vertex-averaged one "
+                                       "stays above threshold times the averaging's loss "
+                                       "(false: seeds and curves read the vertex-averaged "
+                                       "compression against threshold)")
 
     def validate(self) -> None:
         """Check the values together.
@@ -431,6 +436,11 @@ def fold_of(V: np.ndarray, F: np.ndarray, poses: np.ndarray, pose_of: np.ndarray
     return out
 
 
+def _largest(c: np.ndarray, w: np.ndarray | None) -> np.ndarray:
+    """(p, k) compression -> (k,) its largest over the poses of nonzero weight."""
+    return (c if w is None else c * (w[:, None] > 0)).max(axis=0)
+
+
 def infer(V: np.ndarray, F: np.ndarray, UV: np.ndarray, poses, options: InferOptions | None = None,
           rest_pose: int | None = None, fallback_fields: list | None = None,
           wrap_u: bool = False, weights=None) -> InferResult:
@@ -516,7 +526,8 @@ def infer(V: np.ndarray, F: np.ndarray, UV: np.ndarray, poses, options: InferOpt
     t2 = time.perf_counter()
     fold = fold_of(V, F, P, kv) if o.fold else None
     grid = compression_grid(UV, F, Gv0, Gvp, size=o.grid, rest_pose=rest_pose,
-                            smooth_mm=o.smooth, weights=w, fold=fold, wrap_u=wrap_u)
+                            smooth_mm=o.smooth, weights=w, fold=fold, wrap_u=wrap_u,
+                            triangle_c=_largest(comp.compression, w) if o.hysteresis else None)
     sec["grid"] = time.perf_counter() - t2
     t2 = time.perf_counter()
     # a map split at its seams (an atlas, a part's charts): curves go on across them

@@ -6,7 +6,13 @@ exceeds a threshold, curves are traced along the least compressed direction
 (the furrows run across the shortening), seeded at the highest compression not
 yet covered, so the first curve of each compressed region runs through its
 ridge and the next ones follow at one wavelength from it (evenly spaced
-streamlines, Jobard and Lefer 1997). On a map split at its seams (an atlas's
+streamlines, Jobard and Lefer 1997). The grid's compression comes from the
+metrics averaged to the vertices, which on a coarse mesh lowers a narrow
+compressed band (a vertex shares it with the triangles beside the band); so
+the seeds are taken where the triangles' own compression exceeds the threshold,
+and a curve goes on while the vertex-averaged one stays above the threshold
+scaled by that loss (hysteresis, as Canny's edge tracing; 
+:meth:`CompressionGrid.continuation`). On a map split at its seams (an atlas's
 charts, a part's two charts) a curve that reaches a seam goes on in the chart
 across it (:class:`Seams`). Each curve is fitted with cubic Beziers (a set per
 chart it runs through), split where one does not fit to a tolerance in
@@ -52,6 +58,9 @@ class CompressionGrid:
         Where furrows belong: the compression times how much the skin folds
         inward there (:func:`compression_grid`); curves are seeded at its
         highest values and follow its ridges. None: the compression itself.
+    peak : (size, size) ndarray, optional
+        The triangles' own largest compression (piecewise constant, smoothed
+        as ``c``), where seeds may start (:meth:`continuation`). None: ``c``.
     """
 
     c: np.ndarray
@@ -61,6 +70,38 @@ class CompressionGrid:
     G: np.ndarray
     tri: np.ndarray
     priority: np.ndarray | None = None
+    peak: np.ndarray | None = None
+
+    def continuation(self, threshold: float) -> float:
+        """The value of ``c`` down to which a curve goes on (hysteresis's lower bound).
+
+        ``c`` interpolates the metrics averaged to the vertices, so where the
+        triangles' compression (``peak``) crosses ``threshold``, ``c`` is lower
+        by as much as the vertex averaging dilutes it on this mesh (a median
+        0.74 of the triangles' on the bundled hand, of 5 mm edges; 0.99 on the
+        ICT face, of 2 mm). The bound is ``threshold`` times that ratio, the
+        median of ``c / peak`` over the texels where ``peak >= threshold``,
+        clipped to [0.5, 1] (0.5: the usual low-to-high ratio of Canny's
+        hysteresis at its widest).
+
+        Parameters
+        ----------
+        threshold : float
+            The least triangle compression a wrinkle is seeded at.
+
+        Returns
+        -------
+        float
+            ``threshold`` without ``peak`` or where no texel reaches it.
+        """
+        if self.peak is None:
+            return float(threshold)
+        sel = np.isfinite(self.c) & np.isfinite(self.peak) & (self.peak >= threshold) \
+            & (self.peak > 0)
+        if not sel.any():
+            return float(threshold)
+        ratio = float(np.median(self.c[sel] / self.peak[sel]))
+        return float(threshold) * float(np.clip(ratio, 0.5, 1.0))
 
     @property
     def size(self) -> int:
@@ -182,7 +223,8 @@ class _Probe:
 def compression_grid(UV: np.ndarray, F: np.ndarray, G_rest: np.ndarray, G_poses: np.ndarray,
                      size: int = 256, rest_pose: int | None = None, smooth_mm: float = 1.0,
                      weights: np.ndarray | None = None, fold: np.ndarray | None = None,
-                     wrap_u: bool = False) -> CompressionGrid:
+                     wrap_u: bool = False, triangle_c: np.ndarray | None = None
+                     ) -> CompressionGrid:
     """Sample per-vertex metrics on the grid and aggregate the compression over poses.
 
     Parameters
@@ -212,6 +254,10 @@ def compression_grid(UV: np.ndarray, F: np.ndarray, G_rest: np.ndarray, G_poses:
     wrap_u : bool
         u is periodic: triangles across the seam are drawn wrapped (the
         tracing itself stops at the seam).
+    triangle_c : (m,) float ndarray, optional
+        Per triangle, its own largest compression over the (weighted) poses:
+        the grid's ``peak``, where seeds may start (default none: the seeds
+        and the curves both read ``c``).
 
     Returns
     -------
@@ -264,6 +310,11 @@ def compression_grid(UV: np.ndarray, F: np.ndarray, G_rest: np.ndarray, G_poses:
     sig = smooth_mm / max(mm_per_texel, 1e-12)
     c_img = _smooth_nan(c_img, sig)
     t2 = _smooth_nan(t2, sig)
+    peak = None
+    if triangle_c is not None:
+        peak = np.full((size, size), np.nan)
+        peak[inside] = np.asarray(triangle_c, dtype=np.float64)[tri[inside]]
+        peak = _smooth_nan(peak, sig)
     rest_c = _smooth_nan(np.where(inside, rest_c, np.nan), sig)
     rest_c = np.where(inside, rest_c, 0.0)
     priority = c_img
@@ -278,7 +329,7 @@ def compression_grid(UV: np.ndarray, F: np.ndarray, G_rest: np.ndarray, G_poses:
             if ref > 0:
                 priority = c_img * (0.05 + np.minimum(pos / ref, 1.5))
     return CompressionGrid(c=c_img, rest_c=rest_c, t2=t2, pose=pose, G=G, tri=tri,
-                           priority=priority)
+                           priority=priority, peak=peak)
 
 
 def _ridge(probe: _Probe, q: np.ndarray, d: np.ndarray, reach_mm: float,
@@ -521,12 +572,13 @@ def trace_wrinkles(grid: CompressionGrid, threshold: float, wavelength_mm: float
                    min_length_mm: float, step_mm: float = 0.5, max_lines: int = 64,
                    max_length_mm: float = 400.0, avoid: list | None = None,
                    avoid_mm: float = 0.0, seams: Seams | None = None,
-                   pieces: list | None = None) -> list[np.ndarray]:
+                   pieces: list | None = None, low: float | None = None) -> list[np.ndarray]:
     """Evenly spaced curves along the wrinkle direction where the compression is high.
 
     Seeds are taken at the highest compression not yet within a wavelength of a
-    traced curve; each curve runs both ways until the compression falls below
-    ``threshold``, the field turns by more than 30 degrees in one step, the
+    traced curve, where the compression (or the triangles' own, ``grid.peak``)
+    reaches ``threshold``; each curve runs both ways until the compression falls
+    below ``low``, the field turns by more than 30 degrees in one step, the
     mesh ends, or it comes within half a wavelength of another curve.
 
     Parameters
@@ -556,6 +608,10 @@ def trace_wrinkles(grid: CompressionGrid, threshold: float, wavelength_mm: float
     pieces : list, optional
         Filled with, per curve, the start index of each piece in its points (one
         piece per chart it runs through; [0] for a curve in one chart).
+    low : float, optional
+        The compression down to which a curve goes on (at most ``threshold``;
+        default ``grid.continuation(threshold)``: ``threshold`` on a grid
+        without ``peak``).
 
     Returns
     -------
@@ -567,7 +623,11 @@ def trace_wrinkles(grid: CompressionGrid, threshold: float, wavelength_mm: float
     if grid.priority is None:
         grid.priority = grid.c
     ridge = pr is not grid.c
-    c = np.where(np.isfinite(grid.c) & (grid.c >= threshold), pr, -np.inf)
+    low = grid.continuation(threshold) if low is None else min(float(low), float(threshold))
+    # seeds where the triangles' own compression reaches the threshold (hysteresis's
+    # upper bound) and the traced one its lower bound
+    seedable = grid.c if grid.peak is None else np.fmax(grid.c, grid.peak)
+    c = np.where(np.isfinite(grid.c) & (seedable >= threshold) & (grid.c >= low), pr, -np.inf)
     mm_tex = float(np.sqrt(np.nanmedian(0.5 * (grid.G[..., 0] + grid.G[..., 2])))) / size
     near = np.zeros((size, size), bool)     # within half a wavelength of a curve: stops curves
     cover = np.zeros((size, size), bool)    # within a wavelength: no seeds
@@ -606,7 +666,7 @@ def trace_wrinkles(grid: CompressionGrid, threshold: float, wavelength_mm: float
         if cover[i, j]:
             continue
         seed = np.array([(j + 0.5) / size, 1.0 - (i + 0.5) / size])
-        parts = _trace_one(grid, seed, threshold, step_mm, max_length_mm, blocked,
+        parts = _trace_one(grid, seed, low, step_mm, max_length_mm, blocked,
                            reach_mm=0.25 * wavelength_mm if ridge else 0.0,
                            stop=max(0.2 * c[i, j], 0.08 * top) if ridge else 0.0, probe=probe,
                            seams=seams)
