@@ -349,3 +349,56 @@ def test_the_inferred_closed_part_runs_through_every_command(tmp_path):
                         ["render", "--frames", "1", "--size", "32", "--no-video"],
                         ["export", "--size", "32", "--quiet"]):
         assert main([name, toml, "--out", str(tmp_path / name), *rest]) == 0, name
+
+
+def band_pose(n: int = 11, size: float = 50.0, row: int = 5, squeeze: float = 0.12):
+    """A coarse square (5 mm cells) whose one strip of cells, rows ``row`` to ``row + 1``,
+    is shortened across by ``squeeze``: its triangles compress by that much, but every
+    vertex of the band shares its fan with the uncompressed strips beside it."""
+    V, F, UV = grid_mesh(n, size)
+    h = size / (n - 1)
+    y = V[:, 1].copy()
+    k = np.rint(y / h).astype(int)
+    y = np.where(k > row, y - squeeze * h, y)
+    return V, F, UV, np.stack([V[:, 0], y, V[:, 2]], 1)
+
+
+def test_a_narrow_band_over_the_threshold_on_its_triangles_gets_a_wrinkle():
+    V, F, UV, pose = band_pose()
+    band = (UV[F, 1].min(axis=1) > 0.499) & (UV[F, 1].max(axis=1) < 0.601)
+    tri_c = compression(V, F, UV, [pose]).compression[0]
+    assert np.allclose(tri_c[band], 0.12) and tri_c[~band].max() < 1e-9
+    o = InferOptions(grid=200, wavelength=5.0, min_length=2.0)
+    res = infer(V, F, UV, [pose], o)
+    # the vertex average about halves it (0.058): under the threshold everywhere, and
+    # the curves go on down to the threshold times that loss
+    assert res.vertex_compression.max() < o.threshold
+    assert 0.5 * o.threshold <= res.grid.continuation(o.threshold) < 0.6 * o.threshold
+    assert len(res.wrinkles) >= 1
+    for iw in res.wrinkles:
+        P = iw.polyline_uv
+        assert ((P[:, 1] > 0.5) & (P[:, 1] < 0.6)).all()         # in the band
+        assert np.ptp(P[:, 1]) < 0.02
+    assert np.ptp(res.wrinkles[0].polyline_uv[:, 0]) > 0.6         # along it (u)
+    # without the hysteresis the same motion gives nothing (the earlier rule)
+    off = infer(V, F, UV, [pose], InferOptions(grid=200, wavelength=5.0, min_length=2.0,
+                                               hysteresis=False))
+    assert off.wrinkles == [] and off.grid.peak is None
+
+
+def test_the_continuation_is_the_threshold_scaled_by_the_vertex_averagings_loss():
+    from skinwrinkles.inference.tracing import CompressionGrid
+    c = np.array([[0.06, 0.09], [0.02, np.nan]])
+    peak = np.array([[0.10, 0.10], [0.05, np.nan]])
+    g = CompressionGrid(c=c, rest_c=np.zeros((2, 2)), t2=np.zeros((2, 2, 2)),
+                        pose=np.zeros((2, 2), int), G=np.zeros((2, 2, 3)),
+                        tri=np.zeros((2, 2), int), peak=peak)
+    # the texels whose triangles reach 0.08: c / peak = 0.6 and 0.9, median 0.75
+    assert g.continuation(0.08) == pytest.approx(0.06)
+    g.c = 0.2 * peak                                # clipped at half the threshold
+    assert g.continuation(0.08) == pytest.approx(0.04)
+    g.c = 2.0 * peak                                # never above it
+    assert g.continuation(0.08) == pytest.approx(0.08)
+    assert g.continuation(0.5) == 0.5               # no texel reaches it
+    g.peak = None
+    assert g.continuation(0.08) == 0.08
