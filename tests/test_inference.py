@@ -351,40 +351,46 @@ def test_the_inferred_closed_part_runs_through_every_command(tmp_path):
         assert main([name, toml, "--out", str(tmp_path / name), *rest]) == 0, name
 
 
-def band_pose(n: int = 11, size: float = 50.0, row: int = 5, squeeze: float = 0.12):
-    """A coarse square (5 mm cells) whose one strip of cells, rows ``row`` to ``row + 1``,
-    is shortened across by ``squeeze``: its triangles compress by that much, but every
-    vertex of the band shares its fan with the uncompressed strips beside it."""
+def band_pose(n: int = 11, size: float = 50.0, row: int = 4, squeeze=(0.10, 0.14, 0.10),
+              wide_to: float = 15.0):
+    """A coarse square (5 mm cells) with a band shortened across (along v): three strips
+    of cells (rows ``row`` to ``row + 3``, shortened by ``squeeze``) up to ``x = wide_to``
+    mm, only the middle one beyond. In the narrow part every vertex of the band shares
+    its fan with the uncompressed strips beside it: the vertex average is about half of
+    the triangles' compression."""
     V, F, UV = grid_mesh(n, size)
     h = size / (n - 1)
-    y = V[:, 1].copy()
-    k = np.rint(y / h).astype(int)
-    y = np.where(k > row, y - squeeze * h, y)
-    return V, F, UV, np.stack([V[:, 0], y, V[:, 2]], 1)
+    k = np.rint(V[:, 1] / h).astype(int)
+    wide = V[:, 0] <= wide_to + 1e-9
+    below_wide = np.concatenate([[0.0], np.cumsum(squeeze)])[np.clip(k - row, 0, 3)]
+    below_narrow = np.where(k > row + 1, squeeze[1], 0.0)
+    d = h * np.where(wide, below_wide, below_narrow)     # the shortening below each vertex
+    return V, F, UV, V - np.outer(d, [0.0, 1.0, 0.0])
 
 
-def test_a_narrow_band_over_the_threshold_on_its_triangles_gets_a_wrinkle():
+def test_a_curve_goes_on_along_a_narrow_band_that_the_vertex_average_dilutes():
     V, F, UV, pose = band_pose()
-    band = (UV[F, 1].min(axis=1) > 0.499) & (UV[F, 1].max(axis=1) < 0.601)
     tri_c = compression(V, F, UV, [pose]).compression[0]
-    assert np.allclose(tri_c[band], 0.12) and tri_c[~band].max() < 1e-9
-    o = InferOptions(grid=200, wavelength=5.0, min_length=2.0)
+    far = UV[F, 0].min(axis=1) > 0.45                    # the narrow part, off the step
+    assert abs(tri_c[far].max() - 0.14) < 1e-9
+    o = InferOptions(grid=200, wavelength=5.0, min_length=2.0, short_wavelength=0.0)
     res = infer(V, F, UV, [pose], o)
-    # the vertex average about halves it (0.058): under the threshold everywhere, and
-    # the curves go on down to the threshold times that loss
-    assert res.vertex_compression.max() < o.threshold
-    assert 0.5 * o.threshold <= res.grid.continuation(o.threshold) < 0.6 * o.threshold
-    assert len(res.wrinkles) >= 1
-    for iw in res.wrinkles:
-        P = iw.polyline_uv
-        assert ((P[:, 1] > 0.5) & (P[:, 1] < 0.6)).all()         # in the band
-        assert np.ptp(P[:, 1]) < 0.02
-    assert np.ptp(res.wrinkles[0].polyline_uv[:, 0]) > 0.6         # along it (u)
-    # without the hysteresis the same motion gives nothing (the earlier rule)
+    vc = res.vertex_compression[0]
+    band = np.isclose(UV[:, 1], 0.5) | np.isclose(UV[:, 1], 0.6)    # the band's vertices
+    assert (vc[band & (V[:, 0] < 10.0)] > o.threshold).all()       # the wide part: seeds
+    narrow = band & (V[:, 0] > 25.0) & (V[:, 0] < 45.0)
+    assert (vc[narrow] < o.threshold).all() and (vc[narrow] > 0.06).all()   # diluted
+    assert 0.5 * o.threshold <= res.grid.continuation(o.threshold) < 0.06
+    # the curve seeded in the wide part runs on along the narrow band to its end
+    P = max((iw.polyline_uv for iw in res.wrinkles), key=lambda P: P[:, 0].max())
+    assert P[:, 0].min() < 0.1 and P[:, 0].max() > 0.9
+    on = P[:, 0] > 0.4
+    assert ((P[on, 1] > 0.5) & (P[on, 1] < 0.6)).all()
+    # without the hysteresis it stops where the band narrows (x = 15 to 20 mm)
     off = infer(V, F, UV, [pose], InferOptions(grid=200, wavelength=5.0, min_length=2.0,
-                                               hysteresis=False))
-    assert off.wrinkles == [] and off.grid.peak is None
-
+                                               short_wavelength=0.0, hysteresis=False))
+    assert off.grid.peak is None and off.wrinkles
+    assert max(iw.polyline_uv[:, 0].max() for iw in off.wrinkles) < 0.45
 
 def test_the_continuation_is_the_threshold_scaled_by_the_vertex_averagings_loss():
     from skinwrinkles.inference.tracing import CompressionGrid

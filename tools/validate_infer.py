@@ -363,13 +363,23 @@ def hand_check(frames: int = 5, wavelength: float = 3.0, grid: int = 1024,
             side = "palm" if preset == "fist" else "back"
             h_up = V[vo] @ (up / np.linalg.norm(up))
             keep = h_up[FUV].min(axis=1) > h_up.max() - 170.0     # the hand, not the arm
+            shown = [dataclasses.replace(iw, polyline=onV[iw.name]) for iw in res.wrinkles]
+            # the spread's pictures also draw the hand-placed furrows (white, dashed) and
+            # zoom on the knuckles, where it compresses
+            ref = [R for k, R in refs.items() if k[0] == "paper"] if preset == "spread" else None
             compression_figure(Path(figures) / f"infer_hand_{preset}.png", UV, FUV[keep],
                                res.vertex_compression.max(axis=0),
-                               res.vertex_direction[-1],
-                               [dataclasses.replace(iw, polyline=onV[iw.name])
-                                for iw in res.wrinkles],
+                               res.vertex_direction[-1], shown,
                                f"hand {preset} ({side}): largest compression, inferred "
-                               f"wrinkles", V=V[vo], axes=axes)
+                               f"wrinkles" + (" (green), hand-placed (white)" if ref else ""),
+                               V=V[vo], axes=axes, references=ref)
+            if preset == "spread":
+                compression_figure(Path(figures) / "infer_hand_spread_knuckles.png", UV,
+                                   FUV[keep], res.vertex_compression.max(axis=0),
+                                   res.vertex_direction[-1], shown,
+                                   "hand spread (back), the knuckles: inferred (green), "
+                                   "hand-placed (white)", V=V[vo], axes=axes,
+                                   references=ref, window=(-15.0, 80.0, 150.0, 215.0))
         out[preset]["_res"] = res
         out[preset]["_onV"] = onV
     out["_refs"], out["_owner"], out["_joints"] = refs, owner, joints

@@ -13,7 +13,8 @@ def compression_figure(path: str | Path, UV: np.ndarray, F: np.ndarray, c: np.nd
                        d: np.ndarray, wrinkles: list, title: str = "",
                        background: np.ndarray | None = None, vmax: float | None = None,
                        wrap_u: bool = False, V: np.ndarray | None = None,
-                       axes=(0, 1)) -> Path:
+                       axes=(0, 1), references: list | None = None,
+                       window: tuple | None = None) -> Path:
     """Write a PNG: compression over the mapped mesh, its direction, the wrinkles over it.
 
     Parameters
@@ -46,6 +47,13 @@ def compression_figure(path: str | Path, UV: np.ndarray, F: np.ndarray, c: np.nd
     axes : (int, int) or (2, 3) float array_like
         The two coordinates of V drawn across and up (default x, y: a front
         view), or the two view directions (across, up) in V's space.
+    references : list of (k, 3) or (k, 2) float ndarray, optional
+        Other curves to compare with (hand-placed wrinkles), drawn dashed in
+        white: on the rest surface, mm, with ``V`` (only their points on the
+        side that faces the view), else in texture space.
+    window : (x0, x1, y0, y1), optional
+        The part of the picture to show (view coordinates: mm with ``V``, else
+        u and v); default all of it.
 
     Returns
     -------
@@ -106,12 +114,21 @@ def compression_figure(path: str | Path, UV: np.ndarray, F: np.ndarray, c: np.nd
         segs = np.stack([P - 0.5 * L * dd, P + 0.5 * L * dd], axis=1)
         from matplotlib.collections import LineCollection
         ax.add_collection(LineCollection(segs, colors="cyan", linewidths=0.6, alpha=0.7))
+    for Q in references or []:
+        Q = np.asarray(Q, dtype=np.float64)
+        if V is not None:
+            from scipy.spatial import cKDTree
+            facing = np.unique(F.ravel())
+            dist, _ = cKDTree(V[facing]).query(Q)
+            edge = float(np.median(np.linalg.norm(V[F[:, 1]] - V[F[:, 0]], axis=1)))
+            Q = np.where((dist <= edge)[:, None], Q @ R.T, np.nan)
+        ax.plot(Q[:, 0], Q[:, 1], color="white", lw=1.2, ls="--")
     for w in wrinkles:
         if V is not None:
             Q = np.asarray(w.polyline) @ R.T
             ax.plot(Q[:, 0], Q[:, 1], color="lime", lw=1.6)
             ax.text(Q[len(Q) // 2, 0], Q[len(Q) // 2, 1], w.name.replace("inferred", ""),
-                    color="lime", fontsize=7)
+                    color="lime", fontsize=7, clip_on=window is not None)
             continue
         t = np.linspace(0.0, 1.0, 30)[:, None]
         for C in w.control_points_uv:
@@ -119,7 +136,8 @@ def compression_figure(path: str | Path, UV: np.ndarray, F: np.ndarray, c: np.nd
                 3 * (1 - t) * t ** 2 * C[2] + t ** 3 * C[3]
             ax.plot(B[:, 0], B[:, 1], color="lime", lw=1.6)
         P0 = w.polyline_uv[len(w.polyline_uv) // 2]
-        ax.text(P0[0], P0[1], w.name.replace("inferred", ""), color="lime", fontsize=7)
+        ax.text(P0[0], P0[1], w.name.replace("inferred", ""), color="lime", fontsize=7,
+                clip_on=window is not None)
     ax.set_aspect("equal")
     if V is None:
         ax.set_xlim(0, 1)
@@ -132,6 +150,9 @@ def compression_figure(path: str | Path, UV: np.ndarray, F: np.ndarray, c: np.nd
         ax.set_ylim(lo[1], hi[1])
         ax.set_xlabel("across, mm")
         ax.set_ylabel("up, mm")
+    if window is not None:
+        ax.set_xlim(window[0], window[1])
+        ax.set_ylim(window[2], window[3])
     ax.set_title(title or "compression and inferred wrinkles", fontsize=10)
     fig.tight_layout()
     path = Path(path)

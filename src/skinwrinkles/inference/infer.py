@@ -118,11 +118,11 @@ class InferOptions:
     fold: bool = param(True, doc="seed and steer the wrinkles where the compressed skin also "
                                  "bends inward (the mean curvature drops), not only where it "
                                  "compresses most")
-    hysteresis: bool = param(True, doc="seed where the triangles' own compression reaches "
-                                       "threshold and trace on while the vertex-averaged one "
-                                       "stays above threshold times the averaging's loss "
-                                       "(false: seeds and curves read the vertex-averaged "
-                                       "compression against threshold)")
+    hysteresis: bool = param(True, doc="a curve goes on while the compression stays above "
+                                       "threshold times what averaging it to the vertices "
+                                       "loses on this mesh (the median ratio to the "
+                                       "triangles' own where they reach threshold; false: "
+                                       "it stops at threshold)")
 
     def validate(self) -> None:
         """Check the values together.

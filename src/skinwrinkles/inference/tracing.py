@@ -7,11 +7,12 @@ exceeds a threshold, curves are traced along the least compressed direction
 yet covered, so the first curve of each compressed region runs through its
 ridge and the next ones follow at one wavelength from it (evenly spaced
 streamlines, Jobard and Lefer 1997). The grid's compression comes from the
-metrics averaged to the vertices, which on a coarse mesh lowers a narrow
-compressed band (a vertex shares it with the triangles beside the band); so
-the seeds are taken where the triangles' own compression exceeds the threshold,
-and a curve goes on while the vertex-averaged one stays above the threshold
-scaled by that loss (hysteresis, as Canny's edge tracing; 
+metrics averaged to the vertices, which on a coarse mesh lowers the edges of a
+compressed region and a narrow compressed band (a vertex shares them with the
+uncompressed triangles beside it), so the threshold contour of the grid lies
+inside the triangles'; a curve seeded where the grid reaches the threshold
+therefore goes on while it stays above the threshold scaled by that loss, as
+measured on the mesh (hysteresis, as in Canny's edge tracing:
 :meth:`CompressionGrid.continuation`). On a map split at its seams (an atlas's
 charts, a part's two charts) a curve that reaches a seam goes on in the chart
 across it (:class:`Seams`). Each curve is fitted with cubic Beziers (a set per
@@ -60,7 +61,8 @@ class CompressionGrid:
         highest values and follow its ridges. None: the compression itself.
     peak : (size, size) ndarray, optional
         The triangles' own largest compression (piecewise constant, smoothed
-        as ``c``), where seeds may start (:meth:`continuation`). None: ``c``.
+        as ``c``), against which :meth:`continuation` measures what the vertex
+        averaging loses. None: nothing is lost (the curves stop at the threshold).
     """
 
     c: np.ndarray
@@ -76,18 +78,18 @@ class CompressionGrid:
         """The value of ``c`` down to which a curve goes on (hysteresis's lower bound).
 
         ``c`` interpolates the metrics averaged to the vertices, so where the
-        triangles' compression (``peak``) crosses ``threshold``, ``c`` is lower
+        triangles' compression (``peak``) reaches ``threshold``, ``c`` is lower
         by as much as the vertex averaging dilutes it on this mesh (a median
         0.74 of the triangles' on the bundled hand, of 5 mm edges; 0.99 on the
         ICT face, of 2 mm). The bound is ``threshold`` times that ratio, the
         median of ``c / peak`` over the texels where ``peak >= threshold``,
-        clipped to [0.5, 1] (0.5: the usual low-to-high ratio of Canny's
-        hysteresis at its widest).
+        clipped to [0.5, 1] (0.5: the widest low-to-high ratio usual in
+        Canny's hysteresis).
 
         Parameters
         ----------
         threshold : float
-            The least triangle compression a wrinkle is seeded at.
+            The least compression a wrinkle is seeded at.
 
         Returns
         -------
@@ -256,8 +258,7 @@ def compression_grid(UV: np.ndarray, F: np.ndarray, G_rest: np.ndarray, G_poses:
         tracing itself stops at the seam).
     triangle_c : (m,) float ndarray, optional
         Per triangle, its own largest compression over the (weighted) poses:
-        the grid's ``peak``, where seeds may start (default none: the seeds
-        and the curves both read ``c``).
+        the grid's ``peak`` (default none: the curves stop at the threshold).
 
     Returns
     -------
@@ -576,10 +577,10 @@ def trace_wrinkles(grid: CompressionGrid, threshold: float, wavelength_mm: float
     """Evenly spaced curves along the wrinkle direction where the compression is high.
 
     Seeds are taken at the highest compression not yet within a wavelength of a
-    traced curve, where the compression (or the triangles' own, ``grid.peak``)
-    reaches ``threshold``; each curve runs both ways until the compression falls
-    below ``low``, the field turns by more than 30 degrees in one step, the
-    mesh ends, or it comes within half a wavelength of another curve.
+    traced curve, where it reaches ``threshold``; each curve runs both ways
+    until the compression falls below ``low`` (hysteresis), the field turns by
+    more than 30 degrees in one step, the mesh ends, or it comes within half a
+    wavelength of another curve.
 
     Parameters
     ----------
@@ -624,10 +625,7 @@ def trace_wrinkles(grid: CompressionGrid, threshold: float, wavelength_mm: float
         grid.priority = grid.c
     ridge = pr is not grid.c
     low = grid.continuation(threshold) if low is None else min(float(low), float(threshold))
-    # seeds where the triangles' own compression reaches the threshold (hysteresis's
-    # upper bound) and the traced one its lower bound
-    seedable = grid.c if grid.peak is None else np.fmax(grid.c, grid.peak)
-    c = np.where(np.isfinite(grid.c) & (seedable >= threshold) & (grid.c >= low), pr, -np.inf)
+    c = np.where(np.isfinite(grid.c) & (grid.c >= threshold), pr, -np.inf)
     mm_tex = float(np.sqrt(np.nanmedian(0.5 * (grid.G[..., 0] + grid.G[..., 2])))) / size
     near = np.zeros((size, size), bool)     # within half a wavelength of a curve: stops curves
     cover = np.zeros((size, size), bool)    # within a wavelength: no seeds
