@@ -180,6 +180,18 @@ def test_the_fist_creases_lie_within_3_mm_of_the_hand_placed_ones():
 
 
 @pytest.mark.slow
+def test_the_spread_creases_lie_within_3_mm_of_the_hand_placed_ones():
+    """Issue 15's hand criterion for the spread: at both joints whose furrows it shortens
+    across (the index knuckle's palm crease, the ring knuckle's back furrows, which it
+    shortens at their ends only, the rim of the compressed patch between the knuckles) an
+    inferred crease within 3 mm; the ring knuckle's needs the hysteresis (7.5 mm without)."""
+    h = _tool("validate_infer").hand_check(only=("spread",))
+    J = h["spread"]["joints"]
+    assert {j for j, v in J.items() if v["compressed_across"]} == {"finger2-1.L", "finger4-1.L"}
+    assert all(v["distance_mm"] <= 3.0 for v in J.values() if v["compressed_across"])
+
+
+@pytest.mark.slow
 def test_the_brows_meet_the_issue_criteria(tmp_path):
     """The smooth brow raise (30 mm cut-off): wrinkles in the scan's troughs (mean ripple
     below -0.1 mm) that bring the motion nearer the scan than the hand-placed ones do."""
