@@ -24,8 +24,8 @@ The rules (docs/guide.md, "Wrinkles from motion"):
   edge of a compressed region and along a narrow band; so a curve, once seeded,
   goes on while it stays above ``threshold`` times that loss as measured on the
   mesh (``hysteresis``, :meth:`~skinwrinkles.inference.tracing.CompressionGrid.continuation`:
-  0.74 of the threshold on the bundled hand, of 5 mm edges; 0.99 on the ICT
-  face, of 2 mm). Depth follows the buckling of an inextensible layer,
+  0.74 to 0.89 of the threshold on the bundled hand, of 5 mm edges at the
+  knuckles; 0.99 on the ICT face, of 2 mm). Depth follows the buckling of an inextensible layer,
   whose excess length ``c`` folds into a sine of wavelength lambda and amplitude
   ``A = lambda sqrt(c) / pi`` (arc length of a sine: ``(pi A / lambda)^2 = c``
   to first order): ``d = depth_scale * A``, ``depth_scale`` the share of the

@@ -80,8 +80,9 @@ class CompressionGrid:
         ``c`` interpolates the metrics averaged to the vertices, so where the
         triangles' compression (``peak``) reaches ``threshold``, ``c`` is lower
         by as much as the vertex averaging dilutes it on this mesh (a median
-        0.74 of the triangles' on the bundled hand, of 5 mm edges; 0.99 on the
-        ICT face, of 2 mm). The bound is ``threshold`` times that ratio, the
+        0.74 of the triangles' in the bundled hand's fist and spread, 0.82 to
+        0.89 in its extensions, of 5 mm edges at the knuckles; 0.99 on the ICT
+        face, of 2 mm). The bound is ``threshold`` times that ratio, the
         median of ``c / peak`` over the texels where ``peak >= threshold``,
         clipped to [0.5, 1] (0.5: the widest low-to-high ratio usual in
         Canny's hysteresis).
