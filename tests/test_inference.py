@@ -349,3 +349,62 @@ def test_the_inferred_closed_part_runs_through_every_command(tmp_path):
                         ["render", "--frames", "1", "--size", "32", "--no-video"],
                         ["export", "--size", "32", "--quiet"]):
         assert main([name, toml, "--out", str(tmp_path / name), *rest]) == 0, name
+
+
+def band_pose(n: int = 11, size: float = 50.0, row: int = 4, squeeze=(0.10, 0.14, 0.10),
+              wide_to: float = 15.0):
+    """A coarse square (5 mm cells) with a band shortened across (along v): three strips
+    of cells (rows ``row`` to ``row + 3``, shortened by ``squeeze``) up to ``x = wide_to``
+    mm, only the middle one beyond. In the narrow part every vertex of the band shares
+    its fan with the uncompressed strips beside it: the vertex average is about half of
+    the triangles' compression."""
+    V, F, UV = grid_mesh(n, size)
+    h = size / (n - 1)
+    k = np.rint(V[:, 1] / h).astype(int)
+    wide = V[:, 0] <= wide_to + 1e-9
+    below_wide = np.concatenate([[0.0], np.cumsum(squeeze)])[np.clip(k - row, 0, 3)]
+    below_narrow = np.where(k > row + 1, squeeze[1], 0.0)
+    d = h * np.where(wide, below_wide, below_narrow)     # the shortening below each vertex
+    return V, F, UV, V - np.outer(d, [0.0, 1.0, 0.0])
+
+
+def test_a_curve_goes_on_along_a_narrow_band_that_the_vertex_average_dilutes():
+    V, F, UV, pose = band_pose()
+    tri_c = compression(V, F, UV, [pose]).compression[0]
+    far = UV[F, 0].min(axis=1) > 0.45                    # the narrow part, off the step
+    assert abs(tri_c[far].max() - 0.14) < 1e-9
+    o = InferOptions(grid=200, wavelength=5.0, min_length=2.0, short_wavelength=0.0)
+    res = infer(V, F, UV, [pose], o)
+    vc = res.vertex_compression[0]
+    band = np.isclose(UV[:, 1], 0.5) | np.isclose(UV[:, 1], 0.6)    # the band's vertices
+    assert (vc[band & (V[:, 0] < 10.0)] > o.threshold).all()       # the wide part: seeds
+    narrow = band & (V[:, 0] > 25.0) & (V[:, 0] < 45.0)
+    assert (vc[narrow] < o.threshold).all() and (vc[narrow] > 0.06).all()   # diluted
+    assert 0.5 * o.threshold <= res.grid.continuation(o.threshold) < 0.06
+    # the curve seeded in the wide part runs on along the narrow band to its end
+    P = max((iw.polyline_uv for iw in res.wrinkles), key=lambda P: P[:, 0].max())
+    assert P[:, 0].min() < 0.1 and P[:, 0].max() > 0.9
+    on = P[:, 0] > 0.4
+    assert ((P[on, 1] > 0.5) & (P[on, 1] < 0.6)).all()
+    # without the hysteresis it stops where the band narrows (x = 15 to 20 mm)
+    off = infer(V, F, UV, [pose], InferOptions(grid=200, wavelength=5.0, min_length=2.0,
+                                               short_wavelength=0.0, hysteresis=False))
+    assert off.grid.peak is None and off.wrinkles
+    assert max(iw.polyline_uv[:, 0].max() for iw in off.wrinkles) < 0.45
+
+def test_the_continuation_is_the_threshold_scaled_by_the_vertex_averagings_loss():
+    from skinwrinkles.inference.tracing import CompressionGrid
+    c = np.array([[0.06, 0.09], [0.02, np.nan]])
+    peak = np.array([[0.10, 0.10], [0.05, np.nan]])
+    g = CompressionGrid(c=c, rest_c=np.zeros((2, 2)), t2=np.zeros((2, 2, 2)),
+                        pose=np.zeros((2, 2), int), G=np.zeros((2, 2, 3)),
+                        tri=np.zeros((2, 2), int), peak=peak)
+    # the texels whose triangles reach 0.08: c / peak = 0.6 and 0.9, median 0.75
+    assert g.continuation(0.08) == pytest.approx(0.06)
+    g.c = 0.2 * peak                                # clipped at half the threshold
+    assert g.continuation(0.08) == pytest.approx(0.04)
+    g.c = 2.0 * peak                                # never above it
+    assert g.continuation(0.08) == pytest.approx(0.08)
+    assert g.continuation(0.5) == 0.5               # no texel reaches it
+    g.peak = None
+    assert g.continuation(0.08) == 0.08

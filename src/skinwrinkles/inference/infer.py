@@ -19,7 +19,13 @@ The rules (docs/guide.md, "Wrinkles from motion"):
   Figure 4 does.
 * **Large wrinkles** run through the ridges of the compression where it
   exceeds ``threshold`` (:func:`~skinwrinkles.inference.tracing.trace_wrinkles`),
-  ``wavelength`` mm apart. Depth follows the buckling of an inextensible layer,
+  ``wavelength`` mm apart. The traced compression is the metrics averaged to
+  the vertices, which on a coarse mesh is lower than the triangles' own at the
+  edge of a compressed region and along a narrow band; so a curve, once seeded,
+  goes on while it stays above ``threshold`` times that loss as measured on the
+  mesh (``hysteresis``, :meth:`~skinwrinkles.inference.tracing.CompressionGrid.continuation`:
+  0.74 to 0.89 of the threshold on the bundled hand, of 5 mm edges at the
+  knuckles; 0.99 on the ICT face, of 2 mm). Depth follows the buckling of an inextensible layer,
   whose excess length ``c`` folds into a sine of wavelength lambda and amplitude
   ``A = lambda sqrt(c) / pi`` (arc length of a sine: ``(pi A / lambda)^2 = c``
   to first order): ``d = depth_scale * A``, ``depth_scale`` the share of the
@@ -118,6 +124,11 @@ class InferOptions:
     fold: bool = param(True, doc="seed and steer the wrinkles where the compressed skin also "
                                  "bends inward (the mean curvature drops), not only where it "
                                  "compresses most")
+    hysteresis: bool = param(True, doc="a curve goes on while the compression stays above "
+                                       "threshold times what averaging it to the vertices "
+                                       "loses on this mesh (the median ratio to the "
+                                       "triangles' own where they reach threshold; false: "
+                                       "it stops at threshold)")
 
     def validate(self) -> None:
         """Check the values together.
@@ -431,6 +442,11 @@ def fold_of(V: np.ndarray, F: np.ndarray, poses: np.ndarray, pose_of: np.ndarray
     return out
 
 
+def _largest(c: np.ndarray, w: np.ndarray | None) -> np.ndarray:
+    """(p, k) compression -> (k,) its largest over the poses of nonzero weight."""
+    return (c if w is None else c * (w[:, None] > 0)).max(axis=0)
+
+
 def infer(V: np.ndarray, F: np.ndarray, UV: np.ndarray, poses, options: InferOptions | None = None,
           rest_pose: int | None = None, fallback_fields: list | None = None,
           wrap_u: bool = False, weights=None) -> InferResult:
@@ -516,7 +532,8 @@ def infer(V: np.ndarray, F: np.ndarray, UV: np.ndarray, poses, options: InferOpt
     t2 = time.perf_counter()
     fold = fold_of(V, F, P, kv) if o.fold else None
     grid = compression_grid(UV, F, Gv0, Gvp, size=o.grid, rest_pose=rest_pose,
-                            smooth_mm=o.smooth, weights=w, fold=fold, wrap_u=wrap_u)
+                            smooth_mm=o.smooth, weights=w, fold=fold, wrap_u=wrap_u,
+                            triangle_c=_largest(comp.compression, w) if o.hysteresis else None)
     sec["grid"] = time.perf_counter() - t2
     t2 = time.perf_counter()
     # a map split at its seams (an atlas, a part's charts): curves go on across them
