@@ -213,6 +213,7 @@ class ViewerModel:
         self.recarve_error: str | None = None
         self.recarve_seconds: float | None = None
         self._frame_cache: tuple | None = None
+        self._state: tuple | None = None     # (updater, the FrameState frame() reuses)
         self._updater = None
         self._updater_key = -1
         self._updater_version = 0
@@ -398,7 +399,8 @@ class ViewerModel:
         M(0) = r: the large wrinkles are displaced by ``r_i S_i(l)`` along the
         rest normals without building the shrinkage operator, which keeps
         on-the-fly edits cheap. An animated frame goes through
-        :class:`skinwrinkles.dynamics.frame.FrameUpdater`.
+        :class:`skinwrinkles.dynamics.frame.FrameUpdater`, into the arrays of the
+        previous animated frame (copy them to keep a frame beyond the next).
 
         Returns
         -------
@@ -416,7 +418,11 @@ class ViewerModel:
             V = np.asarray(self.animator(self.time), dtype=np.float64)
             # with the fold map shown, the fragment shader tilts the normals: the
             # update leaves the fold normals out (a fifth of it)
-            st = updater.update(V, folds_per_pixel=per_pixel)
+            # the previous frame's arrays overwritten (no allocation per frame)
+            reuse = self._state[1] if self._state is not None and self._state[0] is updater \
+                else None
+            st = updater.update(V, out=reuse, folds_per_pixel=per_pixel)
+            self._state = (updater, st)
             out = FrameInputs(np.asarray(st.V), np.asarray(st.N), np.asarray(st.s_fine),
                               getattr(st, "fold", None))
         else:  # at rest, or animated while the updater is rebuilt after an edit
