@@ -90,6 +90,19 @@ def test_blender_wires_our_normal_map_and_renders(tmp_path):
     assert res[str(meshes[1])]["materials"]["forehead"]["colorspace"] == "Non-Color"
 
 
+def test_a_skinned_export_is_framed_without_the_bone_shapes(tmp_path):
+    # Blender's glTF importer adds an Icosphere as the bones' display shape: not one of
+    # the file's meshes, and counted in the framing it left the finger 4 pixels of 16,384
+    from skinwrinkles.cli import main
+    assert main(["export", "finger", "--out", str(tmp_path / "x"), "--frames", "2",
+                 "--size", "32", "--quiet"]) == 0
+    glb = tmp_path / "x" / "wrinkled.glb"
+    r = _blender([glb], tmp_path / "x" / "wrinkle_normal_neutral.png", tmp_path / "render")[str(glb)]
+    assert r["objects"] == ["finger"], r["objects"]
+    lit, spread = _lit_share(r["render"])
+    assert lit > 0.05 and spread > 10, (lit, spread)
+
+
 def test_blender_reads_our_seams_and_materials(tmp_path):
     """A cube of six UV islands (per-corner UVs) and two materials: Blender gets the 24 split
     vertices, both material names, the wrinkle normal map on 'skin' only, and each

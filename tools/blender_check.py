@@ -90,7 +90,11 @@ def check(mesh: Path, normal: Path, render_dir: Path, suffix: str, resolution: i
         bpy.ops.wm.obj_import(filepath=str(mesh))
     else:
         bpy.ops.import_scene.gltf(filepath=str(mesh))
-    objs = [o for o in bpy.context.scene.objects if o.type == "MESH"]
+    # the meshes the file holds, not the importer's bone display shapes (an Icosphere
+    # for a skinned file), which would also widen the camera's framing
+    shapes = {pb.custom_shape.name for a in bpy.context.scene.objects if a.type == "ARMATURE"
+              for pb in a.pose.bones if pb.custom_shape is not None}
+    objs = [o for o in bpy.context.scene.objects if o.type == "MESH" and o.name not in shapes]
     ref = bpy.data.images.load(str(normal), check_existing=False)
     want = _pixels(ref)[..., :3]
     mats = {}
