@@ -596,9 +596,12 @@ def _seam_map(e, x, y, dx, dy, sf):
     return x2, y2, d2x, d2y
 
 
-@njit(cache=True)
-def _draw(px, py, qx, qy, height, fid, occ, own, depth, wh, wo, smooth, W, H, wrap):
-    """Draw capsule PQ: depth into height (min), own id into fid (core), 1 into occ (Wo)."""
+@njit(cache=True, inline="always")
+def _capsule(px, py, qx, qy, height, fid, occ, own, depth, wh, wo, smooth, W, H, wrap, e,
+             sf):  # pragma: no cover (compiled)
+    """Draw capsule PQ: depth into height (min), own id into fid (core), 1 into occ (Wo);
+    with e >= 0 only the texels of seam edge ``e``'s strip in the twin chart (``sf``:
+    :func:`_in_strip`). Inlined: a constant e = -1 takes the test out of the loop."""
     rh = 0.5 * wh
     rcore = max(rh, 0.71)          # a core at least this wide is 4-connected
     rprof = wh if smooth else rh + 0.5
@@ -634,6 +637,8 @@ def _draw(px, py, qx, qy, height, fid, occ, own, depth, wh, wo, smooth, W, H, wr
             d2 = ddx * ddx + ddy * ddy
             if d2 > rmax2:
                 continue
+            if e >= 0 and not _in_strip(cx, cy, e, sf, 1.0):
+                continue
             jj = j % W if wrap else j
             if d2 <= ro2:
                 occ[i, jj] = 1
@@ -651,6 +656,19 @@ def _draw(px, py, qx, qy, height, fid, occ, own, depth, wh, wo, smooth, W, H, wr
                     v = 1.0 - depth * cov
                 if v < height[i, jj]:
                     height[i, jj] = v
+
+
+
+
+#: no seam strip (``_capsule``'s e = -1 never reads it)
+_NO_STRIP = np.zeros((1, 10))
+
+
+@njit(cache=True)
+def _draw(px, py, qx, qy, height, fid, occ, own, depth, wh, wo, smooth, W, H, wrap):
+    """Draw capsule PQ: depth into height (min), own id into fid (core), 1 into occ (Wo)."""
+    _capsule(px, py, qx, qy, height, fid, occ, own, depth, wh, wo, smooth, W, H, wrap, -1,
+             _NO_STRIP)
 
 
 @njit(cache=True)
@@ -818,54 +836,7 @@ def _in_strip(cx, cy, e, sf, scale):
 @njit(cache=True)
 def _draw_clipped(px, py, qx, qy, height, fid, occ, own, depth, wh, wo, smooth, W, H, e, sf):
     """:func:`_draw` restricted to the texels of seam edge ``e``'s strip in the twin chart."""
-    rh = 0.5 * wh
-    rcore = max(rh, 0.71)
-    rprof = wh if smooth else rh + 0.5
-    ro = 0.5 * wo
-    rmax = max(max(rprof, rcore), ro)
-    xmin = max(int(math.floor(min(px, qx) - rmax - 0.5)), 0)
-    xmax = min(int(math.ceil(max(px, qx) + rmax - 0.5)), W - 1)
-    ymin = max(int(math.floor(min(py, qy) - rmax - 0.5)), 0)
-    ymax = min(int(math.ceil(max(py, qy) + rmax - 0.5)), H - 1)
-    ex = qx - px
-    ey = qy - py
-    ll = ex * ex + ey * ey
-    rmax2 = rmax * rmax
-    ro2 = ro * ro
-    rin = max(rprof, rcore)
-    rin2 = rin * rin
-    for i in range(ymin, ymax + 1):
-        cy = i + 0.5
-        for j in range(xmin, xmax + 1):
-            cx = j + 0.5
-            if ll > 0.0:
-                t = ((cx - px) * ex + (cy - py) * ey) / ll
-                t = min(max(t, 0.0), 1.0)
-            else:
-                t = 0.0
-            ddx = cx - (px + t * ex)
-            ddy = cy - (py + t * ey)
-            d2 = ddx * ddx + ddy * ddy
-            if d2 > rmax2:
-                continue
-            if not _in_strip(cx, cy, e, sf, 1.0):
-                continue
-            if d2 <= ro2:
-                occ[i, j] = 1
-            if d2 > rin2:
-                continue
-            d = math.sqrt(d2)
-            if d <= rcore and fid[i, j] == -1:
-                fid[i, j] = own
-            if d < rprof:
-                if smooth:
-                    c = math.cos(0.5 * math.pi * d / wh)
-                    v = 1.0 - depth * c * c
-                else:
-                    cov = min(rh + 0.5 - d, 1.0)
-                    v = 1.0 - depth * cov
-                if v < height[i, j]:
-                    height[i, j] = v
+    _capsule(px, py, qx, qy, height, fid, occ, own, depth, wh, wo, smooth, W, H, False, e, sf)
 
 
 @njit(cache=True)
