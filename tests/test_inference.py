@@ -408,3 +408,32 @@ def test_the_continuation_is_the_threshold_scaled_by_the_vertex_averagings_loss(
     assert g.continuation(0.5) == 0.5               # no texel reaches it
     g.peak = None
     assert g.continuation(0.08) == 0.08
+
+
+def test_follow_field_keeps_a_curve_on_its_streamline_where_the_priority_only_slopes():
+    """A uniform compression along v (furrows along u) whose priority has a bump at the
+    middle and otherwise rises in v: beyond the bump there is no ridge within reach, and
+    by default each step moves up the slope (the curve runs straight at 27 degrees off
+    the field, 20 mm up the 100 mm sheet); with ``follow_field`` it stays on the
+    streamline through its seed (within a texel, 0.8 mm)."""
+    from skinwrinkles.inference.tracing import CompressionGrid, trace_wrinkles
+    n = 128
+    v = np.repeat((1.0 - (np.arange(n) + 0.5) / n)[:, None], n, axis=1)
+    u = v.T[::-1]
+    c = np.full((n, n), 0.2)
+    t2 = np.zeros((n, n, 2))
+    t2[..., 0] = c                                  # the wrinkle direction: u
+    G = np.zeros((n, n, 3))
+    G[..., 0] = G[..., 2] = 100.0 ** 2              # 100 mm per texture unit
+    pr = 0.1 + 0.05 * v + 0.1 * np.exp(-((u - 0.5) ** 2 + (v - 0.5) ** 2) / 0.001)
+
+    def first(follow):
+        g = CompressionGrid(c=c, rest_c=np.zeros((n, n)), t2=t2, pose=np.zeros((n, n), int),
+                            G=G, tri=np.zeros((n, n), int), priority=pr)
+        return trace_wrinkles(g, 0.1, 10.0, 20.0, step_mm=0.5, max_lines=1,
+                              follow_field=follow)[0]
+    climbs, follows = first(False), first(True)
+    for P in (climbs, follows):
+        assert abs(P[len(P) // 2, 1] - 0.5) < 0.01 and np.ptp(P[:, 0]) > 0.9
+    assert np.ptp(climbs[:, 1]) > 0.15
+    assert np.ptp(follows[:, 1]) < 1.0 / n

@@ -169,7 +169,7 @@ def _chord(P):
 def hand_check(frames: int = 5, wavelength: float = 3.0, grid: int = 1024,
                figures: str | None = None, use_fold: bool = True, relaxed: float = 0.35,
                only: tuple | None = None, clusters: bool = False,
-               mapping: str = "hand") -> dict:
+               mapping: str = "hand", follow_field: bool = False) -> dict:
     """The whole hand, palm included: fist, spread and extend against the joint wrinkles.
 
     ``mapping = "hand"`` (the default) infers on the bundled ``hand`` part in its
@@ -204,7 +204,8 @@ def hand_check(frames: int = 5, wavelength: float = 3.0, grid: int = 1024,
     The ripple-free criterion (a mesh with no scanned ripples): the skin under
     the wrinkle folds inward in the pose (``fold_of``: the rest's mean curvature
     minus the pose's, mean along the polyline, > 0) and the wrinkle runs across
-    the finger (angle to the bone axis near 90 degrees).
+    the finger (angle to the bone axis near 90 degrees). ``follow_field``: the
+    inference's option of that name.
     """
     import dataclasses
 
@@ -277,7 +278,7 @@ def hand_check(frames: int = 5, wavelength: float = 3.0, grid: int = 1024,
         if only and preset not in only:
             continue
         opts = InferOptions(wavelength=wavelength, grid=grid, min_length=2.0, smooth=0.5,
-                            max_wrinkles=80, fold=use_fold)
+                            max_wrinkles=80, fold=use_fold, follow_field=follow_field)
         t0 = time.perf_counter()
         res = infer(Vr[vo], FUV, UV, P[:, vo], opts, rest_pose=0)
         secs = time.perf_counter() - t0
@@ -456,6 +457,24 @@ def joint_figure(h: dict, preset: str, joint: str, path: str) -> None:
     plt.close(fig)
 
 
+def hand_robustness(grids=(768, 1024, 1536), atlas_grid: int = 1024,
+                    follow_field: bool = False) -> dict:
+    """The hand criterion per joint, fist and spread, at several grids and in the atlas map.
+
+    Per case (``"hand 768"``, ..., ``"atlas 1024"``) and preset: the distance, mm, of
+    the nearest inferred crease to each joint whose furrows the pose shortens across
+    (``compression_across`` at least the threshold), as :func:`hand_check` measures it.
+    """
+    out = {}
+    cases = [("hand", g) for g in grids] + ([("atlas", atlas_grid)] if atlas_grid else [])
+    for mapping, g in cases:
+        h = hand_check(grid=g, mapping=mapping, only=("fist", "spread"),
+                       follow_field=follow_field)
+        out[f"{mapping} {g}"] = {p: {jn[:-2]: v["distance_mm"] for jn, v in h[p]["joints"].items()
+                                     if v["compressed_across"]} for p in ("fist", "spread")}
+    return out
+
+
 FACE_EXPRESSIONS = {
     "nose_sneer": ("noseSneer_L", "noseSneer_R"),
     "eye_squint": ("eyeSquint_L", "eyeSquint_R"),
@@ -529,7 +548,8 @@ def canthus_check(folder: str, names=("eye_squint", "cheek_squint", "smile"),
     return rows
 
 
-def face_check(folder: str, names=None, cutoff: float = 30.0, figures: str | None = None) -> list:
+def face_check(folder: str, names=None, cutoff: float = 30.0, figures: str | None = None,
+               follow_field: bool = False) -> list:
     """Other expressions, on the kit's whole face (9,409 vertices, eyes and mouth open).
 
     The face is mapped as ``infer --rest`` maps a mesh file (the defaults for a
@@ -559,7 +579,7 @@ def face_check(folder: str, names=None, cutoff: float = 30.0, figures: str | Non
         fh.r = ripple_field(V, F, D, fh.Ds)
         mask = (np.linalg.norm(D, axis=1) > 0.5) & ~border
         t0 = time.perf_counter()
-        res = infer(V, F, UV, [V + fh.Ds], InferOptions())
+        res = infer(V, F, UV, [V + fh.Ds], InferOptions(follow_field=follow_field))
         secs = time.perf_counter() - t0
         rimg = rasterize_attribute(UV, F, fh.r, 1024)
         wr = res.scene_wrinkles()
@@ -612,6 +632,10 @@ def main(argv=None) -> int:
                     "joint the fist or spread compresses with no inferred crease within 3 mm")
     ap.add_argument("--hand-mapping", default="hand", choices=("hand", "atlas"),
                     help="the hand part's own two charts (default) or hand_arm's atlas")
+    ap.add_argument("--hand-robustness", action="store_true", help="the hand criterion per "
+                    "joint at grids 768, 1024, 1536 and in the atlas map (a table)")
+    ap.add_argument("--follow-field", action="store_true", help="infer with "
+                    "follow_field = true (curves keep to the field where no ridge is in reach)")
     ap.add_argument("--face", metavar="ICT_FOLDER", help="also other expressions on the whole "
                     "face (the kit's folder, e.g. ../shared/data/ict-facekit)")
     a = ap.parse_args(argv)
@@ -621,8 +645,23 @@ def main(argv=None) -> int:
     from skinwrinkles.experiments.forehead import forehead_uv
     UV = forehead_uv(V, F)
     G = vertex_metric(V, F, UV)
-    opts = InferOptions()
+    opts = InferOptions(follow_field=a.follow_field)
     rows = []
+    if a.hand_robustness:
+        r = hand_robustness(follow_field=a.follow_field)
+        for preset in ("fist", "spread"):
+            joints = sorted({j for x in r.values() for j in x[preset]})
+            print(f"{preset:6s} " + " ".join(f"{j:>9s}" for j in joints) + "  within 3 mm")
+            for case, x in r.items():
+                d = x[preset]
+                print(f"{case:>10s} " + " ".join(f"{d.get(j, float('nan')):9.2f}" for j in joints)
+                      + f"  {sum(v <= 3.0 for v in d.values())}/{len(d)}")
+        rows.append({"hand_robustness": r})
+        if not (a.hand or a.face or a.only):
+            if a.json:
+                with open(a.json, "w") as f:
+                    json.dump(rows, f, indent=1)
+            return 0
     for name in a.only or EXPRESSIONS:
         if not all(k in shapes for k in EXPRESSIONS[name]):
             print(f"{name}: shapes missing from the extract, skipped")
@@ -646,7 +685,7 @@ def main(argv=None) -> int:
                                f"{name}: filtered-away ripples, inferred wrinkles",
                                background=fh.r)
     if a.hand:
-        h = hand_check(figures=a.figures, mapping=a.hand_mapping)
+        h = hand_check(figures=a.figures, mapping=a.hand_mapping, follow_field=a.follow_field)
         if a.joint_figures:     # a picture of each compressed joint without a crease near
             from pathlib import Path
             Path(a.joint_figures).mkdir(parents=True, exist_ok=True)
@@ -681,7 +720,7 @@ def main(argv=None) -> int:
                   f"{x['mean_fold_compressed_per_mm']:+.4f} /mm over the compressed skin")
         rows.append({"hand": h})
     if a.face:
-        rows.append({"face": face_check(a.face, figures=a.figures)})
+        rows.append({"face": face_check(a.face, figures=a.figures, follow_field=a.follow_field)})
         rows.append({"canthus": canthus_check(a.face)})
     if a.json:
         with open(a.json, "w") as f:

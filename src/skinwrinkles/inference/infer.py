@@ -129,6 +129,10 @@ class InferOptions:
                                        "loses on this mesh (the median ratio to the "
                                        "triangles' own where they reach threshold; false: "
                                        "it stops at threshold)")
+    follow_field: bool = param(False, doc="where no ridge of the priority lies within a "
+                                          "quarter wavelength across a curve, it follows "
+                                          "the field's streamline (false: it also moves up "
+                                          "the slope, up to 27 degrees off the field)")
 
     def validate(self) -> None:
         """Check the values together.
@@ -544,13 +548,14 @@ def infer(V: np.ndarray, F: np.ndarray, UV: np.ndarray, poses, options: InferOpt
     starts: list = []
     lines = trace_wrinkles(grid, o.threshold, o.wavelength, o.min_length * o.wavelength,
                            step_mm=min(0.5, o.wavelength / 8), max_lines=o.max_wrinkles,
-                           seams=seams, pieces=starts)
+                           seams=seams, pieces=starts, follow_field=o.follow_field)
     if 0 < o.short_wavelength < o.wavelength and len(lines) < o.max_wrinkles:
         lines += trace_wrinkles(grid, o.threshold, o.short_wavelength,
                                 o.min_length * o.short_wavelength,
                                 step_mm=min(0.5, o.short_wavelength / 8),
                                 max_lines=o.max_wrinkles - len(lines), avoid=lines,
-                                avoid_mm=0.5 * o.wavelength, seams=seams, pieces=starts)
+                                avoid_mm=0.5 * o.wavelength, seams=seams, pieces=starts,
+                                follow_field=o.follow_field)
     sec["tracing"] = time.perf_counter() - t2
 
     t3 = time.perf_counter()

@@ -335,8 +335,14 @@ def compression_grid(UV: np.ndarray, F: np.ndarray, G_rest: np.ndarray, G_poses:
 
 
 def _ridge(probe: _Probe, q: np.ndarray, d: np.ndarray, reach_mm: float,
-           most_mm: float) -> np.ndarray:
-    """q moved across the curve (perpendicular to d) half way to the priority's ridge."""
+           most_mm: float, slope: bool = True) -> np.ndarray:
+    """q moved across the curve (perpendicular to d) half way to the priority's ridge.
+
+    The ridge is the highest of 9 samples within ``reach_mm`` either side. Where
+    that is an end sample (no ridge within reach: the priority only slopes), q
+    moves up the slope (``slope``; a curve that keeps doing so runs straight, at
+    atan(most_mm / step) off the field) or stays (not ``slope``: the curve follows
+    the field)."""
     G = probe.metric(probe.at(q))
     n = np.array([-(G[0, 1] * d[0] + G[1, 1] * d[1]), G[0, 0] * d[0] + G[0, 1] * d[1]])
     nl = math.sqrt(max(float(n @ G @ n), 1e-300))           # unit in mm, G-perpendicular to d
@@ -348,6 +354,8 @@ def _ridge(probe: _Probe, q: np.ndarray, d: np.ndarray, reach_mm: float,
     if not np.isfinite(val).all():
         return q
     k = int(np.argmax(val))
+    if not slope and (k == 0 or k == len(s) - 1):
+        return q
     off = s[k]
     if 0 < k < len(s) - 1:     # parabola through the best three
         a, b, c = val[k - 1], val[k], val[k + 1]
@@ -481,7 +489,8 @@ def _triangle_at(grid: CompressionGrid, p: np.ndarray) -> int:
 
 def _trace_one(grid: CompressionGrid, seed: np.ndarray, threshold: float, step_mm: float,
                max_len_mm: float, blocked, reach_mm: float = 0.0, stop: float = 0.0,
-               probe: _Probe | None = None, seams: Seams | None = None) -> list:
+               probe: _Probe | None = None, seams: Seams | None = None,
+               slope: bool = True) -> list:
     """Trace both ways from seed along the line field: the curve's pieces, one per chart
     it runs through ((k, 2) UV points each; one piece without ``seams``)."""
     probe = _Probe(grid) if probe is None else probe
@@ -540,7 +549,7 @@ def _trace_one(grid: CompressionGrid, seed: np.ndarray, threshold: float, step_m
                 break
             q = p + h * dm
             if reach_mm > 0:
-                q = _ridge(probe, q, dm, reach_mm, 0.5 * step_mm)
+                q = _ridge(probe, q, dm, reach_mm, 0.5 * step_mm, slope)
                 move = q - p
                 mn = np.linalg.norm(move)
                 if mn == 0 or np.dot(move / mn, prev) < cos35:
@@ -574,7 +583,8 @@ def trace_wrinkles(grid: CompressionGrid, threshold: float, wavelength_mm: float
                    min_length_mm: float, step_mm: float = 0.5, max_lines: int = 64,
                    max_length_mm: float = 400.0, avoid: list | None = None,
                    avoid_mm: float = 0.0, seams: Seams | None = None,
-                   pieces: list | None = None, low: float | None = None) -> list[np.ndarray]:
+                   pieces: list | None = None, low: float | None = None,
+                   follow_field: bool = False) -> list[np.ndarray]:
     """Evenly spaced curves along the wrinkle direction where the compression is high.
 
     Seeds are taken at the highest compression not yet within a wavelength of a
@@ -614,6 +624,12 @@ def trace_wrinkles(grid: CompressionGrid, threshold: float, wavelength_mm: float
         The compression down to which a curve goes on (at most ``threshold``;
         default ``grid.continuation(threshold)``: ``threshold`` on a grid
         without ``peak``).
+    follow_field : bool
+        On a grid with a ``priority``, each step is moved across the curve half
+        way to the priority's ridge within a quarter wavelength; where there is
+        no ridge within reach (the priority only slopes across the curve),
+        True keeps the step on the field's streamline, False (the default) moves
+        it up the slope, so that the curve runs up to 27 degrees off the field.
 
     Returns
     -------
@@ -668,7 +684,7 @@ def trace_wrinkles(grid: CompressionGrid, threshold: float, wavelength_mm: float
         parts = _trace_one(grid, seed, low, step_mm, max_length_mm, blocked,
                            reach_mm=0.25 * wavelength_mm if ridge else 0.0,
                            stop=max(0.2 * c[i, j], 0.08 * top) if ridge else 0.0, probe=probe,
-                           seams=seams)
+                           seams=seams, slope=not follow_field)
         pts = np.concatenate(parts, axis=0)
         length = step_mm * (len(pts) - 1)
         for x in parts:
