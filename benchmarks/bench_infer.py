@@ -49,8 +49,11 @@ def main(argv=None) -> int:
     ap.add_argument("--frames", type=int, default=12)
     ap.add_argument("--no-atlas", action="store_true", help="leave out the hand_arm case "
                     "(a build whose bundled parts take no atlas)")
+    ap.add_argument("--follow-field", action="store_true", help="infer with follow_field = "
+                    "true (curves keep to the field where no ridge is within reach)")
     a = ap.parse_args(argv)
     for name, V, F, UV, P, o, rest in cases(a.frames, not a.no_atlas):
+        o = dataclasses.replace(o, follow_field=a.follow_field)
         infer(V, F, UV, P, o, rest_pose=rest)            # warm-up (numba, caches)
         total, steps = [], {}
         for _ in range(a.runs):
