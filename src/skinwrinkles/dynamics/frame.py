@@ -45,14 +45,13 @@ __all__ = ["FrameUpdater", "FrameState", "vertex_normals", "NormalOperator",
 
 # ----------------------------------------------------------------------------- kernels
 # (fastmath=_FMA: a * b + c fused into one instruction with one rounding, ~10 % fewer
-# floating-point operations; results within ~1e-15 of the unfused ones, and the
-# serial and parallel kernels fuse the same expressions: the same bits for any thread
-# count)
+# floating-point operations; results within ~1e-15 of the unfused ones; on two threads
+# the same kernels run, so the same bits for any thread count)
 _FMA = {"contract"}
 
-# Compiled, serial loops for the per-frame work (serial: a frame of ~33,000 triangles
-# is shorter than a parallel region's start-up on a busy machine, and serial loops
-# give the same bytes whatever the thread count). Each has a plain-numpy twin
+# Compiled, serial loops for the per-frame work (a frame of ~33,000 triangles is
+# shorter than an OpenMP region's start-up on a busy machine; two threads run two of
+# them side by side, below). Each has a plain-numpy twin
 # (ShrinkageOperator.__call__, modulation, NormalOperator) that the tests compare
 # it with. The outputs are written into arrays the caller allocates; nothing is
 # allocated per frame inside.
@@ -258,7 +257,7 @@ def _displace(V, F, ftouch, touched, loc, qloc, prof, m, N0, D, out):  # pragma:
 
     ftouch: the faces round the touched vertices, ascending (every face of a
     touched vertex is among them, so scattering their normals gives each touched
-    vertex its whole sum, in increasing face order as the parallel twin's gather).
+    vertex its whole sum, in increasing face order).
     N0 (t + 1, 3) and D (t + 1,) are
     compact scratch, row i for touched[i]; loc (n,) is each vertex's row (t, a row
     nobody reads, for the others) and qloc each large query's; out (n, 3) is
@@ -292,9 +291,8 @@ def _displace(V, F, ftouch, touched, loc, qloc, prof, m, N0, D, out):  # pragma:
 def _normals(V, F, N):  # pragma: no cover (compiled)
     """N = area-weighted unit vertex normals of (V, F), scattered face by face.
 
-    Each vertex sums its faces' (v1 - v0) x (v2 - v0) in increasing face order, the
-    order of the parallel twin's gather over each vertex's faces, so both give
-    the same bits; a zero sum stays zero.
+    Each vertex sums its faces' (v1 - v0) x (v2 - v0) in increasing face order; a
+    zero sum stays zero.
     """
     Nf = N.reshape(-1)
     for i in range(Nf.shape[0]):
@@ -591,11 +589,12 @@ class FrameUpdater:
         The same per large wrinkle; default each wrinkle's own ``s_full`` (1 if it
         has none).
     threads : int
-        1 (default): serial compiled loops, the fastest on a busy machine (on
-        ~33,000 triangles a frame is shorter than waking idle threads there);
-        2 or more: their parallel twins (the fold normals and the seam weld
-        too), for an idle multi-core machine. The results are the same bytes for
-        any count.
+        1 (default): the compiled loops one after the other. 2 or more: the frame
+        as two tasks side by side on the caller's thread and a helper thread
+        (:func:`~skinwrinkles.core.concurrency.run_pair`; every query and the
+        fold normals, beside the large wrinkles' queries again, the displacement
+        and the facet normals), for a machine with a free second core; on a busy
+        one the caller runs both. The results are the same bytes for any count.
     fold_normals : bool
         True (default): the vertices the large wrinkles touch take their normals
         from the folds' own slopes (:class:`~skinwrinkles.wrinkles.large_scale.FoldNormals`:
@@ -711,7 +710,7 @@ class FrameUpdater:
         self._qloc = loc[self._qv_large].astype(small)
         # the faces in the order of their lowest corner (neighbouring faces close in
         # memory: the normal scatters' reads and writes stay in cache, ~10 % faster);
-        # every vertex sums its faces in this order, serial and parallel alike
+        # every vertex sums its faces in this order, on one thread or two
         Fs = self.F[np.argsort(self.F.min(axis=1), kind="stable")] if len(self.F) else self.F
         self._Fu = np.ascontiguousarray(Fs, dtype=small)
         self._faces_touched = np.flatnonzero(touched[Fs].any(axis=1)).astype(small)
