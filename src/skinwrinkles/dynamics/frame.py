@@ -620,8 +620,7 @@ class FrameUpdater:
                  fields=(), r_fine: float = R_FINE_DEFAULT, wrinkles=None,
                  r_large=None, threads: int = 1, s_full_fine=None,
                  s_full_large=None, fold_normals: bool = True, weld=None) -> None:
-        import numba
-        self.threads = max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS))
+        self.threads = max(1, int(threads))
         self.V_rest = np.ascontiguousarray(V_rest, dtype=np.float64)
         self.F = np.ascontiguousarray(F, dtype=np.int64)
         ts = as_texture_space(UV, wrap_u)
@@ -727,13 +726,12 @@ class FrameUpdater:
         # the facet normals are then needed only at the vertices no fold writes: the
         # faces with such a corner (each of their sums keeps its order: the same bits)
         self._Fn = self._Fu
-        facet_faces, facet_rows = np.arange(len(Fs)), np.arange(n)
+        facet_rows = np.zeros(0, np.int64)          # with folds: the rows no fold writes
         if self._fold is not None and len(Fs):
             ft = np.zeros(n, dtype=bool)
             ft[self._fold.touched] = True
-            facet_faces = np.flatnonzero(~ft[Fs].all(axis=1))
             facet_rows = np.flatnonzero(~ft)
-            self._Fn = np.ascontiguousarray(self._Fu[facet_faces])
+            self._Fn = np.ascontiguousarray(self._Fu[np.flatnonzero(~ft[Fs].all(axis=1))])
         # folds shaded per pixel (update(folds_per_pixel=True)): each large query's slope
         # size and their sum per touched vertex, for the amplitude alone
         self._pp = None
@@ -743,6 +741,8 @@ class FrameUpdater:
             self._pp = SimpleNamespace(qg=qg, A=np.zeros(nt + 1),
                                        den=np.bincount(self._qloc, weights=qg,
                                                        minlength=nt + 1))
+        # (the same types, unread, when the folds are not shaded per pixel)
+        self._no_pp = SimpleNamespace(qg=self._prof, A=self._D, den=self._D)
         self._weld = _weld_groups(self.V_rest, weld)
         self._par = None
         if self.threads > 1:
@@ -764,7 +764,7 @@ class FrameUpdater:
                 gsf_l=np.ascontiguousarray(self._gsf[self.n_fields:]),
                 t_l=np.empty(len(used)), s_l=np.empty(self._nl), m_a=np.empty(self._nl),
                 fk=fk, n_fold=np.zeros((n, 3)), no_amp=np.zeros(1),
-                free=np.flatnonzero(~np.isin(np.arange(n), fk[0])).astype(idx))
+                free=facet_rows.astype(idx))
 
     def update(self, V_deformed: np.ndarray, out: FrameState | None = None,
                folds_per_pixel: bool = False) -> FrameState:
@@ -820,7 +820,7 @@ class FrameUpdater:
                 fold = (N, fold[1])
             elif fold[0] is N:              # ``out`` of a frame with folds per pixel
                 fold = (np.empty_like(V), fold[1])
-        p = self._pp if pp else SimpleNamespace(qg=self._prof, A=self._D, den=self._D)
+        p = self._pp if pp else self._no_pp
         if par is not None:
             folds = fold is not None and not pp
             run_pair(
