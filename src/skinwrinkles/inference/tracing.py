@@ -534,31 +534,28 @@ def _trace_one(grid: CompressionGrid, seed: np.ndarray, threshold: float, step_m
             mid = p + 0.5 * h * d                    # midpoint (RK2) step
             dm = probe.direction(probe.at(mid)) if (0 <= mid[0] <= 1 and 0 <= mid[1] <= 1) \
                 else np.full(2, np.nan)
+            across = None                            # leaving the chart that way
             if not np.isfinite(dm).all():            # off the chart: across its seam?
-                got = hop(p, d) if hops < 6 else None
-                if got is None:
+                across = d
+            else:
+                if np.dot(dm, d) < 0:
+                    dm = -dm
+                if np.dot(dm, prev) < cos30:         # too sharp a turn
                     break
-                q, prev = got
-                hops += 1
-                pieces.append([q])
-                length += step_mm
-                continue
-            if np.dot(dm, d) < 0:
-                dm = -dm
-            if np.dot(dm, prev) < cos30:             # too sharp a turn
-                break
-            q = p + h * dm
-            if reach_mm > 0:
-                q = _ridge(probe, q, dm, reach_mm, 0.5 * step_mm, slope)
-                move = q - p
-                mn = np.linalg.norm(move)
-                if mn == 0 or np.dot(move / mn, prev) < cos35:
+                q = p + h * dm
+                if reach_mm > 0:
+                    q = _ridge(probe, q, dm, reach_mm, 0.5 * step_mm, slope)
+                    move = q - p
+                    mn = np.linalg.norm(move)
+                    if mn == 0 or np.dot(move / mn, prev) < cos35:
+                        break
+                if not (0 <= q[0] <= 1 and 0 <= q[1] <= 1):
                     break
-            if not (0 <= q[0] <= 1 and 0 <= q[1] <= 1):
-                break
-            xq = probe.at(q)
-            if not math.isfinite(xq[0]):
-                got = hop(p, dm) if hops < 6 else None
+                xq = probe.at(q)
+                if not math.isfinite(xq[0]):
+                    across = dm
+            if across is not None:
+                got = hop(p, across) if hops < 6 else None
                 if got is None:
                     break
                 q, prev = got
