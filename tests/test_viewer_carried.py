@@ -11,27 +11,8 @@ import pytest
 pytest.importorskip("moderngl")
 pytest.importorskip("moderngl_window")
 
-from test_export_carried import mask_obj  # noqa: E402  (the same small head)
+from test_export_carried import SCENE, mask_obj  # noqa: E402  (the same small head)
 from test_viewer import x_display  # noqa: E402,F401  (a display for the real window)
-
-SCENE = """
-[scene]
-name = "mask"
-seed = 1
-[part]
-mesh = "mask.obj"
-unit = "mm"
-select = ["material:M_Face"]
-[mapping]
-method = "planar"
-[large]
-[[large.wrinkles]]
-name = "fold"
-control = [[0.15, 0.5], [0.4, 0.55], [0.6, 0.55], [0.85, 0.5]]
-depth = 1.2
-width = 2.5
-r = 1.0
-"""
 
 
 @pytest.fixture(scope="module")
