@@ -410,12 +410,14 @@ def test_the_continuation_is_the_threshold_scaled_by_the_vertex_averagings_loss(
     assert g.continuation(0.08) == 0.08
 
 
-def test_follow_field_keeps_a_curve_on_its_streamline_where_the_priority_only_slopes():
+def test_a_curve_climbs_a_slope_with_no_ridge_in_reach_by_a_quarter_wavelength_at_most():
     """A uniform compression along v (furrows along u) whose priority has a bump at the
-    middle and otherwise rises in v: beyond the bump there is no ridge within reach, and
-    by default each step moves up the slope (the curve runs straight at 27 degrees off
-    the field, 20 mm up the 100 mm sheet); with ``follow_field`` it stays on the
-    streamline through its seed (within a texel, 0.8 mm)."""
+    middle and otherwise rises in v: beyond the bump there is no ridge within reach. By
+    default a curve moves up the slope by a quarter wavelength (2.5 mm) in all, then
+    keeps to the field: a step that always climbed ran it straight at 27 degrees off
+    the field, 20 mm up the 100 mm sheet, and where a knuckle's crease ended depended
+    on the texel its seed fell in. With ``follow_field`` it stays on the streamline
+    through its seed (within a texel, 0.8 mm)."""
     from skinwrinkles.inference.tracing import CompressionGrid, trace_wrinkles
     n = 128
     v = np.repeat((1.0 - (np.arange(n) + 0.5) / n)[:, None], n, axis=1)
@@ -435,5 +437,9 @@ def test_follow_field_keeps_a_curve_on_its_streamline_where_the_priority_only_sl
     climbs, follows = first(False), first(True)
     for P in (climbs, follows):
         assert abs(P[len(P) // 2, 1] - 0.5) < 0.01 and np.ptp(P[:, 0]) > 0.9
-    assert np.ptp(climbs[:, 1]) > 0.15
+    # 2.5 mm up the slope on each side of the bump's ridge (both halves climb to +v),
+    # and no more: the first and last 20 points (10 mm) run along the field
+    assert 0.02 < np.ptp(climbs[:, 1]) < 2 * 0.025 + 1.0 / n
+    for end in (climbs[:20], climbs[-20:]):
+        assert np.ptp(end[:, 1]) < 1e-9
     assert np.ptp(follows[:, 1]) < 1.0 / n

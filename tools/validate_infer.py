@@ -126,7 +126,8 @@ def _on_surface(UV, F, V, uv):
     return surface_points(SimpleNamespace(size=1024, tri=tri), uv, V, F, UV)
 
 
-def _across_compression(Vref, Vrest, P, F, R_list, within: float = 3.0) -> float:
+def _across_compression(Vref, Vrest, P, F, R_list, within: float = 3.0,
+                        per_triangle: bool = False):
     """Largest shortening across hand-placed furrows: 1 - the least stretch, over the poses,
     of the triangles within ``within`` mm of them, measured across the nearest furrow.
 
@@ -134,7 +135,8 @@ def _across_compression(Vref, Vrest, P, F, R_list, within: float = 3.0) -> float
     furrow's tangent at its nearest point) is taken on ``Vref`` (where the furrows
     lie) in the triangle's edge basis, and its stretch from ``Vrest`` to each pose
     of ``P`` is read in that basis: the shortening that would buckle the skin into
-    that furrow, not a squeeze along it.
+    that furrow, not a squeeze along it. ``per_triangle``: the triangles' centres
+    (q, 3) and their shortenings (q,) instead (None where no triangle is near).
     """
     Rall = np.concatenate(R_list)
     T = np.concatenate([np.gradient(R, axis=0) for R in R_list])
@@ -143,7 +145,7 @@ def _across_compression(Vref, Vrest, P, F, R_list, within: float = 3.0) -> float
     d = np.linalg.norm(C[:, None] - Rall[None], axis=2)
     near = d.min(axis=1) < within
     if not near.any():
-        return 0.0
+        return None if per_triangle else 0.0
     k = np.argmin(d[near], axis=1)
     t = T[k] / np.maximum(np.linalg.norm(T[k], axis=1), 1e-12)[:, None]
     E0 = np.stack([X[near, 1] - X[near, 0], X[near, 2] - X[near, 0]], axis=2)     # (q, 3, 2)
@@ -158,7 +160,59 @@ def _across_compression(Vref, Vrest, P, F, R_list, within: float = 3.0) -> float
         return np.linalg.norm(np.einsum("qia,qa->qi", E, w), axis=1)
     L0 = length(Vrest)
     stretch = np.min([length(Pk) / np.maximum(L0, 1e-12) for Pk in P], axis=0)
+    if per_triangle:
+        return C[near], 1.0 - stretch
     return float(np.max(1.0 - stretch))
+
+
+def _across_compression_length(Vref, Vrest, P, F, R_list, threshold: float,
+                                within: float = 2.0) -> float:
+    """How much of the furrows, mm, the poses shorten across by at least ``threshold``.
+
+    Each furrow point counts with its share of the furrow's length where a triangle
+    within ``within`` mm of it is shortened across the furrow (as
+    :func:`_across_compression` measures it, from ``Vrest`` to the poses) by at least
+    ``threshold``. The largest shortening alone is one triangle's; a pose compresses a
+    joint's furrows when this length reaches a wavelength (a wrinkle no longer than its
+    own spacing is no crease)."""
+    got = _across_compression(Vref, Vrest, P, F, R_list, within=within + 1.0, per_triangle=True)
+    if got is None:
+        return 0.0
+    C, short = got
+    total = 0.0
+    for R in R_list:
+        seg = np.linalg.norm(np.diff(R, axis=0), axis=1)
+        share = np.r_[seg, 0.0] * 0.5 + np.r_[0.0, seg] * 0.5     # each point's half segments
+        d = np.linalg.norm(R[:, None] - C[None], axis=2)
+        hit = np.array([bool((short[d[i] < within] >= threshold).any()) for i in range(len(R))])
+        total += float(share[hit].sum())
+    return total
+
+
+def _alongside(Q: np.ndarray, R: np.ndarray, dense: int = 16) -> tuple[float, float, float]:
+    """The part of an inferred polyline Q (k, 3) that runs alongside a furrow R (m, 3).
+
+    A point of Q is alongside R where its nearest point on R (R resampled ``dense``
+    times finer) is not one of R's two ends: past R's ends a longer crease goes on,
+    it does not lie off R. Returns the mean distance of those points to R, mm, their
+    length along Q, mm, and the angle, degrees, between their chord and the chord of
+    the part of R they lie beside (inf, 0, 90 where fewer than two points are)."""
+    t = np.linspace(0.0, len(R) - 1.0, dense * (len(R) - 1) + 1)
+    i = np.minimum(t.astype(int), len(R) - 2)
+    Rd = R[i] + (t - i)[:, None] * (R[i + 1] - R[i])
+    d = np.linalg.norm(Q[:, None] - Rd[None], axis=2)
+    k = np.argmin(d, axis=1)
+    on = (k > 0) & (k < len(Rd) - 1)
+    if on.sum() < 2:
+        return float("inf"), 0.0, 90.0
+    idx = np.flatnonzero(on)
+    seg = np.linalg.norm(np.diff(Q, axis=0), axis=1)
+    length = float(seg[on[:-1] & on[1:]].sum())
+    a = _chord(Q[idx])
+    b = Rd[k[idx].max()] - Rd[k[idx].min()]
+    b = b / max(np.linalg.norm(b), 1e-12)
+    ang = float(np.degrees(np.arccos(min(abs(a @ b), 1.0))))
+    return float(d[on, k[on]].mean()), length, ang
 
 
 def _chord(P):
@@ -324,11 +378,25 @@ def hand_check(frames: int = 5, wavelength: float = 3.0, grid: int = 1024,
             best = min(((float(np.min(np.linalg.norm(onV[iw.name][:, None] - Rj[None], axis=2),
                                       axis=1).mean()), iw.name, k[1]) for k, Rj in R
                         for iw in res.wrinkles), default=(float("inf"), None, None))
+            clen = _across_compression_length(Vs, Vr[vo], P[:, vo], FUV,
+                                              [Rj for _, Rj in R], opts.threshold)
+            # the nearest inferred crease alongside one of the joint's furrows (at least the
+            # shortest wrinkle's length beside it, within 30 degrees of it: the tracing's
+            # largest turn), its distance over the points beside the furrow
+            side = min(((a[0], iw.name, k[1], a[1], a[2]) for k, Rj in R for iw in res.wrinkles
+                        for a in [_alongside(onV[iw.name], Rj)]
+                        if a[1] >= opts.min_length and a[2] <= 30.0),
+                       default=(float("inf"), None, None, 0.0, 90.0))
             per_joint[jn] = {"hand_placed": len(R), "compression": comp,
                              "compressed": comp >= opts.threshold,
                              "compression_across": across,
                              "compressed_across": across >= opts.threshold,
-                             "nearest_inferred": best[1], "distance_mm": best[0], "to": best[2]}
+                             "compressed_across_mm": clen,
+                             "compresses": clen >= opts.wavelength,
+                             "nearest_inferred": best[1], "distance_mm": best[0], "to": best[2],
+                             "alongside_inferred": side[1], "alongside_mm": side[0],
+                             "alongside_to": side[2], "alongside_length_mm": side[3],
+                             "alongside_angle_deg": side[4]}
         at = sorted({x["nearest_joint"] for x in found})
         out[preset] = {"infer_seconds": secs, "seconds": res.seconds, "wrinkles": found,
                        "joints_with_inferred": at,
@@ -343,6 +411,13 @@ def hand_check(frames: int = 5, wavelength: float = 3.0, grid: int = 1024,
                                                            for v in per_joint.values())),
                        "compressed_across_joints_within_3mm": int(sum(
                            v["compressed_across"] and v["distance_mm"] <= 3.0
+                           for v in per_joint.values())),
+                       "compresses_joints": int(sum(v["compresses"] for v in per_joint.values())),
+                       "compresses_joints_alongside_3mm": int(sum(
+                           v["compresses"] and v["alongside_mm"] <= 3.0
+                           for v in per_joint.values())),
+                       "compresses_joints_within_3mm": int(sum(
+                           v["compresses"] and v["distance_mm"] <= 3.0
                            for v in per_joint.values())),
                        "joints_with_reference": len(per_joint),
                        "mean_fold_along_per_mm": float(np.mean([x["fold_per_mm"] for x in found]))
@@ -418,8 +493,9 @@ def joint_figure(h: dict, preset: str, joint: str, path: str) -> None:
     rel = Vs - hd
     sel = (np.abs(rel @ ax) < 22) & (np.abs(rel @ lat) < 14) & (rel @ n > 0)
     fig, (a, b) = plt.subplots(1, 2, figsize=(13, 6))
+    # the colours span the joint's own compression (a spread's 0.1 reads as well as a fist's 0.7)
     sc = a.scatter(rel[sel] @ lat, rel[sel] @ ax, c=cmax[sel], s=6, cmap="viridis", vmin=0,
-                   vmax=0.8)
+                   vmax=max(0.1, 1.25 * float(cmax[sel].max(initial=0.0))))
     plt.colorbar(sc, ax=a, label="largest compression")
     s2 = sel & (np.abs(rel @ lat) < 5)
     b.scatter(rel[s2] @ ax, cmax[s2], s=5, label="compression (within 5 mm of the middle)")
@@ -461,17 +537,26 @@ def hand_robustness(grids=(768, 1024, 1536), atlas_grid: int = 1024,
                     follow_field: bool = False) -> dict:
     """The hand criterion per joint, fist and spread, at several grids and in the atlas map.
 
-    Per case (``"hand 768"``, ..., ``"atlas 1024"``) and preset: the distance, mm, of
-    the nearest inferred crease to each joint whose furrows the pose shortens across
-    (``compression_across`` at least the threshold), as :func:`hand_check` measures it.
+    Per case (``"hand 768"``, ..., ``"atlas 1024"``), preset and joint the pose
+    shortens across its furrows (``compression_across`` at least the threshold, on
+    one triangle or more): ``compressed_mm`` (how much of the joint's furrows it
+    shortens across by at least the threshold), ``compresses`` (that reaches a
+    wavelength), ``whole`` (the nearest inferred crease's mean distance over all its
+    points, mm) and ``alongside`` (over its points beside the furrow), as
+    :func:`hand_check` measures them.
     """
     out = {}
     cases = [("hand", g) for g in grids] + ([("atlas", atlas_grid)] if atlas_grid else [])
     for mapping, g in cases:
         h = hand_check(grid=g, mapping=mapping, only=("fist", "spread"),
                        follow_field=follow_field)
-        out[f"{mapping} {g}"] = {p: {jn[:-2]: v["distance_mm"] for jn, v in h[p]["joints"].items()
-                                     if v["compressed_across"]} for p in ("fist", "spread")}
+        out[f"{mapping} {g}"] = {p: {jn[:-2]: {"compressed_mm": v["compressed_across_mm"],
+                                              "compresses": v["compresses"],
+                                              "whole": v["distance_mm"],
+                                              "alongside": v["alongside_mm"]}
+                                     for jn, v in h[p]["joints"].items()
+                                     if v["compressed_across"] or v["compresses"]}
+                                 for p in ("fist", "spread")}
     return out
 
 
@@ -649,13 +734,22 @@ def main(argv=None) -> int:
     rows = []
     if a.hand_robustness:
         r = hand_robustness(follow_field=a.follow_field)
+        print("per joint: the nearest inferred crease's mean distance, mm, over all its "
+              "points / over those beside the furrow; * the pose shortens across less than "
+              "a wavelength of the joint's furrows (not a joint it compresses)")
         for preset in ("fist", "spread"):
             joints = sorted({j for x in r.values() for j in x[preset]})
-            print(f"{preset:6s} " + " ".join(f"{j:>9s}" for j in joints) + "  within 3 mm")
+            print(f"{preset:10s} " + " ".join(f"{j:>11s}" for j in joints)
+                  + "  within 3 mm (whole, alongside)")
             for case, x in r.items():
                 d = x[preset]
-                print(f"{case:>10s} " + " ".join(f"{d.get(j, float('nan')):9.2f}" for j in joints)
-                      + f"  {sum(v <= 3.0 for v in d.values())}/{len(d)}")
+                cells = [f"{d[j]['whole']:5.2f}/{d[j]['alongside']:4.2f}"
+                         + (" " if d[j]["compresses"] else "*") if j in d else f"{'-':>11s}"
+                         for j in joints]
+                on = [v for v in d.values() if v["compresses"]]
+                print(f"{case:>10s} " + " ".join(f"{c:>11s}" for c in cells)
+                      + f"  {sum(v['whole'] <= 3.0 for v in on)}/{len(on)}, "
+                        f"{sum(v['alongside'] <= 3.0 for v in on)}/{len(on)}")
         rows.append({"hand_robustness": r})
         if not (a.hand or a.face or a.only):
             if a.json:

@@ -132,7 +132,8 @@ class InferOptions:
     follow_field: bool = param(False, doc="where no ridge of the priority lies within a "
                                           "quarter wavelength across a curve, it follows "
                                           "the field's streamline (false: it also moves up "
-                                          "the slope, up to 27 degrees off the field)")
+                                          "the slope, by a quarter wavelength in all until a "
+                                          "ridge is in reach again)")
 
     def validate(self) -> None:
         """Check the values together.

@@ -335,34 +335,33 @@ def compression_grid(UV: np.ndarray, F: np.ndarray, G_rest: np.ndarray, G_poses:
 
 
 def _ridge(probe: _Probe, q: np.ndarray, d: np.ndarray, reach_mm: float,
-           most_mm: float, slope: bool = True) -> np.ndarray:
+           most_mm: float, climb_mm: float) -> tuple[np.ndarray, float | None]:
     """q moved across the curve (perpendicular to d) half way to the priority's ridge.
 
     The ridge is the highest of 9 samples within ``reach_mm`` either side. Where
     that is an end sample (no ridge within reach: the priority only slopes), q
-    moves up the slope (``slope``; a curve that keeps doing so runs straight, at
-    atan(most_mm / step) off the field) or stays (not ``slope``: the curve follows
-    the field)."""
+    moves up the slope by at most ``climb_mm`` (what is left of the curve's climb).
+    Returns the moved q and the climb used, mm (None where a ridge was in reach)."""
     G = probe.metric(probe.at(q))
     n = np.array([-(G[0, 1] * d[0] + G[1, 1] * d[1]), G[0, 0] * d[0] + G[0, 1] * d[1]])
     nl = math.sqrt(max(float(n @ G @ n), 1e-300))           # unit in mm, G-perpendicular to d
     if not math.isfinite(nl):
-        return q
+        return q, None
     n = n / nl
     s = np.linspace(-reach_mm, reach_mm, 9)
     val = np.array([probe.at(q + x * n)[1] for x in s])
     if not np.isfinite(val).all():
-        return q
+        return q, None
     k = int(np.argmax(val))
-    if not slope and (k == 0 or k == len(s) - 1):
-        return q
+    if k == 0 or k == len(s) - 1:
+        move = float(np.clip(0.5 * s[k], -min(most_mm, climb_mm), min(most_mm, climb_mm)))
+        return q + move * n, abs(move)
     off = s[k]
-    if 0 < k < len(s) - 1:     # parabola through the best three
-        a, b, c = val[k - 1], val[k], val[k + 1]
-        den = a - 2 * b + c
-        if den < 0:
-            off = s[k] + 0.5 * (a - c) / den * (s[1] - s[0])
-    return q + float(np.clip(0.5 * off, -most_mm, most_mm)) * n
+    a, b, c = val[k - 1], val[k], val[k + 1]      # parabola through the best three
+    den = a - 2 * b + c
+    if den < 0:
+        off = s[k] + 0.5 * (a - c) / den * (s[1] - s[0])
+    return q + float(np.clip(0.5 * off, -most_mm, most_mm)) * n, None
 
 
 def _mm(G: np.ndarray, d: np.ndarray) -> float:
@@ -522,6 +521,10 @@ def _trace_one(grid: CompressionGrid, seed: np.ndarray, threshold: float, step_m
         pieces = [[seed.copy()]]
         prev = sgn * d0
         length = 0.0
+        # up a slope with no ridge in reach a curve may climb a quarter wavelength in all
+        # (to a ridge just out of reach), then keeps to the field: a step that always
+        # climbed would run the curve straight, 27 degrees off the field
+        climb = reach_mm if slope else 0.0
         hops = 0
         while length < max_len_mm:
             pts = pieces[-1]
@@ -544,7 +547,8 @@ def _trace_one(grid: CompressionGrid, seed: np.ndarray, threshold: float, step_m
                     break
                 q = p + h * dm
                 if reach_mm > 0:
-                    q = _ridge(probe, q, dm, reach_mm, 0.5 * step_mm, slope)
+                    q, used = _ridge(probe, q, dm, reach_mm, 0.5 * step_mm, climb)
+                    climb = (reach_mm if slope else 0.0) if used is None else climb - used
                     move = q - p
                     mn = np.linalg.norm(move)
                     if mn == 0 or np.dot(move / mn, prev) < cos35:
@@ -626,7 +630,9 @@ def trace_wrinkles(grid: CompressionGrid, threshold: float, wavelength_mm: float
         way to the priority's ridge within a quarter wavelength; where there is
         no ridge within reach (the priority only slopes across the curve),
         True keeps the step on the field's streamline, False (the default) moves
-        it up the slope, so that the curve runs up to 27 degrees off the field.
+        it up the slope, by a quarter wavelength in all until a ridge is in reach
+        again (a step that always climbed would run the curve straight, 27
+        degrees off the field, wherever the priority slopes).
 
     Returns
     -------
