@@ -254,7 +254,11 @@ def hand_check(frames: int = 5, wavelength: float = 3.0, grid: int = 1024,
     inferred wrinkle: the mean distance of its points to the nearest hand-placed
     furrow and the angle between their chords; per joint (each finger bone's head),
     the nearest inferred wrinkle (the mean distance of its points to one of the
-    joint's furrows) and whether the pose compresses the skin within 3 mm of them.
+    joint's furrows, ``distance_mm``; and over its points beside the furrow,
+    ``alongside_mm``, :func:`_alongside`), whether the pose compresses the skin
+    within 3 mm of them, and how much of them it shortens across
+    (``compressed_across_mm``; ``compresses``: a wavelength or more, the
+    criterion's joints).
     The ripple-free criterion (a mesh with no scanned ripples): the skin under
     the wrinkle folds inward in the pose (``fold_of``: the rest's mean curvature
     minus the pose's, mean along the polyline, > 0) and the wrinkle runs across
