@@ -354,7 +354,8 @@ def _ridge(probe: _Probe, q: np.ndarray, d: np.ndarray, reach_mm: float,
         return q, None
     k = int(np.argmax(val))
     if k == 0 or k == len(s) - 1:
-        move = float(np.clip(0.5 * s[k], -min(most_mm, climb_mm), min(most_mm, climb_mm)))
+        lim = min(most_mm, climb_mm)
+        move = float(np.clip(0.5 * s[k], -lim, lim))
         return q + move * n, abs(move)
     off = s[k]
     a, b, c = val[k - 1], val[k], val[k + 1]      # parabola through the best three
@@ -497,6 +498,10 @@ def _trace_one(grid: CompressionGrid, seed: np.ndarray, threshold: float, step_m
     d0 = probe.direction(probe.at(seed))
     cos30, cos35 = math.cos(math.radians(30.0)), math.cos(math.radians(35.0))
     texel = 1.0 / grid.size
+    # up a slope with no ridge in reach a curve may climb a quarter wavelength in all
+    # (to a ridge just out of reach), then keeps to the field: a step that always
+    # climbed would run the curve straight, 27 degrees off the field
+    allowance = reach_mm if slope else 0.0
 
     def hop(p, d):   # across the seam p leaves its chart through, to where the grid has values
         t = _triangle_at(grid, p)
@@ -521,10 +526,7 @@ def _trace_one(grid: CompressionGrid, seed: np.ndarray, threshold: float, step_m
         pieces = [[seed.copy()]]
         prev = sgn * d0
         length = 0.0
-        # up a slope with no ridge in reach a curve may climb a quarter wavelength in all
-        # (to a ridge just out of reach), then keeps to the field: a step that always
-        # climbed would run the curve straight, 27 degrees off the field
-        climb = reach_mm if slope else 0.0
+        climb = allowance
         hops = 0
         while length < max_len_mm:
             pts = pieces[-1]
@@ -548,7 +550,7 @@ def _trace_one(grid: CompressionGrid, seed: np.ndarray, threshold: float, step_m
                 q = p + h * dm
                 if reach_mm > 0:
                     q, used = _ridge(probe, q, dm, reach_mm, 0.5 * step_mm, climb)
-                    climb = (reach_mm if slope else 0.0) if used is None else climb - used
+                    climb = allowance if used is None else climb - used
                     move = q - p
                     mn = np.linalg.norm(move)
                     if mn == 0 or np.dot(move / mn, prev) < cos35:
