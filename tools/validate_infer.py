@@ -126,17 +126,16 @@ def _on_surface(UV, F, V, uv):
     return surface_points(SimpleNamespace(size=1024, tri=tri), uv, V, F, UV)
 
 
-def _across_compression(Vref, Vrest, P, F, R_list, within: float = 3.0,
-                        per_triangle: bool = False):
-    """Largest shortening across hand-placed furrows: 1 - the least stretch, over the poses,
-    of the triangles within ``within`` mm of them, measured across the nearest furrow.
+def _across_compression(Vref, Vrest, P, F, R_list, within: float = 3.0):
+    """Shortening across hand-placed furrows: per triangle within ``within`` mm of them,
+    1 - its least stretch over the poses, measured across the nearest furrow.
 
     The direction across a furrow (in each triangle's plane, perpendicular to the
     furrow's tangent at its nearest point) is taken on ``Vref`` (where the furrows
     lie) in the triangle's edge basis, and its stretch from ``Vrest`` to each pose
     of ``P`` is read in that basis: the shortening that would buckle the skin into
-    that furrow, not a squeeze along it. ``per_triangle``: the triangles' centres
-    (q, 3) and their shortenings (q,) instead (None where no triangle is near).
+    that furrow, not a squeeze along it. Returns the triangles' centres (q, 3) and
+    their shortenings (q,); None where no triangle is near.
     """
     Rall = np.concatenate(R_list)
     T = np.concatenate([np.gradient(R, axis=0) for R in R_list])
@@ -145,7 +144,7 @@ def _across_compression(Vref, Vrest, P, F, R_list, within: float = 3.0,
     d = np.linalg.norm(C[:, None] - Rall[None], axis=2)
     near = d.min(axis=1) < within
     if not near.any():
-        return None if per_triangle else 0.0
+        return None
     k = np.argmin(d[near], axis=1)
     t = T[k] / np.maximum(np.linalg.norm(T[k], axis=1), 1e-12)[:, None]
     E0 = np.stack([X[near, 1] - X[near, 0], X[near, 2] - X[near, 0]], axis=2)     # (q, 3, 2)
@@ -160,25 +159,19 @@ def _across_compression(Vref, Vrest, P, F, R_list, within: float = 3.0,
         return np.linalg.norm(np.einsum("qia,qa->qi", E, w), axis=1)
     L0 = length(Vrest)
     stretch = np.min([length(Pk) / np.maximum(L0, 1e-12) for Pk in P], axis=0)
-    if per_triangle:
-        return C[near], 1.0 - stretch
-    return float(np.max(1.0 - stretch))
+    return C[near], 1.0 - stretch
 
 
-def _across_compression_length(Vref, Vrest, P, F, R_list, threshold: float,
+def _across_compression_length(C, short, R_list, threshold: float,
                                 within: float = 2.0) -> float:
     """How much of the furrows, mm, the poses shorten across by at least ``threshold``.
 
-    Each furrow point counts with its share of the furrow's length where a triangle
-    within ``within`` mm of it is shortened across the furrow (as
-    :func:`_across_compression` measures it, from ``Vrest`` to the poses) by at least
-    ``threshold``. The largest shortening alone is one triangle's; a pose compresses a
-    joint's furrows when this length reaches a wavelength (a wrinkle no longer than its
-    own spacing is no crease)."""
-    got = _across_compression(Vref, Vrest, P, F, R_list, within=within + 1.0, per_triangle=True)
-    if got is None:
-        return 0.0
-    C, short = got
+    ``C``, ``short``: :func:`_across_compression`'s per-triangle result (the
+    triangles within 3 mm of the furrows). Each furrow point counts with its share
+    of the furrow's length where a triangle within ``within`` mm of it is shortened
+    across the furrow by at least ``threshold``. The largest shortening alone is one
+    triangle's; a pose compresses a joint's furrows when this length reaches a
+    wavelength (a wrinkle no longer than its own spacing is no crease)."""
     total = 0.0
     for R in R_list:
         seg = np.linalg.norm(np.diff(R, axis=0), axis=1)
@@ -378,12 +371,15 @@ def hand_check(frames: int = 5, wavelength: float = 3.0, grid: int = 1024,
             Rall = np.concatenate([Rj for _, Rj in R])
             dv = np.min(np.linalg.norm(Vs[:, None] - Rall[None], axis=2), axis=1)
             comp = float(cmax[dv < 3.0].max()) if (dv < 3.0).any() else 0.0
-            across = _across_compression(Vs, Vr[vo], P[:, vo], FUV, [Rj for _, Rj in R])
+            # the shortening across the joint's furrows, per triangle within 3 mm of them:
+            # its largest, and how much of the furrows it reaches the threshold along
+            got = _across_compression(Vs, Vr[vo], P[:, vo], FUV, [Rj for _, Rj in R])
+            across = float(np.max(got[1])) if got is not None else 0.0
+            clen = _across_compression_length(*got, [Rj for _, Rj in R], opts.threshold) \
+                if got is not None else 0.0
             best = min(((float(np.min(np.linalg.norm(onV[iw.name][:, None] - Rj[None], axis=2),
                                       axis=1).mean()), iw.name, k[1]) for k, Rj in R
                         for iw in res.wrinkles), default=(float("inf"), None, None))
-            clen = _across_compression_length(Vs, Vr[vo], P[:, vo], FUV,
-                                              [Rj for _, Rj in R], opts.threshold)
             # the nearest inferred crease alongside one of the joint's furrows (at least the
             # shortest wrinkle's length beside it, within 30 degrees of it: the tracing's
             # largest turn), its distance over the points beside the furrow
@@ -559,7 +555,7 @@ def hand_robustness(grids=(768, 1024, 1536), atlas_grid: int = 1024,
                                               "whole": v["distance_mm"],
                                               "alongside": v["alongside_mm"]}
                                      for jn, v in h[p]["joints"].items()
-                                     if v["compressed_across"] or v["compresses"]}
+                                     if v["compressed_across"]}
                                  for p in ("fist", "spread")}
     return out
 
